@@ -1,0 +1,620 @@
+"""Dynamixel X-series control tables and protocol constants, as plain data.
+
+One table serves both sides of the wire: the driver (``drivers.dynamixel``) uses it to
+address registers and convert units, and the simulator (``sim``) uses it to lay out each
+simulated servo's memory and enforce its access rules. Nothing here does I/O.
+
+Sources: ROBOTIS e-Manual control tables for the XM430-W350 (model 1020), XL430-W250
+(model 1060) and XL330-M288 (model 1200), and ``../shared/reference/dynamixel.md``.
+Items added by late firmware revisions whose addresses could not be checked (Startup
+Configuration, PWM Slope, Backup Ready, the XM430 second indirect block) are left out on
+purpose: a register that is not here reads as 0 and rejects writes in the simulator.
+
+Conventions
+-----------
+* ``ControlItem.unit`` is the SI value of one register unit (rad, rad/s, rad/s², A, V, s,
+  °C, fraction), so ``si = raw * item.unit``; ``unit_name`` names that SI unit. Items with
+  no physical unit (IDs, modes, flags) have ``unit = 1.0`` and ``unit_name = ""``.
+* ``min``/``max`` are the fixed range of the raw register (a write outside it is a *Data
+  Range Error*). ``limit`` names the items that bound it further at run time (a write
+  outside those is a *Data Limit Error*), e.g. Goal Position between Min and Max Position
+  Limit in position mode.
+* Position tick 2048 is 0 rad (``POSITION_CENTER``); 4096 ticks per turn.
+
+Examples
+--------
+>>> xm = MODELS["XM430-W350"]
+>>> item = xm.items["goal_position"]
+>>> (item.address, item.size, item.access.value, item.area.value)
+(116, 4, 'RW', 'RAM')
+>>> model_by_number(1200).name
+'XL330-M288'
+>>> round(xm.items["present_velocity"].unit, 6)  # 0.229 rpm in rad/s
+0.023981
+>>> xm.item_at(132).name
+'present_position'
+>>> BAUD_RATES[3]
+1000000
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+__all__ = [
+    "ALERT_BIT",
+    "BAUD_RATES",
+    "BROADCAST_ID",
+    "EEPROM_END",
+    "MAX_ID",
+    "MODELS",
+    "POSITION_CENTER",
+    "Access",
+    "Area",
+    "ControlItem",
+    "DriveMode",
+    "HardwareError",
+    "Instruction",
+    "MovingStatus",
+    "OperatingMode",
+    "ServoModel",
+    "StatusError",
+    "model_by_number",
+]
+
+#: Highest unicast ID (0xFC).
+MAX_ID = 252
+#: Broadcast ID (0xFE): every servo executes, only pings, sync and bulk reads answer.
+BROADCAST_ID = 254
+#: Alert flag (bit 7) of a status packet's ERR byte: Hardware Error Status is non-zero.
+ALERT_BIT = 0x80
+#: First RAM address; addresses below it are EEPROM (writable only with torque off).
+EEPROM_END = 64
+#: Position tick that maps to 0 rad (before the config's offset and direction).
+POSITION_CENTER = 2048
+
+_RPM = 2.0 * math.pi / 60.0  # rad/s per rpm
+_TICK = 2.0 * math.pi / 4096.0  # rad per position tick
+_VEL_UNIT = 0.229 * _RPM  # rad/s per velocity unit
+_ACC_UNIT = 214.577 * 2.0 * math.pi / 3600.0  # rad/s² per profile acceleration unit
+
+
+class Access(enum.Enum):
+    """Register access: read-only or read-write."""
+
+    R = "R"
+    RW = "RW"
+
+
+class Area(enum.Enum):
+    """Memory area: EEPROM (persistent, locked while torque is on) or RAM."""
+
+    EEPROM = "EEPROM"
+    RAM = "RAM"
+
+
+class Instruction(enum.IntEnum):
+    """Protocol 2.0 instruction codes."""
+
+    PING = 0x01
+    READ = 0x02
+    WRITE = 0x03
+    REG_WRITE = 0x04
+    ACTION = 0x05
+    FACTORY_RESET = 0x06
+    REBOOT = 0x08
+    CLEAR = 0x10
+    BACKUP = 0x20
+    STATUS = 0x55
+    SYNC_READ = 0x82
+    SYNC_WRITE = 0x83
+    FAST_SYNC_READ = 0x8A
+    BULK_READ = 0x92
+    BULK_WRITE = 0x93
+    FAST_BULK_READ = 0x9A
+
+
+class StatusError(enum.IntEnum):
+    """Error number in bits 0-6 of a status packet's ERR byte (bit 7 is the alert flag)."""
+
+    NONE = 0
+    RESULT_FAIL = 1
+    INSTRUCTION = 2
+    CRC = 3
+    DATA_RANGE = 4
+    DATA_LENGTH = 5
+    DATA_LIMIT = 6
+    ACCESS = 7
+
+
+class HardwareError(enum.IntFlag):
+    """Bits of Hardware Error Status (address 70) and of the Shutdown mask (address 63)."""
+
+    INPUT_VOLTAGE = 0x01
+    MOTOR_HALL_SENSOR = 0x02
+    OVERHEATING = 0x04
+    MOTOR_ENCODER = 0x08
+    ELECTRICAL_SHOCK = 0x10
+    OVERLOAD = 0x20
+
+
+class OperatingMode(enum.IntEnum):
+    """Operating Mode (address 11) values."""
+
+    CURRENT = 0
+    VELOCITY = 1
+    POSITION = 3
+    EXTENDED_POSITION = 4
+    CURRENT_BASED_POSITION = 5
+    PWM = 16
+
+
+class DriveMode(enum.IntFlag):
+    """Drive Mode (address 10) bits."""
+
+    REVERSE = 0x01
+    TIME_BASED_PROFILE = 0x04
+    TORQUE_ON_BY_GOAL_UPDATE = 0x08
+
+
+class MovingStatus(enum.IntFlag):
+    """Moving Status (address 123) bits; bits 4-5 hold the profile type (0-3)."""
+
+    IN_POSITION = 0x01
+    PROFILE_ONGOING = 0x02
+    FOLLOWING_ERROR = 0x08
+
+
+#: Baud Rate register value (address 8) -> bits per second.
+BAUD_RATES: Mapping[int, int] = MappingProxyType(
+    {
+        0: 9_600,
+        1: 57_600,
+        2: 115_200,
+        3: 1_000_000,
+        4: 2_000_000,
+        5: 3_000_000,
+        6: 4_000_000,
+        7: 4_500_000,
+    }
+)
+
+
+@dataclass(frozen=True)
+class ControlItem:
+    """One register of a servo's control table.
+
+    Parameters
+    ----------
+    name : str
+        snake_case item name, e.g. ``"goal_position"``.
+    address : int
+        First byte address.
+    size : int
+        Size in bytes (1, 2 or 4), little-endian.
+    access : Access
+        ``R`` or ``RW``.
+    area : Area
+        ``EEPROM`` (address < 64) or ``RAM``.
+    default : int
+        Factory value (raw).
+    min, max : int
+        Fixed valid range of the raw value; writes outside it are Data Range Errors.
+    unit : float
+        SI value of one raw unit (``si = raw * unit``).
+    unit_name : str
+        Name of the SI unit (``"rad"``, ``"rad/s"``, ``"A"``, ...), ``""`` if none.
+    signed : bool
+        Two's-complement register.
+    limit : tuple of str, optional
+        ``(lower_item, upper_item)`` bounding the value at run time; a leading ``"-"``
+        on ``lower_item`` means the negated upper item (``("-velocity_limit",
+        "velocity_limit")``). Violations are Data Limit Errors.
+    """
+
+    name: str
+    address: int
+    size: int
+    access: Access
+    area: Area
+    default: int
+    min: int
+    max: int
+    unit: float = 1.0
+    unit_name: str = ""
+    signed: bool = False
+    limit: tuple[str, str] | None = None
+
+    @property
+    def end(self) -> int:
+        """One past the last byte address."""
+        return self.address + self.size
+
+    @property
+    def writable(self) -> bool:
+        """Whether the item accepts writes (torque lock aside)."""
+        return self.access is Access.RW
+
+
+@dataclass(frozen=True)
+class ServoModel:
+    """Static description of one servo model.
+
+    Parameters
+    ----------
+    name : str
+        e.g. ``"XM430-W350"``.
+    model_number : int
+        Value of Model Number (address 0).
+    items : Mapping[str, ControlItem]
+        Control table keyed by item name (read-only mapping).
+    no_load_speed : float
+        Output speed with no load at the nominal voltage, rad/s.
+    ticks_per_rev : int
+        Position ticks per output revolution.
+    current_unit : float or None
+        Amperes per Present Current unit; ``None`` when the model reports Present Load
+        (0.1 % of maximum torque) instead of current.
+    operating_modes : tuple of OperatingMode
+        Modes the model accepts in Operating Mode (address 11).
+    stall_torque : float
+        Stall torque at the nominal voltage, N·m.
+    stall_current : float
+        Stall current at the nominal voltage, A.
+    nominal_voltage : float
+        Supply voltage the speed and torque figures refer to, V.
+    firmware_version : int
+        Firmware Version (address 6) the table describes.
+    baud_values : tuple of int
+        Baud Rate register values the model accepts (keys of ``BAUD_RATES``).
+    """
+
+    name: str
+    model_number: int
+    items: Mapping[str, ControlItem]
+    no_load_speed: float
+    ticks_per_rev: int
+    current_unit: float | None
+    operating_modes: tuple[OperatingMode, ...]
+    stall_torque: float
+    stall_current: float
+    nominal_voltage: float
+    firmware_version: int = 46
+    baud_values: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6, 7)
+    _by_address: Mapping[int, ControlItem] = field(
+        default_factory=lambda: MappingProxyType({}), init=False, repr=False, compare=False
+    )
+
+    def __post_init__(self) -> None:
+        by_address = {}
+        for item in self.items.values():
+            for a in range(item.address, item.end):
+                by_address[a] = item
+        object.__setattr__(self, "_by_address", MappingProxyType(by_address))
+
+    @property
+    def table_size(self) -> int:
+        """One past the highest byte address of the table."""
+        return max(item.end for item in self.items.values())
+
+    @property
+    def position_unit(self) -> float:
+        """Radians per position tick."""
+        return 2.0 * math.pi / self.ticks_per_rev
+
+    def item_at(self, address: int) -> ControlItem | None:
+        """Return the item that covers byte ``address``, or ``None`` for a reserved byte."""
+        return self._by_address.get(address)
+
+    def __getitem__(self, name: str) -> ControlItem:
+        try:
+            return self.items[name]
+        except KeyError:
+            raise KeyError(
+                f"servo model {self.name} has no control-table item {name!r}; "
+                f"known items: {', '.join(sorted(self.items))}"
+            ) from None
+
+
+_R, _RW = Access.R, Access.RW
+_E, _M = Area.EEPROM, Area.RAM
+
+# (name, address, size, access, default, min, max, unit, unit_name, signed, limit)
+_Row = tuple[str, int, int, Access, int, int, int, float, str, bool, tuple[str, str] | None]
+
+
+def _common_eeprom(
+    *,
+    temperature_limit: int,
+    max_voltage: tuple[int, int, int],
+    min_voltage: tuple[int, int, int],
+    velocity_limit: tuple[int, int, int],
+    drive_mode_max: int,
+) -> list[_Row]:
+    rows: list[_Row] = [
+        ("model_number", 0, 2, _R, 0, 0, 65535, 1.0, "", False, None),
+        ("model_information", 2, 4, _R, 0, 0, 2**32 - 1, 1.0, "", False, None),
+        ("firmware_version", 6, 1, _R, 0, 0, 255, 1.0, "", False, None),
+        ("id", 7, 1, _RW, 1, 0, MAX_ID, 1.0, "", False, None),
+        ("baud_rate", 8, 1, _RW, 1, 0, 7, 1.0, "", False, None),
+        ("return_delay_time", 9, 1, _RW, 250, 0, 254, 2e-6, "s", False, None),
+        ("drive_mode", 10, 1, _RW, 0, 0, drive_mode_max, 1.0, "", False, None),
+        ("operating_mode", 11, 1, _RW, 3, 0, 16, 1.0, "", False, None),
+        ("secondary_id", 12, 1, _RW, 255, 0, 255, 1.0, "", False, None),
+        ("protocol_type", 13, 1, _RW, 2, 1, 2, 1.0, "", False, None),
+        ("homing_offset", 20, 4, _RW, 0, -1_044_479, 1_044_479, _TICK, "rad", True, None),
+        ("moving_threshold", 24, 4, _RW, 10, 0, 1023, _VEL_UNIT, "rad/s", False, None),
+        ("temperature_limit", 31, 1, _RW, temperature_limit, 0, 100, 1.0, "degC", False, None),
+        ("max_voltage_limit", 32, 2, _RW, *max_voltage, 0.1, "V", False, None),
+        ("min_voltage_limit", 34, 2, _RW, *min_voltage, 0.1, "V", False, None),
+        ("pwm_limit", 36, 2, _RW, 885, 0, 885, 1.0 / 885.0, "", False, None),
+        ("velocity_limit", 44, 4, _RW, *velocity_limit, _VEL_UNIT, "rad/s", False, None),
+        ("max_position_limit", 48, 4, _RW, 4095, 0, 4095, _TICK, "rad", False, None),
+        ("min_position_limit", 52, 4, _RW, 0, 0, 4095, _TICK, "rad", False, None),
+        ("shutdown", 63, 1, _RW, 52, 0, 255, 1.0, "", False, None),
+    ]
+    return rows
+
+
+def _common_ram(
+    *,
+    gains: tuple[int, int, int, int, int],
+    current_item: tuple[str, float, str],
+    goal_current: bool,
+    indirect: tuple[int, int, int, int],
+) -> list[_Row]:
+    vel_i, vel_p, pos_d, pos_i, pos_p = gains
+    cur_name, cur_unit, cur_unit_name = current_item
+    rows: list[_Row] = [
+        ("torque_enable", 64, 1, _RW, 0, 0, 1, 1.0, "", False, None),
+        ("led", 65, 1, _RW, 0, 0, 1, 1.0, "", False, None),
+        ("status_return_level", 68, 1, _RW, 2, 0, 2, 1.0, "", False, None),
+        ("registered_instruction", 69, 1, _R, 0, 0, 1, 1.0, "", False, None),
+        ("hardware_error_status", 70, 1, _R, 0, 0, 255, 1.0, "", False, None),
+        ("velocity_i_gain", 76, 2, _RW, vel_i, 0, 16383, 1.0, "", False, None),
+        ("velocity_p_gain", 78, 2, _RW, vel_p, 0, 16383, 1.0, "", False, None),
+        ("position_d_gain", 80, 2, _RW, pos_d, 0, 16383, 1.0, "", False, None),
+        ("position_i_gain", 82, 2, _RW, pos_i, 0, 16383, 1.0, "", False, None),
+        ("position_p_gain", 84, 2, _RW, pos_p, 0, 16383, 1.0, "", False, None),
+        ("feedforward_2nd_gain", 88, 2, _RW, 0, 0, 16383, 1.0, "", False, None),
+        ("feedforward_1st_gain", 90, 2, _RW, 0, 0, 16383, 1.0, "", False, None),
+        ("bus_watchdog", 98, 1, _RW, 0, 0, 127, 0.02, "s", True, None),
+        ("goal_pwm", 100, 2, _RW, 0, -885, 885, 1.0 / 885.0, "", True, ("-pwm_limit", "pwm_limit")),
+    ]
+    if goal_current:
+        rows.append(
+            (
+                "goal_current",
+                102,
+                2,
+                _RW,
+                0,
+                -32768,
+                32767,
+                cur_unit,
+                "A",
+                True,
+                ("-current_limit", "current_limit"),
+            )
+        )
+    rows += [
+        (
+            "goal_velocity",
+            104,
+            4,
+            _RW,
+            0,
+            -(2**31),
+            2**31 - 1,
+            _VEL_UNIT,
+            "rad/s",
+            True,
+            ("-velocity_limit", "velocity_limit"),
+        ),
+        ("profile_acceleration", 108, 4, _RW, 0, 0, 32767, _ACC_UNIT, "rad/s^2", False, None),
+        ("profile_velocity", 112, 4, _RW, 0, 0, 32767, _VEL_UNIT, "rad/s", False, None),
+        (
+            "goal_position",
+            116,
+            4,
+            _RW,
+            0,
+            -1_048_575,
+            1_048_575,
+            _TICK,
+            "rad",
+            True,
+            ("min_position_limit", "max_position_limit"),
+        ),
+        ("realtime_tick", 120, 2, _R, 0, 0, 32767, 1e-3, "s", False, None),
+        ("moving", 122, 1, _R, 0, 0, 1, 1.0, "", False, None),
+        ("moving_status", 123, 1, _R, 0, 0, 255, 1.0, "", False, None),
+        ("present_pwm", 124, 2, _R, 0, -885, 885, 1.0 / 885.0, "", True, None),
+        (cur_name, 126, 2, _R, 0, -32768, 32767, cur_unit, cur_unit_name, True, None),
+        ("present_velocity", 128, 4, _R, 0, -(2**31), 2**31 - 1, _VEL_UNIT, "rad/s", True, None),
+        ("present_position", 132, 4, _R, 0, -(2**31), 2**31 - 1, _TICK, "rad", True, None),
+        ("velocity_trajectory", 136, 4, _R, 0, -(2**31), 2**31 - 1, _VEL_UNIT, "rad/s", True, None),
+        ("position_trajectory", 140, 4, _R, 0, -(2**31), 2**31 - 1, _TICK, "rad", True, None),
+        ("present_input_voltage", 144, 2, _R, 0, 0, 65535, 0.1, "V", False, None),
+        ("present_temperature", 146, 1, _R, 0, 0, 255, 1.0, "degC", False, None),
+    ]
+    addr_start, data_start, count, addr_max = indirect
+    for k in range(count):
+        rows.append(
+            (
+                f"indirect_address_{k + 1}",
+                addr_start + 2 * k,
+                2,
+                _RW,
+                data_start + k,
+                64,
+                addr_max,
+                1.0,
+                "",
+                False,
+                None,
+            )
+        )
+    for k in range(count):
+        rows.append(
+            (f"indirect_data_{k + 1}", data_start + k, 1, _RW, 0, 0, 255, 1.0, "", False, None)
+        )
+    return rows
+
+
+def _items(rows: list[_Row], *, model_number: int, firmware: int) -> Mapping[str, ControlItem]:
+    items: dict[str, ControlItem] = {}
+    for name, address, size, access, default, lo, hi, unit, unit_name, signed, limit in rows:
+        if name == "model_number":
+            default = model_number
+        elif name == "firmware_version":
+            default = firmware
+        items[name] = ControlItem(
+            name=name,
+            address=address,
+            size=size,
+            access=access,
+            area=Area.EEPROM if address < EEPROM_END else Area.RAM,
+            default=default,
+            min=lo,
+            max=hi,
+            unit=unit,
+            unit_name=unit_name,
+            signed=signed,
+            limit=limit,
+        )
+    return MappingProxyType(items)
+
+
+def _xm430_w350() -> ServoModel:
+    rows = _common_eeprom(
+        temperature_limit=80,
+        max_voltage=(160, 95, 160),
+        min_voltage=(95, 95, 160),
+        velocity_limit=(200, 0, 1023),
+        drive_mode_max=13,
+    )
+    rows.insert(-4, ("current_limit", 38, 2, _RW, 1193, 0, 1193, 2.69e-3, "A", False, None))
+    rows += _common_ram(
+        gains=(1920, 100, 0, 0, 800),
+        current_item=("present_current", 2.69e-3, "A"),
+        goal_current=True,
+        indirect=(168, 224, 28, 661),
+    )
+    return ServoModel(
+        name="XM430-W350",
+        model_number=1020,
+        items=_items(rows, model_number=1020, firmware=46),
+        no_load_speed=46.0 * _RPM,
+        ticks_per_rev=4096,
+        current_unit=2.69e-3,
+        operating_modes=(
+            OperatingMode.CURRENT,
+            OperatingMode.VELOCITY,
+            OperatingMode.POSITION,
+            OperatingMode.EXTENDED_POSITION,
+            OperatingMode.CURRENT_BASED_POSITION,
+            OperatingMode.PWM,
+        ),
+        stall_torque=4.1,
+        stall_current=2.3,
+        nominal_voltage=12.0,
+        firmware_version=46,
+    )
+
+
+def _xl430_w250() -> ServoModel:
+    rows = _common_eeprom(
+        temperature_limit=72,
+        max_voltage=(140, 60, 140),
+        min_voltage=(60, 60, 140),
+        velocity_limit=(265, 0, 1023),
+        drive_mode_max=13,
+    )
+    rows += _common_ram(
+        gains=(1000, 100, 4000, 0, 640),
+        current_item=("present_load", 1e-3, "fraction"),
+        goal_current=False,
+        indirect=(168, 224, 28, 661),
+    )
+    return ServoModel(
+        name="XL430-W250",
+        model_number=1060,
+        items=_items(rows, model_number=1060, firmware=46),
+        no_load_speed=57.0 * _RPM,
+        ticks_per_rev=4096,
+        current_unit=None,
+        operating_modes=(
+            OperatingMode.VELOCITY,
+            OperatingMode.POSITION,
+            OperatingMode.EXTENDED_POSITION,
+            OperatingMode.PWM,
+        ),
+        stall_torque=1.5,
+        stall_current=1.4,
+        nominal_voltage=12.0,
+        firmware_version=46,
+    )
+
+
+def _xl330_m288() -> ServoModel:
+    rows = _common_eeprom(
+        temperature_limit=70,
+        max_voltage=(70, 31, 70),
+        min_voltage=(35, 31, 70),
+        velocity_limit=(445, 0, 2047),
+        drive_mode_max=13,
+    )
+    rows.insert(-4, ("current_limit", 38, 2, _RW, 1750, 0, 1750, 1e-3, "A", False, None))
+    rows += _common_ram(
+        gains=(1000, 100, 0, 0, 400),
+        current_item=("present_current", 1e-3, "A"),
+        goal_current=True,
+        indirect=(168, 208, 20, 227),
+    )
+    return ServoModel(
+        name="XL330-M288",
+        model_number=1200,
+        items=_items(rows, model_number=1200, firmware=46),
+        no_load_speed=103.0 * _RPM,
+        ticks_per_rev=4096,
+        current_unit=1e-3,
+        operating_modes=(
+            OperatingMode.CURRENT,
+            OperatingMode.VELOCITY,
+            OperatingMode.POSITION,
+            OperatingMode.EXTENDED_POSITION,
+            OperatingMode.CURRENT_BASED_POSITION,
+            OperatingMode.PWM,
+        ),
+        stall_torque=0.52,
+        stall_current=1.47,
+        nominal_voltage=5.0,
+        firmware_version=46,
+        baud_values=(0, 1, 2, 3, 4, 5, 6),
+    )
+
+
+#: Servo models keyed by name.
+MODELS: Mapping[str, ServoModel] = MappingProxyType(
+    {m.name: m for m in (_xm430_w350(), _xl430_w250(), _xl330_m288())}
+)
+
+
+def model_by_number(model_number: int) -> ServoModel:
+    """Return the :class:`ServoModel` whose Model Number (address 0) is ``model_number``.
+
+    Raises
+    ------
+    KeyError
+        If no known model has that number; the message lists the known ones.
+    """
+    for model in MODELS.values():
+        if model.model_number == model_number:
+            return model
+    known = ", ".join(f"{m.name}={m.model_number}" for m in MODELS.values())
+    raise KeyError(f"unknown Dynamixel model number {model_number}; known: {known}")
