@@ -1,0 +1,164 @@
+"""Atomic file writes: a reader sees the old file or the new one, never a partial file.
+
+The new content goes to a temporary file in the destination's directory (same file system),
+is flushed and ``fsync``-ed, then ``os.replace`` puts it in place in one step and the
+directory is ``fsync``-ed so the rename survives a power cut. If anything fails before the
+rename, the temporary file is removed and the destination is untouched.
+
+Examples
+--------
+>>> import pathlib, tempfile
+>>> with tempfile.TemporaryDirectory() as d:
+...     path = pathlib.Path(d) / "out.txt"
+...     atomic_write_text(path, "hello\\n")
+...     print(path.read_text(), end="")
+...     print(sorted(p.name for p in pathlib.Path(d).iterdir()))
+hello
+['out.txt']
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import secrets
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+__all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text"]
+
+
+def _create_temp(target: Path) -> tuple[int, Path]:
+    """Create an exclusive temporary file beside *target*; returns ``(fd, path)``.
+
+    The file is created with mode 0o666 filtered by the process umask, as ``open()`` would,
+    or with the mode of the existing target (so replacing a file keeps its permissions).
+    """
+    if target.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a directory, not a file", str(target))
+    directory = target.parent
+    for _ in range(100):
+        tmp = directory / f".{target.name}.{secrets.token_hex(4)}.tmp"
+        try:
+            fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o666)
+        except FileExistsError:
+            continue
+        except OSError as exc:
+            # Name the file the caller asked for, not our temporary name.
+            raise type(exc)(exc.errno, exc.strerror, str(target)) from None
+        with contextlib.suppress(OSError):
+            os.chmod(tmp, os.stat(target).st_mode & 0o7777)
+        return fd, tmp
+    raise FileExistsError(errno.EEXIST, "could not create a temporary file", str(target))
+
+
+def _fsync_directory(directory: Path) -> None:
+    """Make a rename in *directory* durable (best effort; not all platforms allow it)."""
+    try:
+        fd = os.open(directory, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+@contextlib.contextmanager
+def atomic_open(
+    path: str | os.PathLike[str],
+    mode: str = "w",
+    *,
+    encoding: str | None = "utf-8",
+    newline: str | None = "\n",
+) -> Iterator[IO[Any]]:
+    """Open *path* for writing; the file appears only when the ``with`` block succeeds.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file. Its directory must exist.
+    mode : {"w", "wb"}
+        Text or binary.
+    encoding, newline : str or None
+        As for :func:`open` (text mode only). Defaults write UTF-8 with ``\\n`` line ends.
+
+    Yields
+    ------
+    file object
+        Write to it; do not close it yourself.
+
+    Raises
+    ------
+    OSError
+        When the directory does not exist or is not writable; the destination is untouched.
+        Any exception raised inside the block also leaves the destination untouched.
+
+    Examples
+    --------
+    >>> import pathlib, tempfile
+    >>> with tempfile.TemporaryDirectory() as d:
+    ...     path = pathlib.Path(d) / "data.txt"
+    ...     _ = path.write_text("old")
+    ...     try:
+    ...         with atomic_open(path) as f:
+    ...             _ = f.write("new and half-written")
+    ...             raise RuntimeError("failed half way")
+    ...     except RuntimeError:
+    ...         pass
+    ...     print(path.read_text())
+    old
+    """
+    if mode not in ("w", "wb"):
+        raise ValueError(f"atomic_open: mode must be 'w' or 'wb', got {mode!r}")
+    target = Path(path)
+    fd, tmp = _create_temp(target)
+    try:
+        if mode == "wb":
+            f: IO[Any] = os.fdopen(fd, "wb")
+        else:
+            f = os.fdopen(fd, "w", encoding=encoding, newline=newline)
+        with f:
+            yield f
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise
+    _fsync_directory(target.parent)
+
+
+def atomic_write_text(path: str | os.PathLike[str], text: str, *, encoding: str = "utf-8") -> None:
+    """Write *text* to *path* atomically (UTF-8, ``\\n`` line ends by default).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file; its directory must exist.
+    text : str
+        The whole new content.
+    encoding : str
+        Text encoding.
+    """
+    with atomic_open(path, "w", encoding=encoding) as f:
+        f.write(text)
+
+
+def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
+    """Write *data* to *path* atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination file; its directory must exist.
+    data : bytes
+        The whole new content.
+    """
+    with atomic_open(path, "wb", encoding=None, newline=None) as f:
+        f.write(data)
