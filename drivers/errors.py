@@ -1,0 +1,300 @@
+"""The exception tree of :mod:`drivers`.
+
+Every error raised by the bus, the port and the streamer derives from :class:`DriverError`
+and also from the built-in that fits, so callers can catch either::
+
+    DriverError
+    ├── BusError (ConnectionError)          anything that went wrong talking to servos
+    │   ├── PortError                       the serial port cannot be opened / was lost
+    │   ├── BusTimeout (TimeoutError)       servos that did not answer (``.ids``)
+    │   ├── CorruptPacket                   a status packet failed its CRC or framing
+    │   ├── UnexpectedStatus                a status came from an ID nobody asked
+    │   ├── StatusError                     a servo answered with an error number
+    │   ├── ChainMismatch                   connect: missing IDs / wrong models
+    │   ├── HardwareFault                   servo hardware error (overload, ...)
+    │   └── WatchdogTripped                 the servo's Bus Watchdog stopped it
+    └── StreamRefused (ValueError)          a trajectory the streamer will not play
+        SetpointOutOfRange (ValueError)     a goal outside the joint limits reached the bus
+
+Messages name the servo IDs and joints and say what to check next.
+
+Examples
+--------
+>>> err = BusTimeout((3, 4), joints=("elbow", "wrist_pitch"), operation="sync read")
+>>> isinstance(err, TimeoutError), isinstance(err, ConnectionError), err.ids
+(True, True, (3, 4))
+>>> print(err)
+sync read: no status from ID 3 (elbow), ID 4 (wrist_pitch); check power, cabling and baud rate
+>>> decode_hardware_error(0b100100)
+('overheating', 'overload')
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
+
+__all__ = [
+    "HARDWARE_ERROR_BITS",
+    "STATUS_ERROR_NAMES",
+    "BusError",
+    "BusTimeout",
+    "ChainMismatch",
+    "CorruptPacket",
+    "DriverError",
+    "HardwareFault",
+    "PortError",
+    "SetpointOutOfRange",
+    "StatusError",
+    "StreamRefused",
+    "UnexpectedStatus",
+    "WatchdogTripped",
+    "decode_hardware_error",
+]
+
+#: Bits of the X-series Hardware Error Status register (address 70) and their names.
+HARDWARE_ERROR_BITS: Mapping[int, str] = MappingProxyType(
+    {
+        0: "input voltage",
+        1: "motor hall sensor",
+        2: "overheating",
+        3: "motor encoder",
+        4: "electrical shock",
+        5: "overload",
+    }
+)
+
+#: Protocol 2.0 status error numbers (bits 0-6 of the status ERR byte).
+STATUS_ERROR_NAMES: Mapping[int, str] = MappingProxyType(
+    {
+        1: "result fail",
+        2: "instruction error",
+        3: "CRC error",
+        4: "data range error",
+        5: "data length error",
+        6: "data limit error",
+        7: "access error",
+    }
+)
+
+
+def decode_hardware_error(bits: int) -> tuple[str, ...]:
+    """Names of the bits set in a Hardware Error Status value.
+
+    Parameters
+    ----------
+    bits : int
+        Register value (0-255).
+
+    Returns
+    -------
+    tuple of str
+        One name per set bit, lowest bit first; unknown bits as ``"bit N"``.
+    """
+    return tuple(HARDWARE_ERROR_BITS.get(b, f"bit {b}") for b in range(8) if (int(bits) >> b) & 1)
+
+
+def _label(servo_id: int, joint: str | None) -> str:
+    return f"ID {servo_id} ({joint})" if joint else f"ID {servo_id}"
+
+
+def _labels(ids: Sequence[int], joints: Sequence[str | None] | None) -> str:
+    names: Sequence[str | None] = joints if joints is not None else [None] * len(ids)
+    return ", ".join(_label(i, j) for i, j in zip(ids, names, strict=True))
+
+
+class DriverError(Exception):
+    """Base of every error raised by :mod:`drivers`."""
+
+
+class BusError(DriverError, ConnectionError):
+    """Something went wrong talking to the servos.
+
+    Attributes
+    ----------
+    ids : tuple of int
+        Servo IDs concerned (may be empty).
+    """
+
+    def __init__(self, message: str, ids: Sequence[int] = ()) -> None:
+        super().__init__(message)
+        self.ids: tuple[int, ...] = tuple(int(i) for i in ids)
+
+
+class PortError(BusError):
+    """The serial port cannot be opened, configured, or was lost mid-run.
+
+    Attributes
+    ----------
+    port : str
+        The device path (or a description of the transport).
+    """
+
+    def __init__(self, port: str, reason: str, *, hint: str | None = None) -> None:
+        if hint is None:
+            hint = (
+                "check that the adapter is plugged in, that you may open it "
+                "(Linux: the 'dialout' group), and that the baud rate is supported"
+            )
+        super().__init__(f"port {port}: {reason}; {hint}")
+        self.port = port
+
+
+class BusTimeout(BusError, TimeoutError):
+    """Servos did not answer in time.
+
+    Parameters
+    ----------
+    ids : sequence of int
+        IDs whose status packet did not arrive.
+    joints : sequence of str, optional
+        Joint names for ``ids``, same order.
+    operation : str
+        What was being done ("ping", "sync read", ...).
+    """
+
+    def __init__(
+        self,
+        ids: Sequence[int],
+        *,
+        joints: Sequence[str | None] | None = None,
+        operation: str = "read",
+    ) -> None:
+        super().__init__(
+            f"{operation}: no status from {_labels(ids, joints)}; "
+            "check power, cabling and baud rate",
+            ids,
+        )
+        self.operation = operation
+
+
+class CorruptPacket(BusError):
+    """A status packet failed its CRC, length or framing checks (data discarded)."""
+
+
+class UnexpectedStatus(BusError):
+    """A status packet came from an ID other than the one expected (data discarded).
+
+    Attributes
+    ----------
+    expected, received : int
+        The ID asked for and the ID in the status packet.
+    """
+
+    def __init__(self, expected: int, received: int, *, operation: str = "read") -> None:
+        super().__init__(
+            f"{operation}: expected a status from ID {expected}, got one from ID {received}; "
+            "two servos may share an ID, or a reply arrived late",
+            (expected, received),
+        )
+        self.expected = expected
+        self.received = received
+
+
+class StatusError(BusError):
+    """A servo answered with a Protocol 2.0 error number (not a hardware alert).
+
+    Attributes
+    ----------
+    servo_id : int
+    code : int
+        Error number (1-7), see :data:`STATUS_ERROR_NAMES`.
+    """
+
+    def __init__(
+        self, servo_id: int, code: int, *, joint: str | None = None, operation: str = "write"
+    ) -> None:
+        name = STATUS_ERROR_NAMES.get(code, f"error {code}")
+        super().__init__(f"{operation}: {_label(servo_id, joint)} answered '{name}'", (servo_id,))
+        self.servo_id = servo_id
+        self.code = code
+
+
+class ChainMismatch(BusError):
+    """The servos on the bus do not match the config.
+
+    Attributes
+    ----------
+    missing : tuple of int
+        Configured IDs that did not answer a ping.
+    wrong_models : tuple of (int, str, str)
+        ``(id, expected model, found model)`` for each servo of the wrong model.
+    """
+
+    def __init__(
+        self,
+        missing: Sequence[int],
+        wrong_models: Sequence[tuple[int, str, str]],
+        *,
+        joints: Mapping[int, str] | None = None,
+        port: str = "the bus",
+    ) -> None:
+        names = joints or {}
+        parts = []
+        if missing:
+            parts.append("missing " + ", ".join(_label(i, names.get(i)) for i in missing))
+        if wrong_models:
+            parts.append(
+                "wrong model "
+                + ", ".join(
+                    f"{_label(i, names.get(i))} is {found}, config says {exp}"
+                    for i, exp, found in wrong_models
+                )
+            )
+        super().__init__(
+            f"servos on {port} do not match the config: {'; '.join(parts)}; "
+            "run `hermite scan` to see what answers (ID, model, baud rate)",
+            tuple(missing) + tuple(i for i, _, _ in wrong_models),
+        )
+        self.missing = tuple(missing)
+        self.wrong_models = tuple(wrong_models)
+
+
+class HardwareFault(BusError):
+    """Servos reported a hardware error (Alert bit, Hardware Error Status register).
+
+    Attributes
+    ----------
+    faults : Mapping[str, tuple of str]
+        Joint name -> decoded fault names, e.g. ``{"elbow": ("overload",)}``.
+    """
+
+    def __init__(self, faults: Sequence[tuple[int, str, int]]) -> None:
+        """``faults`` holds ``(servo id, joint name, Hardware Error Status bits)``."""
+        decoded = [(i, j, decode_hardware_error(bits)) for i, j, bits in faults]
+        desc = "; ".join(f"{_label(i, j)}: {', '.join(n) or 'unknown'}" for i, j, n in decoded)
+        super().__init__(
+            f"hardware error on {desc}; remove the cause, then reboot the servo to clear it",
+            [i for i, _, _ in decoded],
+        )
+        self.faults: Mapping[str, tuple[str, ...]] = MappingProxyType({j: n for _, j, n in decoded})
+        self.bits: Mapping[str, int] = MappingProxyType({j: int(b) for _, j, b in faults})
+
+
+class WatchdogTripped(BusError):
+    """The Bus Watchdog of these servos expired: they stopped and refuse goal writes."""
+
+    def __init__(self, ids: Sequence[int], *, joints: Sequence[str | None] | None = None) -> None:
+        super().__init__(
+            f"Bus Watchdog tripped on {_labels(ids, joints)}: the host stopped sending; "
+            "the servos stopped and hold until the watchdog is cleared",
+            ids,
+        )
+
+
+class StreamRefused(DriverError, ValueError):
+    """The streamer refuses to play a trajectory (limits, start position, joints).
+
+    Attributes
+    ----------
+    report : object or None
+        The ``trajectory.LimitReport`` when the refusal comes from ``check()``.
+    """
+
+    def __init__(self, message: str, *, report: object | None = None) -> None:
+        super().__init__(message)
+        self.report = report
+
+
+class SetpointOutOfRange(DriverError, ValueError):
+    """A goal position outside the joint's limits was handed to the bus (not sent)."""

@@ -1,0 +1,230 @@
+"""A ``dynamixel_sdk.PortHandler`` that waits instead of spinning.
+
+The stock handler (dynamixel-sdk 4.1.0) opens the port with ``timeout=0`` and the SDK's
+``rxPacket`` loops on ``readPort()``, burning a full core while it waits for a reply; its
+packet timeout adds a hard-coded ``2 × 16 ms`` latency allowance; it reads the wall clock
+(``time.time``), which an NTP step can move; and it refuses any baud rate outside a fixed
+list (1.5 M, 4.5 M, ...). :class:`SerialPortHandler` fixes all four and stays a drop-in
+``PortHandler`` for every SDK call:
+
+- ``readPort(n)`` blocks on the file descriptor (``poll``) until ``n`` bytes arrived or the
+  packet deadline passed. Semantics are those of the SDK loop (which keeps reading until
+  the length is there or the timeout fires), without the spinning.
+- ``getCurrentTime`` is :func:`time.monotonic` in milliseconds.
+- ``setPacketTimeout(n) = n · t_byte + 2 · latency_ms + margin_ms``; ``latency_ms`` defaults
+  to the USB adapter's ``latency_timer`` (Linux sysfs) when it can be read, else 1 ms.
+- ``setBaudRate`` accepts any positive rate; pyserial sets non-standard rates through
+  ``BOTHER``/``termios2`` on Linux. A rate the adapter refuses raises :class:`PortError`
+  from :meth:`SerialPortHandler.open`.
+
+Examples
+--------
+>>> port = SerialPortHandler("/dev/ttyUSB-does-not-exist", latency_ms=1.0)
+>>> port.getCFlagBaud(4_500_000)   # the stock handler answers -1
+4500000
+>>> try:
+...     port.open(1_000_000)
+... except PortError as err:
+...     print(str(err).split(";")[0])
+port /dev/ttyUSB-does-not-exist: cannot open it (No such file or directory)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import os
+import select
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import serial
+from dynamixel_sdk import PortHandler
+
+from drivers.errors import PortError
+
+__all__ = ["SerialPortHandler", "adapter_latency_ms"]
+
+
+def adapter_latency_ms(port_name: str) -> float | None:
+    """The USB-serial adapter's latency timer in ms (Linux sysfs), or None if unknown.
+
+    FTDI adapters hold received bytes for up to this long before a USB transfer (16 ms by
+    default, 1 ms after ``echo 1 > .../latency_timer``).
+    """
+    try:
+        name = Path(os.path.realpath(port_name)).name
+        text = Path(f"/sys/bus/usb-serial/devices/{name}/latency_timer").read_text()
+        return float(text.strip())
+    except (OSError, ValueError):
+        return None
+
+
+class SerialPortHandler(PortHandler):
+    """Drop-in ``dynamixel_sdk.PortHandler`` with fd waits, a monotonic clock and any baud.
+
+    Parameters
+    ----------
+    port_name : str
+        Device path, e.g. ``/dev/ttyUSB0`` or a pty slave from ``hermite sim serve``.
+    latency_ms : float, optional
+        Allowance (ms) for the adapter/host latency, counted twice per packet timeout
+        (the SDK hard-codes 16). Default: the adapter's sysfs ``latency_timer`` or 1 ms.
+    margin_ms : float
+        Constant added to every packet timeout (the SDK uses 2 ms).
+    exclusive : bool
+        Lock the device so a second program cannot open it concurrently (POSIX).
+    """
+
+    def __init__(
+        self,
+        port_name: str,
+        *,
+        latency_ms: float | None = None,
+        margin_ms: float = 2.0,
+        exclusive: bool = True,
+    ) -> None:
+        super().__init__(port_name)
+        self.ser: Any = None
+        self.is_open: bool = False
+        if latency_ms is None:
+            latency_ms = adapter_latency_ms(port_name)
+        self.latency_ms = 1.0 if latency_ms is None else float(latency_ms)
+        if not (self.latency_ms >= 0.0 and margin_ms >= 0.0):
+            raise ValueError(
+                f"latency_ms and margin_ms must be >= 0, got {latency_ms!r}, {margin_ms!r}"
+            )
+        self.margin_ms = float(margin_ms)
+        self.exclusive = bool(exclusive)
+        self._poller: select.poll | None = None
+
+    # -- opening -----------------------------------------------------------------------
+    def open(self, baudrate: int | None = None) -> None:
+        """Open the port at ``baudrate`` (default: the current one), raising on failure.
+
+        Raises
+        ------
+        PortError
+            Naming the port and what to check (permissions, adapter, baud rate).
+        """
+        rate = self.baudrate if baudrate is None else int(baudrate)
+        if rate <= 0:
+            raise PortError(self.port_name, f"baud rate must be positive, got {rate}")
+        try:
+            ok = self.setBaudRate(rate)
+        except (OSError, ValueError) as exc:  # serial.SerialException is an OSError
+            raise self._open_error(exc, rate) from exc
+        if not ok:
+            raise PortError(self.port_name, f"cannot set {rate} baud")
+
+    def _open_error(self, exc: Exception, rate: int) -> PortError:
+        code = getattr(exc, "errno", None)
+        if code is None and exc.args and isinstance(exc.args[0], int):
+            code = exc.args[0]
+        if code == errno.ENOENT:
+            return PortError(self.port_name, "cannot open it (No such file or directory)")
+        if code in (errno.EACCES, errno.EPERM):
+            return PortError(
+                self.port_name,
+                "permission denied",
+                hint="add your user to the 'dialout' group (Linux) or check the device mode",
+            )
+        if code in (errno.EBUSY, errno.EAGAIN, errno.EWOULDBLOCK) or "lock" in str(exc):
+            return PortError(
+                self.port_name,
+                "it is in use by another program",
+                hint="close the other program (another hermite, a terminal, ModemManager)",
+            )
+        if code == errno.EINVAL or isinstance(exc, ValueError):
+            return PortError(
+                self.port_name,
+                f"the adapter refused {rate} baud ({exc})",
+                hint="pick a rate that both the adapter and the servos support",
+            )
+        return PortError(self.port_name, f"cannot open it ({exc})")
+
+    def setBaudRate(self, baudrate: int) -> bool:
+        """Set any positive baud rate (reopens or reconfigures the port)."""
+        baudrate = int(baudrate)
+        if baudrate <= 0:
+            return False
+        self.baudrate = baudrate
+        if self.is_open and self.ser is not None:
+            self.ser.baudrate = baudrate
+            self.tx_time_per_byte = (1000.0 / baudrate) * 10.0
+            return True
+        return bool(self.setupPort(baudrate))
+
+    def getCFlagBaud(self, baudrate: int) -> int:
+        """Accept every positive rate; the adapter itself decides when opening."""
+        return int(baudrate) if int(baudrate) > 0 else -1
+
+    def setupPort(self, cflag_baud: int) -> bool:
+        """Open the serial device (raw, non-blocking) at ``self.baudrate``."""
+        if self.is_open:
+            self.closePort()
+        kwargs: dict[str, object] = {}
+        if self.exclusive and os.name == "posix":
+            kwargs["exclusive"] = True
+        self.ser = serial.Serial(
+            port=self.port_name,
+            baudrate=self.baudrate,
+            bytesize=serial.EIGHTBITS,
+            timeout=0,
+            **kwargs,
+        )
+        self.is_open = True
+        if sys.platform.startswith("linux"):
+            # ASYNC_LOW_LATENCY: ask the driver to hand bytes over at once (not on a pty)
+            with contextlib.suppress(OSError, ValueError, AttributeError):
+                self.ser.set_low_latency_mode(True)
+        self.ser.reset_input_buffer()
+        self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
+        self._poller = None
+        if hasattr(select, "poll") and os.name == "posix":
+            poller = select.poll()
+            poller.register(self.ser.fileno(), select.POLLIN | select.POLLERR | select.POLLHUP)
+            self._poller = poller
+        return True
+
+    def closePort(self) -> None:
+        """Close the device (safe to call twice)."""
+        if self.ser is not None:
+            self.ser.close()
+        self.is_open = False
+        self._poller = None
+
+    # -- timing ------------------------------------------------------------------------
+    def getCurrentTime(self) -> float:
+        """Monotonic time in ms."""
+        return time.monotonic() * 1000.0
+
+    def setPacketTimeout(self, packet_length: int) -> None:
+        """Deadline for a reply of ``packet_length`` bytes: wire time + latency allowance."""
+        self.packet_start_time = self.getCurrentTime()
+        self.packet_timeout = (
+            self.tx_time_per_byte * packet_length + 2.0 * self.latency_ms + self.margin_ms
+        )
+
+    # -- reading -----------------------------------------------------------------------
+    def readPort(self, length: int) -> bytes:
+        """Read up to ``length`` bytes, waiting on the fd until they arrive or time runs out.
+
+        Returns early with fewer bytes only when the packet deadline has passed.
+        """
+        ser = self.ser
+        poller = self._poller
+        if poller is None:  # no poll(): fall back to the SDK's non-blocking read
+            return bytes(ser.read(length))
+        data = bytearray()
+        while True:
+            data += ser.read(length - len(data))
+            if len(data) >= length:
+                return bytes(data)
+            remaining = self.packet_start_time + self.packet_timeout - self.getCurrentTime()
+            if remaining <= 0.0:
+                return bytes(data)
+            if not poller.poll(max(remaining, 0.05)):
+                return bytes(data)
