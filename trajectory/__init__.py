@@ -1,0 +1,58 @@
+"""hermite-motion trajectories: cubic Hermite joint motion that provably respects joint limits.
+
+Public API (see each object's docstring):
+
+- :class:`CubicHermite`, the one trajectory type, and :class:`Motion`, the sampling protocol
+  every consumer types its input as; :class:`Sampler` / :class:`HermiteSampler` for per-tick
+  streaming.
+- :func:`tangents`: knot velocities ("monotone", "catmull-rom", "c2", "zero").
+- :class:`JointLimits`, :func:`check` → :class:`LimitReport` of :class:`LimitEntry` per joint
+  and :class:`Quantity`.
+- :func:`plan`: waypoints + limits → a trajectory that passes :func:`check`.
+- Errors in :mod:`trajectory.errors`.
+
+Examples
+--------
+>>> import trajectory as tj
+>>> limits = tj.JointLimits([[-3, 3], [-3, 3]], velocity=2.0, acceleration=5.0)
+>>> traj = tj.plan([[0, 0], [1, -1], [2, 0]], limits)
+>>> tj.check(traj, limits).ok
+True
+"""
+
+from __future__ import annotations
+
+from trajectory.errors import Infeasible, InvalidInput, LimitViolation, TrajectoryError
+from trajectory.hermite import CubicHermite, HermiteSampler, Motion, Sampler
+from trajectory.limits import (
+    JointLimits,
+    LimitEntry,
+    LimitReport,
+    Quantity,
+    SegmentExtrema,
+    check,
+    segment_extrema,
+)
+from trajectory.planning import plan
+from trajectory.tangents import TANGENT_METHODS, tangents
+
+__all__ = [
+    "TANGENT_METHODS",
+    "CubicHermite",
+    "HermiteSampler",
+    "Infeasible",
+    "InvalidInput",
+    "JointLimits",
+    "LimitEntry",
+    "LimitReport",
+    "LimitViolation",
+    "Motion",
+    "Quantity",
+    "Sampler",
+    "SegmentExtrema",
+    "TrajectoryError",
+    "check",
+    "plan",
+    "segment_extrema",
+    "tangents",
+]

@@ -1,0 +1,105 @@
+"""The exception tree of :mod:`trajectory`.
+
+Every error raised on purpose by the package derives from :class:`TrajectoryError` and also
+from the built-in exception that fits, so callers may catch either:
+
+- :class:`InvalidInput` (also a :class:`ValueError`): an argument breaks a documented rule
+  (NaN, wrong shape, times not increasing, limits not positive, ...). The message names the
+  argument (and the index, joint or key) and the rule broken.
+- :class:`LimitViolation` (also a :class:`ValueError`): a trajectory exceeds a joint limit
+  where the caller asked for strictness. Attributes ``joint``, ``quantity``, ``time``,
+  ``ratio``.
+- :class:`Infeasible` (also a :class:`RuntimeError`): no trajectory satisfying the request was
+  found. Attributes ``status`` (solver or planner status string) and ``binding`` (the
+  constraints that bind, as readable strings).
+
+Examples
+--------
+>>> err = LimitViolation("too fast", joint="elbow", quantity="velocity", time=1.5, ratio=1.2)
+>>> isinstance(err, ValueError), err.joint, err.ratio
+(True, 'elbow', 1.2)
+>>> try:
+...     raise InvalidInput("times[2] = 0.5 must be >= times[1] = 1.0")
+... except ValueError as caught:
+...     print(caught)
+times[2] = 0.5 must be >= times[1] = 1.0
+"""
+
+from __future__ import annotations
+
+__all__ = ["Infeasible", "InvalidInput", "LimitViolation", "TrajectoryError"]
+
+
+class TrajectoryError(Exception):
+    """Base class of every error raised on purpose by :mod:`trajectory`."""
+
+
+class InvalidInput(TrajectoryError, ValueError):
+    """An argument breaks a documented rule; the message names the argument and the rule."""
+
+
+class LimitViolation(TrajectoryError, ValueError):
+    """A trajectory exceeds a joint limit.
+
+    Parameters
+    ----------
+    message : str
+        Human-readable description (names joint, quantity, time and ratio).
+    joint : str
+        Name of the joint that violates.
+    quantity : str
+        ``"position"``, ``"velocity"``, ``"acceleration"`` or ``"jerk"`` (a
+        :class:`trajectory.Quantity` is a ``str`` and may be passed directly).
+    time : float
+        Time of the worst violation, seconds.
+    ratio : float
+        Worst value divided by its limit (> 1 means violated; for position, the fraction of
+        the allowed range's half-width used, measured from its centre).
+    """
+
+    def __init__(
+        self, message: str, *, joint: str, quantity: str, time: float, ratio: float
+    ) -> None:
+        super().__init__(message)
+        self.joint = joint
+        self.quantity = quantity
+        self.time = float(time)
+        self.ratio = float(ratio)
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (
+            _rebuild_limit_violation,
+            (str(self), self.joint, self.quantity, self.time, self.ratio),
+        )
+
+
+class Infeasible(TrajectoryError, RuntimeError):
+    """No trajectory satisfying the request exists or was found.
+
+    Parameters
+    ----------
+    message : str
+        Human-readable description.
+    status : str
+        Planner or solver status (e.g. ``"max_iterations"``, ``"Infeasible_Problem_Detected"``).
+    binding : tuple of str, optional
+        Readable descriptions of the constraints that bind (e.g. ``"j2 velocity at t=1.20"``).
+    """
+
+    def __init__(self, message: str, *, status: str, binding: tuple[str, ...] = ()) -> None:
+        super().__init__(message)
+        self.status = status
+        self.binding = tuple(binding)
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (_rebuild_infeasible, (str(self), self.status, self.binding))
+
+
+def _rebuild_limit_violation(
+    message: str, joint: str, quantity: str, time: float, ratio: float
+) -> LimitViolation:
+    return LimitViolation(message, joint=joint, quantity=quantity, time=time, ratio=ratio)
+
+
+def _rebuild_infeasible(message: str, status: str, binding: tuple[str, ...]) -> Infeasible:
+    return Infeasible(message, status=status, binding=binding)

@@ -1,0 +1,323 @@
+"""plan(): waypoints + joint limits → a cubic Hermite trajectory that passes :func:`check`.
+
+Without times
+-------------
+1. Initial guess, per segment the largest over joints of the times that the velocity,
+   acceleration (and jerk) limits need for its displacement ``D`` on a rest-to-rest cubic
+   scaled by how much of it a through-going segment uses:
+   ``max(D / v_max, sqrt(D / a_max), cbrt(D / j_max))`` times calibration factors. This is
+   deliberately a little optimistic; the next steps only ever stretch.
+2. Repeat: tangents for the current times, :func:`~trajectory.limits.segment_extrema`, and
+   stretch only the violating segments by their needed factor
+   ``max(r_v, sqrt(r_a), cbrt(r_j))`` (a global time scaling by ``s`` divides velocity by
+   ``s``, acceleration by ``s²`` and jerk by ``s³``), at least by ``1 + 1e-6``.
+3. Termination is guaranteed, not hoped for. Step 2 runs at most ``_LOCAL_ITERATIONS``
+   times. If that did not make every ratio ≤ 1, all segments are scaled by the largest needed
+   factor. For every tangent method the knot velocities are homogeneous of degree −1 in a
+   global time scaling when the boundary velocities are zero (slopes scale 1/s, and each
+   method is linear or degree-1 homogeneous in the slopes), so one global scaling by ``s``
+   scales every velocity ratio by exactly 1/s, acceleration 1/s², jerk 1/s³, and the path is
+   unchanged: the result passes (a few repeats absorb floating-point rounding). With non-zero
+   boundary velocities (which do not scale) the global step is repeated, at least ×1.5 each
+   time: the acceleration ratios fall like 1/s, jerk 1/s², and velocity tends to a profile
+   bounded by the boundary speeds; if that still fails after ``_GLOBAL_ITERATIONS``
+   :class:`~trajectory.errors.Infeasible` is raised (e.g. a boundary speed at its limit).
+
+Position limits
+---------------
+Waypoints outside the position limits are :class:`~trajectory.errors.InvalidInput`.
+``"monotone"`` (and ``"zero"``) segments stay within the hull of their waypoints, hence within
+the limits; ``"catmull-rom"`` and ``"c2"`` may overshoot. Time scaling does not change the
+path of a global scaling, so instead the knots of every segment that leaves the position
+limits switch to monotone (Fritsch–Carlson) tangents — the segment then stays in its hull —
+and the planning repeats; the set of switched knots only grows, so this ends after at most
+``K`` rounds. (The switched knots lose the C2 property.) A boundary velocity that drives the
+first or last segment out of the position range cannot be fixed by time and raises
+:class:`~trajectory.errors.Infeasible`.
+
+Repeated waypoints
+------------------
+Without times, a waypoint repeated consecutively gets a zero-length segment (it is merged:
+the motion does not stop there). To stop at a waypoint use ``tangents="zero"`` or give times.
+
+With times
+----------
+The times are kept as given; the trajectory is built with the chosen tangents (or the given
+velocities) and checked; ``strict=True`` raises :class:`~trajectory.errors.LimitViolation` for
+the worst violation.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from trajectory._validate import float_array, joint_names_or_default, joint_vector
+from trajectory.errors import Infeasible, InvalidInput, LimitViolation
+from trajectory.hermite import CubicHermite
+from trajectory.limits import JointLimits, check, segment_extrema
+from trajectory.tangents import TANGENT_METHODS
+from trajectory.tangents import tangents as compute_tangents
+
+__all__ = ["plan"]
+
+FloatArray = NDArray[np.float64]
+
+_LOCAL_ITERATIONS = 200
+_GLOBAL_ITERATIONS = 60
+_MIN_STRETCH = 1.0 + 1e-6
+# Target ratio below 1 so that rounding never lands a planned trajectory above its limits.
+_TARGET = 1.0 - 1e-12
+
+
+def plan(
+    positions: ArrayLike,
+    limits: JointLimits,
+    *,
+    times: ArrayLike | None = None,
+    velocities: ArrayLike | None = None,
+    tangents: str = "monotone",
+    start_velocity: ArrayLike = 0.0,
+    end_velocity: ArrayLike = 0.0,
+    strict: bool = False,
+    joint_names: Sequence[str] | None = None,
+) -> CubicHermite:
+    """Cubic Hermite trajectory through ``positions`` within ``limits``.
+
+    Parameters
+    ----------
+    positions : array_like, shape (K, J)
+        Waypoints, rad, within the position limits. ``K >= 2``.
+    limits : JointLimits
+        Joint limits (``J`` joints).
+    times : array_like, shape (K,), optional
+        Knot times, s. Without them, ``plan`` chooses segment durations so that
+        :func:`~trajectory.check` passes, starting at t = 0 (see the module notes).
+    velocities : array_like, shape (K, J), optional
+        Knot velocities, rad/s, used as given instead of ``tangents``. Only with ``times``
+        (without times, velocities that do not scale with time cannot be planned reliably).
+    tangents : {"monotone", "catmull-rom", "c2", "zero"}
+        Tangent method (see :func:`trajectory.tangents`).
+    start_velocity, end_velocity : float or array_like, shape (J,)
+        Boundary velocities, rad/s, within the velocity limits.
+    strict : bool
+        With ``times``: raise :class:`~trajectory.errors.LimitViolation` if the result violates
+        a limit. (Without times the result always passes.)
+    joint_names : sequence of str, optional
+        Names for the trajectory; default the limits' names, else ``("j0", ...)``.
+
+    Returns
+    -------
+    CubicHermite
+
+    Raises
+    ------
+    InvalidInput
+        Bad shapes or values, waypoints or boundary velocities outside the limits, unknown
+        tangent method, names that disagree with the limits.
+    LimitViolation
+        ``strict=True`` with given times and a violated limit.
+    Infeasible
+        Non-zero boundary velocities that no segment duration can accommodate.
+
+    Examples
+    --------
+    >>> from trajectory.limits import JointLimits, check
+    >>> limits = JointLimits([[-2, 2]], velocity=1.0, acceleration=2.0)
+    >>> traj = plan([[0.0], [1.0]], limits)
+    >>> round(traj.duration, 4), check(traj, limits).ok
+    (1.7321, True)
+    >>> plan([[0.0], [1.0]], limits, times=[0, 0.5], strict=True)
+    Traceback (most recent call last):
+    ...
+    trajectory.errors.LimitViolation: j0 acceleration ... exceeds its limit ...
+    """
+    if not isinstance(limits, JointLimits):
+        raise InvalidInput(f"limits must be a JointLimits, got {type(limits).__name__}")
+    if not isinstance(tangents, str) or tangents not in TANGENT_METHODS:
+        raise InvalidInput(f"tangents must be one of {list(TANGENT_METHODS)}, got {tangents!r}")
+    p = float_array(positions, "positions", ndim=2)
+    if p.shape[0] < 2:
+        raise InvalidInput(f"positions must have at least 2 waypoints, got {p.shape[0]}")
+    n_j = p.shape[1]
+    if n_j != limits.n_joints:
+        raise InvalidInput(
+            f"positions has {n_j} joint columns but limits has {limits.n_joints} joints"
+        )
+    names = _names(joint_names, limits, n_j)
+    _within_position_limits(p, limits, names)
+    v_start = joint_vector(start_velocity, "start_velocity", n_j)
+    v_end = joint_vector(end_velocity, "end_velocity", n_j)
+    for label, vel in (("start_velocity", v_start), ("end_velocity", v_end)):
+        bad = np.flatnonzero(np.abs(vel) > limits.velocity)
+        if bad.size:
+            j = int(bad[0])
+            raise InvalidInput(
+                f"{label}[{j}] (joint {names[j]!r}) = {float(vel[j])} exceeds its velocity limit "
+                f"{float(limits.velocity[j])} rad/s"
+            )
+
+    if times is not None:
+        t = float_array(times, "times", shape=(p.shape[0],))
+        if velocities is not None:
+            v = float_array(velocities, "velocities", shape=p.shape)
+            _boundary_agrees(v, v_start, v_end, start_velocity, end_velocity)
+        else:
+            v = compute_tangents(t, p, tangents, v_start, v_end)
+        traj = CubicHermite(t, p, v, joint_names=names)
+        if strict:
+            report = check(traj, limits)
+            if not report.ok:
+                w = report.violations[0]
+                raise LimitViolation(
+                    f"{w.joint} {w.quantity.value} {w.value:+.6g} {w.quantity.unit} at "
+                    f"t={w.time:.6g} s exceeds its limit {w.limit:.6g} (ratio {w.ratio:.6g}); "
+                    "give longer times, or plan without times",
+                    joint=w.joint,
+                    quantity=w.quantity.value,
+                    time=w.time,
+                    ratio=w.ratio,
+                )
+        return traj
+    if velocities is not None:
+        raise InvalidInput(
+            "velocities can only be given together with times (plan chooses times only for "
+            "tangents it computes)"
+        )
+    return _plan_times(p, limits, tangents, v_start, v_end, names)
+
+
+def _names(joint_names: Sequence[str] | None, limits: JointLimits, n_j: int) -> tuple[str, ...]:
+    if joint_names is None:
+        return joint_names_or_default(limits.joint_names, n_j)
+    names = joint_names_or_default(joint_names, n_j)
+    if limits.joint_names is not None and names != limits.joint_names:
+        raise InvalidInput(f"joint_names {names} differ from the limits' {limits.joint_names}")
+    return names
+
+
+def _within_position_limits(p: FloatArray, limits: JointLimits, names: tuple[str, ...]) -> None:
+    outside = (p < limits.lower) | (p > limits.upper)
+    if outside.any():
+        k, j = (int(x) for x in np.argwhere(outside)[0])
+        raise InvalidInput(
+            f"positions[{k}][{j}] (joint {names[j]!r}) = {float(p[k, j])} is outside its position "
+            f"limits [{float(limits.lower[j])}, {float(limits.upper[j])}]"
+        )
+
+
+def _boundary_agrees(
+    v: FloatArray,
+    v_start: FloatArray,
+    v_end: FloatArray,
+    start_velocity: ArrayLike,
+    end_velocity: ArrayLike,
+) -> None:
+    given_start = np.any(np.asarray(start_velocity) != 0)
+    given_end = np.any(np.asarray(end_velocity) != 0)
+    if given_start and not np.array_equal(v[0], v_start):
+        raise InvalidInput("start_velocity disagrees with velocities[0]; give only one")
+    if given_end and not np.array_equal(v[-1], v_end):
+        raise InvalidInput("end_velocity disagrees with velocities[-1]; give only one")
+
+
+def _initial_durations(p: FloatArray, limits: JointLimits) -> FloatArray:
+    dist = np.abs(np.diff(p, axis=0))  # (S, J)
+    need = np.maximum(dist / limits.velocity, np.sqrt(dist / limits.acceleration))
+    if limits.jerk is not None:
+        need = np.maximum(need, np.cbrt(dist / limits.jerk))
+    return need.max(axis=1)
+
+
+def _plan_times(
+    p: FloatArray,
+    limits: JointLimits,
+    method: str,
+    v_start: FloatArray,
+    v_end: FloatArray,
+    names: tuple[str, ...],
+) -> CubicHermite:
+    n_k = p.shape[0]
+    h = _initial_durations(p, limits)
+    monotone_knots = np.zeros(n_k, dtype=bool)
+    for _ in range(n_k + 1):
+        traj, h = _fit_durations(p, limits, method, v_start, v_end, names, h, monotone_knots)
+        ext = segment_extrema(traj, limits)
+        leave = (ext.position > 1.0 + 1e-12).any(axis=1)
+        if not leave.any():
+            return traj
+        seg = np.flatnonzero(leave)
+        newly = np.zeros(n_k, dtype=bool)
+        newly[seg] = True
+        newly[seg + 1] = True
+        newly[0] = newly[-1] = False  # boundary velocities are fixed
+        if not (newly & ~monotone_knots).any():
+            break
+        monotone_knots |= newly
+    w = int(np.argmax(ext.position.max(axis=1)))
+    j = int(np.argmax(ext.position[w]))
+    raise Infeasible(
+        f"segment {w} of joint {names[j]!r} leaves the position limits because of the "
+        "boundary velocity; reduce start_velocity/end_velocity or move the first/last waypoint",
+        status="position_limit",
+        binding=(f"{names[j]} position on segment {w}",),
+    )
+
+
+def _velocities(
+    t: FloatArray,
+    p: FloatArray,
+    method: str,
+    v_start: FloatArray,
+    v_end: FloatArray,
+    monotone_knots: FloatArray,
+) -> FloatArray:
+    v = compute_tangents(t, p, method, v_start, v_end)
+    if monotone_knots.any() and method != "monotone":
+        v = np.where(monotone_knots[:, None], compute_tangents(t, p, "monotone", v_start, v_end), v)
+    return v
+
+
+def _fit_durations(
+    p: FloatArray,
+    limits: JointLimits,
+    method: str,
+    v_start: FloatArray,
+    v_end: FloatArray,
+    names: tuple[str, ...],
+    h: FloatArray,
+    monotone_knots: FloatArray,
+) -> tuple[CubicHermite, FloatArray]:
+    h = h.copy()
+
+    def build(durations: FloatArray) -> CubicHermite:
+        t = np.concatenate(([0.0], np.cumsum(durations)))
+        v = _velocities(t, p, method, v_start, v_end, monotone_knots)
+        return CubicHermite(t, p, v, joint_names=names)
+
+    traj = build(h)
+    for _ in range(_LOCAL_ITERATIONS):
+        need = segment_extrema(traj, limits).needed_stretch()
+        violating = need > _TARGET
+        if not violating.any():
+            return traj, h
+        h = np.where(violating, h * np.maximum(need / _TARGET, _MIN_STRETCH), h)
+        traj = build(h)
+    # Fallback: global scaling (exact for zero boundary velocities; see module notes).
+    for _ in range(_GLOBAL_ITERATIONS):
+        need = segment_extrema(traj, limits).needed_stretch()
+        worst = float(need.max())
+        if worst <= _TARGET:
+            return traj, h
+        h = h * max(worst / _TARGET, 1.5 if (v_start.any() or v_end.any()) else _MIN_STRETCH)
+        traj = build(h)
+    need = segment_extrema(traj, limits).needed_stretch()
+    k = int(np.argmax(need))
+    raise Infeasible(
+        f"no segment durations satisfy the limits (segment {k} still needs ×{need[k]:.6g}); "
+        "the boundary velocities are probably too close to the velocity limits",
+        status="max_iterations",
+        binding=(f"segment {k}",),
+    )
