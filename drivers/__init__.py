@@ -1,15 +1,74 @@
 """Hardware I/O: Dynamixel control tables, the bus driver and the streamer.
 
-Public API (D extends this with the bus, the streamer and the errors).
+Public API:
+
+- :class:`ServoBus` (the protocol the streamer talks to), :class:`JointState`,
+  :class:`ServoInfo`.
+- :class:`DynamixelBus` (dynamixel-sdk, Protocol 2.0) and :func:`scan_bus`;
+  :class:`SerialPortHandler`, the ``PortHandler`` that waits on the fd instead of spinning.
+- :class:`Streamer`, :class:`StreamResult`, :class:`StopReason`, :class:`CycleInfo`.
+- :class:`UnitConverter`, :class:`JointUnits` (rad ↔ ticks, velocity, current).
+- Errors: :class:`DriverError`, :class:`BusError` and its family, :class:`StreamRefused`.
+- Clocks: :class:`Clock`, :class:`MonotonicClock`.
+- Control-table data: :data:`MODELS`, :class:`ControlItem`, :class:`ServoModel`,
+  :func:`model_by_number`.
 """
 
 from __future__ import annotations
 
+from drivers.bus import JointState, ServoBus, ServoInfo
+from drivers.clock import Clock, MonotonicClock
 from drivers.control_table import MODELS, ControlItem, ServoModel, model_by_number
+from drivers.dynamixel import DynamixelBus, scan_bus
+from drivers.errors import (
+    BusError,
+    BusTimeout,
+    ChainMismatch,
+    CorruptPacket,
+    DriverError,
+    HardwareFault,
+    PortError,
+    SetpointOutOfRange,
+    StatusError,
+    StreamRefused,
+    UnexpectedStatus,
+    WatchdogTripped,
+    decode_hardware_error,
+)
+from drivers.port import SerialPortHandler
+from drivers.streamer import CycleInfo, StopReason, Streamer, StreamResult
+from drivers.units import JointUnits, UnitConverter
 
 __all__ = [
     "MODELS",
+    "BusError",
+    "BusTimeout",
+    "ChainMismatch",
+    "Clock",
     "ControlItem",
+    "CorruptPacket",
+    "CycleInfo",
+    "DriverError",
+    "DynamixelBus",
+    "HardwareFault",
+    "JointState",
+    "JointUnits",
+    "MonotonicClock",
+    "PortError",
+    "SerialPortHandler",
+    "ServoBus",
+    "ServoInfo",
     "ServoModel",
+    "SetpointOutOfRange",
+    "StatusError",
+    "StopReason",
+    "StreamRefused",
+    "StreamResult",
+    "Streamer",
+    "UnexpectedStatus",
+    "UnitConverter",
+    "WatchdogTripped",
+    "decode_hardware_error",
     "model_by_number",
+    "scan_bus",
 ]

@@ -1,0 +1,890 @@
+"""Play a trajectory on a :class:`~drivers.bus.ServoBus` at a fixed rate, safely.
+
+The loop, once per period on absolute deadlines of the injected clock::
+
+    sleep_until(deadline) → sample the reference one period ahead → clamp (position limits,
+    per-cycle step from the velocity limit) → write → read back (retried within the
+    cycle budget) → tolerances / faults → log row (flushed) → deadline += period
+
+Before the first cycle the trajectory is checked against the limits (refused with the
+report), and its first point must match the measured position within ``start_tolerance``
+(or, with ``approach=True``, a move from the current position is planned and prepended).
+
+Stops follow the ROS ``joint_trajectory_controller`` vocabulary: path tolerance while
+moving, goal tolerance within the goal-time tolerance at the end. Faults (reads failing for
+longer than ``failure_window``, a hardware error, Ctrl-C, :meth:`Streamer.stop`) trigger a
+*controlled stop*: the commanded motion decelerates along its current direction within the
+acceleration limits and then holds; a faulted servo gets its torque switched off. A lost
+port or a tripped Bus Watchdog end the run at once (the servos have already stopped or
+cannot be reached). One bad packet never ends the run.
+
+:meth:`Streamer.replace` splices a new trajectory in at the next cycle with continuous
+position and velocity (a cubic blend from the commanded state onto the new trajectory).
+
+The CSV log gets one row per cycle, written and flushed as the run goes (append-only), so
+it is complete up to the last cycle even when the run aborts or the process dies; its last
+row carries the stop reason.
+
+Examples
+--------
+With any bus (here a tiny perfect one) and a virtual clock:
+
+>>> import numpy as np
+>>> from trajectory import CubicHermite, JointLimits
+>>> from drivers.bus import JointState
+>>> class Clock:
+...     t = 0.0
+...     def now(self): return self.t
+...     def sleep_until(self, d): self.t = max(self.t, d)
+>>> class PerfectBus:
+...     joint_names = ("a",)
+...     limits = JointLimits([[-1.0, 1.0]], 2.0, 10.0, joint_names=("a",))
+...     def __init__(self, clock): self.clock, self.q = clock, np.zeros(1)
+...     def write_positions(self, q): self.q = np.array(q, dtype=float)
+...     def read_state(self):
+...         return JointState(self.clock.t, self.q.copy(), np.zeros(1), np.zeros(1), (0,))
+...     def set_torque(self, enable, joints=None): pass
+...     def hold(self): pass
+>>> clock = Clock()
+>>> traj = CubicHermite([0.0, 1.0], [[0.0], [0.5]], [[0.0], [0.0]], joint_names=("a",))
+>>> result = Streamer(PerfectBus(clock), clock, rate=50).run(traj)
+>>> result.reason.value, result.ok, result.cycles > 50
+('completed', True, True)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import enum
+import math
+import os
+import signal
+import threading
+import time
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import FrameType
+from typing import IO, TYPE_CHECKING, Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from drivers.bus import JointState, ServoBus
+from drivers.clock import Clock, MonotonicClock
+from drivers.errors import (
+    BusError,
+    PortError,
+    StreamRefused,
+    WatchdogTripped,
+    decode_hardware_error,
+)
+from drivers.progress import ProgressBar
+
+if TYPE_CHECKING:
+    from trajectory import JointLimits, Motion, Sampler
+
+__all__ = ["CycleInfo", "StopReason", "StreamResult", "Streamer"]
+
+FloatArray = NDArray[np.float64]
+
+
+class StopReason(str, enum.Enum):
+    """Why a run ended."""
+
+    COMPLETED = "completed"
+    PATH_TOLERANCE = "path_tolerance"
+    GOAL_TOLERANCE = "goal_tolerance"
+    COMMUNICATION = "communication"
+    HARDWARE_FAULT = "hardware_fault"
+    WATCHDOG = "watchdog"
+    PORT_LOST = "port_lost"
+    INTERRUPTED = "interrupted"
+    STOP_REQUESTED = "stop_requested"
+
+
+@dataclass(frozen=True)
+class CycleInfo:
+    """What one cycle did (passed to the ``on_cycle`` callback).
+
+    Attributes
+    ----------
+    index : int
+    time : float
+        Timeline time, s (0 = first cycle).
+    command : ndarray (J,)
+        Goal sent this cycle (rad), for ``time + period``.
+    reference : ndarray (J,)
+        Reference at ``time`` (rad).
+    state : JointState or None
+        Read-back, None when every attempt failed.
+    stopping : bool
+        A controlled stop is in progress.
+    """
+
+    index: int
+    time: float
+    command: FloatArray
+    reference: FloatArray
+    state: JointState | None
+    stopping: bool
+
+
+@dataclass(frozen=True)
+class StreamResult:
+    """The outcome of :meth:`Streamer.run`.
+
+    Attributes
+    ----------
+    reason : StopReason
+    message : str
+        Human-readable detail (names joints / servo IDs).
+    joint_names : tuple of str
+    cycles : int
+        Cycles run (= rows in the log).
+    duration : float
+        Timeline time of the last cycle, s.
+    rms_error, max_error : ndarray (J,)
+        Tracking error |reference − measured| while playing, rad.
+    path_margin : ndarray (J,) or None
+        Smallest ``path_tolerance − |error|`` while playing (negative = violated).
+    final_error : ndarray (J,)
+        |goal − measured| at the last good read, rad.
+    period_p50, period_p99, period_max : float
+        Absolute period error |actual − nominal| percentiles, s.
+    missed_deadlines : int
+        Cycles skipped because the loop woke up later than one period.
+    overruns : int
+        Cycles whose work did not finish before the next deadline.
+    retries : int
+        Extra read attempts.
+    read_failures : int
+        Failed read attempts (retried or not).
+    cpu_time : float
+        Process CPU seconds spent in the loop.
+    log_path : Path or None
+    """
+
+    reason: StopReason
+    message: str
+    joint_names: tuple[str, ...]
+    cycles: int
+    duration: float
+    rms_error: FloatArray
+    max_error: FloatArray
+    path_margin: FloatArray | None
+    final_error: FloatArray
+    period_p50: float
+    period_p99: float
+    period_max: float
+    missed_deadlines: int
+    overruns: int
+    retries: int
+    read_failures: int
+    cpu_time: float
+    rate: float
+    log_path: Path | None = None
+    periods: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
+
+    @property
+    def ok(self) -> bool:
+        """True when the run completed within every tolerance."""
+        return self.reason is StopReason.COMPLETED
+
+    def summary(self) -> str:
+        """A short table: stop reason, timing, and per-joint tracking errors."""
+        lines = [
+            f"stop: {self.reason.value}" + (f" ({self.message})" if self.message else ""),
+            f"cycles {self.cycles} at {self.rate:g} Hz over {self.duration:.3f} s; "
+            f"period error p50 {self.period_p50 * 1e3:.3f} ms, p99 {self.period_p99 * 1e3:.3f}"
+            f" ms, max {self.period_max * 1e3:.3f} ms; missed deadlines {self.missed_deadlines}"
+            f", overruns {self.overruns}; read retries {self.retries}, failures "
+            f"{self.read_failures}",
+            f"{'joint':<14}{'rms err':>10}{'max err':>10}{'margin':>10}{'final':>10}  (rad)",
+        ]
+        for k, name in enumerate(self.joint_names):
+            margin = "-" if self.path_margin is None else f"{self.path_margin[k]:10.4f}"
+            lines.append(
+                f"{name:<14}{self.rms_error[k]:10.4f}{self.max_error[k]:10.4f}"
+                f"{margin:>10}{self.final_error[k]:10.4f}"
+            )
+        return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------- timeline
+class _Piece:
+    """A motion played on ``[begin, end]`` of the timeline, local time = t − shift."""
+
+    def __init__(self, motion: Motion, begin: float, end: float, shift: float) -> None:
+        self.motion = motion
+        self.begin = begin
+        self.end = end
+        self.shift = shift
+        self._samplers: dict[str, Sampler] = {}
+
+    def state(self, t: float, channel: str) -> tuple[FloatArray, FloatArray]:
+        s = self._samplers.get(channel)
+        if s is None:
+            s = self._samplers[channel] = self.motion.sampler()
+        tl = min(max(t, self.begin), self.end) - self.shift
+        p, v, _a = s.state(tl)
+        return np.asarray(p, dtype=float), np.asarray(v, dtype=float)
+
+
+class _Timeline:
+    """Pieces back to back; after the last one, its end state holds."""
+
+    def __init__(self) -> None:
+        self.pieces: list[_Piece] = []
+
+    def append(self, motion: Motion, begin: float) -> None:
+        end = begin + float(motion.duration)
+        self.pieces.append(_Piece(motion, begin, end, begin - float(motion.start_time)))
+
+    def splice(self, at: float) -> None:
+        """Drop everything after ``at`` (pieces starting later are removed, one is cut)."""
+        self.pieces = [p for p in self.pieces if p.begin < at] or self.pieces[:1]
+        last = self.pieces[-1]
+        last.end = min(last.end, at)
+
+    @property
+    def end(self) -> float:
+        return self.pieces[-1].end
+
+    def state(self, t: float, channel: str) -> tuple[FloatArray, FloatArray]:
+        for piece in self.pieces:
+            if t <= piece.end:
+                return piece.state(t, channel)
+        return self.pieces[-1].state(t, channel)
+
+
+def _as_joint_array(value: float | ArrayLike | None, n: int, name: str) -> FloatArray | None:
+    if value is None:
+        return None
+    arr = np.broadcast_to(np.asarray(value, dtype=float), (n,)).copy()
+    if np.any(arr[~np.isnan(arr)] <= 0):
+        raise StreamRefused(f"{name} must be positive (rad) or NaN to disable, got {arr}")
+    return arr
+
+
+# ------------------------------------------------------------------------- streamer
+class Streamer:
+    """Fixed-rate trajectory playback on a servo bus.
+
+    Parameters
+    ----------
+    bus : ServoBus
+        Opened (configured, torque on) bus.
+    clock : Clock, optional
+        Same clock the bus uses (the simulated chain's clock in tests); default
+        :class:`~drivers.clock.MonotonicClock`.
+    rate : float
+        Cycles per second (default 100).
+    limits : trajectory.JointLimits, optional
+        Default ``bus.limits``.
+    path_tolerance, goal_tolerance : float or array_like (J,), optional
+        rad; NaN entries disable a joint. Path tolerance default None (off); goal
+        tolerance default 0.05 rad.
+    goal_time_tolerance : float
+        Seconds after the trajectory's end within which the goal tolerance must be met.
+    start_tolerance : float
+        Largest |measured − first point| (rad) accepted at the start.
+    approach : bool
+        When the start is off by more than ``start_tolerance``, plan and prepend a move
+        from the measured position instead of refusing.
+    failure_window : float
+        Reads failing continuously for this long (s) trigger a controlled stop.
+    on_fault : {"torque_off", "hold"}
+        What a servo reporting a hardware error gets.
+    log : path, optional
+        CSV log file (one row per cycle, flushed as it goes).
+    progress : bool, optional
+        Progress bar on stderr; default only when stderr is a terminal.
+    precheck : bool
+        Refuse trajectories that violate the limits (default True; the per-cycle clamp
+        applies either way).
+    handle_sigint : bool
+        Turn Ctrl-C into a controlled stop (when running in the main thread).
+    """
+
+    def __init__(
+        self,
+        bus: ServoBus,
+        clock: Clock | None = None,
+        *,
+        rate: float = 100.0,
+        limits: JointLimits | None = None,
+        path_tolerance: float | ArrayLike | None = None,
+        goal_tolerance: float | ArrayLike | None = 0.05,
+        goal_time_tolerance: float = 1.0,
+        start_tolerance: float = 0.05,
+        approach: bool = False,
+        failure_window: float = 0.05,
+        on_fault: Literal["torque_off", "hold"] = "torque_off",
+        log: str | os.PathLike[str] | None = None,
+        progress: bool | None = None,
+        precheck: bool = True,
+        handle_sigint: bool = True,
+    ) -> None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise StreamRefused(f"rate must be a positive number of Hz, got {rate!r}")
+        if not failure_window > 0:
+            raise StreamRefused(f"failure_window must be > 0 s, got {failure_window!r}")
+        if on_fault not in ("torque_off", "hold"):
+            raise StreamRefused(f"on_fault must be 'torque_off' or 'hold', got {on_fault!r}")
+        self.bus = bus
+        self.clock: Clock = clock if clock is not None else MonotonicClock()
+        self.rate = float(rate)
+        self.period = 1.0 / self.rate
+        self.limits = limits if limits is not None else bus.limits
+        self.joint_names = tuple(bus.joint_names)
+        n = len(self.joint_names)
+        if self.limits.n_joints != n:
+            raise StreamRefused(f"limits have {self.limits.n_joints} joints, the bus has {n}")
+        self.path_tolerance = _as_joint_array(path_tolerance, n, "path_tolerance")
+        self.goal_tolerance = _as_joint_array(goal_tolerance, n, "goal_tolerance")
+        self.goal_time_tolerance = float(goal_time_tolerance)
+        self.start_tolerance = float(start_tolerance)
+        self.approach = approach
+        self.failure_window = float(failure_window)
+        self.on_fault = on_fault
+        self.log_path = Path(log) if log is not None else None
+        self.progress = progress
+        self.precheck = precheck
+        self.handle_sigint = handle_sigint
+        self._lock = threading.Lock()
+        self._pending: Motion | None = None
+        self._stop_requested: StopReason | None = None
+        self.splices: list[tuple[float, float]] = []  # (time, blend duration)
+        self._read_cost = 0.0
+
+    # ------------------------------------------------------------------ public control
+    def replace(self, motion: Motion) -> None:
+        """Splice ``motion`` in at the next cycle (thread-safe).
+
+        The new trajectory is played from the next cycle on, its local time starting at
+        its ``start_time``; a cubic blend joins the commanded position and velocity to it
+        so neither jumps. It is checked against the limits first.
+
+        Raises
+        ------
+        StreamRefused
+            Joint names differ or it violates the limits.
+        """
+        self._validate(motion)
+        with self._lock:
+            self._pending = motion
+
+    def stop(self) -> None:
+        """Request a controlled stop (thread-safe)."""
+        with self._lock:
+            self._stop_requested = StopReason.STOP_REQUESTED
+
+    # ------------------------------------------------------------------ checks
+    def _validate(self, motion: Motion) -> None:
+        names = tuple(motion.joint_names)
+        n = len(self.joint_names)
+        default = tuple(f"j{k}" for k in range(n))
+        if names != self.joint_names and not (names == default and motion.n_joints == n):
+            if sorted(names) == sorted(self.joint_names):
+                raise StreamRefused(
+                    f"trajectory joints {names} are in a different order from the bus's "
+                    f"{self.joint_names}; reorder the trajectory"
+                )
+            raise StreamRefused(
+                f"trajectory joints {names} do not match the bus's {self.joint_names}"
+            )
+        if not self.precheck:
+            return
+        from trajectory import check
+
+        lim = self.limits
+        if hasattr(motion, "coefficients") and hasattr(motion, "times"):
+            if names != self.joint_names and lim.joint_names is not None:
+                from trajectory import JointLimits
+
+                lim = JointLimits(lim.position, lim.velocity, lim.acceleration, lim.jerk)
+            report = check(motion, lim)  # type: ignore[arg-type]
+            if not report.ok:
+                raise StreamRefused(
+                    "trajectory violates the joint limits; refusing to stream it:\n"
+                    f"{report.table()}",
+                    report=report,
+                )
+            return
+        self._sampled_check(motion)
+
+    def _sampled_check(self, motion: Motion) -> None:
+        """Dense sampled check for Motions that are not cubic Hermite splines."""
+        lim = self.limits
+        t = np.linspace(motion.start_time, motion.end_time, max(int(motion.duration * 1000), 2))
+        checks = (
+            ("position", motion.position(t), None),
+            ("velocity", motion.velocity(t), lim.velocity),
+            ("acceleration", motion.acceleration(t), lim.acceleration),
+        )
+        for quantity, values, bound in checks:
+            if bound is None:
+                bad = (values < lim.lower - 1e-9) | (values > lim.upper + 1e-9)
+            else:
+                bad = np.abs(values) > bound * (1 + 1e-6)
+            if bad.any():
+                i, k = np.argwhere(bad)[0]
+                raise StreamRefused(
+                    f"trajectory violates the {quantity} limit of joint "
+                    f"{self.joint_names[k]!r} at t = {t[i]:.3f} s; refusing to stream it"
+                )
+
+    # ------------------------------------------------------------------ helpers
+    def _read(self, budget_end: float, stats: dict[str, int]) -> tuple[JointState | None, str]:
+        """Read with retries while the cycle budget allows; (state, last error text)."""
+        last = ""
+        while True:
+            start = self.clock.now()
+            try:
+                state = self.bus.read_state()
+            except PortError:
+                raise
+            except WatchdogTripped:
+                raise
+            except BusError as exc:
+                stats["read_failures"] += 1
+                last = str(exc)
+                cost = self.clock.now() - start
+                if self.clock.now() + max(cost, self._read_cost) < budget_end:
+                    stats["retries"] += 1
+                    continue
+                return None, last
+            self._read_cost = 0.8 * self._read_cost + 0.2 * (self.clock.now() - start)
+            return state, ""
+
+    def _stop_profile(
+        self, t_now: float, p: FloatArray, v: FloatArray
+    ) -> tuple[Callable[[float], FloatArray], float]:
+        """Deceleration from (p, v) at t_now along v, within the acceleration limits."""
+        a_max = np.asarray(self.limits.acceleration, dtype=float)
+        lower = np.asarray(self.limits.lower, dtype=float)
+        upper = np.asarray(self.limits.upper, dtype=float)
+        t_joint = np.abs(v) / a_max
+        t_stop = float(t_joint.max()) if t_joint.size else 0.0
+        if t_stop <= 0.0:
+            return (lambda t: p.copy()), t_now
+        # common stop time: every joint slows proportionally, the direction is kept
+        decel_t = np.full_like(v, t_stop)
+        stop_at = p + 0.5 * v * decel_t
+        # a joint that would overrun its limit that way stops as hard as allowed instead
+        over = (stop_at > upper) | (stop_at < lower)
+        decel_t[over] = t_joint[over]
+        decel = np.where(decel_t > 0, v / np.where(decel_t > 0, decel_t, 1.0), 0.0)
+
+        def profile(t: float) -> FloatArray:
+            tau = np.minimum(max(t - t_now, 0.0), decel_t)
+            out: FloatArray = p + v * tau - 0.5 * decel * tau * tau
+            return out
+
+        return profile, t_now + t_stop
+
+    @contextlib.contextmanager
+    def _sigint(self) -> Iterator[None]:
+        if not self.handle_sigint or threading.current_thread() is not threading.main_thread():
+            yield
+            return
+        previous = signal.getsignal(signal.SIGINT)
+
+        def handler(signum: int, frame: FrameType | None) -> None:
+            with self._lock:
+                if self._stop_requested is StopReason.INTERRUPTED:
+                    signal.signal(signal.SIGINT, previous)
+                    raise KeyboardInterrupt
+                self._stop_requested = StopReason.INTERRUPTED
+
+        signal.signal(signal.SIGINT, handler)
+        try:
+            yield
+        finally:
+            signal.signal(signal.SIGINT, previous)
+
+    # ------------------------------------------------------------------ run
+    def run(
+        self,
+        motion: Motion,
+        *,
+        on_cycle: Callable[[CycleInfo], None] | None = None,
+    ) -> StreamResult:
+        """Play ``motion``; return how it went (never raises for run-time faults).
+
+        Raises
+        ------
+        StreamRefused
+            Before moving: limits violated, joints mismatched, start too far (without
+            ``approach``).
+        BusError
+            When the initial read fails (nothing moved).
+        """
+        self._validate(motion)
+        with self._lock:
+            self._pending = None
+            self._stop_requested = None
+        self._read_cost = 0.0
+        state0 = self._initial_state()
+        n = len(self.joint_names)
+        timeline = _Timeline()
+        start = np.asarray(motion.position(motion.start_time), dtype=float)
+        dev = np.abs(state0.position - start)
+        begin = 0.0
+        if np.any(dev > self.start_tolerance):
+            worst = int(np.argmax(dev))
+            if not self.approach:
+                raise StreamRefused(
+                    f"the trajectory starts {dev[worst]:.3f} rad away from the measured "
+                    f"position of joint {self.joint_names[worst]!r} (tolerance "
+                    f"{self.start_tolerance} rad); move there first or pass approach=True "
+                    "(`hermite stream --approach`)"
+                )
+            from trajectory import plan
+
+            approach_move = plan(
+                np.vstack([np.clip(state0.position, self.limits.lower, self.limits.upper), start]),
+                self.limits,
+                joint_names=self.joint_names,
+            )
+            timeline.append(approach_move, 0.0)
+            begin = float(approach_move.duration)
+        timeline.append(motion, begin)
+        goal = np.asarray(motion.position(motion.end_time), dtype=float)
+        return self._loop(timeline, goal, state0, n, on_cycle)
+
+    def _initial_state(self) -> JointState:
+        last: BusError | None = None
+        for _ in range(5):
+            try:
+                return self.bus.read_state()
+            except PortError:
+                raise
+            except BusError as exc:
+                last = exc
+        assert last is not None
+        raise last
+
+    def _loop(
+        self,
+        timeline: _Timeline,
+        goal: FloatArray,
+        state0: JointState,
+        n: int,
+        on_cycle: Callable[[CycleInfo], None] | None,
+    ) -> StreamResult:
+        period = self.period
+        lower = np.asarray(self.limits.lower, dtype=float)
+        upper = np.asarray(self.limits.upper, dtype=float)
+        step_max = np.asarray(self.limits.velocity, dtype=float) * period
+        last_cmd = np.clip(state0.position, lower, upper)
+        prev_cmd = last_cmd.copy()
+        stats = {"retries": 0, "read_failures": 0}
+        sq_err = np.zeros(n)
+        max_err = np.zeros(n)
+        n_err = 0
+        margin = None if self.path_tolerance is None else np.full(n, np.inf)
+        final_err = np.abs(goal - state0.position)
+        reason: StopReason | None = None
+        message = ""
+        stopping = False
+        stop_fn: Callable[[float], FloatArray] | None = None
+        stop_end = 0.0
+        periods: list[float] = []
+        missed = 0
+        overruns = 0
+        cycles = 0
+        worst = 0.0
+        faulted: set[int] = set()
+        bar = ProgressBar(timeline.end, enabled=self.progress)
+        log_file, writer = self._open_log(n)
+        cpu0 = time.process_time()
+        t0 = self.clock.now()
+        deadline = t0
+        last_good = t0
+        prev_wake: float | None = None
+        t = 0.0
+
+        last_cmd_time = 0.0  # timeline time the last command was meant for
+
+        def begin_stop(why: StopReason, text: str) -> None:
+            nonlocal stopping, stop_fn, stop_end, reason, message
+            if stopping:
+                return
+            stopping = True
+            reason, message = why, text
+            v = (last_cmd - prev_cmd) / period
+            stop_fn, stop_end = self._stop_profile(last_cmd_time, last_cmd.copy(), v)
+
+        try:
+            with self._sigint():
+                while True:
+                    self.clock.sleep_until(deadline)
+                    wake = self.clock.now()
+                    late = wake - deadline
+                    if late >= period:
+                        skip = int(late // period)
+                        missed += skip
+                        deadline += skip * period
+                    if prev_wake is not None:
+                        periods.append(wake - prev_wake)
+                    prev_wake = wake
+                    t = deadline - t0
+                    flags: list[str] = []
+                    with self._lock:
+                        pending, self._pending = self._pending, None
+                        requested = self._stop_requested
+                    if requested is not None and not stopping:
+                        text = (
+                            "stop requested"
+                            if requested is StopReason.STOP_REQUESTED
+                            else "interrupted (Ctrl-C)"
+                        )
+                        begin_stop(requested, text)
+                    if pending is not None and not stopping:
+                        blend = self._splice(timeline, pending, t, last_cmd, prev_cmd)
+                        self.splices.append((t, blend))
+                        goal = np.asarray(pending.position(pending.end_time), dtype=float)
+                        bar.duration = max(timeline.end, 1e-9)
+                        flags.append("splice")
+                    # ---- command: one period ahead
+                    if stopping and stop_fn is not None:
+                        target = stop_fn(t + period)
+                        flags.append("stopping")
+                    else:
+                        target, _ = timeline.state(t + period, "cmd")
+                    cmd = np.clip(target, lower, upper)
+                    cmd = np.clip(cmd, last_cmd - step_max, last_cmd + step_max)
+                    cmd = np.clip(cmd, lower, upper)
+                    if not np.allclose(cmd, target, rtol=0.0, atol=1e-9):
+                        flags.append("clamped")
+                    state: JointState | None = None
+                    try:
+                        self.bus.write_positions(cmd)
+                        prev_cmd, last_cmd = last_cmd, cmd
+                        last_cmd_time = t + period
+                        state, err_text = self._read(deadline + period * 0.9, stats)
+                    except WatchdogTripped as exc:
+                        reason, message = StopReason.WATCHDOG, str(exc)
+                        flags.append("watchdog")
+                        with contextlib.suppress(BusError):
+                            self.bus.hold()
+                        self._row(writer, log_file, cycles, t, cmd, None, None, flags, reason)
+                        cycles += 1
+                        break
+                    except PortError as exc:
+                        reason, message = StopReason.PORT_LOST, str(exc)
+                        flags.append("port_lost")
+                        self._row(writer, log_file, cycles, t, cmd, None, None, flags, reason)
+                        cycles += 1
+                        break
+                    except BusError as exc:  # a write failed (rare): count it like a read
+                        state, err_text = None, str(exc)
+                    ref, _ = timeline.state(t, "ref")
+                    if stopping:
+                        ref = last_cmd
+                    now = self.clock.now()
+                    if state is None:
+                        flags.append("read_failed")
+                        if now - last_good >= self.failure_window and not stopping:
+                            begin_stop(
+                                StopReason.COMMUNICATION,
+                                f"no complete read-back for {now - last_good:.3f} s: {err_text}",
+                            )
+                    else:
+                        last_good = now
+                        err = ref - state.position
+                        abs_err = np.abs(err)
+                        final_err = np.abs(goal - state.position)
+                        if not stopping:
+                            sq_err += err * err
+                            max_err = np.maximum(max_err, abs_err)
+                            n_err += 1
+                            worst = max(worst, float(abs_err.max()))
+                            if margin is not None and self.path_tolerance is not None:
+                                tol = self.path_tolerance
+                                live = ~np.isnan(tol)
+                                margin[live] = np.minimum(margin[live], tol[live] - abs_err[live])
+                                bad = live & (abs_err > np.where(live, tol, np.inf))
+                                if bad.any() and t <= timeline.end:
+                                    k = int(np.flatnonzero(bad)[0])
+                                    begin_stop(
+                                        StopReason.PATH_TOLERANCE,
+                                        f"joint {self.joint_names[k]!r} is {abs_err[k]:.4f} rad "
+                                        f"off its path at t = {t:.3f} s (path tolerance "
+                                        f"{tol[k]} rad)",
+                                    )
+                        new_faults = [k for k in state.faulted if k not in faulted]
+                        if new_faults:
+                            faulted.update(new_faults)
+                            desc = "; ".join(
+                                f"{self.joint_names[k]}: "
+                                + ", ".join(decode_hardware_error(state.hardware_error[k]))
+                                for k in new_faults
+                            )
+                            flags.append("hardware_error")
+                            if self.on_fault == "torque_off":
+                                with contextlib.suppress(BusError):
+                                    self.bus.set_torque(False, new_faults)
+                            begin_stop(StopReason.HARDWARE_FAULT, f"hardware error on {desc}")
+                    # ---- end conditions
+                    done = False
+                    if stopping:
+                        if last_cmd_time >= stop_end:
+                            done = True
+                    elif t >= timeline.end and state is not None:
+                        gtol = self.goal_tolerance
+                        within = (
+                            True
+                            if gtol is None
+                            else bool(np.all(np.isnan(gtol) | (final_err <= np.nan_to_num(gtol))))
+                        )
+                        if within:
+                            reason, done = StopReason.COMPLETED, True
+                        elif t - timeline.end > self.goal_time_tolerance:
+                            slack = final_err - (0.0 if gtol is None else np.nan_to_num(gtol))
+                            k = int(np.argmax(np.nan_to_num(slack)))
+                            reason, done = StopReason.GOAL_TOLERANCE, True
+                            message = (
+                                f"joint {self.joint_names[k]!r} is {final_err[k]:.4f} rad from "
+                                f"its goal {self.goal_time_tolerance} s after the end "
+                                f"(goal tolerance {gtol[k] if gtol is not None else '-'} rad)"
+                            )
+                    if done:
+                        flags.append("done")
+                    self._row(
+                        writer,
+                        log_file,
+                        cycles,
+                        t,
+                        cmd,
+                        ref,
+                        state,
+                        flags,
+                        reason if done else None,
+                    )
+                    cycles += 1
+                    bar.update(t, worst)
+                    if on_cycle is not None:
+                        on_cycle(CycleInfo(cycles - 1, t, cmd, ref, state, stopping))
+                    if done:
+                        break
+                    if self.clock.now() > deadline + period:
+                        overruns += 1
+                    deadline += period
+        finally:
+            bar.close()
+            if log_file is not None:
+                log_file.close()
+        cpu = time.process_time() - cpu0
+        per = np.asarray(periods, dtype=float)
+        perr = np.abs(per - period) if per.size else np.zeros(1)
+        rms = np.sqrt(sq_err / max(n_err, 1))
+        assert reason is not None
+        return StreamResult(
+            reason=reason,
+            message=message,
+            joint_names=self.joint_names,
+            cycles=cycles,
+            duration=t,
+            rms_error=rms,
+            max_error=max_err,
+            path_margin=None if margin is None else np.where(np.isinf(margin), np.nan, margin),
+            final_error=final_err,
+            period_p50=float(np.percentile(perr, 50)),
+            period_p99=float(np.percentile(perr, 99)),
+            period_max=float(perr.max()),
+            missed_deadlines=missed,
+            overruns=overruns,
+            retries=stats["retries"],
+            read_failures=stats["read_failures"],
+            cpu_time=cpu,
+            rate=self.rate,
+            log_path=self.log_path,
+            periods=per,
+        )
+
+    # ------------------------------------------------------------------ splice
+    def _splice(
+        self,
+        timeline: _Timeline,
+        new: Motion,
+        t: float,
+        last_cmd: FloatArray,
+        prev_cmd: FloatArray,
+    ) -> float:
+        """Cut the timeline at ``t`` and continue with a blend onto ``new``; blend length."""
+        from trajectory import CubicHermite, JointLimits, check
+
+        p_c = last_cmd.copy()
+        v_c = (last_cmd - prev_cmd) / self.period
+        lim = JointLimits(self.limits.position, self.limits.velocity, self.limits.acceleration)
+        duration = float(new.duration)
+        blend = 0.0
+        hermite: CubicHermite | None = None
+        for tb in (0.1, 0.2, 0.3, 0.5, 0.75, 1.0, 1.5, 2.0, 3.0, 5.0):
+            tau = min(tb, duration)
+            p_n = np.asarray(new.position(new.start_time + tau), dtype=float)
+            v_n = np.asarray(new.velocity(new.start_time + tau), dtype=float)
+            candidate = CubicHermite([t, t + tb], np.vstack([p_c, p_n]), np.vstack([v_c, v_n]))
+            hermite, blend = candidate, tb
+            if check(candidate, lim).ok:
+                break
+        assert hermite is not None
+        timeline.splice(t)
+        timeline.pieces.append(_Piece(hermite, t, t + blend, 0.0))
+        tau = min(blend, duration)
+        if tau < duration:
+            timeline.pieces.append(
+                _Piece(new, t + blend, t + blend + duration - tau, t + blend - tau - new.start_time)
+            )
+        return blend
+
+    # ------------------------------------------------------------------ log
+    def _open_log(self, n: int) -> tuple[IO[str] | None, Any]:
+        if self.log_path is None:
+            return None, None
+        f = open(self.log_path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        writer = csv.writer(f)
+        header = ["cycle", "time", "clock", "flags", "stop"]
+        for prefix in ("cmd", "ref", "meas", "vel", "err"):
+            header += [f"{name}:{prefix}" for name in self.joint_names]
+        writer.writerow(header)
+        f.flush()
+        return f, writer
+
+    def _row(
+        self,
+        writer: Any,
+        f: IO[str] | None,
+        cycle: int,
+        t: float,
+        cmd: FloatArray,
+        ref: FloatArray | None,
+        state: JointState | None,
+        flags: Sequence[str],
+        reason: StopReason | None,
+    ) -> None:
+        if writer is None or f is None:
+            return
+        n = len(self.joint_names)
+        blank = [""] * n
+
+        def fmt(a: FloatArray | None) -> list[str]:
+            return blank if a is None else [f"{x:.6f}" for x in a]
+
+        meas = state.position if state is not None else None
+        err = None if (state is None or ref is None) else ref - state.position
+        row = [
+            str(cycle),
+            f"{t:.6f}",
+            f"{self.clock.now():.6f}",
+            ";".join(flags),
+            reason.value if reason is not None else "",
+        ]
+        row += fmt(cmd) + fmt(ref) + fmt(meas)
+        row += fmt(state.velocity if state is not None else None) + fmt(err)
+        writer.writerow(row)
+        f.flush()
