@@ -1,0 +1,85 @@
+"""``hermite check``: prove (or refute) that a trajectory file respects a robot's limits."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from trajectory.cli import HelpFormatter, add_config_argument
+
+__all__ = ["register", "run"]
+
+_DESCRIPTION = """\
+Check the trajectory in TRAJ.json (ROS JointTrajectory shape, as 'hermite plan' writes it)
+against the position, velocity, acceleration and jerk limits of CONFIG, and print the limit
+report: per joint and quantity, the worst ratio to the limit (1 = at the limit) and when it
+occurs. The check is exact: each cubic segment's extrema are computed, not sampled.
+
+The trajectory's joints are matched to the config's joints by name; a missing or unknown
+joint is an error.
+"""
+
+_EPILOG = """\
+examples:
+  hermite plan configs/moves/wave.csv --config configs/arm6.toml -o wave.json
+  hermite check wave.json --config configs/arm6.toml
+  hermite check wave.json -c configs/arm6.toml --quiet && echo within limits
+
+exit status: 0 every limit holds, 1 a limit is violated, 2 bad input.
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``check`` subcommand to *subparsers*."""
+    parser = subparsers.add_parser(
+        "check",
+        help="check a trajectory file against the joint limits (exit 1 if violated)",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("trajectory", type=Path, metavar="TRAJ.json", help="trajectory file")
+    add_config_argument(parser)
+    parser.add_argument(
+        "-q",
+        "--quiet",
+        action="store_true",
+        help="print only the verdict line, not the table",
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the limit report; 0 when every limit holds, 1 when one is violated."""
+    from trajectory.config import load_config
+    from trajectory.limits import check
+    from trajectory.trajectory_json import read_trajectory, reorder_joints
+
+    config = load_config(args.config)
+    traj = reorder_joints(
+        read_trajectory(args.trajectory),
+        config.joint_names,
+        what=str(args.trajectory),
+        against=str(args.config),
+    )
+    report = check(traj, config.limits)
+    if not args.quiet:
+        print(
+            f"{args.trajectory}: {traj.n_joints} joints, {traj.n_segments} segments, "
+            f"{traj.duration:.3f} s, against {args.config} ({config.name})"
+        )
+        print(report.table())
+    if report.ok:
+        worst = report.worst()
+        print(
+            f"OK: within every limit (worst: {worst.joint} {worst.quantity.value} at "
+            f"{worst.ratio:.3f} of its limit)"
+        )
+        return 0
+    bad = report.violations
+    worst = bad[0]
+    print(
+        f"VIOLATED: {len(bad)} limit(s) exceeded; worst {worst.joint} {worst.quantity.value} "
+        f"{worst.ratio:.3f}× its limit at t={worst.time:.3f} s"
+    )
+    return 1

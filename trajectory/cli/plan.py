@@ -1,0 +1,229 @@
+"""``hermite plan``: waypoints + robot config → a trajectory file that respects the limits.
+
+The command is a short pipeline, one function per stage, so that options can add a stage
+(e.g. time scaling) without touching the others:
+
+1. :func:`load_inputs` — the config and the waypoints, columns put in the config's joint order;
+2. :func:`make_trajectory` — :func:`trajectory.plan` (times kept when the file has them);
+3. further stages transform the trajectory (time scaling goes here);
+4. :func:`trajectory.check` against the config's limits, :func:`print_summary`;
+5. write the output atomically, unless the limits are violated (then exit 1).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
+
+from trajectory.cli import HelpFormatter, add_config_argument
+
+if TYPE_CHECKING:
+    from trajectory.config import RobotConfig
+    from trajectory.hermite import CubicHermite
+    from trajectory.limits import LimitReport
+    from trajectory.waypoints import Waypoints
+
+__all__ = ["PlanInputs", "load_inputs", "make_trajectory", "print_summary", "register", "run"]
+
+# The contract's tangent methods (trajectory.TANGENT_METHODS); kept literal so that building
+# the parser does not import numpy.
+TANGENT_CHOICES = ("monotone", "catmull-rom", "c2", "zero")
+
+_DESCRIPTION = """\
+Plan a trajectory through the waypoints of WAYPOINTS (CSV or JSON) for the robot of CONFIG,
+print a summary (duration, segments, the worst use of each limit) and write the trajectory
+as JSON (ROS JointTrajectory shape) with -o.
+
+Waypoint columns are matched to the config's joints by name and put in the config's order;
+a missing or unknown joint is an error.
+
+Without a time column, the planner chooses the segment durations so that every position,
+velocity, acceleration and jerk limit holds (guaranteed by an exact check). With a time
+column, the times are kept as given; if they break a limit, the report shows where and the
+command exits with status 1 without writing the output (use --force to write it anyway, or
+--ignore-times to let the planner choose the times). Velocity columns (<joint>.vel), when
+present with times, are used as the knot velocities; otherwise --tangents chooses them.
+
+WAYPOINTS CSV: a header line of joint names, an optional 'time' column (s) and optional
+'<joint>.vel' columns (rad/s); one waypoint per line, positions in rad; '#' starts a comment.
+"""
+
+_EPILOG = """\
+examples:
+  hermite plan configs/moves/wave.csv --config configs/arm6.toml -o wave.json
+  hermite plan configs/moves/pick_and_place.csv -c configs/arm6.toml --tangents c2 -o pnp.json
+  hermite plan configs/moves/reach_timed.json -c configs/arm6.toml   # summary only
+
+exit status: 0 planned (and written), 1 the waypoint times violate a limit,
+2 bad input (message names the file, line or joint).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``plan`` subcommand to *subparsers*."""
+    parser = subparsers.add_parser(
+        "plan",
+        help="plan a trajectory from waypoints within the joint limits",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    add_arguments(parser)
+    parser.set_defaults(func=run)
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``hermite plan`` (stages add theirs after these)."""
+    parser.add_argument(
+        "waypoints", type=Path, metavar="WAYPOINTS", help="waypoint file (.csv or .json)"
+    )
+    add_config_argument(parser)
+    parser.add_argument(
+        "--tangents",
+        choices=TANGENT_CHOICES,
+        default=None,
+        metavar="METHOD",
+        help="knot velocities when the file has none: monotone (default; never overshoots a "
+        "waypoint), catmull-rom, c2 (continuous acceleration) or zero (stop at each waypoint)",
+    )
+    parser.add_argument(
+        "--ignore-times",
+        action="store_true",
+        help="ignore the file's time column (and velocity columns, which belong to those "
+        "times) and let the planner choose the times",
+    )
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="TRAJ.json",
+        help="write the trajectory here (atomically; an existing file is replaced only on "
+        "success); without it only the summary is printed",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="write the output even when the given times violate a limit (exit status is still 1)",
+    )
+
+
+@dataclass(frozen=True)
+class PlanInputs:
+    """What ``hermite plan`` works on: the robot config and its waypoints (config order)."""
+
+    config: RobotConfig
+    waypoints: Waypoints
+
+
+def load_inputs(args: argparse.Namespace) -> PlanInputs:
+    """Load ``args.config`` and ``args.waypoints``; waypoint columns in the config's order."""
+    from trajectory.config import load_config
+    from trajectory.waypoints import read_waypoints
+
+    config = load_config(args.config)
+    waypoints = read_waypoints(args.waypoints).reorder(config.joint_names, against=str(args.config))
+    if args.ignore_times:
+        waypoints = waypoints.positions_only()
+    return PlanInputs(config, waypoints)
+
+
+def make_trajectory(args: argparse.Namespace, inputs: PlanInputs) -> CubicHermite:
+    """:func:`trajectory.plan` on the inputs (times and velocities from the file if given)."""
+    from trajectory.errors import InvalidInput
+    from trajectory.planning import plan
+
+    wp = inputs.waypoints
+    try:
+        return plan(
+            wp.positions,
+            inputs.config.limits,
+            times=wp.times,
+            velocities=wp.velocities,
+            tangents=args.tangents or "monotone",
+            joint_names=inputs.config.joint_names,
+        )
+    except InvalidInput as exc:  # e.g. a waypoint outside the limits: say which file
+        raise InvalidInput(f"{args.waypoints}: {exc}") from None
+
+
+def _timing(args: argparse.Namespace, inputs: PlanInputs) -> str:
+    wp = inputs.waypoints
+    if wp.times is not None:
+        timing = "times from the waypoint file"
+    elif args.ignore_times:
+        timing = "chosen by the planner to fit the limits (file times ignored)"
+    else:
+        timing = "chosen by the planner to fit the limits"
+    if wp.velocities is not None:
+        tangents = "from the waypoint file"
+        if args.tangents:
+            tangents += f" (--tangents {args.tangents} not used)"
+    else:
+        tangents = args.tangents or "monotone"
+    return f"  timing      {timing}\n  velocities  {tangents}"
+
+
+def print_summary(
+    args: argparse.Namespace,
+    inputs: PlanInputs,
+    traj: CubicHermite,
+    report: LimitReport,
+    *,
+    notes: tuple[str, ...] = (),
+    out: TextIO | None = None,
+) -> None:
+    """Print what was planned: sizes, timing, duration and the worst ratio per quantity."""
+    from trajectory.limits import Quantity
+
+    out = out or sys.stdout
+    config, wp = inputs.config, inputs.waypoints
+    lines = [
+        f"{args.waypoints} → {config.name} ({config.n_joints} joints: "
+        f"{', '.join(config.joint_names)})",
+        f"  waypoints   {wp.n_waypoints} → {traj.n_segments} segments",
+        _timing(args, inputs),
+        *(f"  {note}" for note in notes),
+        f"  duration    {traj.duration:.3f} s",
+        "  worst use of each limit (ratio, 1 = at the limit):",
+    ]
+    for quantity in Quantity:
+        entries = [e for e in report.entries if e.quantity is quantity]
+        if not entries:
+            continue
+        e = max(entries, key=lambda x: x.ratio)
+        flag = "  EXCEEDED" if e.ratio > 1.0 + report.tol else ""
+        lines.append(
+            f"    {quantity.value:<13}{e.ratio:7.3f}  {e.joint} at t={e.time:.3f} s "
+            f"({e.value:+.4g} {quantity.unit} vs limit {e.limit:.4g}){flag}"
+        )
+    print("\n".join(lines), file=out)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Plan, check, summarize, write; returns the exit status (0 ok, 1 limits violated)."""
+    from trajectory.limits import check
+    from trajectory.trajectory_json import write_trajectory
+
+    inputs = load_inputs(args)
+    traj = make_trajectory(args, inputs)
+    notes: tuple[str, ...] = ()
+    # Stages that transform the trajectory (e.g. time scaling) go here:
+    #     traj, notes = some_stage(args, inputs, traj)
+    report = check(traj, inputs.config.limits)
+    print_summary(args, inputs, traj, report, notes=notes)
+    if not report.ok:
+        print(report.table())
+        print(
+            f"{len(report.violations)} limit(s) exceeded with the given times; "
+            "--ignore-times lets the planner choose times that fit",
+        )
+    if args.output is not None:
+        if report.ok or args.force:
+            write_trajectory(args.output, traj)
+            print(f"wrote {args.output} ({traj.n_segments + 1} points)")
+        else:
+            print(f"not written: {args.output} (use --force to write it anyway)")
+    return 0 if report.ok else 1
