@@ -732,7 +732,7 @@ class Streamer:
                     # ---- end conditions
                     done = False
                     if stopping:
-                        if last_cmd_time >= stop_end:
+                        if last_cmd_time >= stop_end + period:  # the hold is written too
                             done = True
                     elif t >= timeline.end and state is not None:
                         gtol = self.goal_tolerance

@@ -1,0 +1,349 @@
+"""Streamer logic against a small in-test ServoBus (no SDK): clamping, stops, splice, log.
+
+The end-to-end tests through the real SDK into the simulated chain are in
+``test_streamer_sim.py``; these pin the streamer's own rules with a bus whose behaviour
+is exactly known.
+"""
+
+from __future__ import annotations
+
+import csv
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.typing import ArrayLike, NDArray
+
+from drivers import JointState, StopReason, Streamer, StreamRefused
+from drivers.errors import BusError, BusTimeout, PortError, WatchdogTripped
+from trajectory import CubicHermite, JointLimits, plan
+
+NAMES = ("a", "b")
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.t = 0.0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, deadline: float) -> None:
+        self.t = max(self.t, deadline)
+
+
+class FakeBus:
+    """Servos that reach each goal by the next cycle; optional fault hooks."""
+
+    def __init__(
+        self,
+        clock: Clock,
+        limits: JointLimits,
+        start: ArrayLike | None = None,
+        *,
+        read_fault: Callable[[float], BaseException | None] | None = None,
+        write_fault: Callable[[float], BaseException | None] | None = None,
+        hw: Callable[[float], tuple[int, ...]] | None = None,
+        read_cost: float = 0.0005,
+    ) -> None:
+        self.clock = clock
+        self.limits = limits
+        self.joint_names = limits.joint_names or NAMES
+        n = limits.n_joints
+        self.q = np.zeros(n) if start is None else np.asarray(start, dtype=float)
+        self.writes: list[tuple[float, NDArray[np.float64]]] = []
+        self.read_fault = read_fault
+        self.write_fault = write_fault
+        self.hw = hw
+        self.read_cost = read_cost
+        self.torque_off: list[int] = []
+        self.held = 0
+
+    def write_positions(self, positions: ArrayLike) -> None:
+        if self.write_fault is not None:
+            exc = self.write_fault(self.clock.t)
+            if exc is not None:
+                raise exc
+        q = np.array(positions, dtype=float)
+        self.writes.append((self.clock.t, q))
+        self.q = q
+
+    def read_state(self) -> JointState:
+        self.clock.t += self.read_cost
+        if self.read_fault is not None:
+            exc = self.read_fault(self.clock.t)
+            if exc is not None:
+                self.clock.t += 0.004  # a timeout costs time
+                raise exc
+        n = len(self.q)
+        bits = self.hw(self.clock.t) if self.hw is not None else (0,) * n
+        return JointState(self.clock.t, self.q.copy(), np.zeros(n), np.zeros(n), bits)
+
+    def set_torque(self, enable: bool, joints: ArrayLike | None = None) -> None:
+        if not enable and joints is not None:
+            self.torque_off.extend(int(k) for k in np.atleast_1d(joints))
+
+    def hold(self) -> None:
+        self.held += 1
+
+
+LIMITS = JointLimits([[-1.0, 1.0], [-2.0, 0.5]], [1.0, 2.0], [4.0, 8.0], joint_names=NAMES)
+
+
+def move(points: list[list[float]]) -> CubicHermite:
+    return plan(np.array(points, dtype=float), LIMITS, joint_names=NAMES)
+
+
+def read_log(path: Path) -> list[dict[str, str]]:
+    with path.open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
+    clock = Clock()
+    bus = FakeBus(clock, LIMITS)
+    traj = move([[0, 0], [0.8, -1.5], [0.2, 0.3]])
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, rate=100, log=log).run(traj)
+    assert result.ok, result.summary()
+    assert result.missed_deadlines == 0 and result.overruns == 0
+    rows = read_log(log)
+    assert len(rows) == result.cycles
+    assert rows[-1]["stop"] == "completed"
+    assert result.duration >= traj.duration
+    # perfect servos one period behind: the error is what one period of motion moves
+    assert np.all(result.max_error <= LIMITS.velocity * 0.01 + 1e-9)
+    # one period ahead: the goal written at t is the reference at t + period
+    t0 = bus.writes[0][0]
+    t_w, q_w = bus.writes[10]
+    assert np.allclose(q_w, traj.position(t_w - t0 + 0.01), atol=1e-9)
+
+
+def test_refuses_a_trajectory_that_violates_the_limits() -> None:
+    clock = Clock()
+    fast = CubicHermite([0, 0.2], [[0, 0], [0.9, 0]], [[0, 0], [0, 0]], joint_names=NAMES)
+    with pytest.raises(StreamRefused, match="violates") as info:
+        Streamer(FakeBus(clock, LIMITS), clock).run(fast)
+    assert info.value.report is not None
+
+
+def test_refuses_a_far_start_unless_approach_is_asked() -> None:
+    clock = Clock()
+    traj = move([[0.5, 0], [0.6, 0]])
+    with pytest.raises(StreamRefused, match="approach"):
+        Streamer(FakeBus(clock, LIMITS), clock).run(traj)
+    bus = FakeBus(clock, LIMITS)
+    result = Streamer(bus, clock, approach=True).run(traj)
+    assert result.ok
+    assert np.allclose(bus.q, [0.6, 0], atol=1e-6)
+
+
+def test_refuses_mismatched_joints() -> None:
+    clock = Clock()
+    other = CubicHermite([0, 1], [[0, 0], [0.1, 0]], [[0, 0], [0, 0]], joint_names=("b", "a"))
+    with pytest.raises(StreamRefused, match="order"):
+        Streamer(FakeBus(clock, LIMITS), clock).run(other)
+
+
+def _assert_within(bus: FakeBus, limits: JointLimits, period: float) -> None:
+    q = np.array([w for _, w in bus.writes])
+    assert np.all(q >= limits.lower - 1e-12) and np.all(q <= limits.upper + 1e-12)
+    steps = np.abs(np.diff(q, axis=0))
+    assert np.all(steps <= limits.velocity * period + 1e-9)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    data=st.lists(st.lists(st.floats(-3.0, 3.0), min_size=2, max_size=2), min_size=2, max_size=6),
+    dt=st.floats(0.05, 1.0),
+    rate=st.sampled_from([50.0, 100.0, 200.0]),
+)
+def test_property_no_setpoint_leaves_the_limits(
+    data: list[list[float]], dt: float, rate: float
+) -> None:
+    """Arbitrary (limit-violating) trajectories with the precheck off: the clamp holds."""
+    clock = Clock()
+    pts = np.array(data)
+    times = np.arange(len(pts)) * dt
+    vel = np.gradient(pts, times, axis=0)
+    traj = CubicHermite(times, pts, vel, joint_names=NAMES)
+    bus = FakeBus(clock, LIMITS, start=np.clip(pts[0], LIMITS.lower, LIMITS.upper))
+    streamer = Streamer(
+        bus, clock, rate=rate, precheck=False, start_tolerance=10.0, goal_time_tolerance=0.5
+    )
+    result = streamer.run(traj)
+    assert result.reason in (StopReason.COMPLETED, StopReason.GOAL_TOLERANCE)
+    _assert_within(bus, LIMITS, 1.0 / rate)
+
+
+def _decel_ok(bus: FakeBus, since: float, limits: JointLimits, period: float) -> None:
+    q = np.array([w for t, w in bus.writes if t >= since - 2.5 * period])
+    acc = np.abs(np.diff(q, n=2, axis=0)) / period**2
+    assert np.all(acc <= limits.acceleration * (1 + 1e-6) + 1e-6), acc.max(axis=0)
+    assert np.allclose(q[-1], q[-2], atol=1e-12)  # it ends holding
+
+
+def test_communication_loss_triggers_a_controlled_stop(tmp_path: Path) -> None:
+    clock = Clock()
+    traj = move([[0, 0], [0.9, -1.8]])
+
+    def fault(t: float) -> BaseException | None:
+        return BusTimeout([2], joints=["b"], operation="sync read") if t > 0.6 else None
+
+    bus = FakeBus(clock, LIMITS, read_fault=fault)
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, rate=100, log=log).run(traj)
+    assert result.reason is StopReason.COMMUNICATION
+    assert "ID 2 (b)" in result.message
+    rows = read_log(log)
+    assert len(rows) == result.cycles and rows[-1]["stop"] == "communication"
+    first_fail = next(float(r["time"]) for r in rows if "read_failed" in r["flags"])
+    stop_start = next(float(r["time"]) for r in rows if "stopping" in r["flags"])
+    assert stop_start - first_fail <= 0.05 + 0.011  # the 50 ms window, give or take a cycle
+    assert result.retries > 0
+    _assert_within(bus, LIMITS, 0.01)
+    _decel_ok(bus, stop_start, LIMITS, 0.01)
+
+
+def test_single_failures_are_retried_and_the_run_completes() -> None:
+    clock = Clock()
+    count = {"n": 0}
+
+    def flaky(t: float) -> BaseException | None:
+        count["n"] += 1
+        return BusTimeout([1]) if count["n"] % 7 == 0 else None
+
+    result = Streamer(FakeBus(clock, LIMITS, read_fault=flaky), clock).run(
+        move([[0, 0], [0.5, 0.4]])
+    )
+    assert result.ok
+    assert result.retries > 0 and result.read_failures >= result.retries
+
+
+def test_hardware_error_stops_and_switches_the_faulted_servo_off() -> None:
+    clock = Clock()
+
+    def hw(t: float) -> tuple[int, ...]:
+        return (0, 0x20) if t > 0.5 else (0, 0)
+
+    bus = FakeBus(clock, LIMITS, hw=hw)
+    result = Streamer(bus, clock).run(move([[0, 0], [0.9, -1.8]]))
+    assert result.reason is StopReason.HARDWARE_FAULT
+    assert "b: overload" in result.message
+    assert bus.torque_off == [1]
+    stop_t = min(t for t, _ in bus.writes if t > 0.5)
+    _decel_ok(bus, stop_t, LIMITS, 0.01)
+
+
+def test_path_tolerance_violation_aborts() -> None:
+    clock = Clock()
+
+    class Lagging(FakeBus):
+        def read_state(self) -> JointState:
+            s = super().read_state()
+            lag = np.array([0.0, 0.3 if self.clock.t > 0.4 else 0.0])
+            return JointState(s.time, s.position - lag, s.velocity, s.current, s.hardware_error)
+
+    result = Streamer(Lagging(clock, LIMITS), clock, path_tolerance=0.1).run(
+        move([[0, 0], [0.9, -1.8]])
+    )
+    assert result.reason is StopReason.PATH_TOLERANCE
+    assert "'b'" in result.message
+    assert result.path_margin is not None and result.path_margin[1] < 0
+
+
+def test_goal_tolerance_after_goal_time() -> None:
+    clock = Clock()
+
+    class Short(FakeBus):
+        def read_state(self) -> JointState:
+            s = super().read_state()
+            off = [0.2, 0.0] if self.clock.t > 0.5 else [0.0, 0.0]
+            return JointState(s.time, s.position - off, s.velocity, s.current, s.hardware_error)
+
+    result = Streamer(Short(clock, LIMITS, start=[0.2, 0]), clock, goal_time_tolerance=0.3).run(
+        move([[0.2, 0], [0.5, 0]])
+    )
+    assert result.reason is StopReason.GOAL_TOLERANCE
+    assert "'a'" in result.message
+
+
+def test_port_lost_ends_at_once_with_a_complete_log(tmp_path: Path) -> None:
+    clock = Clock()
+
+    def lost(t: float) -> BaseException | None:
+        return PortError("/dev/ttyUSB0", "lost") if t > 0.3 else None
+
+    log = tmp_path / "run.csv"
+    result = Streamer(FakeBus(clock, LIMITS, write_fault=lost), clock, log=log).run(
+        move([[0, 0], [0.5, 0.4]])
+    )
+    assert result.reason is StopReason.PORT_LOST
+    rows = read_log(log)
+    assert len(rows) == result.cycles and rows[-1]["stop"] == "port_lost"
+
+
+def test_watchdog_trip_holds() -> None:
+    clock = Clock()
+
+    def tripped(t: float) -> BaseException | None:
+        return WatchdogTripped([1, 2]) if t > 0.3 else None
+
+    bus = FakeBus(clock, LIMITS, write_fault=tripped)
+    result = Streamer(bus, clock).run(move([[0, 0], [0.5, 0.4]]))
+    assert result.reason is StopReason.WATCHDOG and bus.held == 1
+
+
+def test_stop_request_decelerates() -> None:
+    clock = Clock()
+    bus = FakeBus(clock, LIMITS)
+    streamer = Streamer(bus, clock)
+
+    def on_cycle(info: object) -> None:
+        if clock.t > 0.8:
+            streamer.stop()
+
+    result = streamer.run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
+    assert result.reason is StopReason.STOP_REQUESTED
+    _decel_ok(bus, 0.8, LIMITS, 0.01)
+
+
+def test_replace_is_continuous_in_position_and_velocity() -> None:
+    clock = Clock()
+    bus = FakeBus(clock, LIMITS)
+    streamer = Streamer(bus, clock, rate=100)
+    first = move([[0, 0], [0.9, -1.8]])
+    state = {"done": False}
+
+    def on_cycle(info: object) -> None:
+        if not state["done"] and clock.t >= 0.9:
+            state["done"] = True
+            # a new move that starts elsewhere and at rest: the blend must absorb both jumps
+            streamer.replace(move([[0.3, -1.0], [-0.5, 0.2]]))
+
+    result = streamer.run(first, on_cycle=on_cycle)
+    assert result.ok, result.summary()
+    assert len(streamer.splices) == 1
+    q = np.array([w for _, w in bus.writes])
+    v = np.diff(q, axis=0) / 0.01
+    a = np.diff(q, n=2, axis=0) / 0.01**2
+    assert np.all(np.abs(v) <= LIMITS.velocity + 1e-9)
+    assert np.all(np.abs(a) <= LIMITS.acceleration * 1.05)  # no jump anywhere
+    assert np.allclose(q[-1], [-0.5, 0.2], atol=1e-3)
+
+
+def test_bus_write_error_is_counted_not_fatal() -> None:
+    clock = Clock()
+    n = {"k": 0}
+
+    def once(t: float) -> BaseException | None:
+        n["k"] += 1
+        return BusError("sync write failed") if n["k"] == 5 else None
+
+    result = Streamer(FakeBus(clock, LIMITS, write_fault=once), clock).run(
+        move([[0, 0], [0.3, 0.3]])
+    )
+    assert result.ok
