@@ -118,14 +118,16 @@ def test_messages_name_ids_joints_and_what_to_check() -> None:
         [3, 5], [(2, "XM430-W350", "XL430-W250")], joints={2: "shoulder", 3: "elbow"}
     )
     text = str(err)
-    assert "ID 3 (elbow)" in text and "ID 5" in text
+    assert "ID 3 (elbow)" in text
+    assert "ID 5" in text
     assert "ID 2 (shoulder) is XL430-W250, config says XM430-W350" in text
     assert "hermite scan" in text
     assert err.ids == (3, 5, 2)
     assert "dialout" in str(PortError("/dev/ttyUSB0", "permission denied"))
     hw = HardwareFault([(2, "shoulder", 0x24)])
     assert hw.faults["shoulder"] == ("overheating", "overload")
-    assert "ID 2 (shoulder)" in str(hw) and "reboot" in str(hw)
+    assert "ID 2 (shoulder)" in str(hw)
+    assert "reboot" in str(hw)
     assert "access error" in str(StatusError(4, 7, joint="wrist"))
 
 

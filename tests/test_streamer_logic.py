@@ -109,7 +109,8 @@ def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
     log = tmp_path / "run.csv"
     result = Streamer(bus, clock, rate=100, log=log).run(traj)
     assert result.ok, result.summary()
-    assert result.missed_deadlines == 0 and result.overruns == 0
+    assert result.missed_deadlines == 0
+    assert result.overruns == 0
     rows = read_log(log)
     assert len(rows) == result.cycles
     assert rows[-1]["stop"] == "completed"
@@ -150,7 +151,8 @@ def test_refuses_mismatched_joints() -> None:
 
 def _assert_within(bus: FakeBus, limits: JointLimits, period: float) -> None:
     q = np.array([w for _, w in bus.writes])
-    assert np.all(q >= limits.lower - 1e-12) and np.all(q <= limits.upper + 1e-12)
+    assert np.all(q >= limits.lower - 1e-12)
+    assert np.all(q <= limits.upper + 1e-12)
     steps = np.abs(np.diff(q, axis=0))
     assert np.all(steps <= limits.velocity * period + 1e-9)
 
@@ -199,7 +201,8 @@ def test_communication_loss_triggers_a_controlled_stop(tmp_path: Path) -> None:
     assert result.reason is StopReason.COMMUNICATION
     assert "ID 2 (b)" in result.message
     rows = read_log(log)
-    assert len(rows) == result.cycles and rows[-1]["stop"] == "communication"
+    assert len(rows) == result.cycles
+    assert rows[-1]["stop"] == "communication"
     first_fail = next(float(r["time"]) for r in rows if "read_failed" in r["flags"])
     stop_start = next(float(r["time"]) for r in rows if "stopping" in r["flags"])
     assert stop_start - first_fail <= 0.05 + 0.011  # the 50 ms window, give or take a cycle
@@ -220,7 +223,8 @@ def test_single_failures_are_retried_and_the_run_completes() -> None:
         move([[0, 0], [0.5, 0.4]])
     )
     assert result.ok
-    assert result.retries > 0 and result.read_failures >= result.retries
+    assert result.retries > 0
+    assert result.read_failures >= result.retries
 
 
 def test_hardware_error_stops_and_switches_the_faulted_servo_off() -> None:
@@ -252,7 +256,8 @@ def test_path_tolerance_violation_aborts() -> None:
     )
     assert result.reason is StopReason.PATH_TOLERANCE
     assert "'b'" in result.message
-    assert result.path_margin is not None and result.path_margin[1] < 0
+    assert result.path_margin is not None
+    assert result.path_margin[1] < 0
 
 
 def test_goal_tolerance_after_goal_time() -> None:
@@ -283,7 +288,8 @@ def test_port_lost_ends_at_once_with_a_complete_log(tmp_path: Path) -> None:
     )
     assert result.reason is StopReason.PORT_LOST
     rows = read_log(log)
-    assert len(rows) == result.cycles and rows[-1]["stop"] == "port_lost"
+    assert len(rows) == result.cycles
+    assert rows[-1]["stop"] == "port_lost"
 
 
 def test_watchdog_trip_holds() -> None:
@@ -294,7 +300,8 @@ def test_watchdog_trip_holds() -> None:
 
     bus = FakeBus(clock, LIMITS, write_fault=tripped)
     result = Streamer(bus, clock).run(move([[0, 0], [0.5, 0.4]]))
-    assert result.reason is StopReason.WATCHDOG and bus.held == 1
+    assert result.reason is StopReason.WATCHDOG
+    assert bus.held == 1
 
 
 def test_stop_request_decelerates() -> None:
