@@ -22,6 +22,7 @@ True
 
 from __future__ import annotations
 
+from trajectory.config import BusConfig, JointConfig, RobotConfig, load_config
 from trajectory.errors import Infeasible, InvalidInput, LimitViolation, TrajectoryError
 from trajectory.hermite import CubicHermite, HermiteSampler, Motion, Sampler
 from trajectory.limits import (
@@ -35,24 +36,35 @@ from trajectory.limits import (
 )
 from trajectory.planning import plan
 from trajectory.tangents import TANGENT_METHODS, tangents
+from trajectory.trajectory_json import read_trajectory, write_trajectory
+from trajectory.waypoints import Waypoints, read_waypoints, write_waypoints
 
 __all__ = [
     "TANGENT_METHODS",
+    "BusConfig",
     "CubicHermite",
     "HermiteSampler",
     "Infeasible",
     "InvalidInput",
+    "JointConfig",
     "JointLimits",
     "LimitEntry",
     "LimitReport",
     "LimitViolation",
     "Motion",
     "Quantity",
+    "RobotConfig",
     "Sampler",
     "SegmentExtrema",
     "TrajectoryError",
+    "Waypoints",
     "check",
+    "load_config",
     "plan",
+    "read_trajectory",
+    "read_waypoints",
     "segment_extrema",
     "tangents",
+    "write_trajectory",
+    "write_waypoints",
 ]

@@ -1,0 +1,378 @@
+"""The hermite command line, in process: help, plan, check, exit codes and error reporting."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import trajectory.cli.check as check_cmd
+import trajectory.cli.plan as plan_cmd
+from trajectory.cli import SUBCOMMANDS, available_subcommands, is_reported_error, main
+from trajectory.config import load_config
+from trajectory.errors import InvalidInput
+from trajectory.hermite import CubicHermite
+from trajectory.limits import check
+from trajectory.trajectory_json import read_trajectory, write_trajectory
+
+ROOT = Path(__file__).resolve().parent.parent
+ARM6 = ROOT / "configs" / "arm6.toml"
+MOVES = ROOT / "configs" / "moves"
+ARM6_JOINTS = "base,shoulder,elbow,wrist_pitch,wrist_roll,gripper"
+
+
+def _one_error_line(err: str, command: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    assert lines[0].startswith(f"hermite {command}: error: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+# --------------------------------------------------------------------------- help
+
+
+def test_top_level_help_lists_commands_and_examples(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "usage: hermite" in out
+    for name in ("plan", "check"):
+        assert f"    {name}" in out
+    assert "hermite plan configs/moves/wave.csv --config configs/arm6.toml" in out
+    assert "exit status" in out
+
+
+@pytest.mark.parametrize("command", ["plan", "check"])
+def test_subcommand_help_explains_and_gives_examples(
+    command: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main([command, "--help"]) == 0
+    out = capsys.readouterr().out
+    assert f"usage: hermite {command}" in out
+    assert "--config" in out
+    assert "examples:" in out
+    assert "exit status" in out
+
+
+def test_every_available_subcommand_has_help(capsys: pytest.CaptureFixture[str]) -> None:
+    available = available_subcommands()
+    assert {"plan", "check"} <= set(available)
+    assert set(available) <= set(SUBCOMMANDS)
+    for name in available:
+        assert main([name, "--help"]) == 0, name
+        assert f"usage: hermite {name}" in capsys.readouterr().out
+
+
+def test_no_command_prints_help_and_exits_2(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([]) == 2
+    assert "usage: hermite" in capsys.readouterr().err
+
+
+def test_unknown_command_and_missing_option_are_usage_errors(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["frobnicate"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+    assert main(["plan", "x.csv"]) == 2
+    assert "--config" in capsys.readouterr().err
+    assert main(["plan", "x.csv", "-c", str(ARM6), "--tangents", "spline"]) == 2
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_version(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("hermite ")
+
+
+# --------------------------------------------------------------------------- plan
+
+
+def test_readme_first_command_works(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The README's main job, verbatim except for where the output goes.
+    monkeypatch.chdir(ROOT)
+    out_path = tmp_path / "wave.json"
+    argv = ["plan", "configs/moves/wave.csv", "--config", "configs/arm6.toml", "-o", str(out_path)]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "duration" in out
+    assert "11 segments" in out
+    assert f"wrote {out_path}" in out
+    traj = read_trajectory(out_path)
+    config = load_config(ARM6)
+    assert traj.joint_names == config.joint_names
+    assert check(traj, config.limits).ok
+    # ... and the trajectory passes exactly through the file's waypoints, in config order.
+    from trajectory.waypoints import read_waypoints
+
+    wp = read_waypoints(MOVES / "wave.csv")
+    np.testing.assert_array_equal(traj.positions, wp.positions)
+
+
+@pytest.mark.parametrize("tangents", ["monotone", "catmull-rom", "c2", "zero"])
+def test_plan_pick_and_place_with_each_tangent_method_then_check(
+    tangents: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_path = tmp_path / "pnp.json"
+    argv = ["plan", str(MOVES / "pick_and_place.csv"), "-c", str(ARM6), "--tangents", tangents]
+    assert main([*argv, "-o", str(out_path)]) == 0
+    summary = capsys.readouterr().out
+    assert f"velocities  {tangents}" in summary
+    for quantity in ("position", "velocity", "acceleration", "jerk"):
+        assert quantity in summary
+    assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
+    out = capsys.readouterr().out
+    assert "OK: within every limit" in out
+    assert "wrist_pitch" in out
+
+
+def test_plan_without_output_writes_nothing(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    assert main(["plan", str(MOVES / "wave.csv"), "-c", str(ARM6)]) == 0
+    assert "duration" in capsys.readouterr().out
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_plan_keeps_the_file_times_and_velocities(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_path = tmp_path / "reach.json"
+    assert (
+        main(["plan", str(MOVES / "reach_timed.json"), "-c", str(ARM6), "-o", str(out_path)]) == 0
+    )
+    out = capsys.readouterr().out
+    assert "times from the waypoint file" in out
+    assert "velocities  from the waypoint file" in out
+    traj = read_trajectory(out_path)
+    source = json.loads((MOVES / "reach_timed.json").read_text())
+    np.testing.assert_array_equal(traj.times, source["times"])
+    np.testing.assert_array_equal(traj.velocities, source["velocities"])
+
+
+def test_plan_reorders_columns_to_the_config(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = tmp_path / "m.csv"
+    src.write_text(
+        "gripper,wrist_roll,wrist_pitch,elbow,shoulder,base\n0,0,0,0,0,0\n0.5,0.1,0.2,0.3,0.4,0.6\n"
+    )
+    out_path = tmp_path / "m.json"
+    assert main(["plan", str(src), "-c", str(ARM6), "-o", str(out_path)]) == 0
+    traj = read_trajectory(out_path)
+    assert traj.joint_names == tuple(ARM6_JOINTS.split(","))
+    np.testing.assert_array_equal(traj.positions[-1], [0.6, 0.4, 0.3, 0.2, 0.1, 0.5])
+
+
+def _too_fast(tmp_path: Path) -> Path:
+    src = tmp_path / "fast.csv"
+    src.write_text(f"time,{ARM6_JOINTS}\n0,0,0,0,0,0,0\n0.2,2.0,0,0,0,0,0\n")
+    return src
+
+
+def test_plan_with_times_that_violate_exits_1_and_leaves_output_untouched(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_path = tmp_path / "out.json"
+    out_path.write_text("precious")
+    assert main(["plan", str(_too_fast(tmp_path)), "-c", str(ARM6), "-o", str(out_path)]) == 1
+    out = capsys.readouterr().out
+    assert "EXCEEDED" in out
+    assert "base" in out
+    assert "not written" in out
+    assert out_path.read_text() == "precious"
+
+
+def test_plan_force_writes_a_violating_trajectory_but_still_exits_1(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_path = tmp_path / "out.json"
+    argv = ["plan", str(_too_fast(tmp_path)), "-c", str(ARM6), "-o", str(out_path), "--force"]
+    assert main(argv) == 1
+    assert read_trajectory(out_path).duration == pytest.approx(0.2)
+    capsys.readouterr()
+    assert main(["check", str(out_path), "-c", str(ARM6)]) == 1
+    out = capsys.readouterr().out
+    assert "VIOLATED" in out
+    assert "base" in out
+
+
+def test_plan_ignore_times_lets_the_planner_fit_the_limits(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out_path = tmp_path / "out.json"
+    argv = ["plan", str(_too_fast(tmp_path)), "-c", str(ARM6), "-o", str(out_path)]
+    assert main([*argv, "--ignore-times"]) == 0
+    assert "file times ignored" in capsys.readouterr().out
+    assert read_trajectory(out_path).duration > 0.2
+
+
+@pytest.mark.parametrize(
+    ("content", "names"),
+    [
+        ("base,shoulder\n0,0\n1,1\n", ["missing", "'elbow'", "configs/arm6.toml"]),
+        (f"{ARM6_JOINTS},knee\n" + "0," * 6 + "0\n" + "0," * 6 + "1\n", ["unknown 'knee'"]),
+        (f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0,0,abc,0,0,0\n", ["m.csv:3", "column 'elbow'"]),
+        (f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0,0,0,0,0\n", ["m.csv:3", "expected 6 columns"]),
+        ("0,0,0,0,0,0\n1,1,1,1,1,1\n", ["m.csv:1", "missing header"]),
+        (f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0,0,0,0,0,2.0\n", ["m.csv", "gripper"]),
+    ],
+)
+def test_plan_bad_input_is_one_line_exit_2_and_output_untouched(
+    content: str,
+    names: list[str],
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    monkeypatch.chdir(ROOT)
+    src = tmp_path / "m.csv"
+    src.write_text(content)
+    out_path = tmp_path / "out.json"
+    out_path.write_text("precious")
+    assert main(["plan", str(src), "--config", "configs/arm6.toml", "-o", str(out_path)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    for name in names:
+        assert name in line
+    assert out_path.read_text() == "precious"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv", "out.json"]
+
+
+def test_plan_missing_files_and_bad_config(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["plan", str(tmp_path / "none.csv"), "-c", str(ARM6)]) == 2
+    assert "none.csv" in _one_error_line(capsys.readouterr().err, "plan")
+    assert main(["plan", str(MOVES / "wave.csv"), "-c", str(tmp_path / "none.toml")]) == 2
+    assert "none.toml" in _one_error_line(capsys.readouterr().err, "plan")
+    bad = tmp_path / "bad.toml"
+    bad.write_text(ARM6.read_text().replace("max_velocity = 3.0", "max_velocity = -3.0"))
+    assert main(["plan", str(MOVES / "wave.csv"), "-c", str(bad)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    assert "bad.toml: joints[0] ('base')" in line
+    assert "max_velocity must be positive" in line
+
+
+def test_plan_output_directory_missing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out_path = tmp_path / "no" / "such" / "dir.json"
+    assert main(["plan", str(MOVES / "wave.csv"), "-c", str(ARM6), "-o", str(out_path)]) == 2
+    assert "dir.json" in _one_error_line(capsys.readouterr().err, "plan")
+
+
+# --------------------------------------------------------------------------- check
+
+
+def _write(tmp_path: Path, traj: CubicHermite) -> Path:
+    path = tmp_path / "t.json"
+    write_trajectory(path, traj)
+    return path
+
+
+def test_check_reorders_joints_by_name(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    names = ARM6_JOINTS.split(",")[::-1]
+    traj = CubicHermite([0, 2], np.zeros((2, 6)), np.zeros((2, 6)), joint_names=names)
+    assert main(["check", str(_write(tmp_path, traj)), "-c", str(ARM6), "-q"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("OK")
+    assert len(out.strip().splitlines()) == 1
+
+
+def test_check_violation_exits_1_with_report(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    positions = np.zeros((2, 6))
+    positions[1, 2] = -2.5  # elbow beyond its -2.2 rad limit
+    traj = CubicHermite([0, 5], positions, np.zeros((2, 6)), joint_names=ARM6_JOINTS.split(","))
+    assert main(["check", str(_write(tmp_path, traj)), "-c", str(ARM6)]) == 1
+    out = capsys.readouterr().out
+    assert "VIOLATED" in out
+    assert "elbow position" in out
+    assert "joint" in out  # the table header
+
+
+def test_check_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "t.json"
+    path.write_text('{"joint_names": ["base"], "points": [}')
+    assert main(["check", str(path), "-c", str(ARM6)]) == 2
+    assert "t.json:1:" in _one_error_line(capsys.readouterr().err, "check")
+    traj = CubicHermite([0, 1], np.zeros((2, 1)), np.zeros((2, 1)), joint_names=["base"])
+    assert main(["check", str(_write(tmp_path, traj)), "-c", str(ARM6)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "check")
+    assert "missing 'shoulder'" in line
+    assert main(["check", str(tmp_path / "none.json"), "-c", str(ARM6)]) == 2
+    _one_error_line(capsys.readouterr().err, "check")
+
+
+# --------------------------------------------------------------------------- error handling
+
+
+def _failing(exc: BaseException) -> object:
+    def run(args: argparse.Namespace) -> int:
+        raise exc
+
+    return run
+
+
+@pytest.mark.parametrize(
+    "exc",
+    [
+        InvalidInput("bad\nmulti-line\n  message"),
+        ValueError("plain value error"),
+        OSError(5, "Input/output error"),
+        ConnectionError("port vanished"),
+    ],
+)
+def test_reported_errors_are_one_line_exit_2(
+    exc: BaseException, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(check_cmd, "run", _failing(exc))
+    assert main(["check", "t.json", "-c", "c.toml"]) == 2
+    line = _one_error_line(capsys.readouterr().err, "check")
+    assert line.removeprefix("hermite check: error: ")
+
+
+def test_multi_line_messages_are_joined(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(plan_cmd, "run", _failing(InvalidInput("first\n  second")))
+    assert main(["plan", "w.csv", "-c", "c.toml"]) == 2
+    assert capsys.readouterr().err == "hermite plan: error: first second\n"
+
+
+def test_keyboard_interrupt_exits_130(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(plan_cmd, "run", _failing(KeyboardInterrupt()))
+    assert main(["plan", "w.csv", "-c", "c.toml"]) == 130
+    assert capsys.readouterr().err == "hermite plan: interrupted\n"
+
+
+def test_bugs_keep_their_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(plan_cmd, "run", _failing(ZeroDivisionError("a bug")))
+    with pytest.raises(ZeroDivisionError):
+        main(["plan", "w.csv", "-c", "c.toml"])
+
+
+def test_traceback_option_reraises(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(plan_cmd, "run", _failing(InvalidInput("x")))
+    with pytest.raises(InvalidInput):
+        main(["--traceback", "plan", "w.csv", "-c", "c.toml"])
+
+
+def test_driver_and_sim_errors_are_reported() -> None:
+    drivers_errors = pytest.importorskip("drivers.errors")
+    assert is_reported_error(drivers_errors.BusError("bus down"))
+    sim_errors = pytest.importorskip("sim.errors")
+    assert is_reported_error(sim_errors.SimError("sim broke"))
+    assert not is_reported_error(RuntimeError("bug"))
+    assert not is_reported_error(KeyError("bug"))
+
+
+def test_run_return_value_is_the_exit_status(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(plan_cmd, "run", lambda args: 7)
+    assert main(["plan", "w.csv", "-c", "c.toml"]) == 7
