@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from typing import Protocol, runtime_checkable
 
-__all__ = ["Clock", "MonotonicClock"]
+__all__ = ["Clock", "MonotonicClock", "PacedClock"]
 
 
 @runtime_checkable
@@ -71,3 +71,47 @@ class MonotonicClock:
                 time.sleep(remaining - self._spin)
             else:
                 time.sleep(0)
+
+
+class PacedClock:
+    """A clock that follows ``inner`` (e.g. a simulator's virtual clock) at wall-time pace.
+
+    ``now()`` is ``inner.now()``. ``sleep_until(deadline)`` first waits on the wall clock
+    until as much real time has passed since construction as ``deadline`` is past the
+    inner clock's start, then lets the inner clock reach ``deadline``. A simulated chain
+    on a virtual clock thus plays in real time (``hermite stream`` without a port) while
+    everything stays deterministic and driven by one clock.
+
+    Parameters
+    ----------
+    inner : Clock
+        The clock to follow; must accept ``sleep_until``.
+    wall : MonotonicClock, optional
+        Wall clock used for pacing.
+
+    Examples
+    --------
+    >>> class Virtual:
+    ...     t = 5.0
+    ...     def now(self): return self.t
+    ...     def sleep_until(self, d): self.t = max(self.t, d)
+    >>> paced = PacedClock(Virtual())
+    >>> paced.sleep_until(5.001)
+    >>> round(paced.now(), 3)
+    5.001
+    """
+
+    def __init__(self, inner: Clock, wall: MonotonicClock | None = None) -> None:
+        self.inner = inner
+        self.wall = wall if wall is not None else MonotonicClock()
+        self._inner0 = inner.now()
+        self._wall0 = self.wall.now()
+
+    def now(self) -> float:
+        """The inner clock's time, s."""
+        return self.inner.now()
+
+    def sleep_until(self, deadline: float) -> None:
+        """Wait (wall time) until ``deadline`` is due, then advance the inner clock to it."""
+        self.wall.sleep_until(self._wall0 + (deadline - self._inner0))
+        self.inner.sleep_until(deadline)

@@ -1,0 +1,194 @@
+"""``hermite stream``: play a trajectory file on the servos (or on the simulated chain)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import Any
+
+from trajectory.cli import HelpFormatter, add_config_argument
+
+__all__ = ["register", "run"]
+
+_DESCRIPTION = """\
+Stream the trajectory in TRAJ.json (as 'hermite plan' writes it) to the servos of CONFIG
+at a fixed rate: each cycle the goal one period ahead is clamped to the position limits and
+to the step the velocity limit allows, sync-written, and the state is read back. The
+trajectory is checked against CONFIG's limits first and refused if it violates them; its
+first point must match the measured position (or pass --approach to move there first).
+
+Where it goes: --port P (a USB adapter, or the pty of 'hermite sim serve'), else the
+config's [bus] port, else the simulated chain of CONFIG in real time (also with --sim).
+
+A run aborts with a controlled stop (decelerate within the acceleration limits, then hold)
+on: tracking error above the path tolerance, reads failing for longer than the failure
+window, a servo hardware error (its torque goes off), Ctrl-C. Tolerances per joint come from
+the config (path_tolerance, goal_tolerance) or the options below.
+"""
+
+_EPILOG = """\
+examples:
+  hermite plan configs/moves/wave.csv --config configs/arm6.toml -o wave.json
+  hermite stream wave.json --config configs/arm6.toml                 # simulated, real time
+  hermite stream wave.json -c configs/arm6.toml --port /dev/ttyUSB0 --rate 200 --log run.csv
+  hermite stream wave.json -c configs/arm6.toml --sim --faults drop=0.02 --log run.csv
+
+exit status: 0 completed within tolerances, 1 aborted (the reason is printed),
+2 bad input (file, config, limits violated, start too far, port cannot be opened).
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``stream`` subcommand to *subparsers*."""
+    parser = subparsers.add_parser(
+        "stream",
+        help="play a trajectory on the servos or the simulated chain",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("trajectory", type=Path, metavar="TRAJ.json", help="trajectory file")
+    add_config_argument(parser)
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--port", "-p", metavar="PORT", help="serial device or pty")
+    where.add_argument("--sim", action="store_true", help="stream to the simulated chain of CONFIG")
+    parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="cycle rate")
+    parser.add_argument("--log", type=Path, metavar="RUN.csv", help="per-cycle CSV log")
+    parser.add_argument("--baud", type=int, metavar="B", help="override the config's baud rate")
+    parser.add_argument(
+        "--approach",
+        action="store_true",
+        help="if the arm is not at the first point, plan a move there first",
+    )
+    parser.add_argument(
+        "--start-tolerance", type=float, default=0.05, metavar="RAD", help="start match"
+    )
+    parser.add_argument(
+        "--path-tolerance",
+        type=float,
+        metavar="RAD",
+        help="path tolerance for joints without one in the config (default: off)",
+    )
+    parser.add_argument(
+        "--goal-tolerance",
+        type=float,
+        default=0.05,
+        metavar="RAD",
+        help="goal tolerance for joints without one in the config",
+    )
+    parser.add_argument(
+        "--goal-time", type=float, default=1.0, metavar="S", help="goal-time tolerance"
+    )
+    parser.add_argument(
+        "--failure-window",
+        type=float,
+        default=0.05,
+        metavar="S",
+        help="reads failing this long trigger a controlled stop",
+    )
+    parser.add_argument(
+        "--watchdog",
+        type=float,
+        default=0.1,
+        metavar="S",
+        help="servo Bus Watchdog period; 0 leaves it off",
+    )
+    parser.add_argument(
+        "--keep-return-delay",
+        action="store_true",
+        help="do not set the servos' Return Delay Time to 0",
+    )
+    parser.add_argument(
+        "--hold", action="store_true", help="keep torque on at the end (default: torque off)"
+    )
+    parser.add_argument(
+        "--latency-ms", type=float, metavar="MS", help="adapter latency allowance (ms)"
+    )
+    parser.add_argument(
+        "--faults", metavar="SPEC", help="simulator only: inject faults, e.g. drop=0.02"
+    )
+    parser.add_argument(
+        "--no-progress", action="store_true", help="no progress bar even on a terminal"
+    )
+    parser.set_defaults(func=run)
+
+
+def _tolerances(config: Any, fallback: float | None, key: str) -> list[float] | None:
+    values = [getattr(j, key) for j in config.joints]
+    if fallback is None and all(v is None for v in values):
+        return None
+    default = math.nan if fallback is None else float(fallback)
+    return [default if v is None else float(v) for v in values]
+
+
+def run(args: argparse.Namespace) -> int:
+    """Stream; 0 completed, 1 aborted."""
+    from drivers import DynamixelBus, Streamer
+    from drivers.clock import MonotonicClock, PacedClock
+    from trajectory.config import load_config
+    from trajectory.trajectory_json import read_trajectory, reorder_joints
+
+    config = load_config(args.config)
+    traj = reorder_joints(
+        read_trajectory(args.trajectory),
+        config.joint_names,
+        what=str(args.trajectory),
+        against=str(args.config),
+    )
+    port_name = args.port or (None if args.sim else config.bus.port)
+    if args.faults and port_name is not None:
+        raise ValueError("--faults applies to the simulated chain only (drop --port)")
+    if not (args.rate > 0 and math.isfinite(args.rate)):
+        raise ValueError(f"--rate must be a positive number of Hz, got {args.rate}")
+    bus_kwargs: dict[str, Any] = {
+        "return_delay_zero": not args.keep_return_delay,
+        "watchdog": args.watchdog if args.watchdog > 0 else None,
+        "on_close": "hold" if args.hold else "torque_off",
+        "latency_ms": args.latency_ms,
+    }
+    if port_name is None:
+        from sim import Faults, InProcessPort, SimulatedChain
+
+        faults = Faults.parse(args.faults) if args.faults else None
+        start = traj.position(traj.start_time)
+        chain = SimulatedChain.from_config(config, faults=faults, initial_positions=start, seed=0)
+        port: Any = InProcessPort(chain)
+        bus_clock: Any = chain.clock
+        stream_clock: Any = PacedClock(chain.clock)
+        where = f"the simulated chain of {args.config} (real time)"
+    else:
+        port = port_name
+        bus_clock = stream_clock = MonotonicClock()
+        where = str(port_name)
+        if args.baud:
+            bus_kwargs["baudrate"] = args.baud
+    path_tol = _tolerances(config, args.path_tolerance, "path_tolerance")
+    goal_tol = _tolerances(config, args.goal_tolerance, "goal_tolerance")
+    print(
+        f"streaming {args.trajectory} ({traj.duration:.2f} s, {traj.n_joints} joints) to "
+        f"{where} at {args.rate:g} Hz"
+    )
+    with DynamixelBus(config, port=port, clock=bus_clock, **bus_kwargs) as bus:
+        streamer = Streamer(
+            bus,
+            stream_clock,
+            rate=args.rate,
+            path_tolerance=path_tol,
+            goal_tolerance=goal_tol,
+            goal_time_tolerance=args.goal_time,
+            start_tolerance=args.start_tolerance,
+            approach=args.approach,
+            failure_window=args.failure_window,
+            log=args.log,
+            progress=False if args.no_progress else None,
+        )
+        result = streamer.run(traj)
+        print(f"read method: {bus.read_method}")
+    print(result.summary())
+    if args.log:
+        print(f"log: {args.log} ({result.cycles} rows)")
+    if result.ok:
+        return 0
+    print(f"ABORTED: {result.reason.value}: {result.message}")
+    return 1
