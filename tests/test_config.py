@@ -145,7 +145,7 @@ def test_arm6_round_trips_through_toml(tmp_path: Path) -> None:
 finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
 positive = st.floats(min_value=1e-300, max_value=1e300, allow_nan=False, allow_infinity=False)
 names = st.from_regex(r"[A-Za-z_][A-Za-z0-9_/\-]{0,12}", fullmatch=True).filter(
-    lambda s: s != "time"
+    lambda s: s != "time" and s.lower() not in ("inf", "nan", "infinity")
 )
 
 
@@ -321,7 +321,9 @@ def test_bad_joint_value_names_file_table_joint_key_and_rule(
     assert rule in message
 
 
-@pytest.mark.parametrize("name", ["", " ", "time", "a.vel", "has space", "a,b", 7])
+@pytest.mark.parametrize(
+    "name", ["", " ", "time", "a.vel", "has space", "a,b", 7, "1st", "nan", "Inf", "é"]
+)
 def test_bad_joint_names(name: object) -> None:
     with pytest.raises(InvalidInput, match=r"cfg\.toml: joints\[0\].*name"):
         parse_config(_data(_joint(name=name)), source="cfg.toml")

@@ -34,7 +34,7 @@ def _assert_identical(a: Waypoints, b: Waypoints) -> None:
 
 any_float = st.floats(allow_nan=False, allow_infinity=False, width=64)
 csv_names = st.from_regex(r"[A-Za-z_][A-Za-z0-9_/\-]{0,10}", fullmatch=True).filter(
-    lambda s: s != "time"
+    lambda s: s != "time" and s.lower() not in ("inf", "nan", "infinity")
 )
 
 

@@ -92,7 +92,7 @@ __all__ = [
 #: Largest servo ID a joint may use (253 is reserved, 254 is the broadcast ID).
 MAX_SERVO_ID = 252
 
-_NAME_RE = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_/\-]*")
+_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_/\-]*")
 
 
 # --------------------------------------------------------------------------- value checks
@@ -130,6 +130,14 @@ def _text(owner: str, key: str, value: object) -> str:
     return value
 
 
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def _show(value: object) -> str:
     return f"{value!r} ({type(value).__name__})"
 
@@ -144,7 +152,8 @@ class JointConfig:
     Parameters
     ----------
     name : str
-        Joint name: letters, digits, ``_``, ``-`` or ``/`` (it becomes a CSV column name).
+        Joint name: a letter or ``_``, then letters, digits, ``_``, ``-`` or ``/`` (it becomes
+        a CSV column name); not ``time``, ``nan`` or ``inf``.
     id : int
         Servo ID on the bus, 0..252.
     model : str
@@ -200,10 +209,11 @@ class JointConfig:
 
     def __post_init__(self) -> None:
         name = _text("", "joint name", self.name)
-        if not _NAME_RE.fullmatch(name) or name == "time" or name.endswith(".vel"):
+        if not _NAME_RE.fullmatch(name) or name == "time" or _is_number(name):
             raise InvalidInput(
-                f"joint name {name!r} is not allowed: use letters, digits, '_', '-' or '/' "
-                "('time' is reserved for the waypoint time column)"
+                f"joint name {name!r} is not allowed: start with a letter or '_', then letters, "
+                "digits, '_', '-' or '/' (it becomes a CSV column; 'time', 'nan' and 'inf' are "
+                "reserved)"
             )
         owner = f"joint {name!r}: "
         ident = _integer(owner, "id", self.id)
