@@ -50,6 +50,7 @@ def float_array(
     ndim: int | None = None,
     shape: tuple[int | None, ...] | None = None,
     finite: bool = True,
+    copy: bool = True,
 ) -> FloatArray:
     """Convert ``value`` to a float64 array, checking dimensions, shape and finiteness.
 
@@ -65,11 +66,14 @@ def float_array(
         Required shape; ``None`` entries match any length. Implies ``ndim``.
     finite : bool
         Reject NaN and infinities (default).
+    copy : bool
+        Always return a new array (default); False avoids a copy of float64 input, for
+        arrays that are only read.
 
     Returns
     -------
     ndarray of float64
-        A new array (never a view of the caller's data).
+        A new array (never a view of the caller's data unless ``copy=False``).
 
     Raises
     ------
@@ -79,7 +83,7 @@ def float_array(
     if isinstance(value, (str, bytes)):
         raise InvalidInput(f"{name} must be numbers, got the string {value!r}")
     try:
-        array = np.array(value, dtype=np.float64)
+        array = np.array(value, dtype=np.float64) if copy else np.asarray(value, np.float64)
     except (ValueError, TypeError) as exc:
         raise InvalidInput(f"{name} must be a rectangular array of numbers ({exc})") from None
     if shape is not None:

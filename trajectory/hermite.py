@@ -260,6 +260,8 @@ class CubicHermite:
         "_rows",
         "_sampler_tables",
         "_search_knots",
+        "_t0",
+        "_t_end",
         "_times",
         "_velocities",
     )
@@ -308,6 +310,8 @@ class CubicHermite:
         self._eval_starts = readonly(t[keep].copy())
         self._eval_starts_list: list[float] = [float(x) for x in t[keep]]
         self._search_knots = readonly(t[keep][1:].copy())
+        self._t0 = float(t[0])
+        self._t_end = float(t[-1])
         self._deriv = tuple(readonly(_derivative_table(self._eval_coef, o)) for o in range(4))
         self._rows = tuple(
             readonly(np.ascontiguousarray(d.transpose(1, 0, 2))) for d in self._deriv
@@ -419,20 +423,25 @@ class CubicHermite:
         return p, v, a
 
     def _evaluate_orders(self, t: ArrayLike, orders: tuple[int, ...]) -> list[FloatArray]:
-        tt = float_array(t, "t")
+        if isinstance(t, (float, int, np.floating, np.integer)) and not isinstance(t, bool):
+            return self._evaluate_scalar(float(t), orders)
+        tt = float_array(t, "t", copy=False)
         if tt.ndim == 0:
             return self._evaluate_scalar(float(tt), orders)
         n_j = self.n_joints
         shape = tt.shape
-        flat = np.clip(tt.reshape(-1), self._times[0], self._times[-1])
+        flat = tt.reshape(-1)
         m = flat.shape[0]
-        outs = [np.zeros((m, n_j)) for _ in orders]
+        outs = [np.empty((m, n_j)) if o <= 3 else np.zeros((m, n_j)) for o in orders]
         live = [(o, out) for o, out in zip(orders, outs, strict=True) if o <= 3]
         if live and m:
+            t0, t_end = self._times[0], self._times[-1]
             if m >= _RUN_MIN and bool((flat[1:] >= flat[:-1]).all()):
+                if flat[0] < t0 or flat[-1] > t_end:
+                    flat = np.clip(flat, t0, t_end)
                 self._evaluate_sorted(flat, live)
             else:
-                self._evaluate_gather(flat, live)
+                self._evaluate_gather(np.clip(flat, t0, t_end), live)
         return [out.reshape(*shape, n_j) for out in outs]
 
     def _segment_index(self, t: FloatArray) -> NDArray[np.intp]:
@@ -471,39 +480,46 @@ class CubicHermite:
                     acc += b
 
     def _evaluate_sorted(self, t: FloatArray, live: list[tuple[int, FloatArray]]) -> None:
-        # Sorted times form one contiguous run per segment: one small matrix product per
-        # segment and order, no per-sample search or gather.
+        # Sorted times form one contiguous run per segment: per run (in blocks of at most
+        # _BLOCK samples) one small matrix product [1, tau, tau², tau³] @ coefficients per
+        # order; no per-sample search or gather, and the scratch stays in cache.
         m = t.shape[0]
         inner = np.searchsorted(t, self._search_knots, side="left")
-        bounds = np.concatenate(([0], inner, [m]))
-        counts = np.diff(bounds)
-        tau = t - np.repeat(self._eval_starts, counts)
-        powers = np.empty((m, 4))
-        powers[:, 0] = 1.0
-        powers[:, 1] = tau
-        np.multiply(tau, tau, out=powers[:, 2])
-        np.multiply(powers[:, 2], tau, out=powers[:, 3])
-        edges = bounds.tolist()
-        for k in np.flatnonzero(counts).tolist():
+        edges = [0, *inner.tolist(), m]
+        starts = self._eval_starts_list
+        scratch = np.empty((min(_BLOCK, m), 4))
+        scratch[:, 0] = 1.0
+        tables = [(4 - o, self._deriv[o], out) for o, out in live]
+        for k in range(len(edges) - 1):
             a, c = edges[k], edges[k + 1]
-            for o, out in live:
-                np.matmul(powers[a:c, : 4 - o], self._deriv[o][k], out=out[a:c])
+            start_k = starts[k]
+            while a < c:
+                b = min(a + _BLOCK, c)
+                n = b - a
+                powers = scratch[:n]
+                tau = powers[:, 1]
+                np.subtract(t[a:b], start_k, out=tau)
+                np.multiply(tau, tau, out=powers[:, 2])
+                np.multiply(powers[:, 2], tau, out=powers[:, 3])
+                for width, table, out in tables:
+                    np.dot(powers[:, :width], table[k], out=out[a:b])
+                a = b
 
     def _evaluate_scalar(self, t: float, orders: tuple[int, ...]) -> list[FloatArray]:
-        if t != t:
-            raise InvalidInput("t must be finite, got nan")
+        if not (self._t0 <= t <= self._t_end):
+            if t != t:
+                raise InvalidInput("t must be finite, got nan")
+            t = self._t0 if t < self._t0 else self._t_end
         starts = self._eval_starts_list
-        t0, t_end = float(self._times[0]), float(self._times[-1])
-        t = min(max(t, t0), t_end)
         k = max(bisect.bisect_right(starts, t) - 1, 0)
         tau = t - starts[k]
+        powers = np.array((1.0, tau, tau * tau, tau * tau * tau))
         result = []
         for o in orders:
             if o > 3:
                 result.append(np.zeros(self.n_joints))
-                continue
-            powers = np.array([tau**i for i in range(4 - o)])
-            result.append(powers @ self._deriv[o][k])
+            else:
+                result.append(powers[: 4 - o] @ self._deriv[o][k])
         return result
 
     def sampler(self) -> HermiteSampler:
@@ -522,6 +538,12 @@ class CubicHermite:
             self.start_time,
             self.end_time,
             self.n_joints,
+        )
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (
+            CubicHermite,
+            (self._times, self._positions, self._velocities, self._joint_names),
         )
 
     def __repr__(self) -> str:

@@ -1,0 +1,216 @@
+"""JointLimits and the exact check: never less than dense sampling, and attained."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from trajectory import (
+    CubicHermite,
+    InvalidInput,
+    JointLimits,
+    LimitEntry,
+    Quantity,
+    check,
+    segment_extrema,
+)
+
+
+@st.composite
+def traj_and_limits(draw: st.DrawFn) -> tuple[CubicHermite, JointLimits]:
+    k = draw(st.integers(2, 6))
+    j = draw(st.integers(1, 3))
+    floats = st.floats(-3.0, 3.0)
+    h = np.array(draw(st.lists(st.floats(0.1, 3.0), min_size=k - 1, max_size=k - 1)))
+    times = np.concatenate(([0.0], np.cumsum(h)))
+    p = np.array(draw(st.lists(floats, min_size=k * j, max_size=k * j))).reshape(k, j)
+    v = np.array(draw(st.lists(floats, min_size=k * j, max_size=k * j))).reshape(k, j)
+    lo = np.array(draw(st.lists(st.floats(-4.0, -0.1), min_size=j, max_size=j)))
+    hi = np.array(draw(st.lists(st.floats(0.1, 4.0), min_size=j, max_size=j)))
+    positive = st.floats(0.1, 20.0)
+    vel = draw(st.lists(positive, min_size=j, max_size=j))
+    acc = draw(st.lists(positive, min_size=j, max_size=j))
+    jerk = draw(st.one_of(st.none(), st.lists(positive, min_size=j, max_size=j)))
+    limits = JointLimits(np.stack([lo, hi], axis=1), vel, acc, jerk)
+    return CubicHermite(times, p, v), limits
+
+
+def _dense_ratios(traj: CubicHermite, limits: JointLimits, n: int = 10_000) -> dict:
+    t = np.linspace(traj.start_time, traj.end_time, n)
+    t = np.unique(np.concatenate([t, traj.times]))
+    centre = 0.5 * (limits.lower + limits.upper)
+    half = 0.5 * (limits.upper - limits.lower)
+    out = {
+        Quantity.POSITION: np.abs(traj.position(t) - centre) / half,
+        Quantity.VELOCITY: np.abs(traj.velocity(t)) / limits.velocity,
+        Quantity.ACCELERATION: np.abs(traj.acceleration(t)) / limits.acceleration,
+    }
+    # Acceleration is only piecewise continuous: include left limits at the knots.
+    coef = traj.coefficients()
+    h = np.diff(traj.times)[:, None]
+    left = (2 * coef[:, 2] + 6 * coef[:, 3] * h) / limits.acceleration
+    out[Quantity.ACCELERATION] = np.vstack([out[Quantity.ACCELERATION], np.abs(left)])
+    if limits.jerk is not None:
+        out[Quantity.JERK] = np.abs(6 * coef[:, 3]) / limits.jerk
+    return {q: r.max(axis=0) for q, r in out.items()}
+
+
+@given(traj_and_limits())
+def test_check_never_reports_less_than_dense_sampling(
+    data: tuple[CubicHermite, JointLimits],
+) -> None:
+    traj, limits = data
+    report = check(traj, limits)
+    dense = _dense_ratios(traj, limits)
+    for entry in report.entries:
+        j = traj.joint_names.index(entry.joint)
+        sampled = dense[entry.quantity][j]
+        assert entry.ratio >= sampled * (1 - 1e-12) - 1e-15, (entry, sampled)
+        # and it is attained: the dense maximum is close to it (within sampling error).
+        assert entry.ratio <= sampled * (1 + 1e-3) + 1e-9, (entry, sampled)
+
+
+@given(traj_and_limits())
+def test_reported_value_is_attained_at_reported_time(
+    data: tuple[CubicHermite, JointLimits],
+) -> None:
+    traj, limits = data
+    report = check(traj, limits)
+    order = {Quantity.POSITION: 0, Quantity.VELOCITY: 1, Quantity.ACCELERATION: 2}
+    for entry in report.entries:
+        j = traj.joint_names.index(entry.joint)
+        assert traj.start_time <= entry.time <= traj.end_time
+        if entry.quantity in order and entry.quantity is not Quantity.ACCELERATION:
+            got = traj.evaluate(entry.time, order[entry.quantity])[j]
+            assert got == pytest.approx(entry.value, rel=1e-9, abs=1e-9)
+        if entry.quantity is Quantity.POSITION:
+            lo, hi = limits.lower[j], limits.upper[j]
+            assert entry.limit in (lo, hi)
+            expected = abs(entry.value - (lo + hi) / 2) / ((hi - lo) / 2)
+            assert entry.ratio == pytest.approx(expected)
+        else:
+            assert entry.ratio == pytest.approx(abs(entry.value) / entry.limit)
+
+
+def test_report_structure_ok_violations_worst_and_table() -> None:
+    traj = CubicHermite(
+        [0.0, 1.0, 2.0],
+        [[0.0, 0.0], [1.0, -1.0], [0.0, 0.0]],
+        np.zeros((3, 2)),
+        joint_names=("shoulder", "elbow"),
+    )
+    limits = JointLimits([[-2.0, 2.0], [-0.5, 2.0]], [2.0, 1.0], [10.0, 10.0], jerk=[100, 100])
+    report = check(traj, limits)
+    assert len(report.entries) == 8
+    assert {e.quantity for e in report.entries} == set(Quantity)
+    assert not report.ok
+    bad = report.violations
+    assert [(e.joint, e.quantity) for e in bad] == [
+        ("elbow", Quantity.VELOCITY),
+        ("elbow", Quantity.POSITION),
+    ]
+    assert bad[0].ratio == pytest.approx(1.5)  # 1.5 D / T against 1 rad/s
+    assert bad[0].time == pytest.approx(0.5)
+    assert bad[1].ratio == pytest.approx(1.75 / 1.25)  # |-1 - 0.75| / 1.25
+    assert bad[1].limit == -0.5
+    assert report.worst() is bad[0]
+    assert report.worst("velocity").joint == "elbow"
+    assert abs(report.worst(Quantity.JERK).value) == pytest.approx(12.0)
+    text = report.table()
+    assert str(report) == text
+    for word in ("shoulder", "elbow", "position", "velocity", "acceleration", "jerk", "!"):
+        assert word in text
+    assert "2 limit(s) exceeded" in text
+    assert text.count("!") == 2
+
+
+def test_no_jerk_entries_without_a_jerk_limit() -> None:
+    traj = CubicHermite([0, 1], [[0.0], [1.0]], [[0.0], [0.0]])
+    report = check(traj, JointLimits([[-1, 1]], 2.0, 10.0))
+    assert report.ok
+    assert "ok" in report.table()
+    assert {e.quantity for e in report.entries} == {
+        Quantity.POSITION,
+        Quantity.VELOCITY,
+        Quantity.ACCELERATION,
+    }
+    with pytest.raises(InvalidInput, match="no jerk entries"):
+        report.worst(Quantity.JERK)
+    with pytest.raises(InvalidInput, match="quantity must be one of"):
+        report.worst("speed")
+
+
+def test_exact_values_of_a_rest_to_rest_segment() -> None:
+    # p = 3 u² - 2 u³ over T = 2: v_max = 1.5 D / T at the middle, a = 6 D / T² at the ends.
+    traj = CubicHermite([0.0, 2.0], [[0.0], [1.0]], [[0.0], [0.0]])
+    limits = JointLimits([[-1.0, 1.0]], 1.0, 1.0, jerk=1.0)
+    ext = segment_extrema(traj, limits)
+    assert ext.velocity[0, 0] == pytest.approx(0.75)
+    assert ext.velocity_tau[0, 0] == pytest.approx(1.0)
+    assert ext.acceleration[0, 0] == pytest.approx(1.5)
+    assert ext.jerk is not None
+    assert ext.jerk[0, 0] == pytest.approx(1.5)
+    assert ext.position[0, 0] == pytest.approx(1.0)
+    report = check(traj, limits)
+    entry = report.worst(Quantity.POSITION)
+    assert entry.value == pytest.approx(1.0)
+    assert entry.limit == 1.0
+    assert report.ok is False
+    assert check(traj, limits, tol=0.6).ok
+
+
+def test_position_overshoot_is_found_between_knots() -> None:
+    # Both knots at 0.9 inside [-1, 1] but the velocities push the cubic out in between.
+    traj = CubicHermite([0.0, 1.0], [[0.9], [0.9]], [[2.0], [-2.0]])
+    report = check(traj, JointLimits([[-1.0, 1.0]], 10.0, 100.0))
+    entry = report.worst(Quantity.POSITION)
+    assert entry.ratio == pytest.approx(1.4)  # p(0.5) = 0.9 + 0.5 = 1.4
+    assert entry.time == pytest.approx(0.5)
+    assert not report.ok
+
+
+def test_zero_length_segments_are_fine() -> None:
+    traj = CubicHermite([0.0, 1.0, 1.0, 2.0], [[0.0], [1.0], [1.0], [0.0]], np.zeros((4, 1)))
+    with np.errstate(all="raise"):
+        report = check(traj, JointLimits([[-2.0, 2.0]], 10.0, 100.0))
+    assert report.ok
+    assert all(np.isfinite(e.ratio) for e in report.entries)
+
+
+def test_joint_limits_basics() -> None:
+    lim = JointLimits([[-1, 1], [0, 2]], velocity=[1, 2], acceleration=5.0, joint_names=["a", "b"])
+    assert lim.n_joints == 2
+    assert lim.joint_names == ("a", "b")
+    np.testing.assert_array_equal(lim.lower, [-1.0, 0.0])
+    np.testing.assert_array_equal(lim.upper, [1.0, 2.0])
+    np.testing.assert_array_equal(lim.acceleration, [5.0, 5.0])
+    assert lim.jerk is None
+    assert lim == JointLimits([[-1, 1], [0, 2]], [1, 2], [5, 5], joint_names=("a", "b"))
+    assert lim != JointLimits([[-1, 1], [0, 2]], [1, 2], [5, 5], jerk=3.0, joint_names=("a", "b"))
+    assert hash(lim) == hash(JointLimits([[-1, 1], [0, 2]], [1, 2], [5, 5], None, ("a", "b")))
+    with pytest.raises(AttributeError):
+        lim.velocity = np.ones(2)  # type: ignore[misc]
+    with pytest.raises(ValueError, match="read-only"):
+        lim.velocity[0] = 3.0
+
+
+def test_names_must_match() -> None:
+    traj = CubicHermite([0, 1], np.zeros((2, 2)), np.zeros((2, 2)), joint_names=("a", "b"))
+    with pytest.raises(InvalidInput, match="joint names differ"):
+        check(traj, JointLimits([[-1, 1]] * 2, 1, 1, joint_names=("a", "c")))
+    with pytest.raises(InvalidInput, match="2 joints but limits has 1"):
+        check(traj, JointLimits([[-1, 1]], 1, 1))
+    with pytest.raises(InvalidInput, match="tol must be"):
+        check(traj, JointLimits([[-1, 1]] * 2, 1, 1), tol=-1.0)
+    assert check(traj, JointLimits([[-1, 1]] * 2, 1, 1)).ok  # unnamed limits: by order
+
+
+def test_limit_entry_is_frozen() -> None:
+    entry = LimitEntry("a", Quantity.VELOCITY, 0.5, 1.0, 1.0, 2.0)
+    with pytest.raises(AttributeError):
+        entry.ratio = 2.0  # type: ignore[misc]
+    assert Quantity.VELOCITY == "velocity"
+    assert str(Quantity.JERK) == "jerk"
+    assert Quantity.ACCELERATION.unit == "rad/s²"
