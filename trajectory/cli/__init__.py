@@ -86,8 +86,8 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter):
 def add_config_argument(parser: argparse.ArgumentParser, *, required: bool = True) -> None:
     """Add the shared ``--config CONFIG`` option (a robot config TOML) to *parser*."""
     parser.add_argument(
-        "--config",
         "-c",
+        "--config",
         metavar="CONFIG",
         required=required,
         help="robot config (TOML): bus, joints, servo IDs and limits, e.g. configs/arm6.toml",
