@@ -1,0 +1,71 @@
+"""``hermite plot``: draw a trajectory against the robot's joint limits."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from trajectory.cli import HelpFormatter, add_config_argument
+
+__all__ = ["register", "run"]
+
+_DESCRIPTION = """\
+Plot a trajectory: one row per joint (in the config's order), with position, velocity,
+acceleration (and jerk when the config limits it) against time. Dashed lines are the
+config's limits, open circles are the waypoints, and each panel states its worst ratio to
+the limit (exact, as `hermite check` computes it; the worst of all is in the title).
+Needs matplotlib: pip install 'hermite-motion[plot]'.
+"""
+
+_EPILOG = """\
+example:
+  hermite plan configs/moves/wave.csv --config configs/arm6.toml -o wave.json
+  hermite plot wave.json --config configs/arm6.toml -o wave.png
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``plot`` subcommand to ``subparsers``."""
+    parser = subparsers.add_parser(
+        "plot",
+        help="plot a trajectory against the joint limits (PNG)",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument("trajectory", type=Path, metavar="TRAJ.json", help="trajectory file")
+    add_config_argument(parser, required=False)
+    parser.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        metavar="PNG",
+        help="image to write (default: the trajectory's name with .png)",
+    )
+    parser.add_argument("--title", help="figure title (default: file name and duration)")
+    parser.add_argument(
+        "--dpi", type=int, default=100, help="resolution in dots per inch (default 100)"
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read the trajectory (and config), write the plot, print where it is."""
+    from trajectory.config import load_config
+    from trajectory.plot import plot_trajectory, save_figure
+    from trajectory.trajectory_json import read_trajectory, reorder_joints
+
+    traj = read_trajectory(args.trajectory)
+    limits = None
+    if args.config is not None:
+        config = load_config(args.config)
+        traj = reorder_joints(
+            traj, config.joint_names, what=str(args.trajectory), against=args.config
+        )
+        limits = config.limits
+    output = args.output if args.output is not None else args.trajectory.with_suffix(".png")
+    title = args.title or f"{args.trajectory.name}: {traj.duration:.3f} s"
+    fig = plot_trajectory(traj, limits, title=title)
+    save_figure(fig, output, dpi=args.dpi)
+    print(f"wrote {output}")
+    return 0
