@@ -100,7 +100,7 @@ def test_readme_first_command_works(
     assert main(argv) == 0
     out = capsys.readouterr().out
     assert "duration" in out
-    assert "11 segments" in out
+    assert "12 (11 segments)" in out
     assert f"wrote {out_path}" in out
     traj = read_trajectory(out_path)
     config = load_config(ARM6)

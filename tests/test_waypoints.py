@@ -92,6 +92,14 @@ def test_csv_reader_accepts_comments_blank_lines_spaces_bom_and_any_column_order
     np.testing.assert_array_equal(wp.velocities, [[0.0, 0.0], [-1.0, 1e-3]])
 
 
+def test_csv_reader_accepts_crlf_line_ends(tmp_path: Path) -> None:
+    path = tmp_path / "m.csv"
+    path.write_bytes(b"time,a\r\n0,1\r\n2,3\r\n")
+    wp = read_waypoints(path)
+    np.testing.assert_array_equal(wp.positions, [[1.0], [3.0]])
+    np.testing.assert_array_equal(wp.times, [0.0, 2.0])
+
+
 def test_arrays_are_read_only_copies() -> None:
     positions = np.zeros((2, 1))
     wp = Waypoints(["a"], positions, times=[0.0, 1.0])

@@ -80,6 +80,6 @@ def run(args: argparse.Namespace) -> int:
     worst = bad[0]
     print(
         f"VIOLATED: {len(bad)} limit(s) exceeded; worst {worst.joint} {worst.quantity.value} "
-        f"{worst.ratio:.3f}× its limit at t={worst.time:.3f} s"
+        f"at {worst.ratio:.3f} of its limit at t={worst.time:.3f} s"
     )
     return 1

@@ -181,9 +181,9 @@ def print_summary(
     out = out or sys.stdout
     config, wp = inputs.config, inputs.waypoints
     lines = [
-        f"{args.waypoints} → {config.name} ({config.n_joints} joints: "
+        f"{args.waypoints} for {config.name} ({config.n_joints} joints: "
         f"{', '.join(config.joint_names)})",
-        f"  waypoints   {wp.n_waypoints} → {traj.n_segments} segments",
+        f"  waypoints   {wp.n_waypoints} ({traj.n_segments} segments)",
         _timing(args, inputs),
         *(f"  {note}" for note in notes),
         f"  duration    {traj.duration:.3f} s",
