@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -376,3 +378,59 @@ def test_driver_and_sim_errors_are_reported() -> None:
 def test_run_return_value_is_the_exit_status(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(plan_cmd, "run", lambda args: 7)
     assert main(["plan", "w.csv", "-c", "c.toml"]) == 7
+
+
+# --------------------------------------------------------------------------- real processes
+
+
+def _hermite_command() -> list[str]:
+    script = Path(sys.executable).parent / "hermite"
+    return [str(script)] if script.exists() else [sys.executable, "-m", "trajectory.cli"]
+
+
+def test_console_script_end_to_end(tmp_path: Path) -> None:
+    out_path = tmp_path / "wave.json"
+    argv = ["plan", "configs/moves/wave.csv", "--config", "configs/arm6.toml", "-o", str(out_path)]
+    proc = subprocess.run(
+        [*_hermite_command(), *argv], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stderr == ""
+    assert read_trajectory(out_path).n_joints == 6
+    proc = subprocess.run(
+        [*_hermite_command(), "check", str(tmp_path / "none.json"), "-c", "configs/arm6.toml"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stdout == ""
+    _one_error_line(proc.stderr, "check")
+
+
+def test_python_dash_m_runs_the_cli() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "trajectory.cli", "--help"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 0
+    assert "usage: hermite" in proc.stdout
+
+
+def test_building_the_parser_imports_no_hardware_sim_or_plotting_modules() -> None:
+    code = (
+        "import sys\n"
+        "from trajectory.cli import build_parser\n"
+        "build_parser()\n"
+        "heavy = ('drivers', 'sim', 'matplotlib', 'casadi', 'scipy', 'dynamixel_sdk', 'serial')\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"

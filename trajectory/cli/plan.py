@@ -49,6 +49,8 @@ present with times, are used as the knot velocities; otherwise --tangents choose
 
 WAYPOINTS CSV: a header line of joint names, an optional 'time' column (s) and optional
 '<joint>.vel' columns (rad/s); one waypoint per line, positions in rad; '#' starts a comment.
+WAYPOINTS JSON: {"joint_names": [...], "positions": [[...], ...], "times": [...],
+"velocities": [[...], ...]} with times and velocities optional.
 """
 
 _EPILOG = """\
