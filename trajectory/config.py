@@ -511,7 +511,9 @@ def parse_config(
         try:
             joints.append(JointConfig(**table))
         except InvalidInput as exc:
-            raise InvalidInput(f"{where}{exc}") from None
+            # The table prefix already names the joint: drop the constructor's "joint 'x': ".
+            message = str(exc).removeprefix(f"joint {table.get('name')!r}: ")
+            raise InvalidInput(f"{where}{message}") from None
     try:
         return RobotConfig(
             name=robot["name"], bus=bus, joints=tuple(joints), source=_as_path(source)
