@@ -1,0 +1,36 @@
+"""The device side: a byte-exact simulated chain of Dynamixel X-series servos.
+
+The real ``dynamixel_sdk`` talks to it unmodified, through :class:`InProcessPort` (virtual
+time, deterministic) or a pseudo-terminal (:func:`serve_pty`, real time).
+
+Examples
+--------
+>>> import dynamixel_sdk as sdk
+>>> chain = SimulatedChain([SimServo(i) for i in (1, 2, 3)])
+>>> port = InProcessPort(chain)
+>>> port.openPort()
+True
+>>> sorted(sdk.PacketHandler(2.0).broadcastPing(port)[0])
+[1, 2, 3]
+"""
+
+from __future__ import annotations
+
+from sim.chain import ChainStats, SimulatedChain
+from sim.clock import VirtualClock
+from sim.dynamics import MotorParams
+from sim.errors import SimError
+from sim.faults import Faults
+from sim.inprocess import InProcessPort
+from sim.servo import SimServo
+
+__all__ = [
+    "ChainStats",
+    "Faults",
+    "InProcessPort",
+    "MotorParams",
+    "SimError",
+    "SimServo",
+    "SimulatedChain",
+    "VirtualClock",
+]

@@ -1,0 +1,294 @@
+"""Dynamixel Protocol 2.0 framing, device side: CRC, byte stuffing, parsing, status packets.
+
+Instruction packet: ``FF FF FD 00 | ID | LEN_L LEN_H | INST | P1..Pn | CRC_L CRC_H`` with
+``LEN = n + 3``; status packet: ``FF FF FD 00 | ID | LEN | 55 | ERR | P1..Pn | CRC`` with
+``LEN = n + 4``. The CRC is CRC-16/BUYPASS (polynomial 0x8005, init 0, no reflection)
+over every byte before it, computed *after* byte stuffing. Stuffing inserts an extra
+``FD`` after every ``FF FF FD`` found from the instruction byte on (the two bytes before
+may belong to the length field), and ``LEN`` counts the stuffed bytes.
+
+Parsing (:class:`PacketParser`) behaves like a servo's receive state machine:
+
+* Header search skips anything that is not ``FF FF FD 00`` (``FF FF FD FD`` is stuffed data).
+* A length field below 3 or above :data:`MAX_PACKET_LENGTH` cannot be a packet: the parser
+  drops the first header byte and searches again.
+* Once a plausible header and length are seen, the parser consumes exactly that many bytes.
+  A CRC mismatch yields a :class:`CorruptPacket` (the chain decides whether to answer with
+  a CRC Error status); the bytes are consumed either way.
+* A partial packet waits for more bytes; the chain resets the parser after an idle gap on
+  the wire (see ``sim.chain``), which is how a real servo recovers from a truncated packet.
+
+Examples
+--------
+>>> f"{crc16(b'123456789'):04X}"
+'FEE8'
+>>> build_instruction(1, 0x01).hex(" ")
+'ff ff fd 00 01 03 00 01 19 4e'
+>>> p = PacketParser()
+>>> [type(x).__name__ for _, x in p.feed(build_instruction(1, 0x01))]
+['InstructionPacket']
+>>> stuffed = build_instruction(1, 0x03, bytes([116, 0, 0x07, 0xFF, 0xFF, 0xFD]))
+>>> b"\\xff\\xff\\xfd\\xfd" in stuffed
+True
+>>> p.feed(stuffed)[0][1].params.hex(" ")
+'74 00 07 ff ff fd'
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+
+__all__ = [
+    "BROADCAST_ID",
+    "HEADER",
+    "MAX_PACKET_LENGTH",
+    "STATUS",
+    "CorruptPacket",
+    "InstructionPacket",
+    "PacketParser",
+    "add_stuffing",
+    "build_fast_frame",
+    "build_instruction",
+    "build_status",
+    "crc16",
+    "remove_stuffing",
+]
+
+HEADER = b"\xff\xff\xfd\x00"
+BROADCAST_ID = 0xFE
+STATUS = 0x55
+#: Largest LEN field a servo accepts (the SDK's own TX/RX buffers are 1024 bytes).
+MAX_PACKET_LENGTH = 1024 - 7
+
+
+def _make_table() -> tuple[int, ...]:
+    table = []
+    for i in range(256):
+        crc = i << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return tuple(table)
+
+
+_CRC_TABLE = _make_table()
+
+
+def crc16(data: bytes | bytearray | memoryview | Sequence[int], crc: int = 0) -> int:
+    """CRC-16/BUYPASS of ``data``, continuing from ``crc`` (0 to start).
+
+    Parameters
+    ----------
+    data : bytes-like or sequence of int
+        Bytes to cover.
+    crc : int, optional
+        Running CRC to continue from.
+
+    Returns
+    -------
+    int
+        The 16-bit CRC; it goes on the wire low byte first.
+    """
+    table = _CRC_TABLE
+    for b in data:
+        crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    return crc
+
+
+def add_stuffing(packet: bytes | bytearray) -> bytes:
+    """Stuff a packet given *without* its CRC and fix its LEN field.
+
+    ``packet`` is header, ID, LEN (two bytes, value ignored: recomputed), instruction and
+    parameters. Returns the stuffed bytes with LEN = stuffed body + 2 (the CRC to come).
+    """
+    out = bytearray(packet[:7])
+    for i in range(7, len(packet)):
+        b = packet[i]
+        out.append(b)
+        if b == 0xFD and packet[i - 1] == 0xFF and packet[i - 2] == 0xFF:
+            out.append(0xFD)
+    length = len(out) - 7 + 2
+    out[5] = length & 0xFF
+    out[6] = length >> 8
+    return bytes(out)
+
+
+def remove_stuffing(packet: bytes | bytearray) -> bytes:
+    """Undo byte stuffing of a whole packet (CRC included) and fix its LEN field."""
+    out = bytearray(packet[:7])
+    end = len(packet) - 2
+    i = 7
+    while i < end:
+        b = packet[i]
+        out.append(b)
+        if (
+            b == 0xFD
+            and i + 1 < end
+            and packet[i + 1] == 0xFD
+            and packet[i - 1] == 0xFF
+            and packet[i - 2] == 0xFF
+        ):
+            i += 1  # skip the inserted FD
+        i += 1
+    out += packet[end:]
+    length = len(out) - 7
+    out[5] = length & 0xFF
+    out[6] = length >> 8
+    return bytes(out)
+
+
+def _finish(unstuffed_without_crc: bytes | bytearray, stuff: bool) -> bytes:
+    body = add_stuffing(unstuffed_without_crc) if stuff else bytes(unstuffed_without_crc)
+    if not stuff:
+        length = len(body) - 7 + 2
+        body = body[:5] + bytes((length & 0xFF, length >> 8)) + body[7:]
+    crc = crc16(body)
+    return body + bytes((crc & 0xFF, crc >> 8))
+
+
+def build_instruction(
+    servo_id: int, instruction: int, params: bytes | Sequence[int] = b""
+) -> bytes:
+    """Encode an instruction packet (stuffed, with CRC) as a host would send it."""
+    return _finish(HEADER + bytes((servo_id, 0, 0, instruction)) + bytes(params), stuff=True)
+
+
+def build_status(servo_id: int, error: int, params: bytes | Sequence[int] = b"") -> bytes:
+    """Encode a status packet (stuffed, with CRC) as a servo sends it."""
+    return _finish(HEADER + bytes((servo_id, 0, 0, STATUS, error)) + bytes(params), stuff=True)
+
+
+def build_fast_frame(
+    segments: Iterable[tuple[int, int, bytes]], *, declared_length: int | None = None
+) -> bytes:
+    """Encode the one-frame reply of Fast Sync Read / Fast Bulk Read.
+
+    ``FF FF FD 00 FE LEN 55`` then ``[ERR ID DATA CRC2]`` per servo, no byte stuffing; each
+    CRC covers the frame from the header to the end of that servo's data, so the last one
+    is the packet CRC. LEN counts every segment that *should* be there.
+
+    Parameters
+    ----------
+    segments : iterable of (error, id, data)
+        The servos' contributions in order.
+    declared_length : int, optional
+        LEN field to send instead of the one ``segments`` imply: a chain whose servo stays
+        silent still announces the full frame, which then arrives truncated.
+    """
+    segs = list(segments)
+    length = 1 + sum(len(d) + 4 for _, _, d in segs)
+    if declared_length is not None:
+        length = declared_length
+    out = bytearray(HEADER + bytes((BROADCAST_ID, length & 0xFF, length >> 8, STATUS)))
+    crc = crc16(out)
+    for err, sid, data in segs:
+        chunk = bytes((err, sid)) + bytes(data)
+        out += chunk
+        crc = crc16(chunk, crc)
+        out += bytes((crc & 0xFF, crc >> 8))
+        crc = crc16(out[-2:], crc)
+    return bytes(out)
+
+
+@dataclass(frozen=True)
+class InstructionPacket:
+    """A received instruction with a valid CRC; ``params`` are un-stuffed."""
+
+    id: int
+    instruction: int
+    params: bytes
+
+
+@dataclass(frozen=True)
+class CorruptPacket:
+    """A received packet whose CRC did not match (ID and instruction as received)."""
+
+    id: int
+    instruction: int
+
+
+class PacketParser:
+    """Incremental receive state machine for instruction packets.
+
+    Feed it bytes as they cross the wire; it returns every packet completed by them,
+    with the index (in the fed chunk) of the packet's last byte.
+    """
+
+    __slots__ = ("_buf", "_stats_discarded")
+
+    def __init__(self) -> None:
+        self._buf = bytearray()
+        self._stats_discarded = 0
+
+    @property
+    def pending(self) -> int:
+        """Bytes held waiting for the rest of a packet (or a header)."""
+        return len(self._buf)
+
+    @property
+    def discarded(self) -> int:
+        """Bytes dropped so far while searching for a header."""
+        return self._stats_discarded
+
+    def reset(self) -> None:
+        """Forget any partial packet (an idle gap on the wire)."""
+        self._stats_discarded += len(self._buf)
+        self._buf.clear()
+
+    def feed(self, data: bytes | bytearray) -> list[tuple[int, InstructionPacket | CorruptPacket]]:
+        """Consume ``data``; return ``(end_index, packet)`` for each packet it completes.
+
+        ``end_index`` is the index in ``data`` of the packet's last byte.
+        """
+        buf = self._buf
+        base = len(buf)  # index in buf of data[0]
+        buf += data
+        out: list[tuple[int, InstructionPacket | CorruptPacket]] = []
+        pos = 0
+        n = len(buf)
+        while True:
+            i = buf.find(b"\xff\xff\xfd", pos)
+            if i < 0:
+                keep = min(2, n - pos)
+                # keep a trailing FF or FF FF that could start a header
+                while keep > 0 and buf[n - keep] != 0xFF:
+                    keep -= 1
+                self._stats_discarded += n - keep - pos
+                pos = n - keep
+                break
+            if i + 3 >= n:
+                self._stats_discarded += i - pos
+                pos = i
+                break
+            if buf[i + 3] != 0x00:
+                # FF FF FD FD is stuffed data; any other reserved byte is not a header
+                self._stats_discarded += i + 1 - pos
+                pos = i + 1
+                continue
+            if i + 7 > n:
+                self._stats_discarded += i - pos
+                pos = i
+                break
+            length = buf[i + 5] | (buf[i + 6] << 8)
+            if length < 3 or length > MAX_PACKET_LENGTH:
+                self._stats_discarded += i + 1 - pos
+                pos = i + 1
+                continue
+            end = i + 7 + length
+            if end > n:
+                self._stats_discarded += i - pos
+                pos = i
+                break
+            self._stats_discarded += i - pos
+            packet = bytes(buf[i:end])
+            pos = end
+            received = packet[-2] | (packet[-1] << 8)
+            sid, inst = packet[4], packet[7]
+            if crc16(memoryview(packet)[:-2]) != received:
+                out.append((max(0, end - 1 - base), CorruptPacket(sid, inst)))
+                continue
+            clean = remove_stuffing(packet) if b"\xff\xff\xfd\xfd" in packet[7:] else packet
+            out.append((max(0, end - 1 - base), InstructionPacket(sid, inst, clean[8:-2])))
+        del buf[:pos]
+        return out

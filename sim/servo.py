@@ -1,0 +1,740 @@
+"""One simulated X-series servo: control-table memory, access rules, instruction semantics.
+
+The memory layout, ranges and defaults come from :mod:`drivers.control_table`; the motion
+from :mod:`sim.dynamics`. Decisions taken where the e-Manual is silent or ambiguous are
+listed here so they can be checked against hardware:
+
+Access and errors (error numbers as in Protocol 2.0)
+    * A write is validated as a whole before any byte is stored; the first failing item
+      (in address order) decides the error and nothing is written.
+    * A byte that belongs to no item (a reserved gap) or lies past the table, or a
+      read-only item → **Access Error (7)**; an EEPROM item (address < 64) while Torque
+      Enable = 1 → **Access Error**.
+    * A direct write must cover whole items (writing 2 bytes of a 4-byte item) → **Data
+      Length Error (5)**; a write with no data → Data Length Error.
+    * A value outside an item's fixed range (including an Operating Mode or Baud Rate the
+      model does not support) → **Data Range Error (4)**.
+    * A value outside a run-time limit → **Data Limit Error (6)** and the write is refused
+      (it is *not* clamped): Goal Position outside [Min, Max Position Limit] in position
+      mode (3) only, |Goal Velocity| > Velocity Limit, |Goal PWM| > PWM Limit,
+      |Goal Current| > Current Limit.
+    * Reads may span reserved gaps (they read 0) but not the end of the table (Access
+      Error). Indirect Data reads and writes go to the addresses in Indirect Address.
+
+Torque, shutdown and reboot
+    * Reverse drive mode mirrors positions about tick 2048 (0 rad stays 0 rad):
+      ``present = ±shaft_ticks + 2048 + Homing Offset``.
+    * Torque on sets Goal Position to the present position (the servo holds where it is)
+      and restarts the profile there.
+    * A Hardware Error Status bit that is also in Shutdown (63) turns torque off; writing
+      Torque Enable = 1 is then accepted but has no effect until REBOOT. Every status
+      carries the alert bit (0x80) while Hardware Error Status ≠ 0. Error bits latch
+      until reboot.
+    * REBOOT answers first, then the servo is deaf for ``boot_time`` (0.1 s, a guess),
+      RAM returns to defaults, errors clear, torque is off and the multi-turn count is
+      lost (Present Position comes back within one turn).
+    * FACTORY RESET (0xFF all, 0x01 all but ID, 0x02 all but ID and baud rate) restores
+      EEPROM and RAM defaults (ID 1, 57 600 baud) and reboots. Other options → Data Range
+      Error.
+    * CLEAR (``01 44 58 4C 22``) reduces Present Position to one turn; it fails with
+      Result Fail (1) while the servo moves, other parameters give Data Range Error.
+
+Bus Watchdog (98)
+    Armed by writing 1-127 (× 20 ms) while torque is on; every instruction packet that
+    concerns the servo (its ID, broadcast, or a sync/bulk list naming it) feeds it. When it
+    expires the servo stops where it is (the profile becomes a hold), the register reads
+    0xFF (−1), and goal writes are refused with Data Range Error until 0 is written.
+    Writing another non-zero value while tripped is also a Data Range Error.
+
+Hardware errors
+    Input voltage outside [Min, Max Voltage Limit]; winding temperature above
+    Temperature Limit; overload when the duty stays saturated with the shaft below 5 % of
+    no-load speed for ``overload_time`` (1.5 s). Moving Status "in position" means the
+    profile is finished and |Goal − Present| ≤ 2 ticks; "following error" means the
+    profile is finished but the servo is not in position.
+
+Examples
+--------
+>>> servo = SimServo(1, "XM430-W350")
+>>> servo.get("model_number"), servo.get("torque_enable"), servo.get("present_position")
+(1020, 0, 2048)
+>>> servo.write(64, b"\\x01", t=0.0)                      # torque on
+0
+>>> servo.write(11, b"\\x01", t=0.0)                      # EEPROM while torque on
+7
+>>> servo.write(116, (5000).to_bytes(4, "little"), t=0.0)  # beyond Max Position Limit
+6
+>>> servo.write(116, (3072).to_bytes(4, "little"), t=0.0)
+0
+>>> servo.advance(1.0)
+>>> abs(servo.get("present_position") - 3072) <= 2
+True
+"""
+
+from __future__ import annotations
+
+import math
+
+from drivers.control_table import (
+    BAUD_RATES,
+    EEPROM_END,
+    MODELS,
+    ControlItem,
+    DriveMode,
+    HardwareError,
+    MovingStatus,
+    OperatingMode,
+    ServoModel,
+    StatusError,
+)
+from sim.dynamics import (
+    Motor,
+    MotorParams,
+    Profile,
+    hold_profile,
+    time_based_profile,
+    velocity_based_profile,
+    velocity_profile,
+)
+from sim.errors import SimConfigError
+from sim.faults import Faults
+
+__all__ = ["SimServo"]
+
+_VEL_TICKS = 0.229 / 60.0 * 4096.0  # ticks/s per velocity unit
+_ACC_TICKS = 214.577 / 3600.0 * 4096.0  # ticks/s² per profile-acceleration unit
+_IN_POSITION_TICKS = 2
+_GOALS = frozenset({"goal_position", "goal_velocity", "goal_pwm", "goal_current"})
+_POSITION_MODES = (
+    OperatingMode.POSITION,
+    OperatingMode.EXTENDED_POSITION,
+    OperatingMode.CURRENT_BASED_POSITION,
+)
+_ERR_OK = int(StatusError.NONE)
+_ERR_ACCESS = int(StatusError.ACCESS)
+_ERR_LENGTH = int(StatusError.DATA_LENGTH)
+_ERR_RANGE = int(StatusError.DATA_RANGE)
+_ERR_LIMIT = int(StatusError.DATA_LIMIT)
+_ERR_FAIL = int(StatusError.RESULT_FAIL)
+_ERR_INSTRUCTION = int(StatusError.INSTRUCTION)
+
+
+def _decode(raw: bytes | bytearray, item: ControlItem) -> int:
+    return int.from_bytes(raw, "little", signed=item.signed)
+
+
+class SimServo:
+    """A simulated Dynamixel X-series servo.
+
+    Parameters
+    ----------
+    servo_id : int
+        ID (0-252) written into the ID register; also the servo's fault/RNG identity.
+    model : str or ServoModel, optional
+        Model name from ``drivers.control_table.MODELS`` (default ``"XM430-W350"``).
+    baudrate : int, optional
+        Bits per second for the Baud Rate register (default: factory, 57 600).
+    return_delay_time : int, optional
+        Raw Return Delay Time (2 µs units; default: factory, 250).
+    initial_position : float, optional
+        Initial Present Position in ticks (default 2048 = 0 rad).
+    motor : MotorParams, optional
+        Motor parameters (default ``MotorParams.for_model(model)``).
+    boot_time : float, optional
+        Seconds a reboot keeps the servo deaf (default 0.1).
+    overload_time : float, optional
+        Seconds of saturated, stalled output before an overload error (default 1.5).
+    """
+
+    def __init__(
+        self,
+        servo_id: int,
+        model: str | ServoModel = "XM430-W350",
+        *,
+        baudrate: int | None = None,
+        return_delay_time: int | None = None,
+        initial_position: float = 2048.0,
+        motor: MotorParams | None = None,
+        boot_time: float = 0.1,
+        overload_time: float = 1.5,
+    ) -> None:
+        if isinstance(model, str):
+            if model not in MODELS:
+                raise SimConfigError(
+                    f"servo {servo_id}: unknown model {model!r}; known: {', '.join(MODELS)}"
+                )
+            model = MODELS[model]
+        if not 0 <= servo_id <= 252:
+            raise SimConfigError(f"servo ID must be in 0-252, got {servo_id!r}")
+        if not math.isfinite(initial_position):
+            raise SimConfigError(f"servo {servo_id}: initial_position must be finite ticks")
+        self.model = model
+        self.uid = servo_id
+        self.params = motor if motor is not None else MotorParams.for_model(model)
+        self.boot_time = float(boot_time)
+        self.overload_time = float(overload_time)
+        self.faults = Faults()
+        self._items = model.items
+        self._tick = model.position_unit
+        self.memory = bytearray(model.table_size)
+        self._factory_defaults(keep_id=False, keep_baud=False)
+        self.set("id", servo_id)
+        if baudrate is not None:
+            self.set_baudrate(baudrate)
+        if return_delay_time is not None:
+            self.set("return_delay_time", return_delay_time)
+        self.motor = Motor(self.params, position=(initial_position - 2048.0) * self._tick)
+        self._t = 0.0
+        self._boot_t = 0.0
+        self.booting_until = -math.inf
+        self._profile: Profile = hold_profile(0.0, self.present_ticks())
+        self._last_heard = 0.0
+        self._stall_time = 0.0
+        self._shutdown = False
+        self._registered: tuple[int, bytes] | None = None
+        self._onsets_done: set[float] = set()
+
+    # ------------------------------------------------------------------ registers
+    def item(self, name: str) -> ControlItem:
+        """The control-table item ``name`` of this servo's model."""
+        return self.model[name]
+
+    def get(self, name: str) -> int:
+        """Decoded register value (present values are refreshed to the servo's time)."""
+        item = self.model[name]
+        if item.address >= 120:
+            self._refresh()
+        return _decode(self.memory[item.address : item.end], item)
+
+    def set(self, name: str, value: int) -> None:
+        """Store a raw register value with no checks and no side effects (test set-up)."""
+        item = self.model[name]
+        mask = (1 << (8 * item.size)) - 1
+        self.memory[item.address : item.end] = (int(value) & mask).to_bytes(item.size, "little")
+
+    def _u(self, name: str) -> int:
+        item = self._items[name]
+        return _decode(self.memory[item.address : item.end], item)
+
+    @property
+    def id(self) -> int:
+        """Current ID register."""
+        return self.memory[7]
+
+    @property
+    def baudrate(self) -> int:
+        """Bits per second of the Baud Rate register."""
+        return BAUD_RATES.get(self.memory[8], 0)
+
+    def set_baudrate(self, baudrate: int) -> None:
+        """Set the Baud Rate register to the code of ``baudrate`` bits per second."""
+        for code, bps in BAUD_RATES.items():
+            if bps == baudrate and code in self.model.baud_values:
+                self.memory[8] = code
+                return
+        raise SimConfigError(
+            f"servo {self.uid}: model {self.model.name} does not support {baudrate} baud; "
+            f"supported: {', '.join(str(BAUD_RATES[c]) for c in self.model.baud_values)}"
+        )
+
+    @property
+    def return_delay(self) -> float:
+        """Return Delay Time in seconds."""
+        return self.memory[9] * 2e-6
+
+    @property
+    def status_return_level(self) -> int:
+        """Status Return Level (0 ping only, 1 ping and reads, 2 all)."""
+        return self.memory[68]
+
+    @property
+    def protocol_type(self) -> int:
+        """Protocol Type register (the simulator speaks 2.0 only)."""
+        return self.memory[13]
+
+    @property
+    def secondary_id(self) -> int:
+        """Secondary ID register (255 = none)."""
+        return self.memory[12]
+
+    @property
+    def torque_enabled(self) -> bool:
+        """Torque Enable register."""
+        return self.memory[64] == 1
+
+    @property
+    def hardware_error(self) -> int:
+        """Hardware Error Status bits."""
+        return self.memory[70]
+
+    def error_byte(self, error: int) -> int:
+        """Status ERR byte for ``error``, with the alert bit when a hardware error is set."""
+        return error | (0x80 if self.memory[70] else 0)
+
+    def _factory_defaults(self, *, keep_id: bool, keep_baud: bool) -> None:
+        servo_id, baud = self.memory[7], self.memory[8]
+        for item in self._items.values():
+            self.set(item.name, item.default)
+        if keep_id:
+            self.memory[7] = servo_id
+        if keep_baud:
+            self.memory[8] = baud
+
+    def _ram_defaults(self) -> None:
+        for item in self._items.values():
+            if item.address >= EEPROM_END:
+                self.set(item.name, item.default)
+
+    # ------------------------------------------------------------------ frames
+    @property
+    def _sign(self) -> float:
+        return -1.0 if self.memory[10] & DriveMode.REVERSE else 1.0
+
+    def present_ticks(self) -> float:
+        """Present position (ticks, unrounded) in the register frame."""
+        return self._sign * self.motor.position / self._tick + 2048.0 + self._u("homing_offset")
+
+    def _to_phys_rad(self, ticks: float) -> float:
+        return (ticks - 2048.0 - self._u("homing_offset")) * self._sign * self._tick
+
+    @property
+    def _mode(self) -> int:
+        return self.memory[11]
+
+    # ------------------------------------------------------------------ time
+    def heard(self, t: float) -> None:
+        """An instruction concerning this servo arrived at ``t``: feed the bus watchdog."""
+        self.advance(t)
+        self._last_heard = t
+
+    def listening(self, t: float) -> bool:
+        """Whether the servo hears the bus at ``t`` (not rebooting, not silenced by a fault)."""
+        return t >= self.booting_until and not self.faults.active("silent", self.uid, t)
+
+    def advance(self, t: float) -> None:
+        """Integrate the servo up to time ``t`` (s); earlier times are ignored."""
+        dt = self.params.step
+        while self._t + dt <= t + 1e-12:
+            if self._quiescent():
+                self._skip_to(t)
+                break
+            self._step(self._t + dt, dt)
+
+    def _quiescent(self) -> bool:
+        m = self.motor
+        if m.velocity != 0.0 or m.blocked or self.faults:
+            return False
+        if not self.torque_enabled:
+            return True
+        if self._mode not in _POSITION_MODES or not self._profile.done(self._t):
+            return False
+        wn = self._wn()
+        err = self._to_phys_rad(self._profile.p_end) - m.position
+        return abs(self.params.inertia * wn * wn * err) <= self.params.coulomb_friction
+
+    def _skip_to(self, t: float) -> None:
+        dt = self.params.step
+        n = math.floor((t + 1e-12 - self._t) / dt)
+        if n <= 0:
+            return
+        wd = self._watchdog_deadline()
+        t_new = self._t + n * dt
+        if wd is not None and wd < t_new:
+            # step normally around the watchdog expiry
+            k = max(1, math.floor((wd - self._t) / dt))
+            self._coast_thermal(k * dt)
+            self._t += k * dt
+            self._step(self._t + dt, dt)
+            return
+        self._coast_thermal(n * dt)
+        self._t = t_new
+
+    def _coast_thermal(self, span: float) -> None:
+        m, p = self.motor, self.params
+        heat = m.current * m.current * p.winding_resistance
+        t_eq = p.ambient_temperature + heat * p.thermal_resistance
+        m.temperature = t_eq + (m.temperature - t_eq) * math.exp(-span / p.thermal_time_constant)
+
+    def _wn(self) -> float:
+        kp = self._u("position_p_gain")
+        kp0 = self._items["position_p_gain"].default or 1
+        return 2.0 * math.pi * self.params.bandwidth * math.sqrt(max(kp, 0) / kp0)
+
+    def _watchdog_deadline(self) -> float | None:
+        wd = self.memory[98]
+        if 1 <= wd <= 127 and self.torque_enabled:
+            return self._last_heard + wd * 0.02
+        return None
+
+    def _step(self, t: float, dt: float) -> None:
+        self._t = t
+        uid = self.uid
+        f = self.faults
+        m = self.motor
+        if f:
+            m.blocked = f.active("stall", uid, t)
+        # watchdog
+        wd = self._watchdog_deadline()
+        if wd is not None and t >= wd:
+            self.memory[98] = 0xFF
+            self._profile = hold_profile(t, self.present_ticks())
+            if self._mode == OperatingMode.VELOCITY:
+                self._profile = velocity_profile(t, self.present_ticks(), 0.0, 0.0, math.inf)
+        mode = self._mode
+        p = self.params
+        u_max = self._u("pwm_limit") / 885.0 * self._supply_voltage(t) / p.nominal_voltage
+        torque_limit = math.inf
+        if "current_limit" in self._items:
+            torque_limit = self._u("current_limit") * self._current_unit() * p.torque_constant
+        if not self.torque_enabled:
+            m.step(dt, 0, 0.0, 0.0, 0.0, u_max, torque_limit)
+        elif mode in _POSITION_MODES:
+            ref_p, ref_v, _ = self._profile.state(t)
+            if mode == OperatingMode.CURRENT_BASED_POSITION and "goal_current" in self._items:
+                goal_tau = abs(self._u("goal_current")) * self._current_unit() * p.torque_constant
+                torque_limit = min(torque_limit, goal_tau)
+            m.step(
+                dt,
+                1,
+                self._to_phys_rad(ref_p),
+                ref_v * self._sign * self._tick,
+                self._wn(),
+                u_max,
+                torque_limit,
+            )
+        elif mode == OperatingMode.VELOCITY:
+            _, ref_v, _ = self._profile.state(t)
+            m.step(dt, 2, 0.0, ref_v * self._sign * self._tick, 0.0, u_max, torque_limit)
+        elif mode == OperatingMode.PWM:
+            duty = self._u("goal_pwm") / 885.0 * self._sign
+            m.step(dt, 3, duty, 0.0, 0.0, u_max, torque_limit)
+        else:  # current mode
+            tau = 0.0
+            if "goal_current" in self._items:
+                tau = self._u("goal_current") * self._current_unit() * p.torque_constant
+            m.step(dt, 4, tau * self._sign, 0.0, 0.0, u_max, torque_limit)
+        if abs(m.velocity) < 1e-4 and abs(m.torque) <= p.coulomb_friction and not m.blocked:
+            m.velocity = 0.0
+        self._check_hardware(t, dt)
+
+    def _current_unit(self) -> float:
+        return self.model.current_unit if self.model.current_unit is not None else 1e-3
+
+    def _supply_voltage(self, t: float) -> float:
+        if self.faults.active("voltage", self.uid, t):
+            return 0.9 * self._u("min_voltage_limit") * 0.1
+        return self.params.supply_voltage
+
+    def _temperature(self, t: float) -> float:
+        if self.faults.active("overheat", self.uid, t):
+            return self._u("temperature_limit") + 5.0
+        return self.motor.temperature
+
+    def _check_hardware(self, t: float, dt: float) -> None:
+        m = self.motor
+        bits = 0
+        v = self._supply_voltage(t) * 10.0
+        if v < self._u("min_voltage_limit") or v > self._u("max_voltage_limit"):
+            bits |= HardwareError.INPUT_VOLTAGE
+        if self._temperature(t) > self._u("temperature_limit"):
+            bits |= HardwareError.OVERHEATING
+        stuck = abs(m.velocity) < 0.05 * self.params.no_load_speed
+        if self.torque_enabled and m.saturated and stuck:
+            self._stall_time += dt
+            if self._stall_time >= self.overload_time:
+                bits |= HardwareError.OVERLOAD
+        else:
+            self._stall_time = 0.0
+        if self.faults:
+            for onset in self.faults.onsets("overload", self.uid):
+                if onset <= t and onset not in self._onsets_done:
+                    self._onsets_done.add(onset)
+                    bits |= HardwareError.OVERLOAD
+        if bits:
+            self._raise_hardware(int(bits))
+
+    def _raise_hardware(self, bits: int) -> None:
+        self.memory[70] |= bits
+        if self.memory[70] & self.memory[63]:
+            self._shutdown = True
+            if self.memory[64]:
+                self.memory[64] = 0
+
+    # ------------------------------------------------------------------ present values
+    def _refresh(self) -> None:
+        t = self._t
+        m = self.motor
+        mem = self.memory
+        present = self.present_ticks()
+        pos = round(present)
+        sign = self._sign
+        vel = round(sign * m.velocity / self._tick / _VEL_TICKS)
+        ref_p, ref_v, _ = self._profile.state(t)
+        ongoing = self.torque_enabled and not self._profile.done(t)
+        self._store("present_position", pos)
+        self._store("present_velocity", vel)
+        self._store("present_pwm", round(sign * m.duty * 885.0))
+        if self.model.current_unit is not None:
+            self._store(
+                "present_current",
+                max(-32768, min(32767, round(sign * m.current / self.model.current_unit))),
+            )
+        else:
+            self._store("present_load", round(sign * m.torque / self.params.stall_torque * 1000.0))
+        self._store("velocity_trajectory", round(ref_v / _VEL_TICKS) if self.torque_enabled else 0)
+        self._store("position_trajectory", round(ref_p) if self.torque_enabled else pos)
+        self._store("present_input_voltage", round(self._supply_voltage(t) * 10.0))
+        self._store("present_temperature", max(0, min(255, round(self._temperature(t)))))
+        self._store("realtime_tick", int((t - self._boot_t) * 1000.0) % 32768)
+        moving = ongoing or abs(vel) > self._u("moving_threshold")
+        mem[122] = 1 if moving else 0
+        status = self._profile.kind << 4
+        if ongoing:
+            status |= MovingStatus.PROFILE_ONGOING
+        if self.torque_enabled and self._mode in _POSITION_MODES and not ongoing:
+            if abs(self._u("goal_position") - pos) <= _IN_POSITION_TICKS:
+                status |= MovingStatus.IN_POSITION
+            else:
+                status |= MovingStatus.FOLLOWING_ERROR
+        mem[123] = int(status)
+        mem[69] = 1 if self._registered is not None else 0
+
+    def _store(self, name: str, value: int) -> None:
+        item = self._items[name]
+        mask = (1 << (8 * item.size)) - 1
+        self.memory[item.address : item.end] = (int(value) & mask).to_bytes(item.size, "little")
+
+    # ------------------------------------------------------------------ instructions
+    def ping_data(self) -> bytes:
+        """PING reply parameters: model number (2 bytes) and firmware version."""
+        return bytes(self.memory[0:2]) + bytes(self.memory[6:7])
+
+    def _resolve(self, address: int) -> int:
+        item = self.model.item_at(address)
+        if item is not None and item.name.startswith("indirect_data_"):
+            n = int(item.name.rsplit("_", 1)[1])
+            return self._u(f"indirect_address_{n}")
+        return address
+
+    def read(self, address: int, length: int, t: float) -> tuple[int, bytes]:
+        """Execute READ at ``t``: return ``(error, data)`` (``data`` empty on error)."""
+        self.advance(t)
+        if length <= 0:
+            return _ERR_LENGTH, b""
+        if address < 0 or address + length > len(self.memory):
+            return _ERR_ACCESS, b""
+        if address + length > 120:
+            self._refresh()
+        if address + length > 168:
+            out = bytearray()
+            for a in range(address, address + length):
+                target = self._resolve(a)
+                out.append(self.memory[target] if 0 <= target < len(self.memory) else 0)
+            return _ERR_OK, bytes(out)
+        return _ERR_OK, bytes(self.memory[address : address + length])
+
+    def check_write(self, address: int, data: bytes) -> int:
+        """Validate a WRITE without executing it; return the status error number."""
+        err, _ = self._plan_write(address, data)
+        return err
+
+    def _plan_write(self, address: int, data: bytes) -> tuple[int, list[tuple[ControlItem, int]]]:
+        if not data:
+            return _ERR_LENGTH, []
+        if address < 0 or address + len(data) > len(self.memory):
+            return _ERR_ACCESS, []
+        # gather the bytes per target item (indirect data maps elsewhere)
+        pieces: dict[str, tuple[ControlItem, bytearray, set[int], bool]] = {}
+        order: list[str] = []
+        for k, b in enumerate(data):
+            a = address + k
+            item = self.model.item_at(a)
+            if item is None:
+                return _ERR_ACCESS, []
+            indirect = False
+            if item.name.startswith("indirect_data_"):
+                target = self._resolve(a)
+                titem = self.model.item_at(target)
+                if titem is None or titem.name.startswith("indirect_data_"):
+                    return _ERR_ACCESS, []
+                item, a, indirect = titem, target, True
+            if item.name not in pieces:
+                pieces[item.name] = (
+                    item,
+                    bytearray(self.memory[item.address : item.end]),
+                    set(),
+                    indirect,
+                )
+                order.append(item.name)
+            _, buf, covered, _ = pieces[item.name]
+            buf[a - item.address] = b
+            covered.add(a - item.address)
+        plan: list[tuple[ControlItem, int]] = []
+        for name in order:
+            item, buf, covered, indirect = pieces[name]
+            if item.access.value != "RW":
+                return _ERR_ACCESS, []
+            if item.address < EEPROM_END and self.torque_enabled:
+                return _ERR_ACCESS, []
+            full = len(covered) == item.size
+            if not full and not indirect:
+                return _ERR_LENGTH, []
+            value = _decode(buf, item)
+            if full:
+                err = self._check_value(item, value)
+                if err:
+                    return err, []
+            plan.append((item, value))
+        return _ERR_OK, plan
+
+    def _check_value(self, item: ControlItem, value: int) -> int:
+        name = item.name
+        if not item.min <= value <= item.max:
+            return _ERR_RANGE
+        if name == "operating_mode" and value not in [int(m) for m in self.model.operating_modes]:
+            return _ERR_RANGE
+        if name == "baud_rate" and value not in self.model.baud_values:
+            return _ERR_RANGE
+        if name == "secondary_id" and 252 < value < 255:
+            return _ERR_RANGE
+        if name == "bus_watchdog" and self.memory[98] == 0xFF and value != 0:
+            return _ERR_RANGE
+        if name in _GOALS:
+            if self.memory[98] == 0xFF:
+                return _ERR_RANGE
+            if name == "goal_position":
+                if self._mode == OperatingMode.POSITION and not (
+                    self._u("min_position_limit") <= value <= self._u("max_position_limit")
+                ):
+                    return _ERR_LIMIT
+            elif item.limit is not None:
+                bound = self._u(item.limit[1])
+                if abs(value) > bound:
+                    return _ERR_LIMIT
+        return _ERR_OK
+
+    def write(self, address: int, data: bytes, t: float) -> int:
+        """Execute WRITE at ``t``; return the status error number (0 = done)."""
+        self.advance(t)
+        err, plan = self._plan_write(address, bytes(data))
+        if err:
+            return err
+        for item, value in plan:
+            old = self._u(item.name)
+            self._store(item.name, value)
+            self._after_write(item.name, old, value, t)
+        return _ERR_OK
+
+    def _after_write(self, name: str, old: int, value: int, t: float) -> None:
+        if name == "torque_enable":
+            if value and self._shutdown:
+                self.memory[64] = 0
+            elif value and not old:
+                self._torque_on(t)
+            elif not value:
+                self._profile = hold_profile(t, self.present_ticks())
+        elif name == "goal_position":
+            by_goal = self.memory[10] & DriveMode.TORQUE_ON_BY_GOAL_UPDATE
+            if by_goal and not self.torque_enabled and not self._shutdown:
+                self.memory[64] = 1
+                self._last_heard = t
+            if self.torque_enabled and self._mode in _POSITION_MODES:
+                self._plan_position(t, float(value))
+        elif name == "goal_velocity":
+            if self.torque_enabled and self._mode == OperatingMode.VELOCITY:
+                self._plan_velocity(t)
+        elif name == "bus_watchdog":
+            self._last_heard = t
+        elif name == "operating_mode" or name in ("homing_offset", "drive_mode"):
+            self._profile = hold_profile(t, self.present_ticks())
+
+    def _torque_on(self, t: float) -> None:
+        present = self.present_ticks()
+        self._last_heard = t
+        if self._mode in _POSITION_MODES:
+            self._store("goal_position", round(present))
+            self._profile = hold_profile(t, present)
+        elif self._mode == OperatingMode.VELOCITY:
+            self._profile = velocity_profile(t, present, 0.0, 0.0, math.inf)
+            self._plan_velocity(t)
+        else:
+            self._profile = hold_profile(t, present)
+
+    def _plan_position(self, t: float, goal: float) -> None:
+        p0, v0, _ = self._profile.state(t)
+        pv = self._u("profile_velocity")
+        pa = self._u("profile_acceleration")
+        if self.memory[10] & DriveMode.TIME_BASED_PROFILE:
+            self._profile = time_based_profile(t, p0, goal, pv * 1e-3, pa * 1e-3)
+            return
+        vlim = self._u("velocity_limit")
+        if pv and vlim:
+            pv = min(pv, vlim)
+        vmax = pv * _VEL_TICKS if pv else math.inf
+        amax = pa * _ACC_TICKS if pa else math.inf
+        self._profile = velocity_based_profile(t, p0, v0, goal, vmax, amax)
+
+    def _plan_velocity(self, t: float) -> None:
+        p0, v0, _ = self._profile.state(t)
+        goal = self._u("goal_velocity") * _VEL_TICKS
+        pa = self._u("profile_acceleration")
+        self._profile = velocity_profile(t, p0, v0, goal, pa * _ACC_TICKS if pa else math.inf)
+
+    def reg_write(self, address: int, data: bytes, t: float) -> int:
+        """Execute REG_WRITE: validate now, hold the write until ACTION."""
+        self.advance(t)
+        err = self.check_write(address, bytes(data))
+        if err:
+            return err
+        self._registered = (address, bytes(data))
+        self.memory[69] = 1
+        return _ERR_OK
+
+    def action(self, t: float) -> int:
+        """Execute ACTION: perform the registered write (Instruction Error if none)."""
+        if self._registered is None:
+            return _ERR_INSTRUCTION
+        address, data = self._registered
+        self._registered = None
+        self.memory[69] = 0
+        return self.write(address, data, t)
+
+    def reboot(self, t: float) -> None:
+        """Reboot at ``t``: deaf for ``boot_time``, RAM defaults, errors cleared, torque off."""
+        self.advance(t)
+        self._ram_defaults()
+        self._shutdown = False
+        self._registered = None
+        self._stall_time = 0.0
+        # the multi-turn count is lost: the physical frame comes back within one turn
+        phys_ticks = self.motor.position / self._tick + 2048.0
+        turns = math.floor(phys_ticks / 4096.0)
+        self.motor.position -= turns * 4096.0 * self._tick
+        self.motor.velocity = 0.0
+        self._boot_t = t
+        self.booting_until = t + self.boot_time
+        self._profile = hold_profile(t, self.present_ticks())
+
+    def factory_reset(self, option: int, t: float) -> int:
+        """Execute FACTORY_RESET ``option`` at ``t`` (then reboots); return the error number."""
+        if option not in (0xFF, 0x01, 0x02):
+            return _ERR_RANGE
+        self._factory_defaults(keep_id=option in (0x01, 0x02), keep_baud=option == 0x02)
+        self.reboot(t)
+        return _ERR_OK
+
+    def clear_multi_turn(self, params: bytes, t: float) -> int:
+        """Execute CLEAR with ``params`` at ``t``; return the error number."""
+        self.advance(t)
+        if bytes(params) != b"\x01\x44\x58\x4c\x22":
+            return _ERR_RANGE
+        self._refresh()
+        if self.memory[122]:
+            return _ERR_FAIL
+        present = self.present_ticks()
+        shift = math.floor(present / 4096.0) * 4096.0
+        if shift:
+            self.motor.position -= self._sign * shift * self._tick
+            self._profile = hold_profile(t, self.present_ticks())
+            self._store("goal_position", round(self.present_ticks()))
+        return _ERR_OK
