@@ -245,6 +245,28 @@ def test_plan_bad_input_is_one_line_exit_2_and_output_untouched(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv", "out.json"]
 
 
+def test_plan_velocities_without_times_is_bad_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    vel = ",".join(f"{j}.vel" for j in ARM6_JOINTS.split(","))
+    src = tmp_path / "v.csv"
+    src.write_text(f"{ARM6_JOINTS},{vel}\n" + "0," * 11 + "0\n1," + "0," * 10 + "0\n")
+    assert main(["plan", str(src), "-c", str(ARM6)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    assert "v.csv: velocity columns need a time column" in line
+    assert "--ignore-times" in line
+    assert main(["plan", str(src), "-c", str(ARM6), "--ignore-times"]) == 0
+    assert "(1 segment)" in capsys.readouterr().out
+
+
+def test_broken_pipe_exits_quietly(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(check_cmd, "run", _failing(BrokenPipeError(32, "Broken pipe")))
+    assert main(["check", "t.json", "-c", "c.toml"]) == 141
+    assert capsys.readouterr().err == ""
+
+
 def test_plan_missing_files_and_bad_config(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -10,7 +10,8 @@ Subcommand modules must be cheap to import: they import drivers, sim and matplot
 Exit status: 0 success; 1 the command ran but the result is bad (limits violated, stream
 aborted); 2 bad input or a failure reported on one line as ``hermite <cmd>: error: ...``
 (:class:`~trajectory.errors.TrajectoryError`, ``ValueError``, ``OSError`` — which includes
-``drivers.errors.BusError`` — and ``sim.errors.SimError``); 130 interrupted (Ctrl-C). Any
+``drivers.errors.BusError`` — and ``sim.errors.SimError``); 130 interrupted (Ctrl-C); 141
+when the reader of stdout went away (``| head``), silently. Any
 other exception is a bug and shows its traceback. ``hermite --traceback <cmd> ...`` shows
 the traceback for every error.
 
@@ -40,6 +41,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import importlib.util
+import os
 import sys
 from collections.abc import Sequence
 from typing import Any
@@ -154,6 +156,16 @@ def _one_line(exc: BaseException) -> str:
     return text or type(exc).__name__
 
 
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not fail again."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):  # no real file descriptor (captured output)
+        pass
+
+
 def _exit_code(code: Any) -> int:
     """Exit status for a ``SystemExit`` code (argparse uses 0 and 2)."""
     if code is None:
@@ -192,6 +204,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{prog}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # e.g. `hermite check ... | head -1`: the reader left; stay quiet
+        _silence_stdout()
+        return 141  # 128 + SIGPIPE, what a shell reports for a killed writer
     except Exception as exc:
         if args.traceback or not is_reported_error(exc):
             raise

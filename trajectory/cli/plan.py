@@ -123,12 +123,18 @@ class PlanInputs:
 def load_inputs(args: argparse.Namespace) -> PlanInputs:
     """Load ``args.config`` and ``args.waypoints``; waypoint columns in the config's order."""
     from trajectory.config import load_config
+    from trajectory.errors import InvalidInput
     from trajectory.waypoints import read_waypoints
 
     config = load_config(args.config)
     waypoints = read_waypoints(args.waypoints).reorder(config.joint_names, against=str(args.config))
     if args.ignore_times:
         waypoints = waypoints.positions_only()
+    elif waypoints.velocities is not None and waypoints.times is None:
+        raise InvalidInput(
+            f"{args.waypoints}: velocity columns need a time column (knot velocities belong to "
+            "given times); add times, or pass --ignore-times to plan from the positions only"
+        )
     return PlanInputs(config, waypoints)
 
 
@@ -185,7 +191,8 @@ def print_summary(
     lines = [
         f"{args.waypoints} for {config.name} ({config.n_joints} joints: "
         f"{', '.join(config.joint_names)})",
-        f"  waypoints   {wp.n_waypoints} ({traj.n_segments} segments)",
+        f"  waypoints   {wp.n_waypoints} ({traj.n_segments} segment"
+        f"{'' if traj.n_segments == 1 else 's'})",
         _timing(args, inputs),
         *(f"  {note}" for note in notes),
         f"  duration    {traj.duration:.3f} s",
