@@ -22,6 +22,13 @@ from sim.dynamics import MotorParams
 from sim.errors import SimError
 from sim.faults import Faults
 from sim.inprocess import InProcessPort
+from sim.replay import (
+    SimulatedArm,
+    assert_completed,
+    assert_stop_reason,
+    assert_tracking,
+    replay,
+)
 from sim.servo import SimServo
 
 __all__ = [
@@ -31,6 +38,11 @@ __all__ = [
     "MotorParams",
     "SimError",
     "SimServo",
+    "SimulatedArm",
     "SimulatedChain",
     "VirtualClock",
+    "assert_completed",
+    "assert_stop_reason",
+    "assert_tracking",
+    "replay",
 ]

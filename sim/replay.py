@@ -1,0 +1,367 @@
+"""Replay a trajectory on the simulated arm: the real driver, the simulated chain, virtual time.
+
+This is the testing façade of the simulator (the agreed layering exception: it composes
+``sim`` with the real ``drivers`` and imports them lazily). :func:`replay` builds a
+:class:`SimulatedArm` from a robot config — a :class:`~sim.SimulatedChain` on a
+:class:`~sim.VirtualClock` behind an :class:`~sim.InProcessPort` — opens a real
+:class:`drivers.DynamixelBus` on it (ping, configure, watchdog, torque on, all through
+dynamixel-sdk) and plays the trajectory with the real :class:`drivers.Streamer`. Nothing
+sleeps: seconds of motion replay in milliseconds of wall time, and the same seed gives the
+same run.
+
+The simulated joints start where the trajectory starts (``initial_positions`` overrides
+that), so the streamer's start check passes. Fault windows (``faults="silent=3@1.0-2.0"``)
+are in chain time, which starts at 0 when the arm is built; connecting and configuring the
+bus takes a few virtual milliseconds before the first cycle.
+
+Assertion helpers turn a :class:`drivers.StreamResult` into readable test failures:
+:func:`assert_completed`, :func:`assert_stop_reason` and :func:`assert_tracking` (which
+names the joint, the time and the amount by which it left its tolerance).
+
+Examples
+--------
+>>> import trajectory as tj
+>>> from trajectory.config import load_config
+>>> config = load_config("configs/arm6.toml")
+>>> start = [0.0] * 6
+>>> goal = [0.5, -0.3, 0.4, 0.2, -0.5, 0.6]
+>>> traj = tj.plan([start, goal], config.limits, joint_names=config.joint_names)
+>>> result = replay(traj, config)
+>>> result.reason.value, result.ok
+('completed', True)
+>>> assert_tracking(result, 0.05)   # every joint within 50 mrad of its reference
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping, Sequence
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+if TYPE_CHECKING:
+    from drivers import DynamixelBus, StreamResult
+    from sim.chain import SimulatedChain
+    from sim.clock import VirtualClock
+    from sim.faults import Faults
+    from sim.inprocess import InProcessPort
+    from trajectory import Motion
+    from trajectory.config import RobotConfig
+
+__all__ = [
+    "SimulatedArm",
+    "assert_completed",
+    "assert_stop_reason",
+    "assert_tracking",
+    "config_tolerances",
+    "replay",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def _load(config: RobotConfig | str | os.PathLike[str]) -> RobotConfig:
+    if isinstance(config, (str, os.PathLike)):
+        from trajectory.config import load_config
+
+        return load_config(config)
+    return config
+
+
+class SimulatedArm:
+    """A simulated arm built from a robot config: chain, clock and in-process port.
+
+    Parameters
+    ----------
+    config : RobotConfig or path
+        The robot (servo IDs, models, offsets, directions, limits).
+    faults : Faults or str, optional
+        Faults to inject (``sim.Faults`` or its ``--faults`` string).
+    seed : int
+        Seed of the fault streams (same seed, same run).
+    initial_positions : array_like, shape (J,), optional
+        Joint angles (rad, config order) the joints start at; default 0.
+    clock : VirtualClock, optional
+        Shared clock; default a fresh one starting at 0 s.
+    latency_ms : float
+        Latency allowance of the in-process port (default 1 ms, a tuned FTDI adapter).
+
+    Attributes
+    ----------
+    config : RobotConfig
+    clock : VirtualClock
+    chain : SimulatedChain
+    port : InProcessPort
+        A real ``dynamixel_sdk.PortHandler`` whose bytes go into ``chain``.
+    """
+
+    def __init__(
+        self,
+        config: RobotConfig | str | os.PathLike[str],
+        *,
+        faults: Faults | str | None = None,
+        seed: int = 0,
+        initial_positions: ArrayLike | None = None,
+        clock: VirtualClock | None = None,
+        latency_ms: float = 1.0,
+    ) -> None:
+        from sim.chain import SimulatedChain
+        from sim.clock import VirtualClock
+        from sim.inprocess import InProcessPort
+
+        self.config = _load(config)
+        self.clock = clock if clock is not None else VirtualClock()
+        q0 = None
+        if initial_positions is not None:
+            q0 = [float(x) for x in np.asarray(initial_positions, dtype=np.float64).reshape(-1)]
+        self.chain: SimulatedChain = SimulatedChain.from_config(
+            self.config, faults=faults, seed=seed, clock=self.clock, initial_positions=q0
+        )
+        self.port: InProcessPort = InProcessPort(self.chain, latency_ms=latency_ms)
+
+    def bus(self, **options: Any) -> DynamixelBus:
+        """A :class:`drivers.DynamixelBus` on this arm's port and clock (not yet opened).
+
+        ``options`` go to the bus (``watchdog=``, ``fast_read=``, ``retries=`` ...). Use it
+        as a context manager: entering pings, configures and enables torque.
+        """
+        from drivers import DynamixelBus
+
+        return DynamixelBus(self.config, port=self.port, clock=self.clock, **options)
+
+    def positions(self) -> FloatArray:
+        """Present joint angles (rad, config order), read from the servos' memory directly.
+
+        This bypasses the bus (no packets, no time passes): use it to check where the arm
+        ended up after a run.
+        """
+        from drivers.control_table import MODELS
+        from drivers.units import JointUnits, UnitConverter
+
+        joints = self.config.joints
+        units = UnitConverter(
+            [
+                JointUnits.from_model(MODELS[j.model], offset=j.offset, direction=j.direction)
+                for j in joints
+            ]
+        )
+        self.chain.advance()
+        ticks = [self.chain.servo(j.id).get("present_position") for j in joints]
+        return units.radians(ticks)
+
+    def replay(
+        self,
+        traj: Motion,
+        *,
+        rate: float = 100.0,
+        log: str | os.PathLike[str] | None = None,
+        bus_options: Mapping[str, Any] | None = None,
+        **streamer_options: Any,
+    ) -> StreamResult:
+        """Stream ``traj`` to this arm through the real bus and streamer; see :func:`replay`."""
+        from drivers import Streamer
+
+        options: dict[str, Any] = {
+            "progress": False,
+            "handle_sigint": False,
+            **config_tolerances(self.config),
+            **streamer_options,
+        }
+        with self.bus(**dict(bus_options or {})) as bus:
+            streamer = Streamer(bus, self.clock, rate=rate, log=log, **options)
+            return streamer.run(traj)
+
+
+def config_tolerances(config: RobotConfig) -> dict[str, FloatArray]:
+    """The config's per-joint ``path_tolerance`` / ``goal_tolerance`` as streamer options.
+
+    Joints without a value get NaN (not checked); a tolerance no joint sets is left out, so
+    the streamer's default applies.
+
+    Returns
+    -------
+    dict
+        Subset of ``{"path_tolerance": (J,), "goal_tolerance": (J,)}``, rad.
+    """
+    out: dict[str, FloatArray] = {}
+    for key in ("path_tolerance", "goal_tolerance"):
+        values = [getattr(j, key) for j in config.joints]
+        if any(v is not None for v in values):
+            out[key] = np.array([math.nan if v is None else v for v in values], dtype=np.float64)
+    return out
+
+
+def replay(
+    traj: Motion,
+    config: RobotConfig | str | os.PathLike[str],
+    *,
+    faults: Faults | str | None = None,
+    rate: float = 100.0,
+    seed: int = 0,
+    log: str | os.PathLike[str] | None = None,
+    initial_positions: ArrayLike | None = None,
+    bus_options: Mapping[str, Any] | None = None,
+    **streamer_options: Any,
+) -> StreamResult:
+    """Stream ``traj`` through the real driver into a simulated arm on virtual time.
+
+    Parameters
+    ----------
+    traj : Motion
+        The trajectory (joints in the config's order).
+    config : RobotConfig or path
+        The robot config (or a path to its TOML file).
+    faults : Faults or str, optional
+        Faults to inject, e.g. ``"drop=0.02"`` or ``"overload=2@1.5"`` (chain time, s).
+    rate : float
+        Streaming rate, Hz (default 100).
+    seed : int
+        Seed of the fault streams.
+    log : path, optional
+        Also write the streamer's CSV log there.
+    initial_positions : array_like, shape (J,), optional
+        Where the joints start (rad); default the trajectory's first point.
+    bus_options : mapping, optional
+        Keyword arguments for :class:`drivers.DynamixelBus` (``watchdog=``, ``retries=`` ...).
+    **streamer_options
+        Keyword arguments for :class:`drivers.Streamer` (``path_tolerance=``,
+        ``goal_tolerance=``, ``approach=`` ...). The config's tolerances are the defaults;
+        the progress bar and the Ctrl-C handler are off.
+
+    Returns
+    -------
+    drivers.StreamResult
+        Stop reason, per-joint tracking errors and margins, timing, the per-cycle log.
+
+    Raises
+    ------
+    drivers.StreamRefused
+        The trajectory violates the limits or does not match the config's joints.
+    """
+    if initial_positions is None:
+        initial_positions = np.asarray(traj.position(traj.start_time), dtype=np.float64)
+    arm = SimulatedArm(config, faults=faults, seed=seed, initial_positions=initial_positions)
+    return arm.replay(traj, rate=rate, log=log, bus_options=bus_options, **streamer_options)
+
+
+# ----------------------------------------------------------------------------- assertions
+
+
+def assert_completed(result: StreamResult) -> None:
+    """Fail unless the run completed (every tolerance met, no fault).
+
+    Raises
+    ------
+    AssertionError
+        Naming the stop reason and the streamer's message (which names the joint or servo).
+    """
+    if not result.ok:
+        detail = f": {result.message}" if result.message else ""
+        raise AssertionError(
+            f"the run did not complete: it stopped with {result.reason.value!r}{detail} "
+            f"after {result.cycles} cycles ({result.duration:.3f} s)"
+        )
+
+
+def assert_stop_reason(result: StreamResult, expected: object) -> None:
+    """Fail unless the run stopped for ``expected`` (a ``StopReason`` or its value string).
+
+    Raises
+    ------
+    AssertionError
+        Naming both reasons and the streamer's message.
+    """
+    want = getattr(expected, "value", expected)
+    if result.reason.value != want:
+        detail = f" ({result.message})" if result.message else ""
+        raise AssertionError(
+            f"expected the run to stop with {want!r}, but it stopped with "
+            f"{result.reason.value!r}{detail} after {result.cycles} cycles"
+        )
+
+
+def _per_joint(
+    value: float | ArrayLike | Mapping[str, float], names: Sequence[str], what: str
+) -> FloatArray:
+    if isinstance(value, Mapping):
+        unknown = sorted(set(value) - set(names))
+        if unknown:
+            raise ValueError(f"{what}: unknown joint(s) {unknown}; joints are {list(names)}")
+        return np.array([float(value.get(n, math.nan)) for n in names], dtype=np.float64)
+    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (len(names),))
+    return np.array(arr, dtype=np.float64)
+
+
+def assert_tracking(
+    result: StreamResult,
+    tolerance: float | ArrayLike | Mapping[str, float],
+    *,
+    rms: float | ArrayLike | Mapping[str, float] | None = None,
+) -> None:
+    """Fail unless every joint stayed within ``tolerance`` of its reference at every cycle.
+
+    Parameters
+    ----------
+    result : drivers.StreamResult
+        A run (from :func:`replay` or a real stream).
+    tolerance : float, array_like (J,) or mapping joint name → rad
+        Largest allowed ``|measured − reference|`` per joint, rad (a joint missing from a
+        mapping, or NaN, is not checked).
+    rms : float, array_like (J,) or mapping, optional
+        Also bound the RMS tracking error per joint, rad.
+
+    Raises
+    ------
+    AssertionError
+        Listing, for each joint that broke its bound, when it first left the tolerance,
+        the worst error, when that happened and by how much it exceeded the bound.
+    """
+    names = tuple(result.joint_names)
+    tol = _per_joint(tolerance, names, "tolerance")
+    trace = _trace_of(result)
+    problems: list[str] = []
+    if trace is not None:
+        t, err = trace
+        abs_err = np.abs(err)
+        for k, name in enumerate(names):
+            if not math.isfinite(tol[k]):
+                continue
+            col = abs_err[:, k]
+            over = np.flatnonzero(np.nan_to_num(col, nan=0.0) > tol[k])
+            if over.size == 0:
+                continue
+            worst = int(np.nanargmax(col))
+            problems.append(
+                f"joint {name!r} left its tolerance of {tol[k]:.4f} rad at t = "
+                f"{t[over[0]]:.3f} s; worst |error| {col[worst]:.4f} rad at t = "
+                f"{t[worst]:.3f} s, {col[worst] - tol[k]:.4f} rad over "
+                f"({over.size} of {col.size} cycles outside)"
+            )
+    else:  # no per-cycle data: judge by the maximum error alone
+        for k, name in enumerate(names):
+            if math.isfinite(tol[k]) and result.max_error[k] > tol[k]:
+                problems.append(
+                    f"joint {name!r} exceeded its tolerance of {tol[k]:.4f} rad: max |error| "
+                    f"{result.max_error[k]:.4f} rad, {result.max_error[k] - tol[k]:.4f} rad over"
+                )
+    if rms is not None:
+        bound = _per_joint(rms, names, "rms")
+        for k, name in enumerate(names):
+            if math.isfinite(bound[k]) and result.rms_error[k] > bound[k]:
+                problems.append(
+                    f"joint {name!r} RMS error {result.rms_error[k]:.4f} rad exceeds "
+                    f"{bound[k]:.4f} rad by {result.rms_error[k] - bound[k]:.4f} rad"
+                )
+    if problems:
+        raise AssertionError("tracking out of tolerance:\n  " + "\n  ".join(problems))
+
+
+def _trace_of(result: StreamResult) -> tuple[FloatArray, FloatArray] | None:
+    """(time (N,), error (N, J)) of the playing cycles, if the result carries them."""
+    trace = getattr(result, "trace", None)
+    if trace is None:
+        return None
+    return np.asarray(trace.time, dtype=np.float64), np.asarray(trace.error, dtype=np.float64)
