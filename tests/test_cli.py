@@ -267,6 +267,16 @@ def test_broken_pipe_exits_quietly(
     assert capsys.readouterr().err == ""
 
 
+def test_plan_refuses_to_overwrite_its_input(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = tmp_path / "reach.json"
+    src.write_bytes((MOVES / "reach_timed.json").read_bytes())
+    assert main(["plan", str(src), "-c", str(ARM6), "-o", str(src)]) == 2
+    assert "would overwrite the waypoint file" in _one_error_line(capsys.readouterr().err, "plan")
+    assert src.read_bytes() == (MOVES / "reach_timed.json").read_bytes()
+
+
 def test_plan_missing_files_and_bad_config(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -126,6 +126,10 @@ def load_inputs(args: argparse.Namespace) -> PlanInputs:
     from trajectory.errors import InvalidInput
     from trajectory.waypoints import read_waypoints
 
+    if args.output is not None and _same_file(args.output, args.waypoints):
+        raise InvalidInput(
+            f"-o {args.output} would overwrite the waypoint file; choose another output file"
+        )
     config = load_config(args.config)
     waypoints = read_waypoints(args.waypoints).reorder(config.joint_names, against=str(args.config))
     if args.ignore_times:
@@ -136,6 +140,13 @@ def load_inputs(args: argparse.Namespace) -> PlanInputs:
             "given times); add times, or pass --ignore-times to plan from the positions only"
         )
     return PlanInputs(config, waypoints)
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and a.samefile(b))
+    except OSError:
+        return False
 
 
 def make_trajectory(args: argparse.Namespace, inputs: PlanInputs) -> CubicHermite:
