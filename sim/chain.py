@@ -317,6 +317,13 @@ class SimulatedChain:
             left -= rest
         return None
 
+    def next_packet_arrival(self) -> float | None:
+        """Time the last byte of the first pending status packet reaches the host."""
+        if not self._outbox:
+            return None
+        seg = self._outbox[0]
+        return seg.arrival(len(seg.data) - 1)
+
     def receive(self, n: int, t: float) -> bytes:
         """Take up to ``n`` status bytes that have arrived by time ``t``."""
         out = bytearray()

@@ -1,0 +1,213 @@
+"""Real-time pseudo-terminal transport: any dynamixel-sdk program can open the slave path.
+
+:class:`PtyServer` opens a pty, hands instruction bytes read from the master side to the
+chain as they arrive, and writes each status packet back when its last byte would have
+crossed the wire (wire time, return delay and fault latency are emulated on the chain's
+clock, which must be real time — ``drivers.clock.MonotonicClock``). It follows the baud
+rate the client sets on the slave (``termios`` input speed), so ``setBaudRate`` on the
+client behaves as on a USB adapter. The server keeps its own slave descriptor open so a
+client may close and reopen the port.
+
+Shutdown order (reference §7, gotcha 9): a client should close its SDK port *before* the
+server stops; the server closes its slave descriptor before the master.
+
+Examples
+--------
+>>> import threading, dynamixel_sdk as sdk
+>>> from drivers.clock import MonotonicClock
+>>> from sim import SimServo, SimulatedChain
+>>> chain = SimulatedChain([SimServo(1)], clock=MonotonicClock())
+>>> server = PtyServer(chain)
+>>> server.path.startswith("/dev/")
+True
+>>> thread = threading.Thread(target=server.serve_forever, daemon=True)
+>>> thread.start()
+>>> port = sdk.PortHandler(server.path)
+>>> port.openPort()
+True
+>>> sdk.PacketHandler(2.0).ping(port, 1)
+(1020, 0, 0)
+>>> port.closePort()
+>>> server.stop(); thread.join(5.0)
+>>> server.closed
+True
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import termios
+import threading
+import time
+import tty
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from sim.errors import PtyError
+
+if TYPE_CHECKING:
+    from sim.chain import SimulatedChain
+
+__all__ = ["PtyServer", "PtyStats", "serve_pty"]
+
+_POLL = 0.05  # s: longest sleep, so stop requests are seen promptly
+
+
+def _termios_bauds() -> dict[int, int]:
+    table = {}
+    for bps in (
+        9600,
+        19200,
+        38400,
+        57600,
+        115200,
+        230400,
+        460800,
+        500000,
+        576000,
+        921600,
+        1000000,
+        1152000,
+        1500000,
+        2000000,
+        2500000,
+        3000000,
+        3500000,
+        4000000,
+    ):
+        const = getattr(termios, f"B{bps}", None)
+        if const is not None:
+            table[int(const)] = bps
+    return table
+
+
+_BAUDS = _termios_bauds()
+
+
+@dataclass
+class PtyStats:
+    """What the server did: chunks read, packets written, CPU seconds of its thread."""
+
+    reads: int = 0
+    writes: int = 0
+    bytes_in: int = 0
+    bytes_out: int = 0
+    cpu_time: float = 0.0
+    wall_time: float = 0.0
+
+
+class PtyServer:
+    """Serve ``chain`` on a new pseudo-terminal in real time.
+
+    Parameters
+    ----------
+    chain : SimulatedChain
+        The chain; its clock must be real time (seconds, monotonic).
+    follow_baud : bool, optional
+        Track the baud rate the client sets on the slave (default True).
+    """
+
+    def __init__(self, chain: SimulatedChain, *, follow_baud: bool = True) -> None:
+        self.chain = chain
+        self.follow_baud = follow_baud
+        self.stats = PtyStats()
+        self._stop = threading.Event()
+        self.closed = False
+        try:
+            self._master, self._slave = os.openpty()
+            tty.setraw(self._slave)
+            os.set_blocking(self._master, False)
+            self.path = os.ttyname(self._slave)
+        except OSError as exc:
+            raise PtyError(f"cannot open a pseudo-terminal for the simulated chain: {exc}") from exc
+
+    def stop(self) -> None:
+        """Ask :meth:`serve_forever` to return (thread-safe, also from a signal handler)."""
+        self._stop.set()
+
+    def _host_baud(self) -> int | None:
+        try:
+            speed = termios.tcgetattr(self._slave)[4]
+        except termios.error:
+            return None
+        return _BAUDS.get(int(speed))
+
+    def serve_forever(self) -> PtyStats:
+        """Answer the client until :meth:`stop`; then close the pty and return the stats."""
+        chain = self.chain
+        clock = chain.clock
+        stats = self.stats
+        cpu0, wall0 = time.thread_time(), time.monotonic()
+        master = self._master
+        try:
+            while not self._stop.is_set():
+                due = chain.next_packet_arrival()
+                now = clock.now()
+                timeout = _POLL if due is None else min(_POLL, max(0.0, due - now))
+                readable, _, _ = select.select([master], [], [], timeout)
+                now = clock.now()
+                if readable:
+                    try:
+                        data = os.read(master, 65536)
+                    except BlockingIOError:
+                        data = b""
+                    except OSError:  # EIO: no client has the slave open (we hold one)
+                        data = b""
+                    if data:
+                        if self.follow_baud:
+                            baud = self._host_baud()
+                            if baud is not None and baud != chain.baudrate:
+                                chain.set_host_baudrate(baud)
+                        stats.reads += 1
+                        stats.bytes_in += len(data)
+                        chain.transmit(data, now)
+                n = chain.available(now)
+                if n:
+                    out = chain.receive(n, now)
+                    os.write(master, out)
+                    stats.writes += 1
+                    stats.bytes_out += len(out)
+        finally:
+            stats.cpu_time += time.thread_time() - cpu0
+            stats.wall_time += time.monotonic() - wall0
+            self.close()
+        return stats
+
+    def close(self) -> None:
+        """Close the slave descriptor, then the master."""
+        if self.closed:
+            return
+        self.closed = True
+        for fd in (self._slave, self._master):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+
+def serve_pty(
+    chain: SimulatedChain,
+    *,
+    on_ready: Callable[[str], None] | None = None,
+    server: PtyServer | None = None,
+) -> PtyStats:
+    """Serve ``chain`` on a pty in the calling thread until the server is stopped.
+
+    Parameters
+    ----------
+    chain : SimulatedChain
+        The chain (with a real-time clock).
+    on_ready : callable, optional
+        Called with the slave path once the pty is open, before serving.
+    server : PtyServer, optional
+        A server built beforehand (to keep a handle for :meth:`PtyServer.stop`).
+
+    Returns
+    -------
+    PtyStats
+    """
+    srv = server if server is not None else PtyServer(chain)
+    if on_ready is not None:
+        on_ready(srv.path)
+    return srv.serve_forever()
