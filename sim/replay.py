@@ -34,16 +34,18 @@ Examples
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, fields
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
-    from drivers import DynamixelBus, StreamResult
+    from drivers import CycleInfo, DynamixelBus, StreamResult
     from sim.chain import SimulatedChain
     from sim.clock import VirtualClock
     from sim.faults import Faults
@@ -52,6 +54,7 @@ if TYPE_CHECKING:
     from trajectory.config import RobotConfig
 
 __all__ = [
+    "RunTrace",
     "SimulatedArm",
     "assert_completed",
     "assert_stop_reason",
@@ -61,6 +64,101 @@ __all__ = [
 ]
 
 FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class RunTrace:
+    """Per-cycle record of a run: what was commanded, what was meant, what was measured.
+
+    Attributes
+    ----------
+    joint_names : tuple of str
+        Joint order of the columns.
+    time : ndarray, shape (N,)
+        Timeline time of each cycle, s (0 = first cycle).
+    command : ndarray, shape (N, J)
+        Goal positions sent (rad).
+    reference : ndarray, shape (N, J)
+        Reference positions at ``time`` (rad); NaN where the log has none.
+    measured : ndarray, shape (N, J)
+        Read-back positions (rad); NaN where every read of the cycle failed.
+    stopping : ndarray of bool, shape (N,)
+        The cycle belongs to a controlled stop (tracking is not judged there).
+    """
+
+    joint_names: tuple[str, ...]
+    time: FloatArray
+    command: FloatArray
+    reference: FloatArray
+    measured: FloatArray
+    stopping: NDArray[np.bool_]
+
+    @property
+    def error(self) -> FloatArray:
+        """``measured - reference`` per cycle and joint, rad (NaN where unknown)."""
+        out: FloatArray = self.measured - self.reference
+        return out
+
+    @property
+    def n_cycles(self) -> int:
+        """Number of cycles ``N``."""
+        return int(self.time.shape[0])
+
+
+class _Recorder:
+    """``on_cycle`` callback of the streamer that keeps every cycle in memory."""
+
+    def __init__(self, joint_names: tuple[str, ...]) -> None:
+        self.joint_names = joint_names
+        self.rows: list[tuple[float, FloatArray, FloatArray, FloatArray | None, bool]] = []
+
+    def __call__(self, info: CycleInfo) -> None:
+        measured = None if info.state is None else np.asarray(info.state.position, dtype=float)
+        self.rows.append((info.time, info.command, info.reference, measured, info.stopping))
+
+    def trace(self) -> RunTrace:
+        n = len(self.joint_names)
+        nan = np.full(n, np.nan)
+        rows = self.rows
+        return RunTrace(
+            joint_names=self.joint_names,
+            time=np.array([r[0] for r in rows], dtype=np.float64),
+            command=np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, n),
+            reference=np.array([r[2] for r in rows], dtype=np.float64).reshape(-1, n),
+            measured=np.array([nan if r[3] is None else r[3] for r in rows]).reshape(-1, n),
+            stopping=np.array([r[4] for r in rows], dtype=bool),
+        )
+
+
+@functools.cache
+def _replay_result_class() -> type[StreamResult]:
+    """The :class:`drivers.StreamResult` subclass that also carries the trace (built once,
+    on first use, so that importing this module does not import the drivers)."""
+    from drivers import StreamResult
+
+    @dataclass(frozen=True)
+    class ReplayResult(StreamResult):
+        """A :class:`drivers.StreamResult` that also carries the per-cycle :class:`RunTrace`.
+
+        Attributes
+        ----------
+        trace : RunTrace
+            Every cycle's time, command, reference and measured positions.
+        """
+
+        trace: RunTrace | None = None
+
+    ReplayResult.__module__ = __name__
+    ReplayResult.__qualname__ = "ReplayResult"
+    return ReplayResult
+
+
+def _with_trace(result: StreamResult, trace: RunTrace) -> StreamResult:
+    """``result`` as a ``ReplayResult`` (a :class:`drivers.StreamResult` with ``trace``)."""
+    values = {f.name: getattr(result, f.name) for f in fields(result)}
+    cls: Any = _replay_result_class()
+    out: StreamResult = cls(**values, trace=trace)
+    return out
 
 
 def _load(config: RobotConfig | str | os.PathLike[str]) -> RobotConfig:
@@ -170,9 +268,11 @@ class SimulatedArm:
             **config_tolerances(self.config),
             **streamer_options,
         }
+        recorder = _Recorder(tuple(self.config.joint_names))
         with self.bus(**dict(bus_options or {})) as bus:
             streamer = Streamer(bus, self.clock, rate=rate, log=log, **options)
-            return streamer.run(traj)
+            result = streamer.run(traj, on_cycle=recorder)
+        return _with_trace(result, recorder.trace())
 
 
 def config_tolerances(config: RobotConfig) -> dict[str, FloatArray]:
@@ -360,8 +460,10 @@ def assert_tracking(
 
 
 def _trace_of(result: StreamResult) -> tuple[FloatArray, FloatArray] | None:
-    """(time (N,), error (N, J)) of the playing cycles, if the result carries them."""
+    """(time (M,), error (M, J)) of the cycles that were playing (not stopping), if known."""
     trace = getattr(result, "trace", None)
     if trace is None:
         return None
-    return np.asarray(trace.time, dtype=np.float64), np.asarray(trace.error, dtype=np.float64)
+    playing = ~np.asarray(trace.stopping, dtype=bool)
+    time = np.asarray(trace.time, dtype=np.float64)[playing]
+    return time, np.asarray(trace.error, dtype=np.float64)[playing]
