@@ -97,6 +97,11 @@ _PKT_ERROR = 8
 _PARAM = 9
 #: Watchdog register value read back after it tripped (−1 as a signed byte).
 _WATCHDOG_TRIPPED = -1
+#: Consecutive Fast Sync Read failures (with Sync Read working in between) before falling back
+#: for good; ROBOTIS' hardware interface uses the same figure.
+_FAST_FALLBACK_AFTER = 10
+#: Status error number "CRC error": the servo received a garbled instruction.
+_STATUS_CRC = 3
 #: First firmware with the Bus Watchdog (e-Manual).
 _WATCHDOG_FIRMWARE = 38
 
@@ -245,6 +250,7 @@ class DynamixelBus:
         self._profile: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
         self._info: tuple[ServoInfo, ...] = ()
         self.last_goal_ticks: NDArray[np.int64] | None = None
+        self.close_errors: tuple[BaseException, ...] = ()
         self.stats = {"reads": 0, "read_failures": 0, "fast_failures": 0, "writes": 0}
 
     # ---------------------------------------------------------------- properties
@@ -301,7 +307,8 @@ class DynamixelBus:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self.close(raise_errors=exc is None)
+        # never mask the body's outcome: problems making servos safe go to close_errors
+        self.close(raise_errors=False)
 
     def open(self) -> None:
         """Open the port, ping and check every servo, configure, torque on."""
@@ -384,8 +391,10 @@ class DynamixelBus:
         for attempt in range(self.retries + 1):
             try:
                 return fn()
-            except (BusTimeout, CorruptPacket):
-                if attempt == self.retries:
+            except (BusTimeout, CorruptPacket, StatusError) as exc:
+                # a CRC error status means our instruction was garbled on the wire: resend
+                crc = isinstance(exc, StatusError) and exc.code == _STATUS_CRC
+                if attempt == self.retries or not (crc or not isinstance(exc, StatusError)):
                     raise
         raise AssertionError("unreachable")  # pragma: no cover
 
@@ -521,8 +530,9 @@ class DynamixelBus:
     def close(self, *, raise_errors: bool = True) -> None:
         """Restore the watchdog, torque off (or hold), close an owned port.
 
-        Every servo is attempted even when another fails; the first error is raised
-        afterwards (unless ``raise_errors`` is False).
+        Every servo is attempted even when another fails; the errors are kept in
+        :attr:`close_errors` and the first one is raised afterwards when ``raise_errors``
+        (leaving a ``with`` block never raises from here: it would hide the body's outcome).
         """
         if not self._open:
             return
@@ -557,6 +567,7 @@ class DynamixelBus:
                     self._port.closePort()
                 except (OSError, serial.SerialException) as exc:
                     errors.append(exc)
+        self.close_errors = tuple(errors)
         if errors and raise_errors:
             raise errors[0]
 
@@ -713,7 +724,7 @@ class DynamixelBus:
                     self.stats["fast_failures"] += 1
                     self._fast_failures += 1
                     self._use_fast_next = False  # the next attempt names the culprit
-                    if self._fast_failures >= 3:
+                    if self._fast_failures >= _FAST_FALLBACK_AFTER:
                         self._fast_enabled = False
                     raise
             else:

@@ -451,8 +451,8 @@ class Streamer:
             except BusError as exc:
                 stats["read_failures"] += 1
                 last = str(exc)
-                cost = self.clock.now() - start
-                if self.clock.now() + max(cost, self._read_cost) < budget_end:
+                # retry when a good read (not another timeout) still fits before the budget ends
+                if self.clock.now() + 1.5 * self._read_cost < budget_end:
                     stats["retries"] += 1
                     continue
                 return None, last

@@ -291,13 +291,13 @@ def test_fast_read_falls_back_to_sync_read_for_good() -> None:
     bus, bank, _, _ = make()
     with bus:
         bank.break_fast = True
-        for _ in range(3):
+        for _ in range(10):
             with pytest.raises(CorruptPacket):
                 bus.read_state()
             bus.read_state()  # sync read succeeds in between
         assert bus.read_method == "sync read"
         bus.read_state()
-        assert bus.stats["fast_failures"] == 3
+        assert bus.stats["fast_failures"] == 10
 
 
 def test_hardware_alert_is_decoded_per_joint() -> None:

@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
 
-from drivers import JointState, StopReason, Streamer, StreamRefused
+from drivers import JointState, ServoInfo, StopReason, Streamer, StreamRefused
 from drivers.errors import BusError, BusTimeout, PortError, WatchdogTripped
 from trajectory import CubicHermite, JointLimits, plan
 
@@ -88,6 +88,15 @@ class FakeBus:
 
     def hold(self) -> None:
         self.held += 1
+
+    def ping(self) -> tuple[ServoInfo, ...]:
+        return ()
+
+    def __enter__(self) -> FakeBus:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        return None
 
 
 LIMITS = JointLimits([[-1.0, 1.0], [-2.0, 0.5]], [1.0, 2.0], [4.0, 8.0], joint_names=NAMES)

@@ -151,7 +151,9 @@ def run(args: argparse.Namespace) -> int:
         from sim import Faults, InProcessPort, SimulatedChain
 
         faults = Faults.parse(args.faults) if args.faults else None
-        start = traj.position(traj.start_time)
+        # the simulated arm starts at the trajectory's first point (a real one is wherever
+        # it is: there --approach plans the way to the start)
+        start = [float(x) for x in traj.position(traj.start_time)]
         chain = SimulatedChain.from_config(config, faults=faults, initial_positions=start, seed=0)
         port: Any = InProcessPort(chain)
         bus_clock: Any = chain.clock
