@@ -58,7 +58,8 @@ def test_monotone_interior_matches_scipy_pchip(data: tuple[np.ndarray, np.ndarra
     if times.size < 3:
         return
     v = tangents(times, p, "monotone")
-    ref = PchipInterpolator(times, p).derivative()(times[1:-1])
+    with np.errstate(over="ignore"):  # scipy's own harmonic mean of subnormal slopes
+        ref = PchipInterpolator(times, p).derivative()(times[1:-1])
     np.testing.assert_allclose(v[1:-1], ref, rtol=1e-12, atol=1e-12)
 
 

@@ -11,7 +11,7 @@ array([1., 2.])
 >>> float_array([[1, 2], [3]], "positions", ndim=2)
 Traceback (most recent call last):
 ...
-trajectory.errors.InvalidInput: positions must be a rectangular array of numbers (...)
+trajectory.errors.InvalidInput: positions must be a rectangular array of numbers: row 1 has 1 ...
 """
 
 from __future__ import annotations
@@ -85,7 +85,9 @@ def float_array(
     try:
         array = np.array(value, dtype=np.float64) if copy else np.asarray(value, np.float64)
     except (ValueError, TypeError) as exc:
-        raise InvalidInput(f"{name} must be a rectangular array of numbers ({exc})") from None
+        raise InvalidInput(
+            f"{name} must be a rectangular array of numbers: {_why_not_rectangular(value, exc)}"
+        ) from None
     if shape is not None:
         ndim = len(shape)
     if ndim is not None and array.ndim != ndim:
@@ -109,6 +111,31 @@ def float_array(
             "(NaN or infinite)"
         )
     return array
+
+
+def _why_not_rectangular(value: object, exc: Exception) -> str:
+    """Name the first row whose length differs from row 0, or the first non-numeric cell."""
+    if isinstance(value, Sequence) and not isinstance(value, (str, bytes)):
+        lengths = [
+            len(row) if isinstance(row, Sequence) and not isinstance(row, (str, bytes)) else None
+            for row in value
+        ]
+
+        def size(n: int | None) -> str:
+            return "a single value" if n is None else f"{n} entries"
+
+        for i, n in enumerate(lengths):
+            if n != lengths[0]:
+                return f"row {i} has {size(n)}, row 0 has {size(lengths[0])}"
+        for i, row in enumerate(value):
+            cells = row if isinstance(row, Sequence) and not isinstance(row, str) else [row]
+            for j, cell in enumerate(cells):
+                try:
+                    float(cell)
+                except (TypeError, ValueError):
+                    where = f"[{i}][{j}]" if cells is row else f"[{i}]"
+                    return f"entry {where} is {cell!r}"
+    return str(exc)
 
 
 def joint_vector(value: ArrayLike, name: str, n_joints: int) -> FloatArray:

@@ -10,7 +10,7 @@ Without times
 2. Repeat: tangents for the current times, :func:`~trajectory.limits.segment_extrema`, and
    stretch only the violating segments by their needed factor
    ``max(r_v, sqrt(r_a), cbrt(r_j))`` (a global time scaling by ``s`` divides velocity by
-   ``s``, acceleration by ``s²`` and jerk by ``s³``), at least by ``1 + 1e-6``.
+   ``s``, acceleration by ``s²`` and jerk by ``s³``), at least by ``1 + 1e-9``.
 3. Termination is guaranteed, not hoped for. Step 2 runs at most ``_LOCAL_ITERATIONS``
    times. If that did not make every ratio ≤ 1, all segments are scaled by the largest needed
    factor. For every tangent method the knot velocities are homogeneous of degree −1 in a
@@ -67,7 +67,7 @@ FloatArray = NDArray[np.float64]
 
 _LOCAL_ITERATIONS = 200
 _GLOBAL_ITERATIONS = 60
-_MIN_STRETCH = 1.0 + 1e-6
+_MIN_STRETCH = 1.0 + 1e-9
 # Target ratio below 1 so that rounding never lands a planned trajectory above its limits.
 _TARGET = 1.0 - 1e-12
 
@@ -276,7 +276,11 @@ def _velocities(
 ) -> FloatArray:
     v = compute_tangents(t, p, method, v_start, v_end)
     if monotone_knots.any() and method != "monotone":
-        v = np.where(monotone_knots[:, None], compute_tangents(t, p, "monotone", v_start, v_end), v)
+        # Knots at the same time (a zero-length segment) must share their velocity.
+        group = np.concatenate(([0], np.cumsum(np.diff(t) > 0)))
+        flagged = np.zeros(int(group[-1]) + 1, dtype=bool)
+        np.logical_or.at(flagged, group, monotone_knots)
+        v = np.where(flagged[group][:, None], compute_tangents(t, p, "monotone", v_start, v_end), v)
     return v
 
 

@@ -170,7 +170,7 @@ def _monotone_interior(h: FloatArray, d: FloatArray) -> FloatArray:
     w0 = 2.0 * h1 + h0
     w1 = h1 + 2.0 * h0
     same = (d0 * d1) > 0
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         harmonic = (w0 + w1) / (w0 / d0 + w1 / d1)
     return np.where(same, harmonic, 0.0)
 
