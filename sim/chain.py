@@ -35,6 +35,13 @@ Corrupted packets (CRC mismatch)
     level ≥ 1, others at level 2). A bad-CRC packet to the broadcast ID, or to an ID
     nobody has, gets no answer. Nothing else is executed.
 
+Failed reads
+    A READ (or a servo's part of a sync/bulk read) that fails still carries as many data
+    bytes as were asked for, all zero, with the error number in ERR. The SDK's
+    ``readNByteTxRx`` indexes the data without looking at the error, so a status without
+    data would make it raise ``IndexError`` instead of reporting the error. (Whether the
+    firmware sends the bytes is not documented; the fast-read frame layout needs them.)
+
 Status Return Level (68)
     0: only PING answers; 1: PING and the reads (READ, SYNC/BULK/FAST READ); 2: all.
     Broadcast WRITE, REG_WRITE, ACTION, REBOOT, CLEAR, FACTORY_RESET, SYNC/BULK WRITE
@@ -83,6 +90,7 @@ if TYPE_CHECKING:
 
 __all__ = ["ChainStats", "SimulatedChain"]
 
+_MAX_READ = 1000  # longest data a status packet can carry (SDK buffers are 1024 bytes)
 _READS = frozenset(
     {
         Instruction.READ,
@@ -478,7 +486,7 @@ class SimulatedChain:
             else:
                 err, params, after = handler(self, s, packet, t)
             if answers:
-                cursor = self._status(s, packet.id, err, b"" if err else params, cursor)
+                cursor = self._status(s, packet.id, err, params, cursor)
             if after is not None:
                 after(cursor)
 
@@ -492,6 +500,8 @@ class SimulatedChain:
         address = p.params[0] | p.params[1] << 8
         length = p.params[2] | p.params[3] << 8
         err, data = s.read(address, length, t)
+        if err and 0 < length <= _MAX_READ:
+            data = bytes(length)
         return err, data, None
 
     def _h_write(self, s: SimServo, p: InstructionPacket, t: float) -> _Result:
@@ -590,6 +600,8 @@ class SimulatedChain:
             if s is None or not _srl_allows(s, inst):
                 continue
             err, data = s.read(address, length, t)
+            if err and 0 < length <= _MAX_READ:
+                data = bytes(length)
             cursor = self._status(s, sid, err, data, cursor)
 
     def _g_fast_read(self, servos: list[SimServo], params: bytes, t: float, *, bulk: bool) -> None:
