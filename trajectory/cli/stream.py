@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -109,6 +110,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--faults", metavar="SPEC", help="simulator only: inject faults, e.g. drop=0.02"
     )
     parser.add_argument(
+        "--virtual",
+        action="store_true",
+        help="simulator only: run on its virtual clock as fast as possible (no real time)",
+    )
+    parser.add_argument(
         "--no-progress", action="store_true", help="no progress bar even on a terminal"
     )
     parser.set_defaults(func=run)
@@ -137,8 +143,8 @@ def run(args: argparse.Namespace) -> int:
         against=str(args.config),
     )
     port_name = args.port or (None if args.sim else config.bus.port)
-    if args.faults and port_name is not None:
-        raise ValueError("--faults applies to the simulated chain only (drop --port)")
+    if (args.faults or args.virtual) and port_name is not None:
+        raise ValueError("--faults and --virtual apply to the simulated chain only (drop --port)")
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise ValueError(f"--rate must be a positive number of Hz, got {args.rate}")
     bus_kwargs: dict[str, Any] = {
@@ -157,8 +163,9 @@ def run(args: argparse.Namespace) -> int:
         chain = SimulatedChain.from_config(config, faults=faults, initial_positions=start, seed=0)
         port: Any = InProcessPort(chain)
         bus_clock: Any = chain.clock
-        stream_clock: Any = PacedClock(chain.clock)
-        where = f"the simulated chain of {args.config} (real time)"
+        stream_clock: Any = chain.clock if args.virtual else PacedClock(chain.clock)
+        pace = "virtual time" if args.virtual else "real time"
+        where = f"the simulated chain of {args.config} ({pace})"
     else:
         port = port_name
         bus_clock = stream_clock = MonotonicClock()
@@ -187,6 +194,8 @@ def run(args: argparse.Namespace) -> int:
         )
         result = streamer.run(traj)
         print(f"read method: {bus.read_method}")
+    for problem in bus.close_errors:
+        print(f"hermite stream: warning: while making the servos safe: {problem}", file=sys.stderr)
     print(result.summary())
     if args.log:
         print(f"log: {args.log} ({result.cycles} rows)")

@@ -1,0 +1,141 @@
+"""``hermite scan`` and ``hermite stream`` in-process (simulated chain, virtual time), plus
+one real-time run over the pty server exactly as over a USB adapter."""
+
+from __future__ import annotations
+
+import csv
+import threading
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drivers import DynamixelBus, MonotonicClock, Streamer
+from drivers.dynamixel import scan_bus
+from trajectory import CubicHermite, plan
+from trajectory.cli import main
+from trajectory.config import load_config
+from trajectory.trajectory_json import write_trajectory
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG_PATH = ROOT / "configs" / "arm6.toml"
+CONFIG = load_config(CONFIG_PATH)
+
+
+def short_move(scale: float = 1.0) -> CubicHermite:
+    b = scale * np.array([0.4, 0.3, -0.3, 0.3, 0.5, 0.4])
+    return plan(np.vstack([np.zeros(6), b]), CONFIG.limits, joint_names=CONFIG.joint_names)
+
+
+@pytest.fixture
+def traj_file(tmp_path: Path) -> Path:
+    path = tmp_path / "move.json"
+    write_trajectory(path, short_move())
+    return path
+
+
+def test_stream_to_the_simulated_chain(
+    traj_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    log = tmp_path / "run.csv"
+    code = main(["stream", str(traj_file), "-c", str(CONFIG_PATH), "--virtual", "--log", str(log)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "stop: completed" in out
+    assert "fast sync read" in out
+    with log.open(newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows[-1]["stop"] == "completed"
+    assert f"log: {log} ({len(rows)} rows)" in out
+
+
+def test_stream_aborted_run_exits_1_with_the_reason(
+    traj_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(
+        [
+            "stream",
+            str(traj_file),
+            "-c",
+            str(CONFIG_PATH),
+            "--virtual",
+            "--faults",
+            "overload=2@0.3",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert code == 1
+    assert "ABORTED: hardware_fault: hardware error on shoulder: overload" in out
+
+
+def test_stream_refuses_a_trajectory_over_the_limits(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fast = CubicHermite(
+        [0.0, 0.1],
+        np.vstack([np.zeros(6), np.full(6, 0.3)]),
+        np.zeros((2, 6)),
+        joint_names=CONFIG.joint_names,
+    )
+    path = tmp_path / "fast.json"
+    write_trajectory(path, fast)
+    code = main(["stream", str(path), "-c", str(CONFIG_PATH), "--virtual"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("hermite stream: error: trajectory violates the joint limits")
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_stream_bad_port_is_one_line_exit_2(
+    traj_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = main(["stream", str(traj_file), "-c", str(CONFIG_PATH), "--port", str(tmp_path / "x")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert "cannot open it" in err
+    assert "--faults" not in err
+
+
+def test_scan_the_simulated_chain(capsys: pytest.CaptureFixture[str]) -> None:
+    code = main(["scan", "--sim", "-c", str(CONFIG_PATH), "--baud", "1000000"])
+    out = capsys.readouterr().out
+    assert code == 0
+    lines = [line.split() for line in out.splitlines()[2:]]
+    assert [int(line[0]) for line in lines] == list(CONFIG.ids)
+    assert all(line[1] == "XM430-W350" and line[-1] == "1000000" for line in lines)
+
+
+def test_scan_needs_a_port(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["scan"]) == 2
+    assert "no port" in capsys.readouterr().err
+    assert main(["scan", "--sim"]) == 2
+
+
+# --------------------------------------------------------------------------- real time
+@pytest.fixture
+def pty_chain() -> Iterator[str]:
+    from sim import SimulatedChain
+    from sim.pty import PtyServer
+
+    chain = SimulatedChain.from_config(CONFIG, clock=MonotonicClock(), return_delay_time=0)
+    server = PtyServer(chain)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    yield server.path
+    server.stop()
+    thread.join(5.0)
+
+
+@pytest.mark.realtime
+def test_stream_over_the_pty_server_like_a_usb_adapter(pty_chain: str, tmp_path: Path) -> None:
+    found = scan_bus(pty_chain, [1_000_000])
+    assert [i.id for i in found] == list(CONFIG.ids)
+    traj = short_move(0.5)
+    clock = MonotonicClock()
+    with DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=2.0) as bus:
+        assert bus.read_method == "fast sync read"
+        result = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv").run(traj)
+    assert result.ok, result.summary()
+    assert result.duration >= traj.duration
+    assert np.all(result.max_error < 0.1)
