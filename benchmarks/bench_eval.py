@@ -83,14 +83,8 @@ def main() -> None:
 
     ticks = np.linspace(times[0], times[-1], N_TICKS).tolist()
 
-    def tick_state(t: float, s=ours.sampler()) -> object:  # noqa: B008 - one sampler per run
-        return s.state(t)
-
-    def tick_position(t: float, s=ours.sampler()) -> object:  # noqa: B008
-        return s.position(t)
-
-    mine_state = per_call(tick_state, ticks)
-    mine_pos = per_call(tick_position, ticks)
+    mine_state = per_call(ours.sampler().state, ticks)
+    mine_pos = per_call(ours.sampler().position, ticks)
     theirs_tick = per_call(ref, ticks[:5000])
     print(
         f"{'per tick: sampler.state (p, v, a)':<34} {mine_state * 1e6:9.2f} µs "

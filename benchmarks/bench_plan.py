@@ -15,10 +15,14 @@ Run: ``python benchmarks/bench_plan.py``
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import TypeVar
 
 import numpy as np
 
 import trajectory as tj
+
+T = TypeVar("T")
 
 
 def problem() -> tuple[np.ndarray, tj.JointLimits]:
@@ -28,8 +32,9 @@ def problem() -> tuple[np.ndarray, tj.JointLimits]:
     return waypoints, limits
 
 
-def best_of(fn, repeat: int = 5) -> tuple[float, object]:  # type: ignore[no-untyped-def]
-    best, result = float("inf"), None
+def best_of(fn: Callable[[], T], repeat: int = 5) -> tuple[float, T]:
+    """Best wall time of ``repeat`` calls, and the last result."""
+    best = float("inf")
     for _ in range(repeat):
         start = time.perf_counter()
         result = fn()
@@ -58,7 +63,7 @@ def toppra_duration(waypoints: np.ndarray, gridpoints: int = 1000) -> tuple[floa
         return float(out.duration)
 
     seconds, duration = best_of(solve, repeat=3)
-    return float(duration), seconds  # type: ignore[arg-type]
+    return duration, seconds
 
 
 def main() -> None:
@@ -71,7 +76,6 @@ def main() -> None:
     )
     for method in tj.TANGENT_METHODS:
         seconds, traj = best_of(lambda m=method: tj.plan(waypoints, limits, tangents=m))
-        assert isinstance(traj, tj.CubicHermite)
         ok = tj.check(traj, limits).ok
         ratio = traj.duration / top_dur
         print(

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
+import pickle
+
 import numpy as np
 import pytest
 from hypothesis import given
@@ -194,6 +197,10 @@ def test_joint_limits_basics() -> None:
         lim.velocity = np.ones(2)  # type: ignore[misc]
     with pytest.raises(ValueError, match="read-only"):
         lim.velocity[0] = 3.0
+    copy = pickle.loads(pickle.dumps(lim))
+    assert copy == lim
+    assert not copy.velocity.flags.writeable
+    assert dataclasses.replace(lim, jerk=2.0).jerk.tolist() == [2.0, 2.0]
 
 
 def test_names_must_match() -> None:

@@ -75,6 +75,9 @@ _BLOCK = 4096
 # Below this many samples (or for unsorted input) evaluation gathers coefficients per sample;
 # above it, sorted input is evaluated per contiguous run of samples in one segment.
 _RUN_MIN = 64
+# ... and only when there are at least this many samples per segment on average (otherwise the
+# per-segment loop would cost more than the gather).
+_RUN_SAMPLES_PER_SEGMENT = 4
 
 # Bucket lookup for unsorted input: about this many buckets per segment; used only when no
 # bucket's lower bound is more than _BUCKET_MAX_STEPS knots below its samples.
@@ -436,7 +439,8 @@ class CubicHermite:
         live = [(o, out) for o, out in zip(orders, outs, strict=True) if o <= 3]
         if live and m:
             t0, t_end = self._times[0], self._times[-1]
-            if m >= _RUN_MIN and bool((flat[1:] >= flat[:-1]).all()):
+            runs = m >= max(_RUN_MIN, _RUN_SAMPLES_PER_SEGMENT * len(self._eval_starts_list))
+            if runs and bool((flat[1:] >= flat[:-1]).all()):
                 if flat[0] < t0 or flat[-1] > t_end:
                     flat = np.clip(flat, t0, t_end)
                 self._evaluate_sorted(flat, live)

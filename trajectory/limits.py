@@ -30,10 +30,11 @@ True
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass, field
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from trajectory._validate import float_array, joint_names_or_default, positive_vector, readonly
 from trajectory.errors import InvalidInput
@@ -81,7 +82,7 @@ _UNITS = {
 }
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class JointLimits:
     """Per-joint limits, validated on construction.
 
@@ -117,19 +118,26 @@ class JointLimits:
     position: FloatArray
     velocity: FloatArray
     acceleration: FloatArray
-    jerk: FloatArray | None = None
-    joint_names: tuple[str, ...] | None = field(default=None)
+    jerk: FloatArray | None
+    joint_names: tuple[str, ...] | None
 
-    def __post_init__(self) -> None:
-        pos = float_array(self.position, "position", ndim=2)
+    def __init__(
+        self,
+        position: ArrayLike,
+        velocity: ArrayLike,
+        acceleration: ArrayLike,
+        jerk: ArrayLike | None = None,
+        joint_names: Sequence[str] | None = None,
+    ) -> None:
+        pos = float_array(position, "position", ndim=2)
         if pos.shape[1] != 2 or pos.shape[0] < 1:
             raise InvalidInput(
                 f"position must have shape (J, 2) with rows [min, max], got {pos.shape}"
             )
         n_j = pos.shape[0]
         names = None
-        if self.joint_names is not None:
-            names = joint_names_or_default(self.joint_names, n_j)
+        if joint_names is not None:
+            names = joint_names_or_default(joint_names, n_j)
         label_names = names if names is not None else joint_names_or_default(None, n_j)
         bad = np.flatnonzero(~(pos[:, 0] < pos[:, 1]))
         if bad.size:
@@ -138,21 +146,27 @@ class JointLimits:
                 f"position[{j}] (joint {label_names[j]!r}): min = {float(pos[j, 0])} must be "
                 f"< max = {float(pos[j, 1])}"
             )
-        vel = positive_vector(self.velocity, "velocity", n_j, label_names)
-        acc = positive_vector(self.acceleration, "acceleration", n_j, label_names)
-        jerk = None
-        if self.jerk is not None:
-            jerk = readonly(positive_vector(self.jerk, "jerk", n_j, label_names))
+        vel = positive_vector(velocity, "velocity", n_j, label_names)
+        acc = positive_vector(acceleration, "acceleration", n_j, label_names)
+        jerk_array = None
+        if jerk is not None:
+            jerk_array = readonly(positive_vector(jerk, "jerk", n_j, label_names))
         object.__setattr__(self, "position", readonly(pos))
         object.__setattr__(self, "velocity", readonly(vel))
         object.__setattr__(self, "acceleration", readonly(acc))
-        object.__setattr__(self, "jerk", jerk)
+        object.__setattr__(self, "jerk", jerk_array)
         object.__setattr__(self, "joint_names", names)
 
     @property
     def n_joints(self) -> int:
         """Number of joints ``J``."""
         return int(self.position.shape[0])
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (
+            JointLimits,
+            (self.position, self.velocity, self.acceleration, self.jerk, self.joint_names),
+        )
 
     @property
     def lower(self) -> FloatArray:
