@@ -9,6 +9,8 @@ Public API (see each object's docstring):
 - :class:`JointLimits`, :func:`check` → :class:`LimitReport` of :class:`LimitEntry` per joint
   and :class:`Quantity`.
 - :func:`plan`: waypoints + limits → a trajectory that passes :func:`check`.
+- :func:`retime`: the fastest timing (minimum-time knot times, or time-optimal along the
+  path) → :class:`RetimeResult`; :class:`PathMotion` is the path-mode motion.
 - Errors in :mod:`trajectory.errors`.
 
 Examples
@@ -35,6 +37,7 @@ from trajectory.limits import (
     segment_extrema,
 )
 from trajectory.planning import plan
+from trajectory.retime import PathMotion, RetimeResult, SolverStats, retime
 from trajectory.tangents import TANGENT_METHODS, tangents
 from trajectory.trajectory_json import read_trajectory, write_trajectory
 from trajectory.waypoints import Waypoints, read_waypoints, write_waypoints
@@ -52,10 +55,13 @@ __all__ = [
     "LimitReport",
     "LimitViolation",
     "Motion",
+    "PathMotion",
     "Quantity",
+    "RetimeResult",
     "RobotConfig",
     "Sampler",
     "SegmentExtrema",
+    "SolverStats",
     "TrajectoryError",
     "Waypoints",
     "check",
@@ -63,6 +69,7 @@ __all__ = [
     "plan",
     "read_trajectory",
     "read_waypoints",
+    "retime",
     "segment_extrema",
     "tangents",
     "write_trajectory",

@@ -1,0 +1,293 @@
+"""Mode 1 of :func:`trajectory.retime`: minimum-time knot times (private).
+
+The classic formulation (Lin, Chang & Luh 1983) on cubic Hermite segments: the waypoints stay,
+the variables are the segment durations ``T_k``, and the limits hold *exactly* because a cubic's
+extrema on a segment are known in closed form. One casadi NLP (IPOPT, exact Hessian from SX) is
+built per problem shape and cached; repeated solves of the same shape pay only the solve.
+
+Knot velocities
+---------------
+- ``"c1"`` keeps the *direction* of every interior knot velocity of the input (the joint-space
+  vector ``v_k``) and optimizes one non-negative speed factor per interior knot:
+  ``v_k = σ_k · v_k^input``. Joints that are still at a knot stay still there (monotone tangents
+  keep their zero velocity at each joint's extrema); knots that stop stay stopped. The first and
+  last knot velocities are kept exactly as given. ``σ = 1`` with the input's durations is the
+  input itself, which is the initial guess.
+- ``"c2"`` re-solves the velocities from the durations: the C2 condition at every interior knot
+  (acceleration continuous), the first and last velocity clamped to the input's. Jerk is then
+  constant per segment and continuous acceleration makes a jerk limit physically meaningful.
+
+Exact limits per segment (``Δ = p1 − p0``, duration ``T``, knot velocities ``v0, v1``)
+--------------------------------------------------------------------------------------
+- acceleration is linear in time: ``a(0) = (6Δ − T(4v0 + 2v1)) / T²``, ``a(T) = (−6Δ + T(2v0 +
+  4v1)) / T²``; both ends bounded (written times ``T²``, polynomial).
+- jerk is constant: ``(12(p0 − p1) + 6T(v0 + v1)) / T³`` bounded (times ``T³``).
+- velocity is the quadratic with Bernstein coefficients ``v0, m, v1`` where
+  ``m = 3Δ/T − v0 − v1``. ``V − v(u) ≥ 0`` on ``[0, 1]`` holds iff ``V − v0 ≥ 0``,
+  ``V − v1 ≥ 0`` and ``V − m ≥ −√((V − v0)(V − v1))`` (substitute ``x = u/(1 − u)`` in the
+  Bernstein form: a quadratic ``g0 + 2 g1 x + g2 x²`` is non-negative on ``x ≥ 0`` iff
+  ``g0, g2 ≥ 0`` and ``g1 ≥ −√(g0 g2)``). The square root is not smooth where a knot velocity is
+  at its limit, so a slack ``w ≥ 0`` per segment, joint and side carries it exactly and
+  smoothly: ``w ≥ m − V`` and ``w² ≤ (V − v0)(V − v1)`` (a rotated second-order cone). Same for
+  the lower side with ``V + v``. Nothing is sampled.
+- position: the Bézier control points ``p0 + T v0 / 3`` and ``p1 − T v1 / 3`` stay within the
+  position limits (the convex-hull property makes this sufficient). This is conservative, so it
+  is only imposed on segments whose initial guess satisfies it; the result is verified by the
+  exact :func:`trajectory.check` in any case.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["KnotProblem", "KnotSolution", "solve_knots"]
+
+FloatArray = NDArray[np.float64]
+
+_IPOPT_OPTIONS: dict[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-9,
+    "acceptable_tol": 1e-7,
+    "max_iter": 300,
+    "mu_strategy": "adaptive",
+}
+
+
+@dataclass(frozen=True)
+class KnotProblem:
+    """One mode-1 problem on distinct knots (no zero-length segments).
+
+    Attributes
+    ----------
+    positions : ndarray, shape (K, J)
+        Waypoints, rad.
+    durations : ndarray, shape (K-1,)
+        Feasible initial durations, s.
+    velocities : ndarray, shape (K, J)
+        Initial knot velocities (consistent with ``durations``), rad/s. For ``"c1"`` their
+        interior directions are kept; for both the first and last rows are kept.
+    vmax, amax : ndarray, shape (J,)
+        Velocity and acceleration limits.
+    jmax : ndarray, shape (J,) or None
+        Jerk limits, or None for no jerk constraint.
+    lower, upper : ndarray, shape (J,)
+        Position limits, rad.
+    continuity : str
+        ``"c1"`` or ``"c2"``.
+    """
+
+    positions: FloatArray
+    durations: FloatArray
+    velocities: FloatArray
+    vmax: FloatArray
+    amax: FloatArray
+    jmax: FloatArray | None
+    lower: FloatArray
+    upper: FloatArray
+    continuity: str
+
+
+@dataclass(frozen=True)
+class KnotSolution:
+    """Durations and knot velocities found by :func:`solve_knots`, with solver statistics."""
+
+    durations: FloatArray
+    velocities: FloatArray
+    iterations: int
+    solve_time: float
+    status: str
+    success: bool
+
+
+@lru_cache(maxsize=32)
+def _solver(n_knots: int, n_joints: int, continuity: str) -> tuple[Any, dict[str, slice]]:
+    """Build (once per shape) the casadi NLP. Returns the solver and the layout of g."""
+    n_seg = n_knots - 1
+    n_j = n_joints
+    t_var = ca.SX.sym("T", n_seg)
+    p = ca.SX.sym("p", n_knots, n_j)  # waypoints
+    v_in = ca.SX.sym("v_in", n_knots, n_j)  # c1 directions / boundary velocities
+    vmax = ca.SX.sym("vmax", 1, n_j)
+    amax = ca.SX.sym("amax", 1, n_j)
+    jmax = ca.SX.sym("jmax", 1, n_j)
+    if continuity == "c1":
+        sigma = ca.SX.sym("sigma", n_knots - 2)
+        rows = [v_in[0, :]]
+        rows += [sigma[k - 1] * v_in[k, :] for k in range(1, n_knots - 1)]
+        rows.append(v_in[n_knots - 1, :])
+        vel = ca.vertcat(*rows)
+        shape_vars = sigma
+    else:
+        v_int = ca.SX.sym("v", n_knots - 2, n_j)
+        vel = ca.vertcat(v_in[0, :], v_int, v_in[n_knots - 1, :])
+        shape_vars = ca.vec(v_int)
+    w_up = ca.SX.sym("w_up", n_seg, n_j)
+    w_lo = ca.SX.sym("w_lo", n_seg, n_j)
+    x = ca.vertcat(t_var, shape_vars, ca.vec(w_up), ca.vec(w_lo))
+
+    tt = ca.repmat(t_var, 1, n_j)
+    p0, p1 = p[:-1, :], p[1:, :]
+    v0, v1 = vel[:-1, :], vel[1:, :]
+    dp = p1 - p0
+    vm = ca.repmat(vmax, n_seg, 1)
+    am = ca.repmat(amax, n_seg, 1)
+    jm = ca.repmat(jmax, n_seg, 1)
+    tt2 = tt * tt
+    acc0 = 6 * dp - tt * (4 * v0 + 2 * v1)  # a(0) T²
+    acc1 = -6 * dp + tt * (2 * v0 + 4 * v1)  # a(T) T²
+    jerk = -12 * dp + 6 * tt * (v0 + v1)  # jerk T³
+    mid_t = 3 * dp - tt * (v0 + v1)  # m T
+    groups: list[tuple[str, Any]] = [
+        ("acc0_hi", am * tt2 - acc0),
+        ("acc0_lo", am * tt2 + acc0),
+        ("acc1_hi", am * tt2 - acc1),
+        ("acc1_lo", am * tt2 + acc1),
+        ("jerk_hi", jm * tt2 * tt - jerk),
+        ("jerk_lo", jm * tt2 * tt + jerk),
+        # w_up >= m - V  (times T);   w_up² <= (V - v0)(V - v1)
+        ("vel_up_lin", w_up * tt - mid_t + vm * tt),
+        ("vel_up_cone", (vm - v0) * (vm - v1) - w_up * w_up),
+        # w_lo >= -m - V (times T);   w_lo² <= (V + v0)(V + v1)
+        ("vel_lo_lin", w_lo * tt + mid_t + vm * tt),
+        ("vel_lo_cone", (vm + v0) * (vm + v1) - w_lo * w_lo),
+        ("hull0", p0 + tt * v0 / 3),
+        ("hull1", p1 - tt * v1 / 3),
+    ]
+    if continuity == "c2":
+        # a(T) on segment k-1 equals a(0) on segment k, divided through by T's:
+        # 2 v_{k-1}/T_{k-1} + 4 v_k (1/T_{k-1} + 1/T_k) + 2 v_{k+1}/T_k
+        #     = 6 Δ_{k-1}/T_{k-1}² + 6 Δ_k/T_k²,  multiplied by T_{k-1}² T_k².
+        ta, tb = tt[:-1, :], tt[1:, :]
+        da, db = dp[:-1, :], dp[1:, :]
+        va, vk, vb = vel[:-2, :], vel[1:-1, :], vel[2:, :]
+        c2 = (
+            (2 * va * ta * tb * tb + 4 * vk * (ta * tb * tb + ta * ta * tb) + 2 * vb * ta * ta * tb)
+            - 6 * da * tb * tb
+            - 6 * db * ta * ta
+        )
+        groups.append(("c2", c2))
+    layout: dict[str, slice] = {}
+    parts = []
+    at = 0
+    for name, expr in groups:
+        flat = ca.vec(expr)
+        layout[name] = slice(at, at + flat.shape[0])
+        at += flat.shape[0]
+        parts.append(flat)
+    g = ca.vertcat(*parts)
+    params = ca.vertcat(ca.vec(p), ca.vec(v_in), vmax.T, amax.T, jmax.T)
+    nlp = {"x": x, "p": params, "f": ca.sum1(t_var), "g": g}
+    opts: dict[str, Any] = {
+        "ipopt": dict(_IPOPT_OPTIONS),
+        "print_time": False,
+        "error_on_fail": False,
+    }
+    solver = ca.nlpsol(f"hermite_knots_{continuity}_{n_knots}x{n_joints}", "ipopt", nlp, opts)
+    return solver, layout
+
+
+def _slack_guess(g0: FloatArray, g1: FloatArray, g2: FloatArray) -> FloatArray:
+    """A slack within ``[max(0, -g1), sqrt(g0 g2)]`` when possible (the midpoint)."""
+    lo = np.maximum(0.0, -g1)
+    hi = np.sqrt(np.maximum(g0 * g2, 0.0))
+    return np.where(hi >= lo, 0.5 * (lo + hi), lo)
+
+
+def solve_knots(problem: KnotProblem) -> KnotSolution:
+    """Solve one mode-1 problem (see the module notes); never raises for solver failures.
+
+    Returns
+    -------
+    KnotSolution
+        ``success`` False when IPOPT did not converge (the caller falls back).
+    """
+    t_start = _time.perf_counter()
+    pos = problem.positions
+    n_k, n_j = pos.shape
+    n_seg = n_k - 1
+    solver, layout = _solver(n_k, n_j, problem.continuity)
+    v_init = problem.velocities
+    # Without a jerk limit the jerk rows are free (bounds -inf..inf); any finite value works.
+    jmax = problem.jmax if problem.jmax is not None else np.ones(n_j)
+    params = np.concatenate(
+        (pos.T.reshape(-1), v_init.T.reshape(-1), problem.vmax, problem.amax, jmax)
+    )
+    t0 = problem.durations
+    total = float(t0.sum())
+    # Variables and their bounds.
+    lbt = np.full(n_seg, 1e-9 * total)
+    ubt = np.full(n_seg, np.inf)
+    if problem.continuity == "c1":
+        norm = np.abs(v_init[1:-1])
+        with np.errstate(divide="ignore"):
+            cap = np.min(np.where(norm > 0, problem.vmax / norm, np.inf), axis=1)
+        cap = np.where(np.isfinite(cap), cap, 0.0)  # a stopped knot stays stopped
+        x_shape0 = np.ones(n_k - 2)
+        lb_shape = np.zeros(n_k - 2)
+        ub_shape = cap
+        x_shape0 = np.minimum(x_shape0, cap)
+        vel0 = v_init.copy()
+    else:
+        x_shape0 = v_init[1:-1].T.reshape(-1)
+        vm = np.broadcast_to(problem.vmax, (n_k - 2, n_j))
+        lb_shape = (-vm).T.reshape(-1)
+        ub_shape = vm.T.reshape(-1)
+        vel0 = v_init
+    v0, v1 = vel0[:-1], vel0[1:]
+    dp = np.diff(pos, axis=0)
+    vmx = problem.vmax
+    mid = 3 * dp / t0[:, None] - v0 - v1
+    w_up0 = _slack_guess(vmx - v0, vmx - mid, vmx - v1)
+    w_lo0 = _slack_guess(vmx + v0, vmx + mid, vmx + v1)
+    x0 = np.concatenate((t0, x_shape0, w_up0.T.reshape(-1), w_lo0.T.reshape(-1)))
+    lbx = np.concatenate((lbt, lb_shape, np.zeros(2 * n_seg * n_j)))
+    ubx = np.concatenate((ubt, ub_shape, np.full(2 * n_seg * n_j, np.inf)))
+
+    n_g = layout["hull1"].stop if problem.continuity == "c1" else layout["c2"].stop
+    lbg = np.zeros(n_g)
+    ubg = np.full(n_g, np.inf)
+    if problem.jmax is None:
+        lbg[layout["jerk_hi"]] = -np.inf
+        lbg[layout["jerk_lo"]] = -np.inf
+    # Position hull rows: imposed where the initial guess satisfies them.
+    for name, point in (
+        ("hull0", pos[:-1] + t0[:, None] * v0 / 3),
+        ("hull1", pos[1:] - t0[:, None] * v1 / 3),
+    ):
+        ok = (point >= problem.lower) & (point <= problem.upper)
+        lo = np.where(ok, problem.lower, -np.inf)
+        hi = np.where(ok, problem.upper, np.inf)
+        lbg[layout[name]] = lo.T.reshape(-1)
+        ubg[layout[name]] = hi.T.reshape(-1)
+    if problem.continuity == "c2":
+        lbg[layout["c2"]] = 0.0
+        ubg[layout["c2"]] = 0.0
+    sol = solver(x0=x0, p=params, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    x = np.asarray(sol["x"]).reshape(-1)
+    durations = x[:n_seg]
+    if problem.continuity == "c1":
+        sigma = x[n_seg : n_seg + n_k - 2]
+        vel = v_init.copy()
+        vel[1:-1] = sigma[:, None] * v_init[1:-1]
+    else:
+        vel = v_init.copy()
+        vel[1:-1] = x[n_seg : n_seg + (n_k - 2) * n_j].reshape(n_j, n_k - 2).T
+    status = str(stats.get("return_status", ""))
+    success = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+    return KnotSolution(
+        durations=durations,
+        velocities=vel,
+        iterations=int(stats.get("iter_count", 0)),
+        solve_time=_time.perf_counter() - t_start,
+        status=status,
+        success=success and bool(np.all(np.isfinite(x))),
+    )

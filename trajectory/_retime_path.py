@@ -1,0 +1,720 @@
+"""Mode 2 of :func:`trajectory.retime`: time-optimal speed along a fixed path (private).
+
+The geometric path is the input piecewise cubic ``q(s)``, parameterized by the input's own time
+``s`` (so ``q'(s)`` and ``q''(s)`` are the input's velocity and acceleration). Only the speed
+``ṡ(t)`` along it changes:
+
+    q̇ = q'(s) ṡ,    q̈ = q'(s) s̈ + q''(s) ṡ²,    q⃛ = q'''(s) ṡ³ + 3 q''(s) ṡ s̈ + q'(s) s⃛.
+
+**Velocity and acceleration (a linear program).** On a grid ``s_0 < … < s_N`` that contains every
+knot of the path, the unknowns are ``b_i = ṡ²(s_i)``; between grid points ``s̈`` is constant
+(``a_i = (b_{i+1} − b_i) / (2 Δs_i)``), so ``b`` is linear in ``s`` and ``s(t)`` is piecewise
+quadratic in ``t``: the output is exactly this profile, nothing is interpolated. The acceleration
+limit is imposed at *both* ends of every interval with that interval's one-sided path derivatives
+(the path's ``q''`` jumps at knots; the grid contains the knots, so no interval straddles one);
+the velocity limit is a bound on each ``b_i``. The feasible set has a greatest element (the
+pointwise-largest profile), so maximizing ``Σ b_i`` gives the time-optimal profile. Inside an
+interval ``q̈(s)`` is a quadratic in ``s`` and ``q̇²`` a quintic, so the limits can be exceeded by
+``O(Δs²)`` between grid points: the result is checked (acceleration exactly from the quadratic's
+vertex, velocity on a dense sub-grid) and the whole profile is slowed uniformly by the factor
+needed (``b → b / c²`` scales velocity by ``1/c`` and acceleration by ``1/c²``).
+
+**Jerk (a nonlinear program on top).** With a jerk limit, ``s(t)`` becomes a cubic in ``t`` on each
+interval with continuous ``ṡ`` and ``s̈`` (multiple shooting: node states ``ṡ_i``, ``s̈_i`` and
+interval durations ``h_i``), solved by IPOPT from the LP solution. Continuous ``q̈`` needs a C2
+path; a path whose acceleration jumps at knots is refused.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from dataclasses import dataclass
+from functools import lru_cache
+from typing import Any
+
+import casadi as ca
+import numpy as np
+from numpy.typing import NDArray
+
+from trajectory.errors import Infeasible, InvalidInput
+
+__all__ = [
+    "LPSolution",
+    "PathProfile",
+    "compose",
+    "dense_factor",
+    "require_c2",
+    "s_polynomials",
+    "slow_down",
+    "solve_path_jerk",
+    "solve_path_lp",
+]
+
+FloatArray = NDArray[np.float64]
+
+#: Largest path speed ṡ considered (the path parameter is the input's time, so this is
+#: "1000 times faster than the input"); only reached where the path does not move at all.
+_SPEED_CAP = 1.0e3
+#: Fractions of each grid interval where the velocity limit is imposed besides the grid points
+#: (for the tightest joint there): ``b`` is linear between grid points but ``v²/q'(s)²`` is not.
+_VEL_POINTS = (0.25, 0.5, 0.75)
+#: Sub-samples per grid interval for the dense velocity check.
+_VEL_SUBSAMPLES = 16
+
+
+@dataclass(frozen=True)
+class PathProfile:
+    """A speed profile along the path: the grid, node states and interval durations.
+
+    Attributes
+    ----------
+    s : ndarray, shape (N+1,)
+        Grid in the path parameter (the input trajectory's time), containing every knot.
+    segment : ndarray of int, shape (N,)
+        Index of the path segment (input knot interval) each grid interval lies in.
+    sd : ndarray, shape (N+1,)
+        Path speed ṡ at the grid points, 1/s (in units of the path parameter).
+    sdd : ndarray, shape (N,) or (N+1,)
+        Constant path acceleration s̈ per interval (LP profile, shape (N,)) or node path
+        accelerations (jerk profile, shape (N+1,), s̈ linear in t per interval).
+    h : ndarray, shape (N,)
+        Interval durations, s.
+    jerk_profile : bool
+        True when ``s(t)`` is cubic per interval (``sdd`` are node values).
+    """
+
+    s: FloatArray
+    segment: NDArray[np.intp]
+    sd: FloatArray
+    sdd: FloatArray
+    h: FloatArray
+    jerk_profile: bool
+
+    @property
+    def duration(self) -> float:
+        """Total duration, s."""
+        return float(self.h.sum())
+
+
+@dataclass(frozen=True)
+class LPSolution:
+    """Result of :func:`solve_path_lp`: profile plus solver statistics."""
+
+    profile: PathProfile
+    iterations: int
+    solve_time: float
+    status: str
+    solver: str
+    slowdown: float
+
+
+# --------------------------------------------------------------------------------------------
+# Path evaluation on the grid
+# --------------------------------------------------------------------------------------------
+
+
+def make_grid(knots: FloatArray, gridpoints: int) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Grid of ``gridpoints`` points containing every knot, spread by segment duration.
+
+    Parameters
+    ----------
+    knots : ndarray, shape (K,)
+        Strictly increasing knot values of the path parameter.
+    gridpoints : int
+        Number of grid points (``N + 1``); at least ``K``.
+
+    Returns
+    -------
+    s : ndarray, shape (N+1,)
+    segment : ndarray of int, shape (N,)
+        Knot interval each grid interval lies in.
+    """
+    n_seg = knots.size - 1
+    n_int = gridpoints - 1
+    lengths = np.diff(knots)
+    share = lengths / lengths.sum() * n_int
+    counts = np.maximum(1, np.floor(share).astype(np.intp))
+    # Largest remainders get the leftover intervals; remove from the largest counts if over.
+    while counts.sum() < n_int:
+        counts[np.argmax(share - counts)] += 1
+    while counts.sum() > n_int:
+        candidates = np.where(counts > 1)[0]
+        counts[candidates[np.argmin((share - counts)[candidates])]] -= 1
+    segment = np.repeat(np.arange(n_seg, dtype=np.intp), counts)
+    # Local fraction of each grid interval's start within its segment.
+    first = np.concatenate(([0], np.cumsum(counts)[:-1]))
+    local = (np.arange(n_int) - first[segment]) / counts[segment]
+    s = np.empty(n_int + 1)
+    s[:-1] = knots[segment] + local * lengths[segment]
+    s[-1] = knots[-1]
+    s[first] = knots[:-1]  # exact knots
+    return s, segment
+
+
+def _poly_derivs(coef: FloatArray, seg: NDArray[np.intp], tau: FloatArray) -> FloatArray:
+    """Derivatives 0..3 of the path at local times ``tau`` on segments ``seg``.
+
+    Returns an array of shape (4, M, J).
+    """
+    c = coef[seg]  # (M, 4, J)
+    t = tau[:, None]
+    c0, c1, c2, c3 = c[:, 0], c[:, 1], c[:, 2], c[:, 3]
+    p = c0 + t * (c1 + t * (c2 + t * c3))
+    d1 = c1 + t * (2.0 * c2 + 3.0 * t * c3)
+    d2 = 2.0 * c2 + 6.0 * t * c3
+    d3 = np.broadcast_to(6.0 * c3, p.shape)
+    return np.stack((p, d1, d2, d3))
+
+
+def one_sided(
+    knots: FloatArray, coef: FloatArray, s: FloatArray, segment: NDArray[np.intp]
+) -> tuple[FloatArray, FloatArray]:
+    """Path derivatives at both ends of every grid interval, from inside the interval.
+
+    Returns
+    -------
+    start, end : ndarray, shape (4, N, J)
+        Derivatives 0..3 at ``s_i+`` and ``s_{i+1}-``.
+    """
+    base = knots[segment]
+    start = _poly_derivs(coef, segment, s[:-1] - base)
+    end = _poly_derivs(coef, segment, s[1:] - base)
+    return start, end
+
+
+# --------------------------------------------------------------------------------------------
+# The LP
+# --------------------------------------------------------------------------------------------
+
+
+@lru_cache(maxsize=16)
+def _lp_solver(n_int: int, rows_per_interval: int, solver: str) -> tuple[Any, NDArray[np.intp]]:
+    """casadi conic LP for ``n_int`` grid intervals (cached per shape).
+
+    The constraint matrix has ``rows_per_interval`` rows per grid interval ``i``, each touching
+    ``b_i`` and ``b_{i+1}`` only (a banded matrix with two nonzeros per row).
+
+    Returns
+    -------
+    solver : casadi.Function
+    order : ndarray of int
+        Permutation taking the row-major nonzero list (row by row, ``b_i`` then ``b_{i+1}``)
+        to casadi's column-major (CSC) nonzero order.
+    """
+    n_rows = rows_per_interval * n_int
+    rows = np.repeat(np.arange(n_rows), 2)
+    cols = rows // rows_per_interval + np.tile([0, 1], n_rows)
+    order = np.lexsort((rows, cols))  # CSC: by column, then row
+    colind = np.searchsorted(cols[order], np.arange(n_int + 2))
+    sp = ca.Sparsity(n_rows, n_int + 1, colind.tolist(), rows[order].tolist())
+    opts: dict[str, Any] = {"error_on_fail": False}
+    if solver == "highs":
+        # Presolve costs more than it saves on this banded LP (measured: 15 ms -> 8.6 ms at 500
+        # grid points, 6 joints).
+        opts["highs"] = {"output_flag": False, "log_to_console": False, "presolve": "off"}
+    elif solver in ("clp", "cbc"):
+        opts["verbose"] = False
+    elif solver == "qpoases":
+        opts["printLevel"] = "none"
+    lp = ca.conic(
+        "hermite_path_lp", solver, {"a": sp, "h": ca.Sparsity(n_int + 1, n_int + 1)}, opts
+    )
+    return lp, order
+
+
+def lp_rows(
+    knots: FloatArray,
+    coef: FloatArray,
+    s: FloatArray,
+    segment: NDArray[np.intp],
+    vmax: FloatArray,
+    amax: FloatArray,
+    acc_points: tuple[float, ...],
+) -> tuple[FloatArray, FloatArray]:
+    """Constraint rows of the LP, normalized to ``-1 <= row <= 1`` (or ``<= 1``).
+
+    Per interval: for each fraction λ in ``acc_points`` and each joint, the acceleration
+    ``(q'(s_λ) a_i + q''(s_λ) b(s_λ)) / amax`` with ``a_i = (b_{i+1} − b_i) / (2 Δs_i)`` and
+    ``b(s_λ) = (1 − λ) b_i + λ b_{i+1}`` (one-sided at the ends); then one velocity row at the
+    interval's fractions ``_VEL_POINTS`` for the tightest joint there,
+    ``q'(s_λ)² ((1 − λ) b_i + λ b_{i+1}) / v² <= 1``.
+
+    Returns
+    -------
+    coeff : ndarray, shape (N, R, 2)
+        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = len(acc_points) * J + len(_VEL_POINTS)``.
+    lower : ndarray, shape (R,)
+        Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
+    """
+    n_int = s.size - 1
+    n_j = coef.shape[2]
+    ds = np.diff(s)
+    base = knots[segment]
+    inv = (0.5 / ds)[:, None]
+    blocks = []
+    for lam in acc_points:
+        sl = s[:-1] + lam * ds
+        d = _poly_derivs(coef, segment, sl - base)
+        q1, q2 = d[1] / amax, d[2] / amax
+        on_bi = q2 * (1.0 - lam) - q1 * inv
+        on_bi1 = q2 * lam + q1 * inv
+        blocks.append(np.stack((on_bi, on_bi1), axis=-1))  # (N, J, 2)
+    for lam in _VEL_POINTS:
+        qd = _poly_derivs(coef, segment, s[:-1] + lam * ds - base)[1]
+        tight = np.max((qd / vmax) ** 2, axis=1)  # (N,)
+        blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
+    coeff = np.concatenate(blocks, axis=1)
+    lower = np.concatenate(
+        (np.full(len(acc_points) * n_j, -1.0), np.full(len(_VEL_POINTS), -np.inf))
+    )
+    del n_int
+    return coeff, lower
+
+
+def solve_path_lp(
+    knots: FloatArray,
+    coef: FloatArray,
+    vmax: FloatArray,
+    amax: FloatArray,
+    *,
+    gridpoints: int,
+    start_speed: float,
+    end_speed: float,
+    solver: str = "highs",
+    joint_names: tuple[str, ...],
+    acc_points: tuple[float, ...] = (0.0, 1.0),
+) -> LPSolution:
+    """Time-optimal profile under velocity and acceleration limits.
+
+    Parameters
+    ----------
+    knots : ndarray, shape (K,)
+        Knot times of the path (its parameter ``s``), strictly increasing.
+    coef : ndarray, shape (K-1, 4, J)
+        Power-basis coefficients of the path per segment in local ``s``.
+    vmax, amax : ndarray, shape (J,)
+        Velocity (rad/s) and acceleration (rad/s²) limits.
+    gridpoints : int
+        Number of grid points (``N + 1``), at least ``K``.
+    start_speed, end_speed : float
+        Path speed ṡ at the ends (1 = the input's speed there), ≥ 0.
+    solver : str
+        casadi conic plugin (``"highs"`` default; ``"clp"``, ``"qpoases"``, ... work too).
+    joint_names : tuple of str
+        For error messages.
+    acc_points : tuple of float
+        Fractions of each interval where the acceleration limit is imposed (ends always).
+
+    Returns
+    -------
+    LPSolution
+
+    Raises
+    ------
+    Infeasible
+        The LP has no solution (e.g. the requested end speed is too fast for the limits).
+    """
+    t0 = _time.perf_counter()
+    s, segment = make_grid(knots, gridpoints)
+    n_int = s.size - 1
+    ds = np.diff(s)
+    base = knots[segment]
+    d1s = np.abs(_poly_derivs(coef, segment, s[:-1] - base)[1])
+    d1e = np.abs(_poly_derivs(coef, segment[-1:], s[-1:] - base[-1:])[1])
+    d1 = np.concatenate((d1s, d1e))  # |q'| at every grid point (continuous: C1 path)
+    with np.errstate(divide="ignore"):
+        ub_b = np.min((vmax / d1) ** 2, axis=1)
+    ub_b = np.minimum(ub_b, _SPEED_CAP**2)
+
+    b_start = float(start_speed) ** 2
+    b_end = float(end_speed) ** 2
+    for name, bval, idx in (("start_speed", b_start, 0), ("end_speed", b_end, n_int)):
+        if bval > ub_b[idx] * (1 + 1e-9):
+            j = int(np.argmax(d1[idx] ** 2 * bval / vmax**2))
+            where = "start" if idx == 0 else "end"
+            raise Infeasible(
+                f"{name}={np.sqrt(bval):.6g} drives joint {joint_names[j]!r} faster than its "
+                f"velocity limit {vmax[j]:.6g} rad/s at the path's {where}",
+                status="infeasible_boundary",
+                binding=(f"{joint_names[j]} velocity at {where}",),
+            )
+    # Scale b so the LP works with numbers of order one.
+    scale = float(np.median(ub_b))
+    coeff, lower = lp_rows(knots, coef, s, segment, vmax, amax, acc_points)
+    rpi = coeff.shape[1]
+    lp, order = _lp_solver(n_int, rpi, solver)
+    nz = (coeff * scale).reshape(-1)[order]
+    lbx = np.zeros(n_int + 1)
+    ubx = ub_b / scale
+    lbx[0] = ubx[0] = b_start / scale
+    lbx[-1] = ubx[-1] = b_end / scale
+    sol = lp(
+        g=-np.ones(n_int + 1),
+        a=ca.DM(lp.sparsity_in("a"), nz),
+        lba=np.tile(lower, n_int),
+        uba=np.ones(rpi * n_int),
+        lbx=lbx,
+        ubx=ubx,
+    )
+    stats = lp.stats()
+    status = str(stats.get("return_status", ""))
+    if not stats.get("success", False):
+        raise Infeasible(
+            f"path LP failed: {status} (the limits cannot be met along this path with the "
+            f"requested end speeds)",
+            status=status,
+            binding=_binding_guess(lbx, ubx),
+        )
+    b = np.maximum(np.asarray(sol["x"]).reshape(-1) * scale, 0.0)
+    b[0], b[-1] = b_start, b_end
+    profile, slowdown = _lp_profile(s, segment, b, ds, vmax, amax, knots, coef)
+    elapsed = _time.perf_counter() - t0
+    return LPSolution(
+        profile=profile,
+        iterations=int(stats.get("iter_count", 0) or 0),
+        solve_time=elapsed,
+        status=status,
+        solver=solver,
+        slowdown=slowdown,
+    )
+
+
+def _binding_guess(lbx: FloatArray, ubx: FloatArray) -> tuple[str, ...]:
+    return ("boundary path speed (start_speed / end_speed) with the acceleration limits",)
+
+
+def _lp_profile(
+    s: FloatArray,
+    segment: NDArray[np.intp],
+    b: FloatArray,
+    ds: FloatArray,
+    vmax: FloatArray,
+    amax: FloatArray,
+    knots: FloatArray,
+    coef: FloatArray,
+) -> tuple[PathProfile, float]:
+    """Turn an LP solution into a profile, slowing it uniformly until exact limits hold."""
+    a = (b[1:] - b[:-1]) / (2.0 * ds)
+    c = max(1.0, _lp_worst_factor(s, segment, b, a, ds, vmax, amax, knots, coef))
+    b = b / c**2
+    a = a / c**2
+    sd = np.sqrt(b)
+    denom = sd[:-1] + sd[1:]
+    if np.any(denom <= 0):
+        raise Infeasible(
+            "path LP returned a profile that stops inside the path (zero speed at two "
+            "consecutive grid points)",
+            status="stalled",
+        )
+    h = 2.0 * ds / denom
+    return PathProfile(s=s, segment=segment, sd=sd, sdd=a, h=h, jerk_profile=False), c
+
+
+def _lp_worst_factor(
+    s: FloatArray,
+    segment: NDArray[np.intp],
+    b: FloatArray,
+    a: FloatArray,
+    ds: FloatArray,
+    vmax: FloatArray,
+    amax: FloatArray,
+    knots: FloatArray,
+    coef: FloatArray,
+) -> float:
+    """Uniform slow-down factor c ≥ 0 making the piecewise-constant-s̈ profile exact.
+
+    Acceleration inside interval i: ``q̈(λ) = q'(s) a_i + q''(s) b(s)`` with ``b`` linear in λ —
+    a quadratic in λ ∈ [0, 1] (q' quadratic, q'' linear in s): checked at both ends and at the
+    vertex. Velocity ``q'(s)² b(s)``: checked on a dense sub-grid.
+    """
+    # Quadratic in λ: coefficients from the segment's power basis.
+    c = coef[segment]  # (N, 4, J)
+    tau0 = (s[:-1] - knots[segment])[:, None]
+    h = ds[:, None]
+    # q'(τ0 + hλ) = e0 + e1 λ + e2 λ², q''(τ0 + hλ) = f0 + f1 λ
+    c1, c2, c3 = c[:, 1], c[:, 2], c[:, 3]
+    e0 = c1 + tau0 * (2 * c2 + 3 * tau0 * c3)
+    e1 = h * (2 * c2 + 6 * tau0 * c3)
+    e2 = 3 * c3 * h * h
+    f0 = 2 * c2 + 6 * tau0 * c3
+    f1 = 6 * c3 * h
+    bi = b[:-1, None]
+    db = (b[1:] - b[:-1])[:, None]
+    ai = a[:, None]
+    # q̈(λ) = ai (e0 + e1 λ + e2 λ²) + (f0 + f1 λ)(bi + db λ) = A0 + A1 λ + A2 λ²
+    a0 = ai * e0 + f0 * bi
+    a1 = ai * e1 + f0 * db + f1 * bi
+    a2 = ai * e2 + f1 * db
+    acc_end = np.maximum(np.abs(a0), np.abs(a0 + a1 + a2))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = -a1 / (2 * a2)
+    inside = (lam > 0) & (lam < 1) & np.isfinite(lam)
+    lam = np.where(inside, lam, 0.0)
+    vert = np.where(inside, np.abs(a0 + lam * (a1 + lam * a2)), 0.0)
+    acc_ratio = float(np.max(np.maximum(acc_end, vert) / amax))
+    # Velocity on a dense sub-grid (the endpoints are LP bounds).
+    lam_v = np.linspace(0.0, 1.0, _VEL_SUBSAMPLES + 1)[None, :, None]
+    qd = e0[:, None] + lam_v * (e1[:, None] + lam_v * e2[:, None])
+    bl = bi[:, None] + lam_v * db[:, None]
+    vel_ratio = float(np.sqrt(np.max(qd * qd * np.maximum(bl, 0.0) / (vmax * vmax))))
+    return max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0))))
+
+
+# --------------------------------------------------------------------------------------------
+# The jerk NLP
+# --------------------------------------------------------------------------------------------
+
+_JERK_IPOPT: dict[str, Any] = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-8,
+    "acceptable_tol": 1e-6,
+    "max_iter": 500,
+    "mu_strategy": "monotone",  # measured: 31 vs 68 iterations at 300 grid points
+}
+
+
+@lru_cache(maxsize=8)
+def _jerk_solver(n_int: int, n_joints: int) -> Any:
+    """IPOPT NLP of the jerk-limited profile for ``n_int`` intervals (cached per shape).
+
+    Variables ``x = [ṡ_0..ṡ_N, s̈_0..s̈_N, h_0..h_{N-1}]``; ``s(t)`` is cubic on each interval
+    with jerk ``(s̈_{i+1} − s̈_i) / h_i``. Parameters: the interval lengths, the path
+    derivatives q', q'' at the nodes (over the acceleration limit) and q', q'', q''' one-sided
+    at both interval ends (over the jerk limit). Rows: 2N continuity equations, then per node
+    and joint the acceleration, then per interval and joint the jerk at its start and its end.
+    """
+    n = n_int
+    n_j = n_joints
+    sd = ca.SX.sym("sd", n + 1)
+    sdd = ca.SX.sym("sdd", n + 1)
+    h = ca.SX.sym("h", n)
+    ds = ca.SX.sym("ds", n)
+    q1 = ca.SX.sym("q1", n + 1, n_j)
+    q2 = ca.SX.sym("q2", n + 1, n_j)
+    p1s = ca.SX.sym("p1s", n, n_j)
+    p2s = ca.SX.sym("p2s", n, n_j)
+    p3s = ca.SX.sym("p3s", n, n_j)
+    p1e = ca.SX.sym("p1e", n, n_j)
+    p2e = ca.SX.sym("p2e", n, n_j)
+    p3e = ca.SX.sym("p3e", n, n_j)
+    sd_a, sd_b = sd[:-1], sd[1:]
+    a_a, a_b = sdd[:-1], sdd[1:]
+    e1 = sd_b - sd_a - 0.5 * (a_a + a_b) * h
+    e2 = ds - sd_a * h - (2.0 * a_a + a_b) * h * h / 6.0
+    rep = ca.repmat
+    acc = q1 * rep(sdd, 1, n_j) + q2 * rep(sd * sd, 1, n_j)
+    jk = rep((a_b - a_a) / h, 1, n_j)
+    sda, sdb = rep(sd_a, 1, n_j), rep(sd_b, 1, n_j)
+    aa, ab = rep(a_a, 1, n_j), rep(a_b, 1, n_j)
+    jerk_s = p3s * sda * sda * sda + 3.0 * p2s * sda * aa + p1s * jk
+    jerk_e = p3e * sdb * sdb * sdb + 3.0 * p2e * sdb * ab + p1e * jk
+    g = ca.vertcat(e1, e2, ca.vec(acc), ca.vec(jerk_s), ca.vec(jerk_e))
+    x = ca.vertcat(sd, sdd, h)
+    par = ca.vertcat(ds, *(ca.vec(m) for m in (q1, q2, p1s, p2s, p3s, p1e, p2e, p3e)))
+    nlp = {"x": x, "p": par, "f": ca.sum1(h), "g": g}
+    opts: dict[str, Any] = {
+        "ipopt": dict(_JERK_IPOPT),
+        "print_time": False,
+        "error_on_fail": False,
+    }
+    return ca.nlpsol(f"hermite_path_jerk_{n}x{n_j}", "ipopt", nlp, opts)
+
+
+def require_c2(knots: FloatArray, coef: FloatArray, joint_names: tuple[str, ...]) -> None:
+    """Raise InvalidInput if the path's acceleration jumps at an interior knot."""
+    if knots.size < 3:
+        return
+    h = np.diff(knots)
+    left = 2.0 * coef[:-1, 2] + 6.0 * coef[:-1, 3] * h[:-1, None]  # q'' at the end of seg k
+    right = 2.0 * coef[1:, 2]  # q'' at the start of seg k+1
+    jump = np.abs(left - right)
+    scale = max(float(np.max(np.abs(coef[:, 2]))) * 2.0, 1e-12)
+    bad = jump > 1e-6 * scale
+    if bad.any():
+        k, j = (int(x) for x in np.argwhere(bad)[0])
+        raise InvalidInput(
+            f"a jerk limit along the path needs a C2 path, but the path acceleration of joint "
+            f"{joint_names[j]!r} jumps by {float(jump[k, j]):.6g} at knot {k + 1} "
+            f"(s = {float(knots[k + 1]):.6g}); plan the path with tangents='c2' "
+            "(trajectory.plan(..., tangents='c2')) or retime with mode='knots', continuity='c2'"
+        )
+
+
+def solve_path_jerk(
+    knots: FloatArray,
+    coef: FloatArray,
+    vmax: FloatArray,
+    amax: FloatArray,
+    jmax: FloatArray,
+    lp: LPSolution,
+    *,
+    start_speed: float,
+    end_speed: float,
+    joint_names: tuple[str, ...],
+) -> LPSolution:
+    """Jerk-limited time-optimal profile, from the LP profile ``lp`` (same grid).
+
+    Returns
+    -------
+    LPSolution
+        With a ``jerk_profile`` PathProfile (``sdd`` are node values).
+
+    Raises
+    ------
+    Infeasible
+        IPOPT did not converge to a feasible point.
+    """
+    t0 = _time.perf_counter()
+    prof = lp.profile
+    s, segment = prof.s, prof.segment
+    n = s.size - 1
+    n_j = coef.shape[2]
+    ds = np.diff(s)
+    base = knots[segment]
+    st = _poly_derivs(coef, segment, s[:-1] - base)
+    en = _poly_derivs(coef, segment, s[1:] - base)
+    node1 = np.concatenate((st[1], en[1][-1:]))
+    node2 = np.concatenate((st[2], en[2][-1:]))
+    solver = _jerk_solver(n, n_j)
+    pieces = (
+        (node1, amax),
+        (node2, amax),
+        (st[1], jmax),
+        (st[2], jmax),
+        (st[3], jmax),
+        (en[1], jmax),
+        (en[2], jmax),
+        (en[3], jmax),
+    )
+    par = np.concatenate([ds] + [(m / lim).T.reshape(-1) for m, lim in pieces])
+    # Initial guess from the LP: node accelerations as averages of the adjacent intervals.
+    a_lp = prof.sdd
+    sdd0 = np.concatenate(([a_lp[0]], 0.5 * (a_lp[:-1] + a_lp[1:]), [a_lp[-1]]))
+    x0 = np.concatenate((prof.sd, sdd0, prof.h))
+    with np.errstate(divide="ignore"):
+        ub_sd = np.min(vmax / np.abs(node1), axis=1)
+    ub_sd = np.minimum(ub_sd, _SPEED_CAP)
+    lbx = np.concatenate((np.zeros(n + 1), np.full(n + 1, -np.inf), 1e-9 * prof.h))
+    ubx = np.concatenate((ub_sd, np.full(n + 1, np.inf), np.full(n, np.inf)))
+    lbx[0] = ubx[0] = start_speed
+    lbx[n] = ubx[n] = end_speed
+    n_eq = 2 * n
+    n_ineq = (n + 1) * n_j + 2 * n * n_j
+    lbg = np.concatenate((np.zeros(n_eq), -np.ones(n_ineq)))
+    ubg = np.concatenate((np.zeros(n_eq), np.ones(n_ineq)))
+    sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
+    stats = solver.stats()
+    status = str(stats.get("return_status", ""))
+    ok = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+    x = np.asarray(sol["x"]).reshape(-1)
+    if not ok or not np.all(np.isfinite(x)):
+        raise Infeasible(
+            f"jerk-limited path NLP did not converge: {status}; try fewer gridpoints or a larger "
+            "jerk limit",
+            status=status,
+            binding=("jerk",),
+        )
+    sd = np.maximum(x[: n + 1], 0.0)
+    sdd = x[n + 1 : 2 * n + 2]
+    h = x[2 * n + 2 :]
+    profile = PathProfile(s=s, segment=segment, sd=sd, sdd=sdd, h=h, jerk_profile=True)
+    c = max(1.0, dense_factor(profile, knots, coef, vmax, amax, jmax))
+    profile = slow_down(profile, c)
+    return LPSolution(
+        profile=profile,
+        iterations=int(stats.get("iter_count", 0)),
+        solve_time=_time.perf_counter() - t0 + lp.solve_time,
+        status=status,
+        solver="highs+ipopt",
+        slowdown=c,
+    )
+
+
+def slow_down(profile: PathProfile, c: float) -> PathProfile:
+    """Uniform time scaling ``t → c t`` of a profile."""
+    if c == 1.0:
+        return profile
+    return PathProfile(
+        s=profile.s,
+        segment=profile.segment,
+        sd=profile.sd / c,
+        sdd=profile.sdd / c**2,
+        h=profile.h * c,
+        jerk_profile=profile.jerk_profile,
+    )
+
+
+def s_polynomials(profile: PathProfile) -> FloatArray:
+    """Coefficients ``(N, 4)`` of ``s(τ) − s_i`` per interval in local time ``τ`` (s)."""
+    n = profile.h.size
+    out = np.zeros((n, 4))
+    out[:, 1] = profile.sd[:-1]
+    if profile.jerk_profile:
+        out[:, 2] = 0.5 * profile.sdd[:-1]
+        out[:, 3] = (profile.sdd[1:] - profile.sdd[:-1]) / profile.h / 6.0
+    else:
+        out[:, 2] = 0.5 * profile.sdd
+    return out
+
+
+def compose(
+    profile: PathProfile,
+    spoly: FloatArray,
+    knots: FloatArray,
+    coef: FloatArray,
+    interval: NDArray[np.intp],
+    tau: FloatArray,
+    orders: int,
+) -> list[FloatArray]:
+    """Time derivatives ``0..orders`` of ``q(s(t))`` at local times ``tau`` of intervals.
+
+    ``spoly`` is :func:`s_polynomials` of ``profile``. Returns a list of ``(M, J)`` arrays.
+    """
+    sp = spoly[interval]
+    tau = np.clip(tau, 0.0, profile.h[interval])
+    s0 = profile.s[interval]
+    sv = s0 + tau * (sp[:, 1] + tau * (sp[:, 2] + tau * sp[:, 3]))
+    sv = np.clip(sv, s0, profile.s[interval + 1])
+    seg = profile.segment[interval]
+    d = _poly_derivs(coef, seg, sv - knots[seg])
+    out = [d[0]]
+    if orders >= 1:
+        sd = (sp[:, 1] + tau * (2.0 * sp[:, 2] + 3.0 * tau * sp[:, 3]))[:, None]
+        out.append(d[1] * sd)
+        if orders >= 2:
+            sdd = (2.0 * sp[:, 2] + 6.0 * tau * sp[:, 3])[:, None]
+            out.append(d[2] * sd * sd + d[1] * sdd)
+            if orders >= 3:
+                sddd = (6.0 * sp[:, 3])[:, None]
+                out.append(d[3] * sd**3 + 3.0 * d[2] * sd * sdd + d[1] * sddd)
+    return out
+
+
+def dense_factor(
+    profile: PathProfile,
+    knots: FloatArray,
+    coef: FloatArray,
+    vmax: FloatArray,
+    amax: FloatArray,
+    jmax: FloatArray | None,
+    subsamples: int = 16,
+) -> float:
+    """Worst ``max(r_v, sqrt(r_a), cbrt(r_j))`` over ``subsamples + 1`` points per interval.
+
+    Both ends of each interval are included, evaluated from inside the interval (one-sided).
+    """
+    n = profile.h.size
+    frac = np.linspace(0.0, 1.0, subsamples + 1)
+    interval = np.repeat(np.arange(n), frac.size)
+    tau = (profile.h[:, None] * frac[None, :]).reshape(-1)
+    vals = compose(
+        profile, s_polynomials(profile), knots, coef, interval, tau, 3 if jmax is not None else 2
+    )
+    r = max(
+        float(np.max(np.abs(vals[1]) / vmax)),
+        float(np.sqrt(np.max(np.abs(vals[2]) / amax))),
+    )
+    if jmax is not None:
+        r = max(r, float(np.cbrt(np.max(np.abs(vals[3]) / jmax))))
+    return r
