@@ -82,6 +82,13 @@ def test_cubic_hermite_rejects(
         CubicHermite(times, positions, velocities)  # type: ignore[arg-type]
 
 
+def test_overflowing_segments_are_rejected_not_nan() -> None:
+    with pytest.raises(InvalidInput, match=r"segment 0 .* too short .* overflow"):
+        CubicHermite([0.0, 1e-300, 1.0], [[0.0], [1.0], [0.0]], np.zeros((3, 1)))
+    with pytest.raises(InvalidInput, match="c2 tangent at distinct knot 1 overflows"):
+        tangents([0.0, 5e-324, 1.0], [[0.0], [1.0], [2.0]], "c2")
+
+
 def test_cubic_hermite_repeated_time_needs_same_velocity_too() -> None:
     with pytest.raises(InvalidInput, match=r"velocities\[1\] == velocities\[2\]"):
         CubicHermite([0.0, 1.0, 1.0], [[0.0], [1.0], [1.0]], [[0.0], [0.0], [1.0]])

@@ -302,7 +302,15 @@ class CubicHermite:
         self._times = readonly(t)
         self._positions = readonly(p)
         self._velocities = readonly(v)
-        coef = hermite_coefficients(t, p, v)
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            coef = hermite_coefficients(t, p, v)
+        if not np.isfinite(coef).all():
+            k = int(np.flatnonzero(~np.isfinite(coef).all(axis=(1, 2)))[0])
+            raise InvalidInput(
+                f"segment {k} (times[{k}] = {float(t[k])} to times[{k + 1}] = {float(t[k + 1])}) "
+                "is too short for its change of position and velocity: its coefficients "
+                "overflow; spread the times or merge the waypoints"
+            )
         self._coef = readonly(coef)
         # Evaluation uses only the segments of positive length (a zero-length segment's state
         # equals its neighbours' at that instant). If there is none, the single first segment.

@@ -136,7 +136,14 @@ def tangents(
                 "instant and must be equal"
             )
         return np.repeat(v_start[None, :], t.shape[0], axis=0)
-    vu = _tangents_distinct(tu, pu, method, v_start, v_end, float(tension))
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        vu = _tangents_distinct(tu, pu, method, v_start, v_end, float(tension))
+    if not np.isfinite(vu).all():
+        k = int(np.flatnonzero(~np.isfinite(vu).all(axis=1))[0])
+        raise InvalidInput(
+            f"the {method} tangent at distinct knot {k} overflows: the times around it are too "
+            "close together for the change of position; spread the times"
+        )
     return vu[group]
 
 
