@@ -55,9 +55,10 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
-from drivers.control_table import ServoModel
+from drivers.control_table import MODELS, ServoModel
+from sim.errors import SimConfigError
 
 __all__ = [
     "PROFILE_RECTANGLE",
@@ -107,11 +108,10 @@ class Profile:
     kind: int
     p_end: float
     v_end: float
+    end_time: float = field(init=False, repr=False, compare=False)
 
-    @property
-    def end_time(self) -> float:
-        """Time at which the last phase ends, s."""
-        return self.t0 + sum(d for d, _ in self.phases)
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "end_time", self.t0 + sum(d for d, _ in self.phases))
 
     def done(self, t: float) -> bool:
         """Whether the profile has finished at time ``t``."""
@@ -119,6 +119,8 @@ class Profile:
 
     def state(self, t: float) -> tuple[float, float, float]:
         """Reference ``(position, velocity, acceleration)`` at time ``t`` (ticks, /s, /s²)."""
+        if t >= self.end_time:
+            return self.p_end + self.v_end * (t - self.end_time), self.v_end, 0.0
         tau = t - self.t0
         if tau <= 0.0:
             return self.p0, self.v_start, 0.0
@@ -264,8 +266,15 @@ class MotorParams:
     step: float = 1e-3
 
     @classmethod
-    def for_model(cls, model: ServoModel, **overrides: float) -> MotorParams:
-        """Default parameters for ``model`` (see the module table); keywords override them."""
+    def for_model(cls, model: ServoModel | str, **overrides: float) -> MotorParams:
+        """Default parameters for ``model`` (see the module table); keywords override them.
+
+        ``model`` is a :class:`~drivers.control_table.ServoModel` or its name.
+        """
+        if isinstance(model, str):
+            if model not in MODELS:
+                raise SimConfigError(f"unknown servo model {model!r}; known: {', '.join(MODELS)}")
+            model = MODELS[model]
         table = {
             "XM430-W350": {"inertia": 2.0e-3, "bandwidth": 8.0},
             "XL430-W250": {"inertia": 1.0e-3, "bandwidth": 7.0},
@@ -280,7 +289,7 @@ class MotorParams:
             inertia=table["inertia"],
             bandwidth=table["bandwidth"],
             viscous_friction=0.01 * model.stall_torque / model.no_load_speed,
-            coulomb_friction=0.002 * model.stall_torque,
+            coulomb_friction=0.001 * model.stall_torque,
         )
         return replace(base, **overrides) if overrides else base
 
