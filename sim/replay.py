@@ -46,6 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 if TYPE_CHECKING:
     from drivers import CycleInfo, DynamixelBus, StreamResult
+    from drivers.report import RunTrace
     from sim.chain import SimulatedChain
     from sim.clock import VirtualClock
     from sim.faults import Faults
@@ -54,7 +55,6 @@ if TYPE_CHECKING:
     from trajectory.config import RobotConfig
 
 __all__ = [
-    "RunTrace",
     "SimulatedArm",
     "assert_completed",
     "assert_stop_reason",
@@ -66,45 +66,6 @@ __all__ = [
 FloatArray = NDArray[np.float64]
 
 
-@dataclass(frozen=True, eq=False)
-class RunTrace:
-    """Per-cycle record of a run: what was commanded, what was meant, what was measured.
-
-    Attributes
-    ----------
-    joint_names : tuple of str
-        Joint order of the columns.
-    time : ndarray, shape (N,)
-        Timeline time of each cycle, s (0 = first cycle).
-    command : ndarray, shape (N, J)
-        Goal positions sent (rad).
-    reference : ndarray, shape (N, J)
-        Reference positions at ``time`` (rad); NaN where the log has none.
-    measured : ndarray, shape (N, J)
-        Read-back positions (rad); NaN where every read of the cycle failed.
-    stopping : ndarray of bool, shape (N,)
-        The cycle belongs to a controlled stop (tracking is not judged there).
-    """
-
-    joint_names: tuple[str, ...]
-    time: FloatArray
-    command: FloatArray
-    reference: FloatArray
-    measured: FloatArray
-    stopping: NDArray[np.bool_]
-
-    @property
-    def error(self) -> FloatArray:
-        """``measured - reference`` per cycle and joint, rad (NaN where unknown)."""
-        out: FloatArray = self.measured - self.reference
-        return out
-
-    @property
-    def n_cycles(self) -> int:
-        """Number of cycles ``N``."""
-        return int(self.time.shape[0])
-
-
 class _Recorder:
     """``on_cycle`` callback of the streamer that keeps every cycle in memory."""
 
@@ -113,21 +74,13 @@ class _Recorder:
         self.rows: list[tuple[float, FloatArray, FloatArray, FloatArray | None, bool]] = []
 
     def __call__(self, info: CycleInfo) -> None:
-        measured = None if info.state is None else np.asarray(info.state.position, dtype=float)
+        measured = None if info.state is None else info.state.position
         self.rows.append((info.time, info.command, info.reference, measured, info.stopping))
 
-    def trace(self) -> RunTrace:
-        n = len(self.joint_names)
-        nan = np.full(n, np.nan)
-        rows = self.rows
-        return RunTrace(
-            joint_names=self.joint_names,
-            time=np.array([r[0] for r in rows], dtype=np.float64),
-            command=np.array([r[1] for r in rows], dtype=np.float64).reshape(-1, n),
-            reference=np.array([r[2] for r in rows], dtype=np.float64).reshape(-1, n),
-            measured=np.array([nan if r[3] is None else r[3] for r in rows]).reshape(-1, n),
-            stopping=np.array([r[4] for r in rows], dtype=bool),
-        )
+    def trace(self, stop_reason: str) -> RunTrace:
+        from drivers.report import RunTrace
+
+        return RunTrace.from_rows(self.joint_names, self.rows, stop_reason=stop_reason)
 
 
 @functools.cache
@@ -142,22 +95,31 @@ def _replay_result_class() -> type[StreamResult]:
 
         Attributes
         ----------
-        trace : RunTrace
+        trace : drivers.report.RunTrace
             Every cycle's time, command, reference and measured positions.
+        path_tolerance : ndarray (J,) or None
+            The path tolerance the run was judged by (rad; NaN: not checked).
         """
 
         trace: RunTrace | None = None
+        path_tolerance: FloatArray | None = None
 
     ReplayResult.__module__ = __name__
     ReplayResult.__qualname__ = "ReplayResult"
     return ReplayResult
 
 
-def _with_trace(result: StreamResult, trace: RunTrace) -> StreamResult:
-    """``result`` as a ``ReplayResult`` (a :class:`drivers.StreamResult` with ``trace``)."""
+def _with_trace(
+    result: StreamResult, trace: RunTrace, path_tolerance: ArrayLike | None
+) -> StreamResult:
+    """``result`` as a ``ReplayResult``: a :class:`drivers.StreamResult` with the trace."""
     values = {f.name: getattr(result, f.name) for f in fields(result)}
+    tol = None
+    if path_tolerance is not None:
+        shape = (len(result.joint_names),)
+        tol = np.broadcast_to(np.asarray(path_tolerance, dtype=np.float64), shape).copy()
     cls: Any = _replay_result_class()
-    out: StreamResult = cls(**values, trace=trace)
+    out: StreamResult = cls(**values, trace=trace, path_tolerance=tol)
     return out
 
 
@@ -257,9 +219,15 @@ class SimulatedArm:
         rate: float = 100.0,
         log: str | os.PathLike[str] | None = None,
         bus_options: Mapping[str, Any] | None = None,
+        realtime: bool = False,
         **streamer_options: Any,
     ) -> StreamResult:
-        """Stream ``traj`` to this arm through the real bus and streamer; see :func:`replay`."""
+        """Stream ``traj`` to this arm through the real bus and streamer; see :func:`replay`.
+
+        With ``realtime=True`` the streamer paces the virtual clock at wall-clock speed
+        (:class:`drivers.clock.PacedClock`): the run takes as long as the motion, as a
+        real arm would (``hermite demo``). The default runs as fast as the CPU allows.
+        """
         from drivers import Streamer
 
         options: dict[str, Any] = {
@@ -269,10 +237,16 @@ class SimulatedArm:
             **streamer_options,
         }
         recorder = _Recorder(tuple(self.config.joint_names))
+        clock: Any = self.clock
+        if realtime:
+            from drivers.clock import PacedClock
+
+            clock = PacedClock(self.clock)
         with self.bus(**dict(bus_options or {})) as bus:
-            streamer = Streamer(bus, self.clock, rate=rate, log=log, **options)
+            streamer = Streamer(bus, clock, rate=rate, log=log, **options)
             result = streamer.run(traj, on_cycle=recorder)
-        return _with_trace(result, recorder.trace())
+        trace = recorder.trace(result.reason.value)
+        return _with_trace(result, trace, options.get("path_tolerance"))
 
 
 def config_tolerances(config: RobotConfig) -> dict[str, FloatArray]:
@@ -408,7 +382,7 @@ def assert_tracking(
     result : drivers.StreamResult
         A run (from :func:`replay` or a real stream).
     tolerance : float, array_like (J,) or mapping joint name → rad
-        Largest allowed ``|measured − reference|`` per joint, rad (a joint missing from a
+        Largest allowed ``|reference − measured|`` per joint, rad (a joint missing from a
         mapping, or NaN, is not checked).
     rms : float, array_like (J,) or mapping, optional
         Also bound the RMS tracking error per joint, rad.

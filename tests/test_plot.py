@@ -150,8 +150,8 @@ def test_tracking_figure_overlays_traces_and_draws_the_tolerance_band(tmp_path: 
     assert len(axes[3].patches) == 0  # elbow's is NaN: no band
     assert fig.get_suptitle() == "run — worst error: base, replay, 15.00 mrad at 0.30 s"
     errors = [line.get_ydata() for line in axes[1].get_lines()[:2]]
-    np.testing.assert_allclose(errors[0], 4.0)
-    np.testing.assert_allclose(np.delete(errors[1], 30), -10.0)
+    np.testing.assert_allclose(errors[0], -4.0)  # reference − measured
+    np.testing.assert_allclose(np.delete(errors[1], 30), 10.0)
     out = save_figure(fig, tmp_path / "run.png")
     assert png_size(out) == (1200, 480)
 

@@ -376,14 +376,16 @@ def plot_tracking(
     reference : array_like, shape (N, J)
         Commanded (reference) positions (rad).
     measured : array_like, shape (N, J), or mapping of label to such arrays
-        Measured positions (rad). Several traces (for example a recorded run and its replay
-        on the simulator) are overlaid, each with its own colour and label; a single array
-        is labelled ``"measured"``. NaN marks a cycle without a reading and leaves a gap.
+        Measured positions (rad); the error drawn is ``reference - measured``. Several
+        traces (for example a recorded run and its replay on the simulator) are overlaid,
+        each with its own colour and label; a single array is labelled ``"measured"``. NaN
+        marks a cycle without a reading and leaves a gap.
     joint_names : sequence of str, length J
         Names for the row labels.
-    tolerance : array_like, shape (J,), optional
-        Path tolerance per joint (rad); drawn as a shaded band ``±tolerance`` around zero
-        error. NaN or non-positive entries mean "no tolerance" for that joint.
+    tolerance : float or array_like, shape (J,), optional
+        Path tolerance (rad, per joint or one for all); drawn as a shaded band
+        ``±tolerance`` around zero error. NaN or non-positive entries mean "no tolerance"
+        for that joint.
     events : sequence of (time, label)
         Vertical markers, e.g. ``[(2.31, "aborted: path tolerance")]``.
     title : str, optional
@@ -408,7 +410,7 @@ def plot_tracking(
     >>> import numpy as np
     >>> t = np.linspace(0.0, 1.0, 11)
     >>> ref = np.column_stack([t, -t])
-    >>> fig = plot_tracking(t, ref, ref + 0.001, joint_names=["a", "b"], tolerance=[0.01, 0.01])
+    >>> fig = plot_tracking(t, ref, ref + 0.001, joint_names=["a", "b"], tolerance=0.01)
     >>> [ax.get_title() for ax in fig.axes[:2]]
     ['position (rad)', 'tracking error (mrad)']
     """
@@ -424,9 +426,13 @@ def plot_tracking(
     traces = _traces(measured, ref.shape)
     tol = None
     if tolerance is not None:
-        tol = np.asarray(tolerance, dtype=np.float64).reshape(-1)
-        if tol.shape != (len(names),):
-            raise InvalidInput(f"tolerance: expected {len(names)} values, got {tol.shape}")
+        tol = np.asarray(tolerance, dtype=np.float64)
+        if tol.ndim > 1 or tol.size not in (1, len(names)):
+            raise InvalidInput(
+                f"tolerance: expected one value or {len(names)} (one per joint), got shape "
+                f"{tol.shape}"
+            )
+        tol = np.broadcast_to(tol.reshape(-1), (len(names),))
 
     n = len(names)
     fig = figure_class(figsize=(12.0, 1.8 * n + 1.2), dpi=100, layout="constrained")
@@ -447,7 +453,7 @@ def plot_tracking(
         for k, (label, values) in enumerate(traces.items()):
             color = _MEASURED[k % len(_MEASURED)]
             ax_q.plot(t, values[:, j], color=color, linewidth=1.2, label=label)
-            err = values[:, j] - ref[:, j]
+            err = ref[:, j] - values[:, j]  # reference − measured, as the streamer logs it
             ax_e.plot(t, 1e3 * err, color=color, linewidth=1.0, label=label)
             if np.isfinite(err).any():
                 i = int(np.nanargmax(np.abs(err)))
@@ -463,17 +469,21 @@ def plot_tracking(
             for ax in (ax_q, ax_e):
                 ax.axvline(when, color=_WORST, linewidth=1.0, linestyle=":")
             if j == 0:
-                ax_q.annotate(
+                # left of the line when it is in the right half, so the label stays inside
+                right_half = t.size > 0 and when > 0.5 * (float(t[0]) + float(t[-1]))
+                note = ax_q.annotate(
                     label,
                     xy=(when, 1.0),
                     xycoords=("data", "axes fraction"),
-                    xytext=(3, -3),
+                    xytext=(-3 if right_half else 3, -3),
                     textcoords="offset points",
-                    ha="left",
+                    ha="right" if right_half else "left",
                     va="top",
                     fontsize=8,
                     color=_WORST,
+                    bbox={"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8},
                 )
+                note.set_in_layout(False)
         for ax in (ax_q, ax_e):
             ax.grid(True, linewidth=0.4, alpha=0.5)
             ax.tick_params(labelsize=8)
