@@ -1,0 +1,123 @@
+"""`hermite sim serve` on a real pseudo-terminal, talked to with the unmodified SDK in real time.
+
+No sleeps: the test polls with SDK calls (each bounded by the SDK's own timeout) under a
+wall-clock deadline.
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import dynamixel_sdk as sdk
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "arm6.toml"
+
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
+
+
+def read_first_line(proc: subprocess.Popen[str], timeout: float) -> str:
+    assert proc.stdout is not None
+    ready, _, _ = select.select([proc.stdout], [], [], timeout)
+    assert ready, "server printed nothing"
+    return proc.stdout.readline().strip()
+
+
+@pytest.fixture
+def server():
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "trajectory.cli",
+            "sim",
+            "serve",
+            "--config",
+            str(CONFIG),
+            "--return-delay",
+            "0",
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        cwd=ROOT,
+    )
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(5)
+
+
+def test_sim_serve_answers_the_sdk_in_real_time(server: subprocess.Popen[str]) -> None:
+    line = read_first_line(server, timeout=20.0)
+    prefix = "serving 6 servos on "
+    assert line.startswith(prefix), line
+    path = line[len(prefix) :]
+    assert path.startswith("/dev/pts/")
+
+    port = sdk.PortHandler(path)
+    assert port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    try:
+        found, result = ph.broadcastPing(port)
+        assert result == sdk.COMM_SUCCESS
+        assert sorted(found) == [1, 2, 3, 4, 5, 6]
+        assert all(model == 1020 for model, _ in found.values())
+
+        assert ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 64, 1) == sdk.COMM_SUCCESS
+        sw = sdk.GroupSyncWrite(port, ph, 116, 4)
+        sr = sdk.GroupSyncRead(port, ph, 132, 4)
+        for i in range(1, 7):
+            assert sw.addParam(i, list((2048 + 200).to_bytes(4, "little")))
+            sr.addParam(i)
+        assert sw.txPacket() == sdk.COMM_SUCCESS
+
+        # poll until every servo has moved there, bounded by a wall-clock deadline
+        deadline = time.monotonic() + 5.0
+        cycles = 0
+        t0 = time.monotonic()
+        while True:
+            cycles += 1
+            if sr.txRxPacket() == sdk.COMM_SUCCESS and all(
+                abs(sr.getData(i, 132, 4) - 2248) <= 2 for i in range(1, 7)
+            ):
+                break
+            assert time.monotonic() < deadline, "servos did not reach the goal in 5 s"
+        elapsed = time.monotonic() - t0
+        # a real XM430 needs ~0.15-0.3 s for 200 ticks from rest: the server runs in real time
+        assert 0.08 < elapsed < 3.0
+        assert cycles > 10
+
+        # fast sync read works over the pty too
+        assert sr.fastSyncRead() == sdk.COMM_SUCCESS
+        # wire time is emulated: a 6-servo sync read at 1 Mbps takes at least its wire time
+        t1 = time.monotonic()
+        assert sr.txRxPacket() == sdk.COMM_SUCCESS
+        assert time.monotonic() - t1 >= (20 + 6 * 15) * 10e-6
+    finally:
+        port.closePort()  # the SDK port first, then the server (reference §7, gotcha 9)
+
+    server.send_signal(signal.SIGINT)
+    assert server.wait(10) == 0
+    assert server.stderr is not None
+    err = server.stderr.read()
+    assert "Traceback" not in err
+    assert "stopped:" in err
+
+
+def test_sim_serve_stops_cleanly_on_sigterm(server: subprocess.Popen[str]) -> None:
+    line = read_first_line(server, timeout=20.0)
+    assert line.startswith("serving 6 servos on /dev/")
+    server.send_signal(signal.SIGTERM)
+    assert server.wait(10) == 0
