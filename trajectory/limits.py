@@ -13,6 +13,10 @@ Ratios
 
 A ratio ``<= 1 + tol`` (``tol = 1e-9`` by default) is within the limit.
 
+Jerk is the constant third derivative inside each segment; the acceleration jump at a knot of
+a C1 (non-"c2") trajectory is not counted as jerk. Acceleration is checked on both sides of
+every knot.
+
 Examples
 --------
 >>> import numpy as np
@@ -292,7 +296,7 @@ class LimitReport:
         joints = list(dict.fromkeys(e.joint for e in self.entries))
         cell = {(e.joint, e.quantity): e for e in self.entries}
         width = max([5, *(len(j) for j in joints)])
-        header = f"{'joint':<{width}}" + "".join(f"  {q.value:>22}" for q in quantities)
+        header = f"{'joint':<{width}}" + "".join(f"  {q.value:>23}" for q in quantities)
         lines = [header, "-" * len(header)]
         for joint in joints:
             row = f"{joint:<{width}}"

@@ -2,11 +2,10 @@
 
 Without times
 -------------
-1. Initial guess, per segment the largest over joints of the times that the velocity,
-   acceleration (and jerk) limits need for its displacement ``D`` on a rest-to-rest cubic
-   scaled by how much of it a through-going segment uses:
-   ``max(D / v_max, sqrt(D / a_max), cbrt(D / j_max))`` times calibration factors. This is
-   deliberately a little optimistic; the next steps only ever stretch.
+1. Initial guess, per segment the largest over joints of
+   ``max(D / v_max, sqrt(D / a_max), cbrt(D / j_max))`` for its displacement ``D``.
+   ``D / v_max`` is a true lower bound (the mean speed cannot exceed the limit); the others are
+   optimistic. The next steps only ever stretch, so an optimistic guess keeps the result short.
 2. Repeat: tangents for the current times, :func:`~trajectory.limits.segment_extrema`, and
    stretch only the violating segments by their needed factor
    ``max(r_v, sqrt(r_a), cbrt(r_j))`` (a global time scaling by ``s`` divides velocity by
@@ -32,8 +31,23 @@ path of a global scaling, so instead the knots of every segment that leaves the 
 limits switch to monotone (Fritsch–Carlson) tangents — the segment then stays in its hull —
 and the planning repeats; the set of switched knots only grows, so this ends after at most
 ``K`` rounds. (The switched knots lose the C2 property.) A boundary velocity that drives the
-first or last segment out of the position range cannot be fixed by time and raises
-:class:`~trajectory.errors.Infeasible`.
+first or last segment out of the position range cannot be fixed by stretching time and raises
+:class:`~trajectory.errors.Infeasible` (see below).
+
+Jerk
+----
+A jerk limit bounds the constant jerk inside each segment. With the C1 methods
+(``"monotone"``, ``"catmull-rom"``, ``"zero"``) the acceleration may still jump at a knot; use
+``tangents="c2"`` when a continuous acceleration matters (knots switched to monotone by the
+position fallback below lose that property).
+
+Boundary velocities
+-------------------
+Non-zero ``start_velocity``/``end_velocity`` are honoured exactly and do not scale with time.
+A joint that must arrive (or leave) at speed but has little distance to cover in a long segment
+has to swing out first: a cubic cannot "wait then accelerate". If that swing leaves the
+position limits, :class:`~trajectory.errors.Infeasible` (``status="position_limit"``) is
+raised; add a waypoint, lower the boundary speed, or give times.
 
 Repeated waypoints
 ------------------
