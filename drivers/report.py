@@ -111,6 +111,22 @@ class RunTrace:
         idx = np.flatnonzero(self.stopping)
         return float(self.time[idx[0]]) if idx.size else None
 
+    def measured_at(self, times: ArrayLike) -> FloatArray:
+        """Measured positions linearly interpolated at ``times`` (s), shape ``(M, J)``.
+
+        NaN outside the span of valid readings of a joint (gaps inside are bridged).
+        """
+        t = np.asarray(times, dtype=np.float64).reshape(-1)
+        out = np.full((t.size, len(self.joint_names)), np.nan)
+        for k in range(len(self.joint_names)):
+            col = self.measured[:, k]
+            ok = np.isfinite(col)
+            if ok.sum() >= 2:
+                t_ok = self.time[ok]
+                inside = (t >= t_ok[0]) & (t <= t_ok[-1])
+                out[inside, k] = np.interp(t[inside], t_ok, col[ok])
+        return out
+
     @classmethod
     def from_rows(
         cls,
@@ -263,7 +279,7 @@ def plot_run(
 
     measured: dict[str, FloatArray] = {label: trace.measured}
     for name, other in (compare or {}).items():
-        measured[name] = _resample(other, trace.time)
+        measured[name] = other.measured_at(trace.time)
     events: list[tuple[float, str]] = []
     if trace.stop_time is not None:
         why = trace.stop_reason or "stop"
@@ -277,17 +293,3 @@ def plot_run(
         events=events,
         title=title,
     )
-
-
-def _resample(trace: RunTrace, times: FloatArray) -> FloatArray:
-    """``trace.measured`` linearly interpolated at ``times`` (NaN outside its span or gaps)."""
-    out = np.full((times.size, len(trace.joint_names)), np.nan)
-    for k in range(len(trace.joint_names)):
-        col = trace.measured[:, k]
-        ok = np.isfinite(col)
-        if ok.sum() >= 2:
-            t_ok = trace.time[ok]
-            vals = np.interp(times, t_ok, col[ok])
-            inside = (times >= t_ok[0]) & (times <= t_ok[-1])
-            out[inside, k] = vals[inside]
-    return out

@@ -1,0 +1,264 @@
+"""``hermite replay``: play a trajectory (or a recorded run) on the simulated arm, report."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from trajectory.cli import HelpFormatter, add_config_argument
+
+if TYPE_CHECKING:
+    from drivers import StreamResult
+    from drivers.report import RunTrace
+    from trajectory.config import RobotConfig
+    from trajectory.hermite import CubicHermite
+
+__all__ = ["compare_runs", "reference_trajectory", "register", "run", "write_report"]
+
+_DESCRIPTION = """\
+Replay on the simulated arm of CONFIG, through the real driver and dynamixel-sdk, on
+virtual time (seconds of motion take milliseconds), and report the tracking.
+
+  TRAJ.json  a trajectory ('hermite plan -o'): streamed exactly as 'hermite stream' would,
+             the simulated joints starting at its first point.
+  RUN.csv    a recorded run ('hermite stream --log'): its reference is re-played on the
+             simulator and the simulator's measured trace is compared with the recorded one
+             (per joint RMS and max difference) — is the real arm behaving like the model?
+
+With -o REPORT_DIR the report is written there: summary.txt, the simulator's log
+(replay.csv) and a plot (tracking.png: reference vs measured per joint and the tracking
+error with the path-tolerance band; needs the plot extra). Fault windows in --faults are in
+simulator time, which starts when the arm is built (a few ms before the first cycle).
+"""
+
+_EPILOG = """\
+examples:
+  hermite plan configs/moves/pick_and_place.csv -c configs/arm6.toml -o pnp.json
+  hermite replay pnp.json -c configs/arm6.toml -o report/
+  hermite replay pnp.json -c configs/arm6.toml --faults overload=2@1.5      # exit 1
+  hermite stream pnp.json -c configs/arm6.toml --log run.csv
+  hermite replay run.csv -c configs/arm6.toml -o report/
+
+exit status: 0 the replay completed within tolerances, 1 it stopped early (the reason is
+printed), 2 bad input.
+"""
+
+
+def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``replay`` subcommand to ``subparsers``."""
+    parser = subparsers.add_parser(
+        "replay",
+        help="replay a trajectory or a recorded run on the simulated arm and report",
+        description=_DESCRIPTION,
+        epilog=_EPILOG,
+        formatter_class=HelpFormatter,
+    )
+    parser.add_argument(
+        "source",
+        type=Path,
+        metavar="TRAJ.json|RUN.csv",
+        help="trajectory file, or a run log written by 'hermite stream --log'",
+    )
+    add_config_argument(parser)
+    parser.add_argument(
+        "--faults", metavar="SPEC", help="inject faults, e.g. drop=0.02,overload=2@1.5"
+    )
+    parser.add_argument(
+        "--rate",
+        type=float,
+        metavar="HZ",
+        help="streaming rate (default 100 Hz; for RUN.csv the recorded run's rate)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="fault random seed (default 0)")
+    parser.add_argument(
+        "--path-tolerance",
+        type=float,
+        metavar="RAD",
+        help="path tolerance for every joint without one in the config (default: none)",
+    )
+    parser.add_argument(
+        "-o", "--output", type=Path, metavar="REPORT_DIR", help="write the report here"
+    )
+    parser.set_defaults(func=run)
+
+
+def _path_tolerance(config: RobotConfig, fallback: float | None) -> list[float] | None:
+    values = [j.path_tolerance for j in config.joints]
+    if fallback is None and all(v is None for v in values):
+        return None
+    if fallback is not None and not fallback > 0:
+        raise ValueError(f"--path-tolerance must be a positive angle in rad, got {fallback}")
+    default = math.nan if fallback is None else float(fallback)
+    return [default if v is None else float(v) for v in values]
+
+
+def reference_trajectory(trace: RunTrace, joint_names: tuple[str, ...]) -> CubicHermite:
+    """The reference a recorded run played, as a trajectory (Catmull–Rom through its samples).
+
+    Only the cycles before a controlled stop count (during a stop there is no reference).
+    The columns are put in the order of ``joint_names``.
+
+    Raises
+    ------
+    InvalidInput
+        When the log's joints differ from ``joint_names`` or it has fewer than two
+        reference samples.
+    """
+    import numpy as np
+
+    from trajectory import CubicHermite, tangents
+    from trajectory.errors import InvalidInput
+    from trajectory.waypoints import match_joints
+
+    perm = match_joints(trace.joint_names, joint_names, what="the run log")
+    ref = trace.reference[:, perm]
+    keep = ~trace.stopping & np.all(np.isfinite(ref), axis=1)
+    times, q = trace.time[keep], ref[keep]
+    if times.size < 2:
+        raise InvalidInput("the run log has fewer than two cycles with a reference to replay")
+    v = tangents(times, q, "catmull-rom")
+    return CubicHermite(times, q, v, joint_names=joint_names)
+
+
+def compare_runs(recorded: RunTrace, replayed: RunTrace) -> str:
+    """A table of how far the replay's measured positions are from the recorded ones.
+
+    Compared at the recorded cycle times (the replay resampled linearly) while neither
+    run was stopping; RMS and max of ``replay - recorded`` per joint, rad.
+    """
+    import numpy as np
+
+    sim = replayed.measured_at(recorded.time)
+    diff = sim - recorded.measured
+    live = ~recorded.stopping
+    if replayed.stop_time is not None:
+        live &= recorded.time < replayed.stop_time
+    lines = [
+        f"measured: replay (sim) vs recorded, {int(live.sum())} cycles",
+        f"{'joint':<14}{'rms diff':>10}{'max diff':>10}  (rad)",
+    ]
+    for k, name in enumerate(recorded.joint_names):
+        d = diff[live, k]
+        d = d[np.isfinite(d)]
+        if d.size == 0:
+            lines.append(f"{name:<14}{'-':>10}{'-':>10}")
+            continue
+        rms = float(np.sqrt(np.mean(d * d)))
+        lines.append(f"{name:<14}{rms:10.4f}{float(np.max(np.abs(d))):10.4f}")
+    return "\n".join(lines)
+
+
+def write_report(
+    directory: Path,
+    summary: str,
+    trace: RunTrace,
+    *,
+    tolerance: Any = None,
+    compare: dict[str, RunTrace] | None = None,
+    title: str,
+    label: str = "measured",
+) -> list[Path]:
+    """Write ``summary.txt`` and ``tracking.png`` (if matplotlib is there) to ``directory``."""
+    from trajectory._atomic import atomic_write_text
+
+    written = [directory / "summary.txt"]
+    atomic_write_text(written[0], summary + "\n")
+    try:
+        from drivers.report import plot_run
+        from trajectory.plot import save_figure
+
+        fig = plot_run(trace, tolerance=tolerance, compare=compare, title=title, label=label)
+        written.append(save_figure(fig, directory / "tracking.png"))
+    except ImportError as exc:  # PlotUnavailable: the plot extra is not installed
+        print(f"plot skipped: {exc}")
+    return written
+
+
+def run(args: argparse.Namespace) -> int:
+    """Replay, print the summary, write the report; 0 completed, 1 stopped early."""
+    from sim.replay import replay
+    from trajectory.config import load_config
+
+    config = load_config(args.config)
+    if args.rate is not None and not (args.rate > 0 and math.isfinite(args.rate)):
+        raise ValueError(f"--rate must be a positive number of Hz, got {args.rate}")
+    out: Path | None = args.output
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+    log = None if out is None else out / "replay.csv"
+    tolerance = _path_tolerance(config, args.path_tolerance)
+    options: dict[str, Any] = {"faults": args.faults, "seed": args.seed, "log": log}
+    if tolerance is not None:
+        options["path_tolerance"] = tolerance
+
+    if args.source.suffix.lower() == ".csv":
+        result, summary, trace, compare, title = _replay_run_log(args, config, options)
+        label = "recorded"
+    else:
+        from trajectory.trajectory_json import read_trajectory, reorder_joints
+
+        traj = reorder_joints(
+            read_trajectory(args.source),
+            config.joint_names,
+            what=str(args.source),
+            against=str(args.config),
+        )
+        result = replay(traj, config, rate=args.rate or 100.0, **options)
+        summary = result.summary()
+        trace, compare, label = result.trace, None, "measured (sim)"  # type: ignore[attr-defined]
+        title = f"replay of {args.source.name} on the simulated {config.name}"
+    print(summary)
+    if out is not None:
+        written = write_report(
+            out, summary, trace, tolerance=tolerance, compare=compare, title=title, label=label
+        )
+        print("report: " + ", ".join(str(p) for p in [*written, log]))
+    if result.ok:
+        return 0
+    print(f"STOPPED: {result.reason.value}: {result.message}")
+    return 1
+
+
+def _replay_run_log(
+    args: argparse.Namespace, config: RobotConfig, options: dict[str, Any]
+) -> tuple[StreamResult, str, RunTrace, dict[str, RunTrace], str]:
+    import numpy as np
+
+    from drivers.report import read_run_log
+    from sim.replay import replay
+
+    recorded = read_run_log(args.source)
+    traj = reference_trajectory(recorded, config.joint_names)
+    rate = args.rate
+    if rate is None:
+        rate = float(1.0 / np.median(np.diff(traj.times)))
+    # The recorded reference passed the limit check when it was streamed; the spline
+    # re-fitted through its samples is not bit-identical, so it is not re-checked (the
+    # streamer's per-cycle clamp to the position and velocity limits still applies).
+    result = replay(traj, config, rate=rate, precheck=False, **options)
+    replayed: RunTrace = result.trace  # type: ignore[attr-defined]
+    from trajectory.waypoints import match_joints
+
+    perm = match_joints(recorded.joint_names, config.joint_names, what=str(args.source))
+    if perm != list(range(len(perm))):
+        from dataclasses import replace
+
+        recorded = replace(
+            recorded,
+            joint_names=config.joint_names,
+            command=recorded.command[:, perm],
+            reference=recorded.reference[:, perm],
+            measured=recorded.measured[:, perm],
+        )
+    summary = "\n".join(
+        [
+            f"recorded run {args.source.name}: {recorded.n_cycles} cycles, stop "
+            f"{recorded.stop_reason or 'unknown (log cut short)'}",
+            "replay on the simulator: " + result.summary(),
+            compare_runs(recorded, replayed),
+        ]
+    )
+    title = f"{args.source.name}: recorded vs replayed on the simulated {config.name}"
+    return result, summary, recorded, {"replay (sim)": replayed}, title
