@@ -81,7 +81,7 @@ def test_agrees_with_scipy(
     for order in range(4):
         expected = ref(t, order)
         # 1e-12 relative to the size of the terms that are summed.
-        tol = 1e-12 * _scale(p, v, expected) * (1.0 / h_min) ** order * 10
+        tol = 1e-12 * _scale(p, v, expected) * (1.0 / h_min) ** order
         for sample in (t, np.sort(t)):
             got = traj.evaluate(sample, order)
             np.testing.assert_allclose(got, ref(sample, order), rtol=0, atol=tol)
