@@ -164,6 +164,10 @@ class StreamResult:
     cpu_time : float
         Process CPU seconds spent in the loop.
     log_path : Path or None
+    periods : ndarray
+        Measured wake-to-wake periods, s.
+    lateness : ndarray
+        How late each cycle woke after its deadline, s (after skipping missed ones).
     """
 
     reason: StopReason
@@ -186,6 +190,7 @@ class StreamResult:
     rate: float
     log_path: Path | None = None
     periods: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
+    lateness: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
 
     @property
     def ok(self) -> bool:
@@ -593,6 +598,7 @@ class Streamer:
         stop_fn: Callable[[float], FloatArray] | None = None
         stop_end = 0.0
         periods: list[float] = []
+        lateness: list[float] = []
         missed = 0
         overruns = 0
         cycles = 0
@@ -628,6 +634,7 @@ class Streamer:
                         skip = int(late // period)
                         missed += skip
                         deadline += skip * period
+                    lateness.append(wake - deadline)
                     if prev_wake is not None:
                         periods.append(wake - prev_wake)
                     prev_wake = wake
@@ -658,7 +665,7 @@ class Streamer:
                     cmd = np.clip(target, lower, upper)
                     cmd = np.clip(cmd, last_cmd - step_max, last_cmd + step_max)
                     cmd = np.clip(cmd, lower, upper)
-                    if not np.allclose(cmd, target, rtol=0.0, atol=1e-9):
+                    if float(np.max(np.abs(cmd - target))) > 1e-9:
                         flags.append("clamped")
                     state: JointState | None = None
                     try:
@@ -804,6 +811,7 @@ class Streamer:
             rate=self.rate,
             log_path=self.log_path,
             periods=per,
+            lateness=np.asarray(lateness, dtype=float),
         )
 
     # ------------------------------------------------------------------ splice

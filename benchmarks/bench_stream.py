@@ -1,0 +1,236 @@
+"""Streaming benchmark over the pty server: rate vs the wire limit, timing and CPU at 200 Hz.
+
+Setup (issue 4): ``hermite sim serve`` in its own process, 6 XM430-W350 at 1 Mbps, Return
+Delay Time 0, wire time emulated by the server. The SDK's stock ``PortHandler`` is measured
+in the same run, against the same server, next to :class:`drivers.port.SerialPortHandler`.
+
+1. Highest sustained cycle rate, back to back, for the cycle of reference §5 (sync write of
+   Goal Position + read of Present Position, 4 bytes) with Fast Sync Read and Sync Read,
+   shown next to the wire limit computed for the same packets (833 / 649 Hz) as a ratio;
+   then the full ``DynamixelBus`` cycle (``write_positions`` + ``read_state``, the 10-byte
+   current/velocity/position block) against its own wire limit.
+2. ``Streamer`` at 200 Hz (default 5 s; ``--full`` for 30 s): p50/p99/max period error,
+   missed deadlines, overruns, CPU per cycle; stock handler vs ours.
+
+Run: ``python benchmarks/bench_stream.py [--full] [--rate-seconds S] [--duration S]``.
+Targets: sustained rate ≥ 75 % of the wire limit, p99 period error ≤ 0.3 ms at 200 Hz, no
+missed deadline, CPU per cycle well below the stock handler's. The machine is shared (two
+cores): absolute figures drift between runs, the ratios are the point.
+"""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from dynamixel_sdk import (
+    COMM_SUCCESS,
+    GroupSyncRead,
+    GroupSyncWrite,
+    PacketHandler,
+    PortHandler,
+)
+
+from drivers import DynamixelBus, MonotonicClock, Streamer
+from drivers.port import SerialPortHandler
+from trajectory import plan
+from trajectory.config import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG_PATH = ROOT / "configs" / "arm6.toml"
+BAUD = 1_000_000
+
+
+def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD, rdt: float = 0.0) -> float:
+    """Reference §5: bytes·10/baud (+ RDT per replying servo, once for fast) → Hz."""
+    write = 14 + 5 * n  # sync write of the 4-byte goal
+    read_inst = 14 + n
+    reply = 8 + n * (length + 4) if fast else n * (11 + length)
+    t = (write + read_inst + reply) * 10.0 / baud + (rdt if fast else n * rdt)
+    return 1.0 / t
+
+
+def start_server() -> tuple[subprocess.Popen[str], str]:
+    cmd = [
+        sys.executable,
+        "-m",
+        "trajectory.cli",
+        "sim",
+        "serve",
+        "--config",
+        str(CONFIG_PATH),
+        "--return-delay",
+        "0",
+    ]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    line = proc.stdout.readline()
+    if "serving" not in line:
+        proc.kill()
+        raise SystemExit(
+            f"pty server did not start: {line!r} {proc.stderr.read() if proc.stderr else ''}"
+        )
+    return proc, line.split()[-1]
+
+
+def open_port(kind: str, path: str) -> Any:
+    if kind == "stock":
+        port = PortHandler(path)
+        if not port.openPort():
+            raise SystemExit(f"stock PortHandler cannot open {path}")
+        return port
+    port = SerialPortHandler(path, latency_ms=1.0)
+    port.open(BAUD)
+    return port
+
+
+def raw_cycle_rate(port: Any, *, fast: bool, seconds: float) -> tuple[float, float, int]:
+    """Back-to-back sync write (116, 4 B) + (fast) sync read (132, 4 B) with the bare SDK."""
+    ph = PacketHandler(2.0)
+    ids = range(1, 7)
+    gsw = GroupSyncWrite(port, ph, 116, 4)
+    for i in ids:
+        gsw.addParam(i, list((2048).to_bytes(4, "little")))
+    gsr = GroupSyncRead(port, ph, 132, 4)
+    for i in ids:
+        gsr.addParam(i)
+    n = fails = 0
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        gsw.txPacket()
+        result = gsr.fastSyncRead() if fast else gsr.txRxPacket()
+        n += 1
+        fails += result != COMM_SUCCESS
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return n / wall, cpu / n, fails
+
+
+def bus_cycle_rate(bus: DynamixelBus, seconds: float) -> tuple[float, float, int]:
+    """Back-to-back ``write_positions`` + ``read_state`` through the driver."""
+    q = np.zeros(6)
+    n = fails = 0
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        bus.write_positions(q)
+        try:
+            bus.read_state()
+        except OSError:
+            fails += 1
+        n += 1
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return n / wall, cpu / n, fails
+
+
+def long_move(config: Any, duration: float, seed: int = 2024) -> Any:
+    """Rest-to-rest random waypoints within half the limits, home to home, ≥ duration."""
+    rng = np.random.default_rng(seed)
+    lim = config.limits
+    mid, half = (lim.lower + lim.upper) / 2, (lim.upper - lim.lower) / 4
+    pts = [np.zeros(6)]
+    while True:
+        pts.append(np.clip(mid + half * rng.uniform(-1, 1, 6), lim.lower, lim.upper))
+        traj = plan(np.vstack([*pts, np.zeros(6)]), lim, joint_names=config.joint_names)
+        if traj.duration >= duration:
+            return traj
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--full", action="store_true", help="200 Hz run for the full 30 s")
+    ap.add_argument("--duration", type=float, default=None, help="200 Hz run length, s (default 5)")
+    ap.add_argument("--rate-seconds", type=float, default=2.0, help="per max-rate measurement, s")
+    ap.add_argument("--rate", type=float, default=200.0, help="streaming rate, Hz")
+    args = ap.parse_args()
+    duration = args.duration or (30.0 if args.full else 5.0)
+    config = load_config(CONFIG_PATH)
+    proc, path = start_server()
+    print(f"pty server: {path} (6 x XM430-W350, {BAUD} bps, return delay 0, wire time emulated)")
+    try:
+        print(
+            "\n1. highest sustained cycle rate, 6 servos (sync write goal + read present position)"
+        )
+        print(
+            f"   {'handler':<8}{'read':<16}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}"
+            f"{'CPU/cycle':>11}{'fails':>6}"
+        )
+        for kind in ("ours", "stock"):
+            port = open_port(kind, path)
+            try:
+                for fast in (True, False):
+                    rate, cpu, fails = raw_cycle_rate(port, fast=fast, seconds=args.rate_seconds)
+                    wire = wire_limit_hz(6, 4, fast=fast)
+                    name = "fast sync read" if fast else "sync read"
+                    print(
+                        f"   {kind:<8}{name:<16}{rate:9.0f}{wire:9.0f}{rate / wire:7.2f}"
+                        f"{cpu * 1e3:9.3f} ms{fails:6d}"
+                    )
+            finally:
+                port.closePort()
+        print("   (wire limits from reference §5: 833 Hz fast sync read, 649 Hz sync read)")
+        for kind in ("ours", "stock"):
+            port = open_port(kind, path)
+            for fast in (True, False):
+                with DynamixelBus(config, port=port, fast_read=fast) as bus:
+                    rate, cpu, fails = bus_cycle_rate(bus, args.rate_seconds)
+                    wire = wire_limit_hz(6, 10, fast=fast)
+                    name = "fast sync read" if fast else "sync read"
+                    print(
+                        f"   {kind:<8}{'bus ' + name:<16}{rate:9.0f}{wire:9.0f}{rate / wire:7.2f}"
+                        f"{cpu * 1e3:9.3f} ms{fails:6d}   (DynamixelBus, 10-byte state block)"
+                    )
+            port.closePort()
+
+        print(
+            f"\n2. Streamer at {args.rate:g} Hz for {duration:g} s (fast sync read), "
+            "stock PortHandler vs ours, same server"
+        )
+        traj = long_move(config, duration)
+        print(f"   trajectory: {traj.n_segments} segments, {traj.duration:.1f} s")
+        print("   period error |actual - nominal| p50/p99/max; 'late' = wake after the deadline")
+        print(
+            f"   {'handler':<8}{'cycles':>7}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}{'late p99':>9}"
+            f"{'missed':>7}{'overrun':>8}{'CPU/cycle':>11}{'CPU %':>7}{'fails':>6}{'  stop'}"
+        )
+        cpu_per: dict[str, float] = {}
+        for kind in ("stock", "ours"):
+            port = open_port(kind, path)
+            clock = MonotonicClock()
+            with DynamixelBus(config, port=port, clock=clock) as bus:
+                streamer = Streamer(bus, clock, rate=args.rate, progress=False, start_tolerance=0.1)
+                r = streamer.run(traj)
+            port.closePort()
+            per = r.cpu_time / max(r.cycles, 1)
+            cpu_per[kind] = per
+            late99 = float(np.percentile(r.lateness, 99)) if r.lateness.size else 0.0
+            print(
+                f"   {kind:<8}{r.cycles:7d}{r.period_p50 * 1e3:8.3f}{r.period_p99 * 1e3:8.3f}"
+                f"{r.period_max * 1e3:8.3f}{late99 * 1e3:9.3f}"
+                f"{r.missed_deadlines:7d}{r.overruns:8d}"
+                f"{per * 1e3:9.3f} ms{100 * per * args.rate:6.1f}%{r.read_failures:6d}  "
+                f"{r.reason.value}"
+            )
+        print(
+            f"   CPU per cycle ours / stock = {cpu_per['ours'] / cpu_per['stock']:.2f} "
+            f"({cpu_per['stock'] / cpu_per['ours']:.1f}x less); target p99 period error <= 0.3 ms"
+        )
+    finally:
+        proc.terminate()
+        try:
+            _, err = proc.communicate(timeout=5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            _, err = proc.communicate()
+        if err.strip():
+            print(f"\nserver: {err.strip().splitlines()[-1]}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
