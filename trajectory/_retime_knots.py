@@ -58,6 +58,7 @@ _IPOPT_OPTIONS: dict[str, Any] = {
     "acceptable_tol": 1e-7,
     "max_iter": 300,
     "mu_strategy": "adaptive",
+    "constr_viol_tol": 1e-9,
 }
 
 
@@ -140,39 +141,36 @@ def _solver(n_knots: int, n_joints: int, continuity: str) -> tuple[Any, dict[str
     vm = ca.repmat(vmax, n_seg, 1)
     am = ca.repmat(amax, n_seg, 1)
     jm = ca.repmat(jmax, n_seg, 1)
-    tt2 = tt * tt
-    acc0 = 6 * dp - tt * (4 * v0 + 2 * v1)  # a(0) T²
-    acc1 = -6 * dp + tt * (2 * v0 + 4 * v1)  # a(T) T²
-    jerk = -12 * dp + 6 * tt * (v0 + v1)  # jerk T³
-    mid_t = 3 * dp - tt * (v0 + v1)  # m T
+    # Every row is normalized by its limit (relative, so short segments are as exact as long
+    # ones); T > 0 is a variable bound.
+    inv = 1.0 / tt
+    acc0 = (6 * dp * inv - (4 * v0 + 2 * v1)) * inv / am  # a(0) / amax
+    acc1 = (-6 * dp * inv + (2 * v0 + 4 * v1)) * inv / am  # a(T) / amax
+    jerk = (-12 * dp * inv + 6 * (v0 + v1)) * inv * inv / jm  # jerk / jmax
+    mid = 3 * dp * inv - (v0 + v1)  # Bernstein middle coefficient m of the velocity
     groups: list[tuple[str, Any]] = [
-        ("acc0_hi", am * tt2 - acc0),
-        ("acc0_lo", am * tt2 + acc0),
-        ("acc1_hi", am * tt2 - acc1),
-        ("acc1_lo", am * tt2 + acc1),
-        ("jerk_hi", jm * tt2 * tt - jerk),
-        ("jerk_lo", jm * tt2 * tt + jerk),
-        # w_up >= m - V  (times T);   w_up² <= (V - v0)(V - v1)
-        ("vel_up_lin", w_up * tt - mid_t + vm * tt),
-        ("vel_up_cone", (vm - v0) * (vm - v1) - w_up * w_up),
-        # w_lo >= -m - V (times T);   w_lo² <= (V + v0)(V + v1)
-        ("vel_lo_lin", w_lo * tt + mid_t + vm * tt),
-        ("vel_lo_cone", (vm + v0) * (vm + v1) - w_lo * w_lo),
+        ("acc0", acc0),
+        ("acc1", acc1),
+        ("jerk", jerk),
+        # w_up >= m - V;   w_up² <= (V - v0)(V - v1)      (both over V resp. V²)
+        ("vel_up_lin", (w_up - mid + vm) / vm),
+        ("vel_up_cone", ((vm - v0) * (vm - v1) - w_up * w_up) / (vm * vm)),
+        # w_lo >= -m - V;  w_lo² <= (V + v0)(V + v1)
+        ("vel_lo_lin", (w_lo + mid + vm) / vm),
+        ("vel_lo_cone", ((vm + v0) * (vm + v1) - w_lo * w_lo) / (vm * vm)),
         ("hull0", p0 + tt * v0 / 3),
         ("hull1", p1 - tt * v1 / 3),
     ]
     if continuity == "c2":
-        # a(T) on segment k-1 equals a(0) on segment k, divided through by T's:
+        # a(T) on segment k-1 equals a(0) on segment k:
         # 2 v_{k-1}/T_{k-1} + 4 v_k (1/T_{k-1} + 1/T_k) + 2 v_{k+1}/T_k
-        #     = 6 Δ_{k-1}/T_{k-1}² + 6 Δ_k/T_k²,  multiplied by T_{k-1}² T_k².
-        ta, tb = tt[:-1, :], tt[1:, :]
+        #     - 6 Δ_{k-1}/T_{k-1}² - 6 Δ_k/T_k² = 0   (over amax).
+        ia, ib = inv[:-1, :], inv[1:, :]
         da, db = dp[:-1, :], dp[1:, :]
         va, vk, vb = vel[:-2, :], vel[1:-1, :], vel[2:, :]
         c2 = (
-            (2 * va * ta * tb * tb + 4 * vk * (ta * tb * tb + ta * ta * tb) + 2 * vb * ta * ta * tb)
-            - 6 * da * tb * tb
-            - 6 * db * ta * ta
-        )
+            2 * va * ia + 4 * vk * (ia + ib) + 2 * vb * ib - 6 * da * ia * ia - 6 * db * ib * ib
+        ) / am[:-1, :]
         groups.append(("c2", c2))
     layout: dict[str, slice] = {}
     parts = []
@@ -201,8 +199,16 @@ def _slack_guess(g0: FloatArray, g1: FloatArray, g2: FloatArray) -> FloatArray:
     return np.where(hi >= lo, 0.5 * (lo + hi), lo)
 
 
-def solve_knots(problem: KnotProblem) -> KnotSolution:
+def solve_knots(problem: KnotProblem, force_hull: NDArray[np.bool_] | None = None) -> KnotSolution:
     """Solve one mode-1 problem (see the module notes); never raises for solver failures.
+
+    Parameters
+    ----------
+    problem : KnotProblem
+        The problem.
+    force_hull : ndarray of bool, shape (K-1, J), optional
+        Segments and joints whose position hull rows are imposed even where the initial guess
+        violates them (the caller's second round after a position violation).
 
     Returns
     -------
@@ -254,15 +260,20 @@ def solve_knots(problem: KnotProblem) -> KnotSolution:
     n_g = layout["hull1"].stop if problem.continuity == "c1" else layout["c2"].stop
     lbg = np.zeros(n_g)
     ubg = np.full(n_g, np.inf)
+    for name in ("acc0", "acc1", "jerk"):
+        lbg[layout[name]] = -1.0
+        ubg[layout[name]] = 1.0
     if problem.jmax is None:
-        lbg[layout["jerk_hi"]] = -np.inf
-        lbg[layout["jerk_lo"]] = -np.inf
+        lbg[layout["jerk"]] = -np.inf
+        ubg[layout["jerk"]] = np.inf
     # Position hull rows: imposed where the initial guess satisfies them.
     for name, point in (
         ("hull0", pos[:-1] + t0[:, None] * v0 / 3),
         ("hull1", pos[1:] - t0[:, None] * v1 / 3),
     ):
         ok = (point >= problem.lower) & (point <= problem.upper)
+        if force_hull is not None:
+            ok = ok | force_hull
         lo = np.where(ok, problem.lower, -np.inf)
         hi = np.where(ok, problem.upper, np.inf)
         lbg[layout[name]] = lo.T.reshape(-1)

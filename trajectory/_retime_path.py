@@ -58,6 +58,10 @@ _SPEED_CAP = 1.0e3
 #: Fractions of each grid interval where the velocity limit is imposed besides the grid points
 #: (for the tightest joint there): ``b`` is linear between grid points but ``v²/q'(s)²`` is not.
 _VEL_POINTS = (0.25, 0.5, 0.75)
+#: Solve again with refined rows while the exact check needs a stretch above this.
+_REFINE_ABOVE = 1e-3
+#: At most this many LP solves (the first plus refinements).
+_LP_ROUNDS = 3
 #: Sub-samples per grid interval for the dense velocity check.
 _VEL_SUBSAMPLES = 16
 
@@ -341,37 +345,49 @@ def solve_path_lp(
     # Scale b so the LP works with numbers of order one.
     scale = float(np.median(ub_b))
     coeff, lower = lp_rows(knots, coef, s, segment, vmax, amax, acc_points)
-    rpi = coeff.shape[1]
-    lp, order = _lp_solver(n_int, rpi, solver)
-    nz = (coeff * scale).reshape(-1)[order]
     lbx = np.zeros(n_int + 1)
     ubx = ub_b / scale
     lbx[0] = ubx[0] = b_start / scale
     lbx[-1] = ubx[-1] = b_end / scale
-    sol = lp(
-        g=-np.ones(n_int + 1),
-        a=ca.DM(lp.sparsity_in("a"), nz),
-        lba=np.tile(lower, n_int),
-        uba=np.ones(rpi * n_int),
-        lbx=lbx,
-        ubx=ubx,
-    )
-    stats = lp.stats()
-    status = str(stats.get("return_status", ""))
-    if not stats.get("success", False):
-        raise Infeasible(
-            f"path LP failed: {status} (the limits cannot be met along this path with the "
-            f"requested end speeds)",
-            status=status,
-            binding=_binding_guess(lbx, ubx),
+    iterations = 0
+    for _round in range(_LP_ROUNDS):
+        rpi = coeff.shape[1]
+        lp, order = _lp_solver(n_int, rpi, solver)
+        nz = (coeff * scale).reshape(-1)[order]
+        sol = lp(
+            g=-np.ones(n_int + 1),
+            a=ca.DM(lp.sparsity_in("a"), nz),
+            lba=np.tile(lower, n_int),
+            uba=np.ones(rpi * n_int),
+            lbx=lbx,
+            ubx=ubx,
         )
-    b = np.maximum(np.asarray(sol["x"]).reshape(-1) * scale, 0.0)
-    b[0], b[-1] = b_start, b_end
-    profile, slowdown = _lp_profile(s, segment, b, ds, vmax, amax, knots, coef)
+        stats = lp.stats()
+        status = str(stats.get("return_status", ""))
+        iterations += int(stats.get("iter_count", 0) or 0)
+        if not stats.get("success", False):
+            raise Infeasible(
+                f"path LP failed: {status} (the limits cannot be met along this path with the "
+                f"requested end speeds)",
+                status=status,
+                binding=_binding_guess(lbx, ubx),
+            )
+        b = np.maximum(np.asarray(sol["x"]).reshape(-1) * scale, 0.0)
+        b[0], b[-1] = b_start, b_end
+        a = (b[1:] - b[:-1]) / (2.0 * ds)
+        factor, worst_j, worst_lam = _lp_worst_factor(s, segment, b, a, ds, vmax, amax, knots, coef)
+        if factor <= 1.0 + _REFINE_ABOVE:
+            break
+        # Refine: one more acceleration row per interval, for its worst joint at the interior
+        # point where the acceleration peaked (the quadratic's vertex), then solve again.
+        extra = _acc_row(knots, coef, s, segment, amax, worst_j, worst_lam)
+        coeff = np.concatenate((coeff, extra[:, None, :]), axis=1)
+        lower = np.concatenate((lower, [-1.0]))
+    profile, slowdown = _lp_profile(s, segment, b, ds, max(1.0, factor))
     elapsed = _time.perf_counter() - t0
     return LPSolution(
         profile=profile,
-        iterations=int(stats.get("iter_count", 0) or 0),
+        iterations=iterations,
         solve_time=elapsed,
         status=status,
         solver=solver,
@@ -379,23 +395,34 @@ def solve_path_lp(
     )
 
 
+def _acc_row(
+    knots: FloatArray,
+    coef: FloatArray,
+    s: FloatArray,
+    segment: NDArray[np.intp],
+    amax: FloatArray,
+    joint: NDArray[np.intp],
+    lam: FloatArray,
+) -> FloatArray:
+    """Acceleration row (on ``b_i``, ``b_{i+1}``) per interval for one joint at fraction λ."""
+    ds = np.diff(s)
+    d = _poly_derivs(coef, segment, s[:-1] + lam * ds - knots[segment])
+    rows = np.arange(ds.size)
+    q1 = d[1][rows, joint] / amax[joint]
+    q2 = d[2][rows, joint] / amax[joint]
+    inv = 0.5 / ds
+    return np.stack((q2 * (1.0 - lam) - q1 * inv, q2 * lam + q1 * inv), axis=-1)
+
+
 def _binding_guess(lbx: FloatArray, ubx: FloatArray) -> tuple[str, ...]:
     return ("boundary path speed (start_speed / end_speed) with the acceleration limits",)
 
 
 def _lp_profile(
-    s: FloatArray,
-    segment: NDArray[np.intp],
-    b: FloatArray,
-    ds: FloatArray,
-    vmax: FloatArray,
-    amax: FloatArray,
-    knots: FloatArray,
-    coef: FloatArray,
+    s: FloatArray, segment: NDArray[np.intp], b: FloatArray, ds: FloatArray, c: float
 ) -> tuple[PathProfile, float]:
-    """Turn an LP solution into a profile, slowing it uniformly until exact limits hold."""
+    """Turn an LP solution into a profile slowed uniformly by ``c`` (so exact limits hold)."""
     a = (b[1:] - b[:-1]) / (2.0 * ds)
-    c = max(1.0, _lp_worst_factor(s, segment, b, a, ds, vmax, amax, knots, coef))
     b = b / c**2
     a = a / c**2
     sd = np.sqrt(b)
@@ -420,8 +447,11 @@ def _lp_worst_factor(
     amax: FloatArray,
     knots: FloatArray,
     coef: FloatArray,
-) -> float:
+) -> tuple[float, NDArray[np.intp], FloatArray]:
     """Uniform slow-down factor c ≥ 0 making the piecewise-constant-s̈ profile exact.
+
+    Also returns, per interval, the joint with the largest acceleration ratio and the fraction
+    λ where it peaks (the vertex when inside, else 0.5).
 
     Acceleration inside interval i: ``q̈(λ) = q'(s) a_i + q''(s) b(s)`` with ``b`` linear in λ —
     a quadratic in λ ∈ [0, 1] (q' quadratic, q'' linear in s): checked at both ends and at the
@@ -451,13 +481,17 @@ def _lp_worst_factor(
     inside = (lam > 0) & (lam < 1) & np.isfinite(lam)
     lam = np.where(inside, lam, 0.0)
     vert = np.where(inside, np.abs(a0 + lam * (a1 + lam * a2)), 0.0)
-    acc_ratio = float(np.max(np.maximum(acc_end, vert) / amax))
+    acc_all = np.maximum(acc_end, vert) / amax
+    acc_ratio = float(np.max(acc_all))
+    worst_j = np.argmax(np.where(inside, vert / amax, 0.0), axis=1)
+    rows = np.arange(worst_j.size)
+    worst_lam = np.where(inside[rows, worst_j], lam[rows, worst_j], 0.5)
     # Velocity on a dense sub-grid (the endpoints are LP bounds).
     lam_v = np.linspace(0.0, 1.0, _VEL_SUBSAMPLES + 1)[None, :, None]
     qd = e0[:, None] + lam_v * (e1[:, None] + lam_v * e2[:, None])
     bl = bi[:, None] + lam_v * db[:, None]
     vel_ratio = float(np.sqrt(np.max(qd * qd * np.maximum(bl, 0.0) / (vmax * vmax))))
-    return max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0))))
+    return max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0)))), worst_j, worst_lam
 
 
 # --------------------------------------------------------------------------------------------
@@ -472,6 +506,10 @@ _JERK_IPOPT: dict[str, Any] = {
     "max_iter": 500,
     "mu_strategy": "monotone",  # measured: 31 vs 68 iterations at 300 grid points
 }
+
+
+#: Fractions of the first and last interval where acceleration and jerk are also imposed.
+_END_FRACTIONS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 
 
 @lru_cache(maxsize=8)
@@ -509,9 +547,29 @@ def _jerk_solver(n_int: int, n_joints: int) -> Any:
     aa, ab = rep(a_a, 1, n_j), rep(a_b, 1, n_j)
     jerk_s = p3s * sda * sda * sda + 3.0 * p2s * sda * aa + p1s * jk
     jerk_e = p3e * sdb * sdb * sdb + 3.0 * p2e * sdb * ab + p1e * jk
-    g = ca.vertcat(e1, e2, ca.vec(acc), ca.vec(jerk_s), ca.vec(jerk_e))
+    # The first and last interval start/end at rest in the usual case, where q' = 0 hides ṡ, s̈
+    # from the node rows: impose acceleration and jerk also inside them, at τ = h·f, with the
+    # path evaluated exactly at s(τ) (segment coefficients over the limits are parameters).
+    inner = []
+    cpar = []
+    for i in (0, n - 1):
+        cf = ca.SX.sym(f"cf{i}", 4, n_j)  # power-basis coefficients of the interval's segment,
+        off = ca.SX.sym(f"off{i}")  # and s_i minus that segment's knot
+        cpar += [ca.vec(cf), off]
+        jj = (sdd[i + 1] - sdd[i]) / h[i]
+        for f in _END_FRACTIONS:
+            tau = f * h[i]
+            u = off + sd[i] * tau + sdd[i] * tau * tau / 2 + jj * tau * tau * tau / 6
+            v_s = sd[i] + sdd[i] * tau + jj * tau * tau / 2
+            a_s = sdd[i] + jj * tau
+            d1 = cf[1, :] + u * (2 * cf[2, :] + 3 * u * cf[3, :])
+            d2 = 2 * cf[2, :] + 6 * u * cf[3, :]
+            d3 = 6 * cf[3, :]
+            inner.append((d1 * a_s + d2 * v_s * v_s).T)  # bounded by ±amax
+            inner.append((d3 * v_s**3 + 3 * d2 * v_s * a_s + d1 * jj).T)  # by ±jmax
+    g = ca.vertcat(e1, e2, ca.vec(acc), ca.vec(jerk_s), ca.vec(jerk_e), *inner)
     x = ca.vertcat(sd, sdd, h)
-    par = ca.vertcat(ds, *(ca.vec(m) for m in (q1, q2, p1s, p2s, p3s, p1e, p2e, p3e)))
+    par = ca.vertcat(ds, *(ca.vec(m) for m in (q1, q2, p1s, p2s, p3s, p1e, p2e, p3e)), *cpar)
     nlp = {"x": x, "p": par, "f": ca.sum1(h), "g": g}
     opts: dict[str, Any] = {
         "ipopt": dict(_JERK_IPOPT),
@@ -587,7 +645,15 @@ def solve_path_jerk(
         (en[2], jmax),
         (en[3], jmax),
     )
-    par = np.concatenate([ds] + [(m / lim).T.reshape(-1) for m, lim in pieces])
+    par_list = [ds] + [(m / lim).T.reshape(-1) for m, lim in pieces]
+    n_inner = 0
+    for i in (0, n - 1):
+        # Raw coefficients: these rows are bounded by the limits themselves (lbg/ubg below),
+        # alternating acceleration and jerk per fraction.
+        k = int(segment[i])
+        par_list += [coef[k].T.reshape(-1), np.array([s[i] - knots[k]])]
+        n_inner += 2 * len(_END_FRACTIONS) * n_j
+    par = np.concatenate(par_list)
     # Initial guess from the LP: node accelerations as averages of the adjacent intervals.
     a_lp = prof.sdd
     sdd0 = np.concatenate(([a_lp[0]], 0.5 * (a_lp[:-1] + a_lp[1:]), [a_lp[-1]]))
@@ -601,8 +667,10 @@ def solve_path_jerk(
     lbx[n] = ubx[n] = end_speed
     n_eq = 2 * n
     n_ineq = (n + 1) * n_j + 2 * n * n_j
-    lbg = np.concatenate((np.zeros(n_eq), -np.ones(n_ineq)))
-    ubg = np.concatenate((np.zeros(n_eq), np.ones(n_ineq)))
+    inner_lim = np.tile(np.concatenate((amax, jmax)), 2 * len(_END_FRACTIONS))
+    lbg = np.concatenate((np.zeros(n_eq), -np.ones(n_ineq), -inner_lim))
+    ubg = np.concatenate((np.zeros(n_eq), np.ones(n_ineq), inner_lim))
+    del n_inner
     sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
     status = str(stats.get("return_status", ""))

@@ -58,7 +58,7 @@ from trajectory import _retime_path as _path
 from trajectory._retime_knots import KnotProblem, solve_knots
 from trajectory.errors import Infeasible, InvalidInput
 from trajectory.hermite import CubicHermite
-from trajectory.limits import JointLimits, Quantity, check
+from trajectory.limits import JointLimits, Quantity, check, segment_extrema
 from trajectory.tangents import tangents as compute_tangents
 
 __all__ = ["MODES", "PathMotion", "PathSampler", "RetimeResult", "SolverStats", "retime"]
@@ -485,12 +485,22 @@ def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> R
             v_init = v_init.copy()
             v_init[1:-1] /= need * (1.0 + 1e-9)
         guess = build(durations0, v_init)
-    if not check(guess, limits).ok:
-        raise Infeasible(
-            "no feasible initial timing: " + _worst_text(guess, limits),
-            status="infeasible_start",
-            binding=_binding(guess, limits),
-        )
+    report = check(guess, limits)
+    if not report.ok:
+        w = report.worst()
+        if w.quantity is Quantity.POSITION and continuity == "c2":
+            text = (
+                f"continuity='c2': the C2 spline through the waypoints leaves the position "
+                f"limits of joint {w.joint!r} (ratio {w.ratio:.6g} at t={w.time:.6g} s) and a "
+                "time stretch does not change its path; use continuity='c1' (keeps the input's "
+                "tangents) or move the waypoints away from the limits"
+            )
+        else:
+            text = (
+                f"no feasible initial timing: {w.joint} {w.quantity.value} ratio {w.ratio:.6g} "
+                f"at t={w.time:.6g} s"
+            )
+        raise Infeasible(text, status="infeasible_start", binding=_binding(guess, limits))
     problem = KnotProblem(
         positions=p_u,
         durations=durations0,
@@ -502,24 +512,39 @@ def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> R
         upper=np.asarray(limits.upper, dtype=float),
         continuity=continuity,
     )
-    if p_u.shape[0] == 2:
-        sol = None  # a single segment: both knot velocities are fixed; the 1-D case below
-        status, iterations = "single segment", 0
-    else:
-        sol = solve_knots(problem)
-        status, iterations = sol.status, sol.iterations
     best = guess
     stretch = 1.0
-    if sol is not None and sol.success:
-        cand = build(sol.durations, sol.velocities)
-        need, pos_ratio = _dynamic_ratio(cand, limits)
-        if need <= 1.0 + 1e-3 and pos_ratio <= 1.0 + 1e-9:
-            fixed = _stretch_until_ok(cand, limits)
-            if check(fixed, limits).ok and fixed.duration <= guess.duration:
-                stretch = fixed.duration / cand.duration if cand.duration > 0 else 1.0
-                best = fixed
-    elif sol is None:
+    iterations = 0
+    if p_u.shape[0] == 2:
+        # A single segment: both knot velocities are fixed, only its duration is free.
+        sol = None
+        status = "single segment (bisection on check)"
         best = _single_segment(guess, limits)
+    else:
+        force = np.zeros((p_u.shape[0] - 1, p_u.shape[1]), dtype=bool)
+        for _round in range(3):
+            sol = solve_knots(problem, force)
+            status = sol.status
+            iterations += sol.iterations
+            if not sol.success:
+                break
+            cand = build(sol.durations, sol.velocities)
+            need, pos_ratio = _dynamic_ratio(cand, limits)
+            if pos_ratio > 1.0 + 1e-9:
+                # The hull rows were off where the initial guess's hull was outside: impose
+                # them on the segments that left the limits and solve again.
+                ext = segment_extrema(cand, limits)
+                leave = ext.position[group_segments(group)] > 1.0 + 1e-12
+                if not (leave & ~force).any():
+                    break
+                force |= leave
+                continue
+            if need <= 1.0 + 1e-3:
+                fixed = _stretch_until_ok(cand, limits)
+                if check(fixed, limits).ok and fixed.duration <= guess.duration:
+                    stretch = fixed.duration / cand.duration if cand.duration > 0 else 1.0
+                    best = fixed
+            break
     if best is guess and sol is not None:
         status = f"fallback: {status}"
     stats = SolverStats(
@@ -530,6 +555,12 @@ def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> R
         stretch=stretch,
     )
     return RetimeResult(best, best.duration, stats, "knots")
+
+
+def group_segments(group: NDArray[np.intp]) -> NDArray[np.intp]:
+    """Indices of the positive-length segments of the expanded trajectory (one per distinct
+    knot interval), given the distinct-knot index ``group`` of every knot."""
+    return np.flatnonzero(np.diff(group) > 0)
 
 
 def _single_segment(guess: CubicHermite, limits: JointLimits) -> CubicHermite:
@@ -550,11 +581,6 @@ def _single_segment(guess: CubicHermite, limits: JointLimits) -> CubicHermite:
         else:
             lo = mid
     return make(hi)
-
-
-def _worst_text(traj: CubicHermite, limits: JointLimits) -> str:
-    w = check(traj, limits).worst()
-    return f"{w.joint} {w.quantity.value} ratio {w.ratio:.6g} at t={w.time:.6g} s"
 
 
 def _binding(traj: CubicHermite, limits: JointLimits) -> tuple[str, ...]:
