@@ -161,6 +161,9 @@ class DynamixelBus:
         What the servos do when the bus closes.
     fast_read : bool
         Try Fast Sync Read first (falls back to Sync Read automatically).
+    bulk_read : bool
+        Read with Bulk Read even when every model shares the state layout (Bulk Read is
+        used automatically when the layouts differ).
     retries : int
         Extra attempts for single-servo transactions during connect/configure/close.
 
@@ -182,6 +185,7 @@ class DynamixelBus:
         watchdog: float | None = 0.1,
         on_close: Literal["torque_off", "hold"] = "torque_off",
         fast_read: bool = True,
+        bulk_read: bool = False,
         retries: int = 2,
     ) -> None:
         if config.bus.protocol != 2:
@@ -226,7 +230,7 @@ class DynamixelBus:
                     f"range {item.min}..{item.max}; adjust min/max or offset"
                 )
         self._blocks = tuple(_read_block(m) for m in self._models)
-        self._uniform = len({(b.address, b.length) for b in self._blocks}) == 1
+        self._uniform = not bulk_read and len({(b.address, b.length) for b in self._blocks}) == 1
         self._port_arg = port if port is not None else config.bus.port
         self._baudrate = int(baudrate) if baudrate is not None else config.bus.baudrate
         self._latency_ms = latency_ms
@@ -729,7 +733,9 @@ class DynamixelBus:
                     raise
             else:
                 raw = self._read_regular(
-                    self._blocks, op="sync read" if self._uniform else "bulk read"
+                    self._blocks,
+                    op="sync read" if self._uniform else "bulk read",
+                    bulk=not self._uniform,
                 )
                 self._use_fast_next = self._fast_enabled
         except BusError:
@@ -806,10 +812,12 @@ class DynamixelBus:
             idx += per
         return out
 
-    def _read_regular(self, blocks: Sequence[_Block], *, op: str) -> list[tuple[list[int], int]]:
+    def _read_regular(
+        self, blocks: Sequence[_Block], *, op: str, bulk: bool = False
+    ) -> list[tuple[list[int], int]]:
         """Sync read (uniform blocks) or bulk read, one status per ID, in ID order."""
         n = len(self._ids)
-        if len({(b.address, b.length) for b in blocks}) == 1:
+        if not bulk and len({(b.address, b.length) for b in blocks}) == 1:
             b0 = blocks[0]
             result = self._sdk(
                 self._ph.syncReadTx, b0.address, b0.length, list(self._ids), n, False, op=op

@@ -8,6 +8,7 @@ is exactly known.
 from __future__ import annotations
 
 import csv
+import signal
 from collections.abc import Callable
 from pathlib import Path
 
@@ -363,3 +364,21 @@ def test_bus_write_error_is_counted_not_fatal() -> None:
         move([[0, 0], [0.3, 0.3]])
     )
     assert result.ok
+
+
+def test_ctrl_c_becomes_a_controlled_stop() -> None:
+    clock = Clock()
+    bus = FakeBus(clock, LIMITS)
+    sent = {"done": False}
+
+    def on_cycle(info: object) -> None:
+        if not sent["done"] and clock.t > 0.8:
+            sent["done"] = True
+            signal.raise_signal(signal.SIGINT)
+
+    previous = signal.getsignal(signal.SIGINT)
+    result = Streamer(bus, clock).run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
+    assert result.reason is StopReason.INTERRUPTED
+    assert "Ctrl-C" in result.message
+    assert signal.getsignal(signal.SIGINT) is previous  # handler restored
+    _decel_ok(bus, 0.8, LIMITS, 0.01)

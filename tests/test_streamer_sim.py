@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
 
-from drivers import CycleInfo, DynamixelBus, StopReason, Streamer, StreamResult
+from drivers import CycleInfo, DynamixelBus, StopReason, Streamer, StreamRefused, StreamResult
 from sim import Faults, InProcessPort, SimulatedChain
 from trajectory import CubicHermite, plan
 from trajectory.config import load_config
@@ -333,3 +333,26 @@ def test_property_every_setpoint_on_the_wire_is_within_limits(
     assert run.result.reason in (StopReason.COMPLETED, StopReason.GOAL_TOLERANCE)
     assert_setpoints_within_limits(run)
     assert_log_complete(run, run.result.reason)
+
+
+def test_bulk_read_path_streams_too(tmp_path: Path) -> None:
+    run = stream(sweep(), tmp_path, faults="drop=0.01", seed=2, bus_kw={"bulk_read": True})
+    assert run.bus.read_method == "bulk read"
+    assert run.result.ok, run.result.summary()
+    assert_setpoints_within_limits(run)
+
+
+def test_approach_move_from_where_the_arm_is(tmp_path: Path) -> None:
+    traj = sweep()
+    chain = SimulatedChain.from_config(CONFIG)  # every joint at 0 rad
+    offset = plan(
+        np.vstack([traj.position(0.0) + 0.3, traj.position(0.0) + 0.3]),
+        LIMITS,
+        joint_names=CONFIG.joint_names,
+    )
+    with DynamixelBus(CONFIG, port=InProcessPort(chain), clock=chain.clock) as bus:
+        with pytest.raises(StreamRefused, match="approach"):
+            Streamer(bus, chain.clock).run(offset)
+        result = Streamer(bus, chain.clock, approach=True).run(offset)
+    assert result.ok, result.summary()
+    assert np.all(result.final_error < 0.05)
