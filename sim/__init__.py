@@ -22,6 +22,7 @@ from sim.dynamics import MotorParams
 from sim.errors import SimError
 from sim.faults import Faults
 from sim.inprocess import InProcessPort
+from sim.pty import PtyServer, serve_pty
 from sim.replay import (
     SimulatedArm,
     assert_completed,
@@ -36,6 +37,7 @@ __all__ = [
     "Faults",
     "InProcessPort",
     "MotorParams",
+    "PtyServer",
     "SimError",
     "SimServo",
     "SimulatedArm",
@@ -45,4 +47,5 @@ __all__ = [
     "assert_stop_reason",
     "assert_tracking",
     "replay",
+    "serve_pty",
 ]

@@ -74,6 +74,7 @@ True
 from __future__ import annotations
 
 import math
+import struct
 
 from drivers.control_table import (
     BAUD_RATES,
@@ -117,6 +118,31 @@ _ERR_RANGE = int(StatusError.DATA_RANGE)
 _ERR_LIMIT = int(StatusError.DATA_LIMIT)
 _ERR_FAIL = int(StatusError.RESULT_FAIL)
 _ERR_INSTRUCTION = int(StatusError.INSTRUCTION)
+
+
+_PRESENT = struct.Struct("<HBBhhiiiiHB")  # addresses 120-146, the same on every X model
+_MS_ONGOING = int(MovingStatus.PROFILE_ONGOING)
+_MS_IN_POSITION = int(MovingStatus.IN_POSITION)
+_MS_FOLLOWING = int(MovingStatus.FOLLOWING_ERROR)
+_CONTROL_ITEMS = frozenset(
+    {
+        "drive_mode",
+        "operating_mode",
+        "homing_offset",
+        "position_p_gain",
+        "pwm_limit",
+        "current_limit",
+        "goal_current",
+        "goal_pwm",
+        "min_voltage_limit",
+        "max_voltage_limit",
+        "temperature_limit",
+    }
+)
+
+
+def _clamp32(x: int) -> int:
+    return max(-(2**31), min(2**31 - 1, x))
 
 
 def _decode(raw: bytes | bytearray, item: ControlItem) -> int:
@@ -173,7 +199,9 @@ class SimServo:
         self.params = motor if motor is not None else MotorParams.for_model(model)
         self.boot_time = float(boot_time)
         self.overload_time = float(overload_time)
-        self.faults = Faults()
+        self._faults = Faults()
+        self._fault_kinds: frozenset[str] = frozenset()
+        self._ctl: _Controls | None = None
         self._items = model.items
         self._tick = model.position_unit
         self.memory = bytearray(model.table_size)
@@ -195,6 +223,24 @@ class SimServo:
         self._onsets_done: set[float] = set()
 
     # ------------------------------------------------------------------ registers
+    @property
+    def faults(self) -> Faults:
+        """The faults this servo is subject to (set by the chain)."""
+        return self._faults
+
+    @faults.setter
+    def faults(self, faults: Faults) -> None:
+        self._faults = faults
+        self._fault_kinds = frozenset(
+            e.kind for e in faults.events if e.ids is None or self.uid in e.ids
+        )
+
+    def _controls(self) -> _Controls:
+        ctl = self._ctl
+        if ctl is None:
+            ctl = self._ctl = _Controls(self)
+        return ctl
+
     def item(self, name: str) -> ControlItem:
         """The control-table item ``name`` of this servo's model."""
         return self.model[name]
@@ -211,6 +257,7 @@ class SimServo:
         item = self.model[name]
         mask = (1 << (8 * item.size)) - 1
         self.memory[item.address : item.end] = (int(value) & mask).to_bytes(item.size, "little")
+        self._ctl = None
 
     def _u(self, name: str) -> int:
         item = self._items[name]
@@ -272,6 +319,7 @@ class SimServo:
         return error | (0x80 if self.memory[70] else 0)
 
     def _factory_defaults(self, *, keep_id: bool, keep_baud: bool) -> None:
+        self._ctl = None
         servo_id, baud = self.memory[7], self.memory[8]
         for item in self._items.values():
             self.set(item.name, item.default)
@@ -281,6 +329,7 @@ class SimServo:
             self.memory[8] = baud
 
     def _ram_defaults(self) -> None:
+        self._ctl = None
         for item in self._items.values():
             if item.address >= EEPROM_END:
                 self.set(item.name, item.default)
@@ -288,14 +337,16 @@ class SimServo:
     # ------------------------------------------------------------------ frames
     @property
     def _sign(self) -> float:
-        return -1.0 if self.memory[10] & DriveMode.REVERSE else 1.0
+        return self._controls().sign
 
     def present_ticks(self) -> float:
         """Present position (ticks, unrounded) in the register frame."""
-        return self._sign * self.motor.position / self._tick + 2048.0 + self._u("homing_offset")
+        ctl = self._controls()
+        return ctl.sign * self.motor.position / self._tick + 2048.0 + ctl.homing
 
     def _to_phys_rad(self, ticks: float) -> float:
-        return (ticks - 2048.0 - self._u("homing_offset")) * self._sign * self._tick
+        ctl = self._controls()
+        return (ticks - 2048.0 - ctl.homing) * ctl.sign * self._tick
 
     @property
     def _mode(self) -> int:
@@ -309,7 +360,9 @@ class SimServo:
 
     def listening(self, t: float) -> bool:
         """Whether the servo hears the bus at ``t`` (not rebooting, not silenced by a fault)."""
-        return t >= self.booting_until and not self.faults.active("silent", self.uid, t)
+        if t < self.booting_until:
+            return False
+        return "silent" not in self._fault_kinds or not self._faults.active("silent", self.uid, t)
 
     def advance(self, t: float) -> None:
         """Integrate the servo up to time ``t`` (s); earlier times are ignored."""
@@ -322,13 +375,13 @@ class SimServo:
 
     def _quiescent(self) -> bool:
         m = self.motor
-        if m.velocity != 0.0 or m.blocked or self.faults:
+        if m.velocity != 0.0 or m.blocked or self._fault_kinds:
             return False
         if not self.torque_enabled:
             return True
         if self._mode not in _POSITION_MODES or not self._profile.done(self._t):
             return False
-        wn = self._wn()
+        wn = self._controls().wn
         err = self._to_phys_rad(self._profile.p_end) - m.position
         return abs(self.params.inertia * wn * wn * err) <= self.params.coulomb_friction
 
@@ -355,11 +408,6 @@ class SimServo:
         t_eq = p.ambient_temperature + heat * p.thermal_resistance
         m.temperature = t_eq + (m.temperature - t_eq) * math.exp(-span / p.thermal_time_constant)
 
-    def _wn(self) -> float:
-        kp = self._u("position_p_gain")
-        kp0 = self._items["position_p_gain"].default or 1
-        return 2.0 * math.pi * self.params.bandwidth * math.sqrt(max(kp, 0) / kp0)
-
     def _watchdog_deadline(self) -> float | None:
         wd = self.memory[98]
         if 1 <= wd <= 127 and self.torque_enabled:
@@ -368,135 +416,137 @@ class SimServo:
 
     def _step(self, t: float, dt: float) -> None:
         self._t = t
-        uid = self.uid
-        f = self.faults
         m = self.motor
-        if f:
-            m.blocked = f.active("stall", uid, t)
+        kinds = self._fault_kinds
+        if kinds:
+            m.blocked = "stall" in kinds and self._faults.active("stall", self.uid, t)
         # watchdog
         wd = self._watchdog_deadline()
         if wd is not None and t >= wd:
             self.memory[98] = 0xFF
-            self._profile = hold_profile(t, self.present_ticks())
             if self._mode == OperatingMode.VELOCITY:
                 self._profile = velocity_profile(t, self.present_ticks(), 0.0, 0.0, math.inf)
-        mode = self._mode
-        p = self.params
-        u_max = self._u("pwm_limit") / 885.0 * self._supply_voltage(t) / p.nominal_voltage
-        torque_limit = math.inf
-        if "current_limit" in self._items:
-            torque_limit = self._u("current_limit") * self._current_unit() * p.torque_constant
-        if not self.torque_enabled:
-            m.step(dt, 0, 0.0, 0.0, 0.0, u_max, torque_limit)
+            else:
+                self._profile = hold_profile(t, self.present_ticks())
+        ctl = self._controls()
+        mode = ctl.mode
+        u_max = ctl.u_max
+        if kinds and "voltage" in kinds:
+            u_max *= self._supply_voltage(t) / self.params.supply_voltage
+        if not self.memory[64]:
+            m.step(dt, 0, 0.0, 0.0, 0.0, u_max, ctl.torque_limit)
         elif mode in _POSITION_MODES:
             ref_p, ref_v, _ = self._profile.state(t)
-            if mode == OperatingMode.CURRENT_BASED_POSITION and "goal_current" in self._items:
-                goal_tau = abs(self._u("goal_current")) * self._current_unit() * p.torque_constant
-                torque_limit = min(torque_limit, goal_tau)
             m.step(
                 dt,
                 1,
-                self._to_phys_rad(ref_p),
-                ref_v * self._sign * self._tick,
-                self._wn(),
+                (ref_p - 2048.0 - ctl.homing) * ctl.sign * self._tick,
+                ref_v * ctl.sign * self._tick,
+                ctl.wn,
                 u_max,
-                torque_limit,
+                ctl.position_torque_limit,
             )
         elif mode == OperatingMode.VELOCITY:
             _, ref_v, _ = self._profile.state(t)
-            m.step(dt, 2, 0.0, ref_v * self._sign * self._tick, 0.0, u_max, torque_limit)
+            m.step(dt, 2, 0.0, ref_v * ctl.sign * self._tick, 0.0, u_max, ctl.torque_limit)
         elif mode == OperatingMode.PWM:
-            duty = self._u("goal_pwm") / 885.0 * self._sign
-            m.step(dt, 3, duty, 0.0, 0.0, u_max, torque_limit)
+            m.step(dt, 3, ctl.goal_duty, 0.0, 0.0, u_max, ctl.torque_limit)
         else:  # current mode
-            tau = 0.0
-            if "goal_current" in self._items:
-                tau = self._u("goal_current") * self._current_unit() * p.torque_constant
-            m.step(dt, 4, tau * self._sign, 0.0, 0.0, u_max, torque_limit)
-        if abs(m.velocity) < 1e-4 and abs(m.torque) <= p.coulomb_friction and not m.blocked:
+            m.step(dt, 4, ctl.goal_torque, 0.0, 0.0, u_max, ctl.torque_limit)
+        small = abs(m.velocity) < 1e-4 and abs(m.torque) <= self.params.coulomb_friction
+        if small and not m.blocked:
             m.velocity = 0.0
-        self._check_hardware(t, dt)
+        self._check_hardware(t, dt, ctl)
 
     def _current_unit(self) -> float:
         return self.model.current_unit if self.model.current_unit is not None else 1e-3
 
     def _supply_voltage(self, t: float) -> float:
-        if self.faults.active("voltage", self.uid, t):
+        if "voltage" in self._fault_kinds and self._faults.active("voltage", self.uid, t):
             return 0.9 * self._u("min_voltage_limit") * 0.1
         return self.params.supply_voltage
 
     def _temperature(self, t: float) -> float:
-        if self.faults.active("overheat", self.uid, t):
+        if "overheat" in self._fault_kinds and self._faults.active("overheat", self.uid, t):
             return self._u("temperature_limit") + 5.0
         return self.motor.temperature
 
-    def _check_hardware(self, t: float, dt: float) -> None:
+    def _check_hardware(self, t: float, dt: float, ctl: _Controls) -> None:
         m = self.motor
         bits = 0
-        v = self._supply_voltage(t) * 10.0
-        if v < self._u("min_voltage_limit") or v > self._u("max_voltage_limit"):
-            bits |= HardwareError.INPUT_VOLTAGE
-        if self._temperature(t) > self._u("temperature_limit"):
-            bits |= HardwareError.OVERHEATING
-        stuck = abs(m.velocity) < 0.05 * self.params.no_load_speed
-        if self.torque_enabled and m.saturated and stuck:
+        kinds = self._fault_kinds
+        v = (self._supply_voltage(t) if kinds else self.params.supply_voltage) * 10.0
+        if v < ctl.min_voltage or v > ctl.max_voltage:
+            bits |= _HW_VOLTAGE
+        temp = self._temperature(t) if kinds else m.temperature
+        if temp > ctl.temperature_limit:
+            bits |= _HW_OVERHEAT
+        if m.saturated and self.memory[64] and abs(m.velocity) < ctl.stall_speed:
             self._stall_time += dt
             if self._stall_time >= self.overload_time:
-                bits |= HardwareError.OVERLOAD
+                bits |= _HW_OVERLOAD
         else:
             self._stall_time = 0.0
-        if self.faults:
-            for onset in self.faults.onsets("overload", self.uid):
+        if "overload" in kinds:
+            for onset in self._faults.onsets("overload", self.uid):
                 if onset <= t and onset not in self._onsets_done:
                     self._onsets_done.add(onset)
-                    bits |= HardwareError.OVERLOAD
+                    bits |= _HW_OVERLOAD
         if bits:
-            self._raise_hardware(int(bits))
+            self._raise_hardware(bits)
 
     def _raise_hardware(self, bits: int) -> None:
+        if self.memory[70] & bits == bits:
+            return
         self.memory[70] |= bits
         if self.memory[70] & self.memory[63]:
             self._shutdown = True
             if self.memory[64]:
                 self.memory[64] = 0
+                self._profile = hold_profile(self._t, self.present_ticks())
 
     # ------------------------------------------------------------------ present values
     def _refresh(self) -> None:
         t = self._t
         m = self.motor
         mem = self.memory
-        present = self.present_ticks()
-        pos = round(present)
-        sign = self._sign
-        vel = round(sign * m.velocity / self._tick / _VEL_TICKS)
-        ref_p, ref_v, _ = self._profile.state(t)
-        ongoing = self.torque_enabled and not self._profile.done(t)
-        self._store("present_position", pos)
-        self._store("present_velocity", vel)
-        self._store("present_pwm", round(sign * m.duty * 885.0))
+        ctl = self._controls()
+        sign = ctl.sign
+        torque = mem[64] == 1
+        pos = _clamp32(round(sign * m.position / self._tick + 2048.0 + ctl.homing))
+        vel = _clamp32(round(sign * m.velocity / self._tick / _VEL_TICKS))
+        prof = self._profile
+        ref_p, ref_v, _ = prof.state(t)
+        ongoing = torque and t < prof.end_time
         if self.model.current_unit is not None:
-            self._store(
-                "present_current",
-                max(-32768, min(32767, round(sign * m.current / self.model.current_unit))),
-            )
+            load = round(sign * m.current / self.model.current_unit)
         else:
-            self._store("present_load", round(sign * m.torque / self.params.stall_torque * 1000.0))
-        self._store("velocity_trajectory", round(ref_v / _VEL_TICKS) if self.torque_enabled else 0)
-        self._store("position_trajectory", round(ref_p) if self.torque_enabled else pos)
-        self._store("present_input_voltage", round(self._supply_voltage(t) * 10.0))
-        self._store("present_temperature", max(0, min(255, round(self._temperature(t)))))
-        self._store("realtime_tick", int((t - self._boot_t) * 1000.0) % 32768)
+            load = round(sign * m.torque / self.params.stall_torque * 1000.0)
         moving = ongoing or abs(vel) > self._u("moving_threshold")
-        mem[122] = 1 if moving else 0
-        status = self._profile.kind << 4
+        status = prof.kind << 4
         if ongoing:
-            status |= MovingStatus.PROFILE_ONGOING
-        if self.torque_enabled and self._mode in _POSITION_MODES and not ongoing:
-            if abs(self._u("goal_position") - pos) <= _IN_POSITION_TICKS:
-                status |= MovingStatus.IN_POSITION
-            else:
-                status |= MovingStatus.FOLLOWING_ERROR
-        mem[123] = int(status)
+            status |= _MS_ONGOING
+        elif torque and ctl.mode in _POSITION_MODES:
+            goal = _decode(mem[116:120], self._items["goal_position"])
+            status |= _MS_IN_POSITION if abs(goal - pos) <= _IN_POSITION_TICKS else _MS_FOLLOWING
+        kinds = self._fault_kinds
+        volts = self._supply_voltage(t) if kinds else self.params.supply_voltage
+        temp = self._temperature(t) if kinds else m.temperature
+        _PRESENT.pack_into(
+            mem,
+            120,
+            int((t - self._boot_t) * 1000.0) % 32768,
+            1 if moving else 0,
+            status,
+            max(-885, min(885, round(sign * m.duty * 885.0))),
+            max(-32768, min(32767, load)),
+            vel,
+            pos,
+            _clamp32(round(ref_v / _VEL_TICKS)) if torque else 0,
+            _clamp32(round(ref_p)) if torque else pos,
+            max(0, min(65535, round(volts * 10.0))),
+            max(0, min(255, round(temp))),
+        )
         mem[69] = 1 if self._registered is not None else 0
 
     def _store(self, name: str, value: int) -> None:
@@ -622,6 +672,8 @@ class SimServo:
         for item, value in plan:
             old = self._u(item.name)
             self._store(item.name, value)
+            if item.name in _CONTROL_ITEMS:
+                self._ctl = None
             self._after_write(item.name, old, value, t)
         return _ERR_OK
 
@@ -738,3 +790,55 @@ class SimServo:
             self._profile = hold_profile(t, self.present_ticks())
             self._store("goal_position", round(self.present_ticks()))
         return _ERR_OK
+
+
+_HW_VOLTAGE = int(HardwareError.INPUT_VOLTAGE)
+_HW_OVERHEAT = int(HardwareError.OVERHEATING)
+_HW_OVERLOAD = int(HardwareError.OVERLOAD)
+
+
+class _Controls:
+    """Register values the control loop reads every step, decoded once per write."""
+
+    __slots__ = (
+        "goal_duty",
+        "goal_torque",
+        "homing",
+        "max_voltage",
+        "min_voltage",
+        "mode",
+        "position_torque_limit",
+        "sign",
+        "stall_speed",
+        "temperature_limit",
+        "torque_limit",
+        "u_max",
+        "wn",
+    )
+
+    def __init__(self, servo: SimServo) -> None:
+        u = servo._u
+        items = servo._items
+        p = servo.params
+        self.sign = -1.0 if servo.memory[10] & int(DriveMode.REVERSE) else 1.0
+        self.homing = float(u("homing_offset"))
+        self.mode = servo.memory[11]
+        kp = u("position_p_gain")
+        kp0 = items["position_p_gain"].default or 1
+        self.wn = 2.0 * math.pi * p.bandwidth * math.sqrt(max(kp, 0) / kp0)
+        self.u_max = u("pwm_limit") / 885.0 * p.supply_voltage / p.nominal_voltage
+        unit = servo._current_unit()
+        self.torque_limit = math.inf
+        if "current_limit" in items:
+            self.torque_limit = u("current_limit") * unit * p.torque_constant
+        self.position_torque_limit = self.torque_limit
+        self.goal_torque = 0.0
+        if "goal_current" in items:
+            self.goal_torque = u("goal_current") * unit * p.torque_constant * self.sign
+            if self.mode == OperatingMode.CURRENT_BASED_POSITION:
+                self.position_torque_limit = min(self.torque_limit, abs(self.goal_torque))
+        self.goal_duty = u("goal_pwm") / 885.0 * self.sign
+        self.min_voltage = u("min_voltage_limit")
+        self.max_voltage = u("max_voltage_limit")
+        self.temperature_limit = u("temperature_limit")
+        self.stall_speed = 0.05 * p.no_load_speed
