@@ -58,11 +58,17 @@ def test_trajectory_figure_has_a_row_per_joint_and_a_column_per_limited_quantity
         "position (rad)",
         "velocity (rad/s)",
         "acceleration (rad/s²)",
-        "jerk (rad/s³)",
+        "jerk (rad/s³) within segments",  # monotone tangents: acceleration jumps at knots
     ]
     row_labels = [axes[4 * j].get_ylabel().split("\n")[0] for j in range(6)]
     assert row_labels == list(pick_and_place.joint_names)
     assert all(ax.get_xlabel() == "time (s)" for ax in axes[-4:])
+
+
+def test_jerk_column_of_a_c2_trajectory_is_plain_jerk(arm6: tj.JointLimits) -> None:
+    wp = read_waypoints(MOVES / "pick_and_place.csv")
+    c2 = tj.plan(wp.positions, arm6, joint_names=wp.joint_names, tangents="c2")
+    assert panels(plot_trajectory(c2, arm6))[3].get_title() == "jerk (rad/s³)"
 
 
 def test_title_names_the_worst_ratio_that_check_reports(

@@ -121,6 +121,20 @@ def _sample_times(traj: Motion, per_segment: int) -> NDArray[np.float64]:
     return np.concatenate(pieces) if pieces else np.array([start], dtype=np.float64)
 
 
+def _acceleration_jumps(traj: Motion) -> bool:
+    """Whether acceleration jumps at an inner knot (a C1 spline): jerk is then impulsive
+    there and the jerk column shows only its value within each segment."""
+    knots = getattr(traj, "times", None)
+    if knots is None or len(knots) < 3:
+        return False
+    inner = np.asarray(knots, dtype=np.float64)[1:-1]
+    eps = 1e-9 * max(1.0, float(np.max(np.abs(inner))))
+    before = np.asarray(traj.acceleration(inner - eps), dtype=np.float64)
+    after = np.asarray(traj.acceleration(inner + eps), dtype=np.float64)
+    scale = max(1.0, float(np.max(np.abs(before))))
+    return bool(np.max(np.abs(after - before)) > 1e-6 * scale)
+
+
 def _limit_columns(limits: JointLimits | None, n_joints: int) -> list[int]:
     """Which quantity columns to draw: jerk only when it is limited."""
     columns = [0, 1, 2]
@@ -297,7 +311,8 @@ def plot_trajectory(
             ax.grid(True, linewidth=0.4, alpha=0.5)
             ax.tick_params(labelsize=8)
             if j == 0:
-                ax.set_title(f"{quantity} ({unit})", fontsize=10)
+                within = " within segments" if c == 3 and _acceleration_jumps(traj) else ""
+                ax.set_title(f"{quantity} ({unit}){within}", fontsize=10)
             if col == 0:
                 ax.set_ylabel(f"{names[j]}\n({unit})", fontsize=9)
             if j == n_joints - 1:
