@@ -39,7 +39,7 @@ REF_WIRE_MS = 1.54  # reference §5: 1 Mbps, 6 servos, RDT 0, sync write + sync 
 REF_PTY_SDK_MS = 0.74  # reference §7: SDK overhead over a pty, median
 
 
-class CannedPort(sdk.PortHandler):  # type: ignore[misc]
+class CannedPort(sdk.PortHandler):
     """A port that answers every Sync Read with pre-built status packets, at once."""
 
     def __init__(self, n: int) -> None:

@@ -222,6 +222,11 @@ class SimulatedChain:
         config order or by name) says otherwise. ``return_delay_time`` (raw, 2 µs units)
         overrides the factory 250 on every servo.
         """
+        if config.bus.protocol != 2:
+            raise SimConfigError(
+                f"config {config.name!r}: bus protocol {config.bus.protocol} is not simulated; "
+                "the simulated chain speaks Dynamixel Protocol 2.0 only"
+            )
         names = [j.name for j in config.joints]
         if initial_positions is None:
             q = [0.0] * len(names)

@@ -149,6 +149,7 @@ class PtyServer:
                 timeout = _POLL if due is None else min(_POLL, max(0.0, due - now))
                 readable, _, _ = select.select([master], [], [], timeout)
                 now = clock.now()
+                chain.advance(now)  # keep the dynamics current while the line is idle
                 if readable:
                     try:
                         data = os.read(master, 65536)
