@@ -147,6 +147,13 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=None, help="200 Hz run length, s (default 5)")
     ap.add_argument("--rate-seconds", type=float, default=2.0, help="per max-rate measurement, s")
     ap.add_argument("--rate", type=float, default=200.0, help="streaming rate, Hz")
+    ap.add_argument(
+        "--failure-window",
+        type=float,
+        default=0.25,
+        help="streamer failure window, s (default 0.25: on shared cores the pty server "
+        "process itself is sometimes descheduled for tens of ms; the product default is 0.05)",
+    )
     args = ap.parse_args()
     duration = args.duration or (30.0 if args.full else 5.0)
     config = load_config(CONFIG_PATH)
@@ -203,7 +210,14 @@ def main() -> int:
             port = open_port(kind, path)
             clock = MonotonicClock()
             with DynamixelBus(config, port=port, clock=clock) as bus:
-                streamer = Streamer(bus, clock, rate=args.rate, progress=False, start_tolerance=0.1)
+                streamer = Streamer(
+                    bus,
+                    clock,
+                    rate=args.rate,
+                    progress=False,
+                    start_tolerance=0.1,
+                    failure_window=args.failure_window,
+                )
                 r = streamer.run(traj)
             port.closePort()
             per = r.cpu_time / max(r.cycles, 1)
