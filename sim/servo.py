@@ -369,8 +369,8 @@ class SimServo:
         dt = self.params.step
         while self._t + dt <= t + 1e-12:
             if self._quiescent():
-                self._skip_to(t)
-                break
+                self._skip_to(t)  # jumps to t, or steps across a watchdog expiry
+                continue
             self._step(self._t + dt, dt)
 
     def _quiescent(self) -> bool:

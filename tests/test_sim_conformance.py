@@ -352,6 +352,8 @@ def test_bus_watchdog_trips_refuses_goals_and_clears(port, ph, chain) -> None:
     assert ph.read1ByteTxRx(port, 1, 98) == (5, OK, 0)  # fed by the read
     chain.clock.advance(0.15)
     assert ph.read1ByteTxRx(port, 1, 98) == (0xFF, OK, 0)  # tripped: reads −1
+    tick, _, _ = ph.read2ByteTxRx(port, 1, 120)  # the servo's time went on past the trip
+    assert abs(tick - chain.clock.now() * 1000) <= 1
     assert ph.write4ByteTxRx(port, 1, GOAL_POSITION, 3000) == (OK, StatusError.DATA_RANGE)
     assert ph.write1ByteTxRx(port, 1, 98, 3) == (OK, StatusError.DATA_RANGE)
     assert ph.write1ByteTxRx(port, 1, 98, 0) == (OK, 0)
