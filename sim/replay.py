@@ -72,10 +72,15 @@ class _Recorder:
     def __init__(self, joint_names: tuple[str, ...]) -> None:
         self.joint_names = joint_names
         self.rows: list[tuple[float, FloatArray, FloatArray, FloatArray | None, bool]] = []
+        self._stopping = False
 
     def __call__(self, info: CycleInfo) -> None:
+        # ``info.stopping`` says a stop is in progress *after* this cycle; a cycle belongs to
+        # the stop (as the log's "stopping" flag says) when it was already in progress
+        # before it: the cycle whose read-back triggered the stop is still judged.
         measured = None if info.state is None else info.state.position
-        self.rows.append((info.time, info.command, info.reference, measured, info.stopping))
+        self.rows.append((info.time, info.command, info.reference, measured, self._stopping))
+        self._stopping = info.stopping
 
     def trace(self, stop_reason: str) -> RunTrace:
         from drivers.report import RunTrace

@@ -1,0 +1,301 @@
+"""sim.replay, the run trace and its CSV, ``hermite replay`` and ``hermite demo`` end to end.
+
+Everything runs on the simulator's virtual clock: seconds of motion in well under a second.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import trajectory as tj
+from drivers import StopReason, StreamResult
+from drivers.report import RunLogError, RunTrace, read_run_log
+from sim import SimulatedArm, assert_completed, assert_stop_reason, assert_tracking, replay
+from trajectory.cli import main
+from trajectory.config import RobotConfig, load_config
+from trajectory.trajectory_json import read_trajectory, write_trajectory
+from trajectory.waypoints import read_waypoints
+
+ROOT = Path(__file__).resolve().parent.parent
+CONFIG = ROOT / "configs" / "arm6.toml"
+MOVES = ROOT / "configs" / "moves"
+
+
+@pytest.fixture(scope="module")
+def arm6() -> RobotConfig:
+    return load_config(CONFIG)
+
+
+def planned(config: RobotConfig, move: str) -> tj.CubicHermite:
+    wp = read_waypoints(MOVES / f"{move}.csv").reorder(config.joint_names)
+    return tj.plan(wp.positions, config.limits, joint_names=config.joint_names)
+
+
+@pytest.fixture(scope="module")
+def pick_and_place(arm6: RobotConfig) -> tj.CubicHermite:
+    return planned(arm6, "pick_and_place")
+
+
+@pytest.fixture(scope="module")
+def clean_run(pick_and_place: tj.CubicHermite, arm6: RobotConfig) -> StreamResult:
+    return replay(pick_and_place, arm6)
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", f"{path} is not a PNG"
+    width, height = struct.unpack(">II", data[16:24])
+    return int(width), int(height)
+
+
+# ------------------------------------------------------------------ sim.replay
+
+
+@pytest.mark.parametrize("move", ["pick_and_place", "wave"])
+def test_example_moves_replay_within_tracking_bounds(arm6: RobotConfig, move: str) -> None:
+    traj = planned(arm6, move)
+    result = replay(traj, arm6)
+    assert_completed(result)
+    # The simulated XM430 lags its setpoint by a few cycles: at the arm's velocity limits
+    # (2–3.5 rad/s) that is tens of mrad; 0.1 rad bounds every joint with margin.
+    assert_tracking(result, 0.1, rms=0.05)
+    assert result.cycles == pytest.approx(traj.duration * 100, abs=3)
+    assert np.all(result.final_error < 0.05)  # within the default goal tolerance
+
+
+def test_replay_is_fast_and_deterministic(
+    pick_and_place: tj.CubicHermite, arm6: RobotConfig, clean_run: StreamResult
+) -> None:
+    again = replay(pick_and_place, arm6)
+    np.testing.assert_array_equal(again.trace.measured, clean_run.trace.measured)  # type: ignore[attr-defined]
+    assert clean_run.cpu_time < pick_and_place.duration  # faster than the motion itself
+
+
+def test_trace_holds_every_cycle(clean_run: StreamResult, pick_and_place: tj.CubicHermite) -> None:
+    trace: RunTrace = clean_run.trace  # type: ignore[attr-defined]
+    assert isinstance(trace, RunTrace)
+    assert trace.n_cycles == clean_run.cycles
+    assert trace.joint_names == pick_and_place.joint_names
+    np.testing.assert_allclose(trace.time, np.arange(trace.n_cycles) / 100.0, atol=1e-9)
+    np.testing.assert_allclose(trace.reference[50], pick_and_place.position(0.5), atol=1e-12)
+    np.testing.assert_allclose(
+        np.abs(trace.error).max(axis=0), clean_run.max_error, rtol=1e-9, atol=1e-12
+    )
+    assert trace.stop_reason == "completed"
+    assert not trace.stopping.any()
+
+
+@pytest.mark.parametrize(
+    ("faults", "reason", "names"),
+    [
+        ("overload=2@1.5", StopReason.HARDWARE_FAULT, "shoulder: overload"),
+        ("silent=3@1.0-3.0", StopReason.COMMUNICATION, "no complete read-back"),
+    ],
+)
+def test_faults_give_the_right_stop_reason(
+    pick_and_place: tj.CubicHermite,
+    arm6: RobotConfig,
+    faults: str,
+    reason: StopReason,
+    names: str,
+) -> None:
+    result = replay(pick_and_place, arm6, faults=faults)
+    assert_stop_reason(result, reason)
+    assert names in result.message
+    trace: RunTrace = result.trace  # type: ignore[attr-defined]
+    assert trace.stop_time is not None
+    assert 0.9 <= trace.stop_time <= 1.6  # chain time runs a few ms ahead of the timeline
+    with pytest.raises(AssertionError, match=f"stopped with {reason.value!r}"):
+        assert_completed(result)
+
+
+def test_dropped_replies_are_retried_and_the_run_completes(
+    pick_and_place: tj.CubicHermite, arm6: RobotConfig
+) -> None:
+    result = replay(pick_and_place, arm6, faults="drop=0.02", seed=3)
+    assert_completed(result)
+    assert result.read_failures > 0
+    assert result.retries > 0
+
+
+def test_assert_tracking_names_joint_time_and_amount(clean_run: StreamResult) -> None:
+    trace: RunTrace = clean_run.trace  # type: ignore[attr-defined]
+    k = trace.joint_names.index("elbow")
+    err = np.abs(trace.error[:, k])
+    first = float(trace.time[np.flatnonzero(err > 0.01)[0]])
+    worst = int(np.argmax(err))
+    with pytest.raises(AssertionError) as info:
+        assert_tracking(clean_run, {"elbow": 0.01})
+    text = str(info.value)
+    assert text.startswith("tracking out of tolerance:\n  joint 'elbow' left its tolerance")
+    assert f"of 0.0100 rad at t = {first:.3f} s" in text
+    assert f"worst |error| {err[worst]:.4f} rad at t = {trace.time[worst]:.3f} s" in text
+    assert f"{err[worst] - 0.01:.4f} rad over" in text
+    assert "'base'" not in text  # only the bounded joint is judged
+    with pytest.raises(AssertionError, match=r"joint 'gripper' RMS error .* exceeds 0\.0010"):
+        assert_tracking(clean_run, np.inf, rms={"gripper": 0.001})
+
+
+def test_assert_stop_reason_says_what_happened(clean_run: StreamResult) -> None:
+    with pytest.raises(AssertionError, match="expected the run to stop with 'watchdog', but"):
+        assert_stop_reason(clean_run, StopReason.WATCHDOG)
+
+
+def test_simulated_arm_positions_and_bus(arm6: RobotConfig) -> None:
+    start = np.array([0.3, -0.2, 0.5, 0.1, -0.4, 0.2])
+    arm = SimulatedArm(arm6, initial_positions=start)
+    np.testing.assert_allclose(arm.positions(), start, atol=2e-3)  # one tick is 1.5 mrad
+    with arm.bus() as bus:
+        np.testing.assert_allclose(bus.read_state().position, start, atol=2e-3)
+
+
+def test_refused_trajectories_raise_before_moving(arm6: RobotConfig) -> None:
+    from drivers import StreamRefused
+
+    fast = tj.CubicHermite(
+        [0.0, 0.1], np.zeros((2, 6)), np.full((2, 6), 5.0), joint_names=arm6.joint_names
+    )
+    with pytest.raises(StreamRefused, match="violates the joint limits"):
+        replay(fast, arm6)
+
+
+# ------------------------------------------------------------------ the CSV log
+
+
+def test_csv_log_reads_back_as_the_in_memory_trace(
+    tmp_path: Path, pick_and_place: tj.CubicHermite, arm6: RobotConfig
+) -> None:
+    result = replay(pick_and_place, arm6, faults="overload=2@1.5", log=tmp_path / "run.csv")
+    memory: RunTrace = result.trace  # type: ignore[attr-defined]
+    disk = read_run_log(tmp_path / "run.csv")
+    assert disk.joint_names == memory.joint_names
+    assert disk.stop_reason == "hardware_fault"
+    np.testing.assert_array_equal(disk.stopping, memory.stopping)
+    for name in ("time", "command", "reference", "measured"):
+        np.testing.assert_allclose(getattr(disk, name), getattr(memory, name), atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("", "empty file"),
+        ("a,b\n1,2\n", "no 'time' column"),
+        ("cycle,time,clock,flags,stop,a:cmd,a:ref\n", r"missing column\(s\) a:meas"),
+        (
+            "cycle,time,clock,flags,stop,a:cmd,a:ref,a:meas\n0,x,0,,,0,0,0\n",
+            "line 2, column 'time'",
+        ),
+        ("cycle,time,clock,flags,stop,a:cmd,a:ref,a:meas\n0,0,0\n", "line 2: 3 cells"),
+    ],
+)
+def test_bad_run_logs_name_file_line_and_column(tmp_path: Path, text: str, match: str) -> None:
+    path = tmp_path / "bad.csv"
+    path.write_text(text)
+    with pytest.raises(RunLogError, match=match) as info:
+        read_run_log(path)
+    assert str(path) in str(info.value)
+    assert isinstance(info.value, ValueError)
+
+
+# ------------------------------------------------------------------ command line
+
+
+def test_hermite_replay_trajectory_writes_the_report(
+    tmp_path: Path, pick_and_place: tj.CubicHermite, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traj = tmp_path / "pnp.json"
+    write_trajectory(traj, pick_and_place)
+    out = tmp_path / "report"
+    code = main(
+        ["replay", str(traj), "--config", str(CONFIG), "--path-tolerance", "0.1", "-o", str(out)]
+    )
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith("stop: completed")
+    assert sorted(p.name for p in out.iterdir()) == ["replay.csv", "summary.txt", "tracking.png"]
+    assert png_size(out / "tracking.png") == (1200, 1200)
+    assert (out / "summary.txt").read_text().startswith("stop: completed")
+    assert read_run_log(out / "replay.csv").n_cycles > 600
+
+
+def test_hermite_replay_with_faults_exits_1_with_the_reason(
+    tmp_path: Path, pick_and_place: tj.CubicHermite, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traj = tmp_path / "pnp.json"
+    write_trajectory(traj, pick_and_place)
+    assert main(["replay", str(traj), "-c", str(CONFIG), "--faults", "overload=2@1.5"]) == 1
+    assert (
+        "STOPPED: hardware_fault: hardware error on shoulder: overload" in capsys.readouterr().out
+    )
+
+
+def test_hermite_replay_of_a_recorded_run_compares_the_traces(
+    tmp_path: Path,
+    pick_and_place: tj.CubicHermite,
+    arm6: RobotConfig,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # "recorded" run: the same move with 2 % of the replies lost (a noisier read-back)
+    recorded = tmp_path / "run.csv"
+    replay(pick_and_place, arm6, faults="drop=0.02", log=recorded)
+    out = tmp_path / "cmp"
+    assert main(["replay", str(recorded), "-c", str(CONFIG), "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "recorded run run.csv: " in printed
+    assert "stop completed" in printed
+    assert "measured: replay (sim) vs recorded" in printed
+    table = printed.splitlines()[-7:-1]  # the comparison table, before the 'report:' line
+    rows = {line.split()[0]: line.split()[1:] for line in table}
+    assert set(rows) == set(arm6.joint_names)
+    # the same model on the same reference: the two measured traces agree within a few mrad
+    assert all(float(rms) < 0.01 and float(mx) < 0.03 for rms, mx in rows.values())
+    assert png_size(out / "tracking.png") == (1200, 1200)
+
+
+def test_hermite_replay_bad_log_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "run.csv"
+    bad.write_text("hello,world\n")
+    assert main(["replay", str(bad), "-c", str(CONFIG)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("hermite replay: error: ")
+    assert "no 'time' column" in err
+
+
+def test_hermite_demo_end_to_end_on_virtual_time(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(ROOT)  # the demo finds configs/ from the repository root
+    out = tmp_path / "demo"
+    assert main(["demo", "--virtual", "-o", str(out)]) == 0
+    printed = capsys.readouterr().out
+    for step in ("robot   arm6", "plan    ", "scale   minimum time", "check   ok", "stream  "):
+        assert step in printed
+    assert "stop: completed" in printed
+    assert f"look at {out / 'tracking.png'}" in printed
+    assert sorted(p.name for p in out.iterdir()) == [
+        "run.csv",
+        "tracking.png",
+        "trajectory.json",
+        "trajectory.png",
+    ]
+    assert png_size(out / "trajectory.png") == (1680, 1260)
+    assert png_size(out / "tracking.png") == (1200, 1200)
+    assert tj.check(read_trajectory(out / "trajectory.json"), load_config(CONFIG).limits).ok
+
+
+def test_hermite_demo_without_matplotlib_still_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sys
+
+    monkeypatch.chdir(ROOT)
+    monkeypatch.setitem(sys.modules, "matplotlib.figure", None)
+    assert main(["demo", "--virtual", "-o", str(tmp_path)]) == 0
+    assert "plots skipped: plotting needs matplotlib" in capsys.readouterr().out
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "trajectory.json"]
