@@ -246,6 +246,7 @@ class DynamixelBus:
         self._port: Any = None
         self._owns_port = False
         self._open = False
+        self._configured = False
         self._lost = False
         self._watchdog_value = 0 if watchdog is None else math.ceil(watchdog / 0.02 - 1e-9)
         self._watchdog_armed: tuple[bool, ...] = (False,) * len(self._ids)
@@ -483,6 +484,7 @@ class DynamixelBus:
 
     def configure(self) -> None:
         """Operating mode, limits, return delay, profile, goal, torque on, watchdog."""
+        self._configured = True
         restore: list[int] = []
         for k in range(len(self._ids)):
             self._write_item(k, "torque_enable", 0)
@@ -542,14 +544,16 @@ class DynamixelBus:
             return
         self._open = False
         errors: list[BaseException] = []
+        touched, self._configured = self._configured, False
         try:
             hold_goal: NDArray[np.int64] | None = None
-            if self.on_close == "hold" and not self._lost:
+            if self.on_close == "hold" and touched and not self._lost:
                 try:
                     hold_goal = self.units.ticks(self.read_state().position)
                 except BusError as exc:
                     errors.append(exc)
-            for k in range(len(self._ids)):
+            # servos that failed the connect check were never written to: leave them alone
+            for k in range(len(self._ids) if touched else 0):
                 if self._lost:
                     break
                 try:

@@ -218,13 +218,15 @@ def test_one_message_lists_missing_ids_and_wrong_models() -> None:
     joints = list(CONFIG.joints)
     joints[1] = dataclasses.replace(joints[1], model="XL430-W250")
     config = dataclasses.replace(CONFIG, joints=tuple(joints))
-    bus, _, _, _ = make(ids=(1, 2, 3, 5, 6), config=config)
+    bus, bank, _, _ = make(ids=(1, 2, 3, 5, 6), config=config)
     with pytest.raises(ChainMismatch) as info:
         bus.open()
     text = str(info.value)
     assert "missing ID 4 (wrist_pitch)" in text
     assert "ID 2 (shoulder) is XM430-W350, config says XL430-W250" in text
     assert info.value.missing == (4,)
+    # a chain that failed the check is left alone: nothing written to any servo
+    assert bank.writes == []
 
 
 def test_read_state_converts_units_and_uses_fast_sync_read() -> None:
