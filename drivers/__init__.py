@@ -9,7 +9,8 @@ Public API:
 - :class:`Streamer`, :class:`StreamResult`, :class:`StopReason`, :class:`CycleInfo`.
 - :class:`UnitConverter`, :class:`JointUnits` (rad ↔ ticks, velocity, current).
 - Errors: :class:`DriverError`, :class:`BusError` and its family, :class:`StreamRefused`.
-- Clocks: :class:`Clock`, :class:`MonotonicClock`.
+- Clocks: :class:`Clock`, :class:`MonotonicClock`, :class:`PacedClock` (a virtual clock
+  paced to wall time).
 - Control-table data: :data:`MODELS`, :class:`ControlItem`, :class:`ServoModel`,
   :func:`model_by_number`.
 """
@@ -17,7 +18,7 @@ Public API:
 from __future__ import annotations
 
 from drivers.bus import JointState, ServoBus, ServoInfo
-from drivers.clock import Clock, MonotonicClock
+from drivers.clock import Clock, MonotonicClock, PacedClock
 from drivers.control_table import MODELS, ControlItem, ServoModel, model_by_number
 from drivers.dynamixel import DynamixelBus, scan_bus
 from drivers.errors import (
@@ -54,6 +55,7 @@ __all__ = [
     "JointState",
     "JointUnits",
     "MonotonicClock",
+    "PacedClock",
     "PortError",
     "SerialPortHandler",
     "ServoBus",
