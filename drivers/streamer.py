@@ -690,8 +690,8 @@ class Streamer:
                     except BusError as exc:  # a write failed (rare): count it like a read
                         state, err_text = None, str(exc)
                     ref, _ = timeline.state(t, "ref")
-                    if stopping:
-                        ref = last_cmd
+                    if stopping:  # the reference is the braking command meant for now
+                        ref = prev_cmd
                     now = self.clock.now()
                     if state is None:
                         flags.append("read_failed")
