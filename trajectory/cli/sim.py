@@ -40,7 +40,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         description="Simulated Dynamixel servo chain.",
         formatter_class=HelpFormatter,
     )
-    actions = parser.add_subparsers(dest="sim_command", title="actions")
+    actions = parser.add_subparsers(dest="sim_command", metavar="{serve}", title="actions")
     actions.required = True
     serve = actions.add_parser(
         "serve",
