@@ -50,6 +50,17 @@ def test_stream_to_the_simulated_chain(
     assert f"log: {log} ({len(rows)} rows)" in out
 
 
+def test_stream_plot_without_a_log(
+    traj_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    pytest.importorskip("matplotlib")
+    png = tmp_path / "run.png"
+    code = main(["stream", str(traj_file), "-c", str(CONFIG_PATH), "--virtual", "--plot", str(png)])
+    assert code == 0
+    assert png.stat().st_size > 10_000
+    assert f"plot: {png}" in capsys.readouterr().out
+
+
 def test_stream_aborted_run_exits_1_with_the_reason(
     traj_file: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -56,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     where.add_argument("--sim", action="store_true", help="stream to the simulated chain of CONFIG")
     parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="cycle rate")
     parser.add_argument("--log", type=Path, metavar="RUN.csv", help="per-cycle CSV log")
+    parser.add_argument(
+        "--plot",
+        type=Path,
+        metavar="PNG",
+        help="plot reference vs measured and the tracking error (needs matplotlib)",
+    )
     parser.add_argument("--baud", type=int, metavar="B", help="override the config's baud rate")
     parser.add_argument(
         "--approach",
@@ -173,6 +180,9 @@ def run(args: argparse.Namespace) -> int:
         if args.baud:
             bus_kwargs["baudrate"] = args.baud
     path_tol = _tolerances(config, args.path_tolerance, "path_tolerance")
+    log_path = args.log
+    if args.plot and log_path is None:  # the plot is drawn from the log
+        log_path = Path(tempfile.mkdtemp(prefix="hermite-stream-")) / "run.csv"
     goal_tol = _tolerances(config, args.goal_tolerance, "goal_tolerance")
     print(
         f"streaming {args.trajectory} ({traj.duration:.2f} s, {traj.n_joints} joints) to "
@@ -189,7 +199,7 @@ def run(args: argparse.Namespace) -> int:
             start_tolerance=args.start_tolerance,
             approach=args.approach,
             failure_window=args.failure_window,
-            log=args.log,
+            log=log_path,
             progress=False if args.no_progress else None,
         )
         result = streamer.run(traj)
@@ -199,6 +209,12 @@ def run(args: argparse.Namespace) -> int:
     print(result.summary())
     if args.log:
         print(f"log: {args.log} ({result.cycles} rows)")
+    if args.plot:
+        from drivers.report import plot_run, read_run_log
+        from trajectory.plot import save_figure
+
+        fig = plot_run(read_run_log(log_path), tolerance=path_tol, title=str(args.trajectory))
+        print(f"plot: {save_figure(fig, args.plot)}")
     if result.ok:
         return 0
     print(f"ABORTED: {result.reason.value}: {result.message}")
