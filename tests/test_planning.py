@@ -71,11 +71,19 @@ def test_plan_always_passes_check_and_dense_sampling(
     problem: tuple[np.ndarray, JointLimits, str, np.ndarray, np.ndarray],
 ) -> None:
     p, limits, method, v0, v1 = problem
+    failure: Infeasible | None = None
     try:
         traj = plan(p, limits, tangents=method, start_velocity=v0, end_velocity=v1)
-    except Infeasible:
+    except Infeasible as exc:
+        failure = exc
+    if failure is not None:
         # Only allowed when a boundary velocity pushes the first/last segment out of range.
         assert np.any(v0) or np.any(v1)
+        assert failure.status == "position_limit"
+        # (zero-length segments of repeated waypoints do not count)
+        moving = [k for k in range(len(p) - 1) if not np.array_equal(p[k], p[k + 1])] or [0]
+        ends = (f"segment {moving[0]} ", f"segment {moving[-1]} ")
+        assert str(failure).startswith(ends), str(failure)
         return
     report = check(traj, limits)
     assert report.ok, report.table()
@@ -175,6 +183,15 @@ def test_nonzero_boundary_velocities_are_planned() -> None:
         assert check(traj, limits).ok
         assert _dense_excess(traj, limits) <= 1e-9
         np.testing.assert_array_equal(traj.velocities[-1], [1.9, 1.9])
+
+
+def test_all_waypoints_equal_but_velocity_changes() -> None:
+    limits = JointLimits([[-3.0, 3.0]] * 2, velocity=2.0, acceleration=5.0)
+    traj = plan([[0.0, 1.0]] * 3, limits, start_velocity=[1.0, 0.0], end_velocity=[-1.0, 0.5])
+    assert traj.duration > 0
+    assert check(traj, limits).ok
+    np.testing.assert_array_equal(traj.velocities[0], [1.0, 0.0])
+    np.testing.assert_array_equal(traj.velocities[-1], [-1.0, 0.5])
 
 
 def test_repeated_waypoints_become_zero_length_segments() -> None:

@@ -11,7 +11,9 @@ Without times
    ``max(r_v, sqrt(r_a), cbrt(r_j))`` (a global time scaling by ``s`` divides velocity by
    ``s``, acceleration by ``s²`` and jerk by ``s³``), at least by ``1 + 1e-9``.
 3. Termination is guaranteed, not hoped for. Step 2 runs at most ``_LOCAL_ITERATIONS``
-   times. If that did not make every ratio ≤ 1, all segments are scaled by the largest needed
+   times (a ratio is accepted up to ``1 + 1e-12``, far inside :func:`check`'s ``1e-9``, so
+   that a boundary speed exactly at its limit passes). If that did not make every ratio
+   acceptable, all segments are scaled by the largest needed
    factor. For every tangent method the knot velocities are homogeneous of degree −1 in a
    global time scaling when the boundary velocities are zero (slopes scale 1/s, and each
    method is linear or degree-1 homogeneous in the slopes), so one global scaling by ``s``
@@ -82,8 +84,9 @@ FloatArray = NDArray[np.float64]
 _LOCAL_ITERATIONS = 200
 _GLOBAL_ITERATIONS = 60
 _MIN_STRETCH = 1.0 + 1e-9
-# Target ratio below 1 so that rounding never lands a planned trajectory above its limits.
-_TARGET = 1.0 - 1e-12
+# A planned ratio is accepted up to this (far inside check()'s tolerance of 1e-9): a ratio of
+# exactly 1 must pass, since a boundary speed may sit exactly at its limit.
+_ACCEPT = 1.0 + 1e-12
 
 
 def plan(
@@ -255,6 +258,10 @@ def _plan_times(
 ) -> CubicHermite:
     n_k = p.shape[0]
     h = _initial_durations(p, limits)
+    if not h.any() and not np.array_equal(v_start, v_end):
+        # Every waypoint is the same, but the velocity must change: that takes time (at least
+        # |v_end - v_start| / a_max); give it to the first segment, the others stay merged.
+        h[0] = float((np.abs(v_end - v_start) / limits.acceleration).max())
     monotone_knots = np.zeros(n_k, dtype=bool)
     for _ in range(n_k + 1):
         traj, h = _fit_durations(p, limits, method, v_start, v_end, names, h, monotone_knots)
@@ -318,18 +325,18 @@ def _fit_durations(
     traj = build(h)
     for _ in range(_LOCAL_ITERATIONS):
         need = segment_extrema(traj, limits).needed_stretch()
-        violating = need > _TARGET
+        violating = need > _ACCEPT
         if not violating.any():
             return traj, h
-        h = np.where(violating, h * np.maximum(need / _TARGET, _MIN_STRETCH), h)
+        h = np.where(violating, h * np.maximum(need, _MIN_STRETCH), h)
         traj = build(h)
     # Fallback: global scaling (exact for zero boundary velocities; see module notes).
     for _ in range(_GLOBAL_ITERATIONS):
         need = segment_extrema(traj, limits).needed_stretch()
         worst = float(need.max())
-        if worst <= _TARGET:
+        if worst <= _ACCEPT:
             return traj, h
-        h = h * max(worst / _TARGET, 1.5 if (v_start.any() or v_end.any()) else _MIN_STRETCH)
+        h = h * max(worst, 1.5 if (v_start.any() or v_end.any()) else _MIN_STRETCH)
         traj = build(h)
     need = segment_extrema(traj, limits).needed_stretch()
     k = int(np.argmax(need))
