@@ -185,6 +185,16 @@ def test_nonzero_boundary_velocities_are_planned() -> None:
         np.testing.assert_array_equal(traj.velocities[-1], [1.9, 1.9])
 
 
+@pytest.mark.parametrize("method", TANGENT_METHODS)
+def test_boundary_speed_exactly_at_the_limit(method: str) -> None:
+    limits = JointLimits([[-3.0, 3.0]] * 2, velocity=2.0, acceleration=5.0)
+    p = [[0.0, 0.0], [1.5, 1.0], [2.5, -1.0]]
+    traj = plan(p, limits, tangents=method, start_velocity=[2.0, 2.0], end_velocity=[2.0, -2.0])
+    report = check(traj, limits)
+    assert report.ok, report.table()
+    assert report.worst("velocity").ratio == pytest.approx(1.0)
+
+
 def test_all_waypoints_equal_but_velocity_changes() -> None:
     limits = JointLimits([[-3.0, 3.0]] * 2, velocity=2.0, acceleration=5.0)
     traj = plan([[0.0, 1.0]] * 3, limits, start_velocity=[1.0, 0.0], end_velocity=[-1.0, 0.5])
