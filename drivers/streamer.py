@@ -567,6 +567,11 @@ class Streamer:
                 return self.bus.read_state()
             except PortError:
                 raise
+            except WatchdogTripped as exc:
+                # the bus sat idle since it was opened: nothing moves yet, so clear the trip
+                # (the servos hold where they are) and take over
+                last = exc
+                self.bus.hold()
             except BusError as exc:
                 last = exc
         assert last is not None

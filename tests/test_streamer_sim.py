@@ -356,3 +356,12 @@ def test_approach_move_from_where_the_arm_is(tmp_path: Path) -> None:
         result = Streamer(bus, chain.clock, approach=True).run(offset)
     assert result.ok, result.summary()
     assert np.all(result.final_error < 0.05)
+
+
+def test_an_idle_bus_whose_watchdog_tripped_is_taken_over_at_start(tmp_path: Path) -> None:
+    traj = sweep()
+    chain = SimulatedChain.from_config(CONFIG)
+    with DynamixelBus(CONFIG, port=InProcessPort(chain), clock=chain.clock) as bus:
+        chain.clock.advance(1.0)  # the program did something else for a second
+        result = Streamer(bus, chain.clock).run(traj)
+    assert result.ok, result.summary()
