@@ -364,7 +364,8 @@ def solve_path_lp(
         )
         stats = lp.stats()
         status = str(stats.get("return_status", ""))
-        iterations += int(stats.get("iter_count", 0) or 0)
+        count = stats.get("simplex_iteration_count", stats.get("iter_count", 0))
+        iterations += max(int(count or 0), 0)
         if not stats.get("success", False):
             raise Infeasible(
                 f"path LP failed: {status} (the limits cannot be met along this path with the "
@@ -503,7 +504,7 @@ _JERK_IPOPT: dict[str, Any] = {
     "sb": "yes",
     "tol": 1e-8,
     "acceptable_tol": 1e-6,
-    "max_iter": 500,
+    "max_iter": 3000,  # near-duplicate waypoints need ~1000
     "mu_strategy": "monotone",  # measured: 31 vs 68 iterations at 300 grid points
 }
 
@@ -766,7 +767,7 @@ def dense_factor(
     vmax: FloatArray,
     amax: FloatArray,
     jmax: FloatArray | None,
-    subsamples: int = 16,
+    subsamples: int = 64,
 ) -> float:
     """Worst ``max(r_v, sqrt(r_a), cbrt(r_j))`` over ``subsamples + 1`` points per interval.
 

@@ -69,7 +69,7 @@ MODES = ("knots", "path")
 """The modes of :func:`retime`."""
 
 _CONTINUITY = ("c1", "c2")
-_LP_SOLVERS = ("highs", "clp", "qpoases", "cbc")
+_LP_SOLVERS = ("highs", "clp", "qpoases")
 
 
 @dataclass(frozen=True)

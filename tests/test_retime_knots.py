@@ -1,0 +1,238 @@
+"""retime(mode="knots"): minimum-time knot times with exact closed-form limits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import trajectory as tj
+from trajectory import _retime_knots
+from trajectory.errors import Infeasible, InvalidInput
+
+
+def _limits(n_j: int, rng: np.random.Generator, jerk: bool = False) -> tj.JointLimits:
+    return tj.JointLimits(
+        np.tile([-2.0, 2.0], (n_j, 1)),
+        rng.uniform(0.5, 3.0, n_j),
+        rng.uniform(1.0, 10.0, n_j),
+        jerk=rng.uniform(5.0, 80.0, n_j) if jerk else None,
+    )
+
+
+def _no_jerk(limits: tj.JointLimits) -> tj.JointLimits:
+    return tj.JointLimits(limits.position, limits.velocity, limits.acceleration)
+
+
+def make_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
+    """Seeded random waypoints: plain, near-duplicate, U-turn, straight stretch, still joint."""
+    rng = np.random.default_rng(seed)
+    kind = seed % 5
+    n_j = int(rng.integers(1, 4))
+    n_k = int(rng.integers(3, 7))
+    wp = rng.uniform(-1.5, 1.5, (n_k, n_j))
+    if kind == 1:  # near-duplicate waypoints
+        k = int(rng.integers(0, n_k - 1))
+        wp[k + 1] = wp[k] + rng.normal(0.0, 1e-7, n_j)
+    elif kind == 2:  # U-turn: back to the start
+        wp[-1] = wp[0]
+        wp[n_k // 2] = np.clip(wp[0] + np.sign(rng.normal(size=n_j)), -1.9, 1.9)
+    elif kind == 3:  # long straight stretch
+        a, b = rng.uniform(-1.5, 1.5, (2, n_j))
+        wp = a + np.linspace(0.0, 1.0, n_k)[:, None] * (b - a)
+        wp[1:-1] += rng.normal(0.0, 1e-3, (n_k - 2, n_j))
+    elif kind == 4:  # one joint still
+        wp[:, 0] = wp[0, 0]
+    limits = tj.JointLimits(
+        np.tile([-2.0, 2.0], (n_j, 1)),
+        rng.uniform(0.5, 3.0, n_j),
+        rng.uniform(1.0, 10.0, n_j),
+        jerk=rng.uniform(5.0, 80.0, n_j),
+    )
+    return wp, limits
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n_k=st.integers(3, 8),
+    n_j=st.integers(1, 4),
+    method=st.sampled_from(["monotone", "catmull-rom", "c2"]),
+    with_jerk=st.booleans(),
+)
+def test_exactly_within_limits_and_never_slower_than_plan(
+    seed: int, n_k: int, n_j: int, method: str, with_jerk: bool
+) -> None:
+    rng = np.random.default_rng(seed)
+    limits = _limits(n_j, rng, jerk=with_jerk)
+    wp = rng.uniform(-1.5, 1.5, (n_k, n_j))
+    planned = tj.plan(wp, limits, tangents=method)
+    continuity = "c2" if method == "c2" else "c1"
+    if continuity == "c2":
+        # The only documented failure: the C2 spline leaves the position limits.
+        try:
+            result = tj.retime(planned, limits, "knots", continuity="c2", jerk=with_jerk)
+        except Infeasible:
+            with pytest.raises(Infeasible, match="position limits"):
+                tj.retime(planned, limits, "knots", continuity="c2", jerk=with_jerk)
+            return
+    else:
+        result = tj.retime(planned, limits, "knots", continuity=continuity, jerk=with_jerk)
+    report = tj.check(result.trajectory, limits if with_jerk else _no_jerk(limits))
+    assert report.ok, report.table()
+    assert result.duration <= planned.duration
+    assert result.duration == pytest.approx(result.trajectory.duration)
+    np.testing.assert_array_equal(result.trajectory.positions, planned.positions)
+
+
+def test_jerk_limit_is_exact_and_c2_acceleration_continuous() -> None:
+    rng = np.random.default_rng(7)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (3, 1)), 2.0, 5.0, jerk=8.0)
+    wp = rng.uniform(-2.0, 2.0, (8, 3))
+    planned = tj.plan(wp, limits, tangents="c2")
+    result = tj.retime(planned, limits, "knots", continuity="c2", jerk=True)
+    traj = result.trajectory
+    assert isinstance(traj, tj.CubicHermite)
+    report = tj.check(traj, limits)
+    assert report.ok, report.table()
+    assert report.worst(tj.Quantity.JERK).ratio <= 1.0 + 1e-9
+    # The jerk limit binds (the result is not just the unconstrained optimum).
+    assert report.worst(tj.Quantity.JERK).ratio > 0.999
+    coef = traj.coefficients()
+    h = np.diff(traj.times)[:, None]
+    left = 2 * coef[:-1, 2] + 6 * coef[:-1, 3] * h[:-1]
+    right = 2 * coef[1:, 2]
+    np.testing.assert_allclose(left, right, atol=1e-6 * np.abs(coef[:, 2]).max())
+    assert result.duration <= planned.duration
+
+
+def test_c1_keeps_velocity_directions_and_boundary_velocities() -> None:
+    rng = np.random.default_rng(3)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (4, 1)), 1.5, 4.0)
+    wp = rng.uniform(-2.0, 2.0, (7, 4))
+    planned = tj.plan(wp, limits, tangents="catmull-rom", start_velocity=0.3, end_velocity=-0.2)
+    result = tj.retime(planned, limits, "knots", continuity="c1")
+    v_in = planned.velocities
+    v_out = result.trajectory.velocities
+    np.testing.assert_allclose(v_out[0], v_in[0], rtol=1e-6)
+    np.testing.assert_allclose(v_out[-1], v_in[-1], rtol=1e-6)
+    for k in range(1, len(wp) - 1):
+        sigma = float(v_out[k] @ v_in[k] / (v_in[k] @ v_in[k]))
+        assert sigma >= 0.0
+        np.testing.assert_allclose(v_out[k], sigma * v_in[k], atol=1e-12)
+    assert tj.check(result.trajectory, limits).ok
+    assert result.duration < planned.duration
+
+
+def test_anchor_sized_problem_is_faster_and_reports_stats() -> None:
+    rng = np.random.default_rng(1)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (7, 1)), 2.0, 5.0)
+    planned = tj.plan(rng.uniform(-2, 2, (30, 7)), limits)
+    result = tj.retime(planned, limits, "knots")
+    assert result.duration < planned.duration
+    assert result.stats.solver == "ipopt"
+    assert result.stats.status == "Solve_Succeeded"
+    assert result.stats.iterations > 0
+    assert result.stats.solve_time > 0
+    assert tj.check(result.trajectory, limits).ok
+
+
+def test_problem_is_built_once_per_shape() -> None:
+    rng = np.random.default_rng(11)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
+    first = tj.plan(rng.uniform(-2, 2, (9, 2)), limits)
+    tj.retime(first, limits, "knots")
+    before = _retime_knots._solver.cache_info()
+    second = tj.plan(rng.uniform(-2, 2, (9, 2)), limits)
+    tj.retime(second, limits, "knots")
+    after = _retime_knots._solver.cache_info()
+    assert after.misses == before.misses
+    assert after.hits > before.hits
+
+
+def test_repeated_waypoint_keeps_its_zero_length_segment() -> None:
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
+    wp = [[0.0, 0.0], [1.0, 0.5], [1.0, 0.5], [2.0, -1.0], [0.0, 0.0]]
+    planned = tj.plan(wp, limits)
+    assert np.any(np.diff(planned.times) == 0)
+    for continuity in ("c1", "c2"):
+        result = tj.retime(planned, limits, "knots", continuity=continuity)
+        traj = result.trajectory
+        assert isinstance(traj, tj.CubicHermite)
+        assert traj.times.size == planned.times.size
+        np.testing.assert_array_equal(np.diff(traj.times) == 0, np.diff(planned.times) == 0)
+        assert tj.check(traj, limits).ok
+
+
+def test_single_segment_shrinks_to_its_limit() -> None:
+    limits = tj.JointLimits([[-3.0, 3.0]], 2.0, 5.0)
+    slow = tj.CubicHermite([0.0, 10.0], [[0.0], [1.0]], [[0.0], [0.0]])
+    result = tj.retime(slow, limits, "knots")
+    # Rest to rest over distance 1: acceleration 6/T² binds -> T = sqrt(6/5).
+    assert result.duration == pytest.approx(np.sqrt(6.0 / 5.0), rel=1e-9)
+    assert tj.check(result.trajectory, limits).ok
+
+
+def test_infeasible_waypoint_outside_position_limits_names_the_joint() -> None:
+    limits = tj.JointLimits([[-1.0, 1.0], [-1.0, 1.0]], 2.0, 5.0, joint_names=("a", "b"))
+    traj = tj.CubicHermite(
+        [0.0, 1.0, 2.0], [[0.0, 0.0], [0.5, 1.5], [0.0, 0.0]], np.zeros((3, 2)), ("a", "b")
+    )
+    with pytest.raises(Infeasible, match="joint 'b'") as info:
+        tj.retime(traj, limits, "knots")
+    assert info.value.status == "position_limit"
+    assert info.value.binding == ("b position at waypoint 1",)
+
+
+def test_bad_arguments_are_invalid_input() -> None:
+    limits = tj.JointLimits([[-3.0, 3.0]], 2.0, 5.0)
+    traj = tj.plan([[0.0], [1.0], [0.0]], limits)
+    with pytest.raises(InvalidInput, match="jerk limit"):
+        tj.retime(traj, limits, "knots", jerk=True)
+    with pytest.raises(InvalidInput, match="mode"):
+        tj.retime(traj, limits, "fast")
+    with pytest.raises(InvalidInput, match="continuity"):
+        tj.retime(traj, limits, "knots", continuity="c3")
+    with pytest.raises(InvalidInput, match="joints"):
+        tj.retime(traj, tj.JointLimits([[-3, 3], [-3, 3]], 2.0, 5.0), "knots")
+
+
+def test_infeasible_input_timing_is_stretched_first() -> None:
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 1.0, 2.0)
+    wp = np.array([[0.0, 0.0], [1.0, -1.0], [2.0, 0.5], [0.0, 0.0]])
+    times = [0.0, 0.2, 0.4, 0.6]  # far too fast
+    traj = tj.plan(wp, limits, times=times)
+    assert not tj.check(traj, limits).ok
+    result = tj.retime(traj, limits, "knots")
+    assert tj.check(result.trajectory, limits).ok
+
+
+def test_robustness_200_seeded_cases() -> None:
+    """Near-duplicates, U-turns, straight stretches, a still joint: success or a clear error."""
+    outcomes = {"ok": 0, "infeasible": 0}
+    for seed in range(200):
+        wp, limits = make_case(seed)
+        method = ("monotone", "catmull-rom", "c2")[seed % 3]
+        continuity = "c2" if method == "c2" else "c1"
+        with_jerk = seed % 4 == 0
+        used = limits if with_jerk else _no_jerk(limits)
+        planned = tj.plan(wp, used, tangents=method)
+        failure: Infeasible | None = None
+        try:
+            result = tj.retime(planned, limits, "knots", continuity=continuity, jerk=with_jerk)
+        except Infeasible as err:
+            failure = err
+        if failure is not None:
+            # The C2 spline through the waypoints leaves the position limits (the planner
+            # switched those knots to monotone tangents; a C2 re-solve cannot).
+            assert continuity == "c2", (seed, str(failure))
+            assert "position limits" in str(failure)
+            assert failure.binding
+            outcomes["infeasible"] += 1
+            continue
+        report = tj.check(result.trajectory, used)
+        assert report.ok, (seed, report.table())
+        assert result.duration <= planned.duration, seed
+        outcomes["ok"] += 1
+    assert outcomes["ok"] >= 190, outcomes

@@ -1,0 +1,252 @@
+"""retime(mode="path"): time-optimal speed along the fixed path (LP, jerk NLP)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import trajectory as tj
+from trajectory import _retime_path
+from trajectory.errors import Infeasible, InvalidInput
+
+DENSE_TOL = 1e-3  # the issue's standard: dense samples within 0.1% of every limit
+
+
+def _no_jerk(limits: tj.JointLimits) -> tj.JointLimits:
+    return tj.JointLimits(limits.position, limits.velocity, limits.acceleration)
+
+
+def dense_ratios(motion: tj.Motion, limits: tj.JointLimits, n: int = 20001) -> dict[str, float]:
+    t = np.linspace(motion.start_time, motion.end_time, n)
+    out = {
+        "velocity": float(np.max(np.abs(motion.velocity(t)) / limits.velocity)),
+        "acceleration": float(np.max(np.abs(motion.acceleration(t)) / limits.acceleration)),
+    }
+    if limits.jerk is not None:
+        out["jerk"] = float(np.max(np.abs(motion.jerk(t)) / limits.jerk))
+    return out
+
+
+def make_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
+    """Seeded random waypoints: plain, near-duplicate, U-turn, straight stretch, still joint."""
+    rng = np.random.default_rng(seed)
+    kind = seed % 5
+    n_j = int(rng.integers(1, 4))
+    n_k = int(rng.integers(3, 7))
+    wp = rng.uniform(-1.5, 1.5, (n_k, n_j))
+    if kind == 1:
+        k = int(rng.integers(0, n_k - 1))
+        wp[k + 1] = wp[k] + rng.normal(0.0, 1e-7, n_j)
+    elif kind == 2:
+        wp[-1] = wp[0]
+        wp[n_k // 2] = np.clip(wp[0] + np.sign(rng.normal(size=n_j)), -1.9, 1.9)
+    elif kind == 3:
+        a, b = rng.uniform(-1.5, 1.5, (2, n_j))
+        wp = a + np.linspace(0.0, 1.0, n_k)[:, None] * (b - a)
+        wp[1:-1] += rng.normal(0.0, 1e-3, (n_k - 2, n_j))
+    elif kind == 4:
+        wp[:, 0] = wp[0, 0]
+    limits = tj.JointLimits(
+        np.tile([-2.0, 2.0], (n_j, 1)),
+        rng.uniform(0.5, 3.0, n_j),
+        rng.uniform(1.0, 10.0, n_j),
+        jerk=rng.uniform(5.0, 80.0, n_j),
+    )
+    return wp, limits
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    n_k=st.integers(2, 8),
+    n_j=st.integers(1, 4),
+    method=st.sampled_from(["monotone", "catmull-rom", "c2"]),
+    gridpoints=st.sampled_from([50, 120, 300]),
+)
+def test_dense_samples_within_limits_and_path_kept(
+    seed: int, n_k: int, n_j: int, method: str, gridpoints: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    limits = tj.JointLimits(
+        np.tile([-2.0, 2.0], (n_j, 1)), rng.uniform(0.5, 3.0, n_j), rng.uniform(1.0, 10.0, n_j)
+    )
+    planned = tj.plan(rng.uniform(-1.5, 1.5, (n_k, n_j)), limits, tangents=method)
+    result = tj.retime(planned, limits, "path", gridpoints=gridpoints)
+    motion = result.trajectory
+    assert isinstance(motion, tj.PathMotion)
+    assert isinstance(motion, tj.Motion)
+    ratios = dense_ratios(motion, limits)
+    assert max(ratios.values()) <= 1.0 + DENSE_TOL, ratios
+    # The path is the input's: positions at the grid equal the input at the grid's s.
+    np.testing.assert_allclose(
+        motion.position(motion.grid_times), planned.position(motion.grid), atol=1e-9
+    )
+    np.testing.assert_allclose(motion.position(motion.end_time), planned.positions[-1])
+    assert result.duration == pytest.approx(motion.duration)
+    assert result.stats.solver == "highs"
+
+
+def test_time_optimal_beats_the_planned_timing() -> None:
+    rng = np.random.default_rng(2024)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0)
+    planned = tj.plan(rng.uniform(-2, 2, (10, 6)), limits)
+    result = tj.retime(planned, limits, "path", gridpoints=500)
+    assert result.duration < 0.9 * planned.duration
+    assert result.stats.stretch < 1.001
+    assert max(dense_ratios(result.trajectory, limits).values()) <= 1.0 + DENSE_TOL
+
+
+def test_sampler_and_evaluate_agree() -> None:
+    rng = np.random.default_rng(5)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (3, 1)), 2.0, 5.0)
+    motion = tj.retime(tj.plan(rng.uniform(-2, 2, (5, 3)), limits), limits, "path").trajectory
+    sampler = motion.sampler()
+    times = np.linspace(motion.start_time - 0.5, motion.end_time + 0.5, 777)
+    for t in times:
+        p, v, a = sampler.state(float(t))
+        np.testing.assert_allclose(p, motion.position(t), atol=1e-12)
+        np.testing.assert_allclose(v, motion.velocity(t), atol=1e-12)
+        np.testing.assert_allclose(a, motion.acceleration(t), atol=1e-12)
+    np.testing.assert_allclose(sampler.position(motion.end_time), motion.position(times[-1]))
+    assert motion.evaluate(times, 1).shape == (777, 3)
+    assert motion.position(0.3).shape == (3,)
+    # Held end state beyond the ends (like CubicHermite).
+    np.testing.assert_allclose(motion.velocity(motion.end_time + 1.0), 0.0, atol=1e-12)
+
+
+def test_velocity_continuous_and_derivatives_consistent() -> None:
+    rng = np.random.default_rng(8)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
+    motion = tj.retime(tj.plan(rng.uniform(-2, 2, (6, 2)), limits), limits, "path").trajectory
+    t = np.linspace(motion.start_time, motion.end_time, 4001)
+    dt = t[1] - t[0]
+    p = motion.position(t)
+    v = motion.velocity(t)
+    np.testing.assert_allclose(np.diff(p, axis=0) / dt, 0.5 * (v[1:] + v[:-1]), atol=3e-3)
+    tg = motion.grid_times[1:-1]
+    np.testing.assert_allclose(motion.velocity(tg - 1e-9), motion.velocity(tg), atol=1e-6)
+
+
+def test_to_hermite_passes_check_exactly() -> None:
+    rng = np.random.default_rng(9)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (3, 1)), 2.0, 5.0)
+    result = tj.retime(tj.plan(rng.uniform(-2, 2, (6, 3)), limits), limits, "path")
+    refit = result.trajectory.to_hermite(limits)
+    assert tj.check(refit, limits).ok
+    assert refit.duration == pytest.approx(result.duration, rel=0.02)
+
+
+def test_jerk_limit_on_c2_path() -> None:
+    rng = np.random.default_rng(2024)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0, jerk=20.0)
+    planned = tj.plan(rng.uniform(-2, 2, (10, 6)), _no_jerk(limits), tangents="c2")
+    free = tj.retime(planned, limits, "path", gridpoints=200)
+    limited = tj.retime(planned, limits, "path", gridpoints=200, jerk=True)
+    ratios = dense_ratios(limited.trajectory, limits)
+    assert max(ratios.values()) <= 1.0 + DENSE_TOL, ratios
+    assert ratios["jerk"] > 0.9  # the jerk limit binds (up to the uniform stretch)
+    assert limited.duration > free.duration
+    assert limited.stats.solver == "highs+ipopt"
+    # Acceleration is continuous in time (s̈ continuous, C2 path).
+    motion = limited.trajectory
+    tg = motion.grid_times[1:-1]
+    np.testing.assert_allclose(
+        motion.acceleration(tg - 1e-9), motion.acceleration(tg), atol=1e-4 * 5.0
+    )
+
+
+def test_jerk_on_c1_path_is_refused_with_advice() -> None:
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0, jerk=20.0)
+    planned = tj.plan([[0, 0], [1, -1], [2, 0.5], [0, 0]], _no_jerk(limits))
+    with pytest.raises(InvalidInput, match="tangents='c2'"):
+        tj.retime(planned, limits, "path", jerk=True)
+
+
+def test_nonzero_path_speed_at_the_ends() -> None:
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
+    wp = [[0.0, 0.0], [1.0, -1.0], [2.0, 0.5], [1.0, 1.0]]
+    planned = tj.plan(wp, limits, start_velocity=[0.5, -0.5], end_velocity=[-0.3, 0.2])
+    result = tj.retime(planned, limits, "path", start_speed=1.0, end_speed=1.0)
+    motion = result.trajectory
+    # The path speed at the ends is kept, divided by the uniform stretch (if one was needed).
+    c = result.stats.stretch
+    assert c < 1.001
+    np.testing.assert_allclose(motion.velocity(motion.start_time), np.array([0.5, -0.5]) / c)
+    np.testing.assert_allclose(motion.velocity(motion.end_time), np.array([-0.3, 0.2]) / c)
+    assert max(dense_ratios(motion, limits).values()) <= 1.0 + DENSE_TOL
+
+
+def test_too_fast_end_speed_is_infeasible_and_names_the_joint() -> None:
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0, joint_names=("hip", "knee"))
+    planned = tj.plan([[0.0, 0.0], [1.0, 1.0]], limits, end_velocity=[0.1, 1.5])
+    with pytest.raises(Infeasible, match="knee") as info:
+        tj.retime(planned, limits, "path", end_speed=2.0)
+    assert info.value.status == "infeasible_boundary"
+    assert info.value.binding == ("knee velocity at end",)
+
+
+def test_bad_arguments() -> None:
+    limits = tj.JointLimits([[-3.0, 3.0]], 2.0, 5.0)
+    planned = tj.plan([[0.0], [1.0], [0.0], [1.0]], limits)
+    with pytest.raises(InvalidInput, match="gridpoints"):
+        tj.retime(planned, limits, "path", gridpoints=3)
+    with pytest.raises(InvalidInput, match="solver"):
+        tj.retime(planned, limits, "path", solver="gurobi")
+    with pytest.raises(InvalidInput, match="start_speed"):
+        tj.retime(planned, limits, "path", start_speed=-1.0)
+    with pytest.raises(InvalidInput, match="order"):
+        tj.retime(planned, limits, "path").trajectory.evaluate(0.0, 4)
+
+
+def test_clp_agrees_with_highs() -> None:
+    rng = np.random.default_rng(4)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (3, 1)), 2.0, 5.0)
+    planned = tj.plan(rng.uniform(-2, 2, (5, 3)), limits)
+    ref = tj.retime(planned, limits, "path", gridpoints=100)
+    other = tj.retime(planned, limits, "path", gridpoints=100, solver="clp")
+    assert other.duration == pytest.approx(ref.duration, rel=1e-4)
+    assert other.stats.solver == "clp"
+
+
+def test_lp_is_built_once_per_shape() -> None:
+    rng = np.random.default_rng(12)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
+    tj.retime(tj.plan(rng.uniform(-2, 2, (5, 2)), limits), limits, "path", gridpoints=77)
+    before = _retime_path._lp_solver.cache_info()
+    tj.retime(tj.plan(rng.uniform(-2, 2, (6, 2)), limits), limits, "path", gridpoints=77)
+    after = _retime_path._lp_solver.cache_info()
+    assert after.hits > before.hits
+
+
+def test_path_leaving_position_limits_is_infeasible() -> None:
+    limits = tj.JointLimits([[-1.0, 1.0]], 2.0, 5.0)
+    traj = tj.CubicHermite([0.0, 1.0], [[0.0], [0.9]], [[6.0], [0.0]])  # overshoots 1.0
+    with pytest.raises(Infeasible, match="position limits") as info:
+        tj.retime(traj, limits, "path")
+    assert info.value.status == "position_limit"
+
+
+def test_robustness_200_seeded_cases() -> None:
+    """Near-duplicates, U-turns, straight stretches, a still joint: success or a clear error."""
+    for seed in range(200):
+        wp, limits = make_case(seed)
+        method = ("monotone", "catmull-rom", "c2")[seed % 3]
+        planned = tj.plan(wp, _no_jerk(limits), tangents=method)
+        with_jerk = method == "c2" and seed % 4 == 0
+        failure: InvalidInput | None = None
+        try:
+            result = tj.retime(planned, limits, "path", jerk=with_jerk, gridpoints=60)
+        except InvalidInput as err:
+            failure = err
+        if failure is not None:
+            # plan() switched knots of this "c2" path to monotone (position limits): not C2.
+            assert with_jerk, (seed, str(failure))
+            assert "tangents='c2'" in str(failure)
+            continue
+        used = limits if with_jerk else _no_jerk(limits)
+        ratios = dense_ratios(result.trajectory, used, n=4001)
+        assert max(ratios.values()) <= 1.0 + DENSE_TOL, (seed, ratios)
+        if not with_jerk:
+            assert result.duration <= planned.duration * 1.001, seed
