@@ -37,6 +37,7 @@ from dynamixel_sdk import (
 )
 
 from drivers import DynamixelBus, MonotonicClock, Streamer
+from drivers.dynamixel import wire_cycle_time
 from drivers.port import SerialPortHandler
 from trajectory import plan
 from trajectory.config import load_config
@@ -46,13 +47,9 @@ CONFIG_PATH = ROOT / "configs" / "arm6.toml"
 BAUD = 1_000_000
 
 
-def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD, rdt: float = 0.0) -> float:
-    """Reference §5: bytes·10/baud (+ RDT per replying servo, once for fast) → Hz."""
-    write = 14 + 5 * n  # sync write of the 4-byte goal
-    read_inst = 14 + n
-    reply = 8 + n * (length + 4) if fast else n * (11 + length)
-    t = (write + read_inst + reply) * 10.0 / baud + (rdt if fast else n * rdt)
-    return 1.0 / t
+def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD) -> float:
+    """Reference §5 wire-only bound for the same packets, Hz (RDT 0)."""
+    return 1.0 / wire_cycle_time(n, baud, fast=fast, read_length=length)
 
 
 def start_server() -> tuple[subprocess.Popen[str], str]:

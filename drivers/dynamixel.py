@@ -86,7 +86,7 @@ if TYPE_CHECKING:
     from trajectory import JointLimits
     from trajectory.config import RobotConfig
 
-__all__ = ["DynamixelBus", "ReadMethod", "scan_bus"]
+__all__ = ["DynamixelBus", "ReadMethod", "scan_bus", "wire_cycle_time"]
 
 ReadMethod = Literal["fast sync read", "sync read", "bulk read"]
 
@@ -861,6 +861,46 @@ class DynamixelBus:
                 )
             out.append((data, int(rx[_PKT_ERROR])))
         return out
+
+
+def wire_cycle_time(
+    n_servos: int,
+    baudrate: int,
+    *,
+    fast: bool = True,
+    read_length: int = 10,
+    return_delay: float = 0.0,
+) -> float:
+    """Wire time (s) of one streaming cycle: sync write of goals + (fast) sync read.
+
+    Reference §5: 10 bit-times per byte; every servo's return delay with Sync Read, one
+    with Fast Sync Read. An upper bound on the cycle rate (host and USB latency come on top).
+
+    Parameters
+    ----------
+    n_servos : int
+    baudrate : int
+        bit/s.
+    fast : bool
+        Fast Sync Read (one reply frame) instead of Sync Read.
+    read_length : int
+        Bytes read per servo (10 = current + velocity + position, what ``read_state`` reads).
+    return_delay : float
+        Return Delay Time per servo, s.
+
+    Examples
+    --------
+    >>> round(1 / wire_cycle_time(6, 1_000_000, fast=False, read_length=4))  # ref §5: 649 Hz
+    649
+    >>> round(1 / wire_cycle_time(6, 1_000_000, fast=True, read_length=4))   # 833 Hz
+    833
+    """
+    n = int(n_servos)
+    write = 14 + 5 * n
+    instruction = 14 + n
+    reply = 8 + n * (read_length + 4) if fast else n * (11 + read_length)
+    delays = return_delay if fast else n * return_delay
+    return (write + instruction + reply) * 10.0 / float(baudrate) + delays
 
 
 def scan_bus(

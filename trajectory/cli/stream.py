@@ -139,6 +139,7 @@ def run(args: argparse.Namespace) -> int:
     """Stream; 0 completed, 1 aborted."""
     from drivers import DynamixelBus, Streamer
     from drivers.clock import MonotonicClock, PacedClock
+    from drivers.dynamixel import wire_cycle_time
     from trajectory.config import load_config
     from trajectory.trajectory_json import read_trajectory, reorder_joints
 
@@ -179,6 +180,16 @@ def run(args: argparse.Namespace) -> int:
         where = str(port_name)
         if args.baud:
             bus_kwargs["baudrate"] = args.baud
+    baud = args.baud or config.bus.baudrate
+    wire = wire_cycle_time(
+        config.n_joints, baud, return_delay=0.0 if not args.keep_return_delay else 500e-6
+    )
+    if args.rate * wire > 1.0:
+        raise ValueError(
+            f"--rate {args.rate:g} Hz is more than the bus allows: one cycle needs "
+            f"{wire * 1e3:.2f} ms on the wire for {config.n_joints} servos at {baud} baud "
+            f"(at most {1.0 / wire:.0f} Hz before any host latency)"
+        )
     path_tol = _tolerances(config, args.path_tolerance, "path_tolerance")
     log_path = args.log
     if args.plot and log_path is None:  # the plot is drawn from the log
