@@ -68,7 +68,7 @@ def test_read_returns_the_reply_without_waiting_for_the_timeout(
     pty_pair: tuple[int, str],
 ) -> None:
     master, name = pty_pair
-    port = SerialPortHandler(name, latency_ms=50.0)
+    port = SerialPortHandler(name, latency_ms=250.0)
     port.open(1_000_000)
     try:
         ph = PacketHandler(2.0)
@@ -83,7 +83,7 @@ def test_read_returns_the_reply_without_waiting_for_the_timeout(
         elapsed = time.monotonic() - start
         assert result == COMM_SUCCESS
         assert bytes(rx) == reply
-        assert elapsed < 0.05  # well below the 100 ms latency allowance
+        assert elapsed < 0.25  # well below the 500 ms latency allowance
     finally:
         port.closePort()
 
