@@ -21,7 +21,8 @@ trajectory is checked against CONFIG's limits first and refused if it violates t
 first point must match the measured position (or pass --approach to move there first).
 
 Where it goes: --port P (a USB adapter, or the pty of 'hermite sim serve'), else the
-config's [bus] port, else the simulated chain of CONFIG in real time (also with --sim).
+config's [bus] port, else the simulated chain of CONFIG in real time (also with --sim;
+the simulated arm starts at the trajectory's first point).
 
 A run aborts with a controlled stop (decelerate within the acceleration limits, then hold)
 on: tracking error above the path tolerance, reads failing for longer than the failure
@@ -55,7 +56,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     where = parser.add_mutually_exclusive_group()
     where.add_argument("--port", "-p", metavar="PORT", help="serial device or pty")
     where.add_argument("--sim", action="store_true", help="stream to the simulated chain of CONFIG")
-    parser.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="cycle rate")
+    parser.add_argument(
+        "--rate", type=float, default=100.0, metavar="HZ", help="cycle rate (default %(default)g)"
+    )
     parser.add_argument("--log", type=Path, metavar="RUN.csv", help="per-cycle CSV log")
     parser.add_argument(
         "--plot",
@@ -70,7 +73,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help="if the arm is not at the first point, plan a move there first",
     )
     parser.add_argument(
-        "--start-tolerance", type=float, default=0.05, metavar="RAD", help="start match"
+        "--start-tolerance",
+        type=float,
+        default=0.05,
+        metavar="RAD",
+        help="largest start mismatch (default %(default)g)",
     )
     parser.add_argument(
         "--path-tolerance",
@@ -83,24 +90,28 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         type=float,
         default=0.05,
         metavar="RAD",
-        help="goal tolerance for joints without one in the config",
+        help="goal tolerance for joints without one in the config (default %(default)g)",
     )
     parser.add_argument(
-        "--goal-time", type=float, default=1.0, metavar="S", help="goal-time tolerance"
+        "--goal-time",
+        type=float,
+        default=1.0,
+        metavar="S",
+        help="goal-time tolerance (default %(default)g)",
     )
     parser.add_argument(
         "--failure-window",
         type=float,
         default=0.05,
         metavar="S",
-        help="reads failing this long trigger a controlled stop",
+        help="reads failing this long trigger a controlled stop (default %(default)g)",
     )
     parser.add_argument(
         "--watchdog",
         type=float,
         default=0.1,
         metavar="S",
-        help="servo Bus Watchdog period; 0 leaves it off",
+        help="servo Bus Watchdog period (default %(default)g); 0 leaves it off",
     )
     parser.add_argument(
         "--keep-return-delay",
