@@ -203,19 +203,9 @@ class SimulatedArm:
         This bypasses the bus (no packets, no time passes): use it to check where the arm
         ended up after a run.
         """
-        from drivers.control_table import MODELS
-        from drivers.units import JointUnits, UnitConverter
-
-        joints = self.config.joints
-        units = UnitConverter(
-            [
-                JointUnits.from_model(MODELS[j.model], offset=j.offset, direction=j.direction)
-                for j in joints
-            ]
-        )
         self.chain.advance()
-        ticks = [self.chain.servo(j.id).get("present_position") for j in joints]
-        return units.radians(ticks)
+        ticks = [self.chain.servo(j.id).get("present_position") for j in self.config.joints]
+        return self.bus().units.radians(ticks)  # the driver's own conversion (no I/O)
 
     def replay(
         self,
@@ -254,22 +244,41 @@ class SimulatedArm:
         return _with_trace(result, trace, options.get("path_tolerance"))
 
 
-def config_tolerances(config: RobotConfig) -> dict[str, FloatArray]:
+def config_tolerances(
+    config: RobotConfig,
+    *,
+    path_tolerance: float | None = None,
+    goal_tolerance: float | None = None,
+) -> dict[str, FloatArray]:
     """The config's per-joint ``path_tolerance`` / ``goal_tolerance`` as streamer options.
 
-    Joints without a value get NaN (not checked); a tolerance no joint sets is left out, so
-    the streamer's default applies.
+    Parameters
+    ----------
+    config : RobotConfig
+        Joints with their optional tolerances (rad).
+    path_tolerance, goal_tolerance : float, optional
+        Value for the joints that have none in the config (rad, > 0).
 
     Returns
     -------
     dict
-        Subset of ``{"path_tolerance": (J,), "goal_tolerance": (J,)}``, rad.
+        Subset of ``{"path_tolerance": (J,), "goal_tolerance": (J,)}``, rad; NaN for a joint
+        that is not checked. A tolerance neither the config nor the fallback sets is left
+        out, so the streamer's default applies.
+
+    Raises
+    ------
+    ValueError
+        A fallback that is not a positive number.
     """
     out: dict[str, FloatArray] = {}
-    for key in ("path_tolerance", "goal_tolerance"):
+    for key, fallback in (("path_tolerance", path_tolerance), ("goal_tolerance", goal_tolerance)):
+        if fallback is not None and not fallback > 0:
+            raise ValueError(f"{key} must be a positive angle in rad, got {fallback!r}")
+        default = math.nan if fallback is None else float(fallback)
         values = [getattr(j, key) for j in config.joints]
-        if any(v is not None for v in values):
-            out[key] = np.array([math.nan if v is None else v for v in values], dtype=np.float64)
+        if fallback is not None or any(v is not None for v in values):
+            out[key] = np.array([default if v is None else v for v in values], dtype=np.float64)
     return out
 
 

@@ -84,16 +84,6 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.set_defaults(func=run)
 
 
-def _path_tolerance(config: RobotConfig, fallback: float | None) -> list[float] | None:
-    values = [j.path_tolerance for j in config.joints]
-    if fallback is None and all(v is None for v in values):
-        return None
-    if fallback is not None and not fallback > 0:
-        raise ValueError(f"--path-tolerance must be a positive angle in rad, got {fallback}")
-    default = math.nan if fallback is None else float(fallback)
-    return [default if v is None else float(v) for v in values]
-
-
 def reference_trajectory(trace: RunTrace, joint_names: tuple[str, ...]) -> CubicHermite:
     """The reference a recorded run played, as a trajectory (Catmull–Rom through its samples).
 
@@ -178,7 +168,7 @@ def write_report(
 
 def run(args: argparse.Namespace) -> int:
     """Replay, print the summary, write the report; 0 completed, 1 stopped early."""
-    from sim.replay import replay
+    from sim.replay import config_tolerances, replay
     from trajectory.config import load_config
 
     config = load_config(args.config)
@@ -188,10 +178,9 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
     log = None if out is None else out / "replay.csv"
-    tolerance = _path_tolerance(config, args.path_tolerance)
-    options: dict[str, Any] = {"faults": args.faults, "seed": args.seed, "log": log}
-    if tolerance is not None:
-        options["path_tolerance"] = tolerance
+    tolerances = config_tolerances(config, path_tolerance=args.path_tolerance)
+    tolerance = tolerances.get("path_tolerance")
+    options: dict[str, Any] = {"faults": args.faults, "seed": args.seed, "log": log, **tolerances}
 
     if args.source.suffix.lower() == ".csv":
         result, summary, trace, compare, title = _replay_run_log(args, config, options)
