@@ -1,0 +1,195 @@
+"""Benchmark: time scaling (``trajectory.retime``) against toppra, in one run.
+
+Problems (../shared/reference/anchors.md): 6 joints, 10 waypoints drawn in [-2, 2] rad with
+``numpy.random.default_rng(2024)``, |q̇| ≤ 2 rad/s, |q̈| ≤ 5 rad/s², rest to rest; and a 7-joint,
+30-waypoint case (rng 2025, same limits). The path is toppra's ``SplineInterpolator`` (scipy's
+not-a-knot cubic spline on s ∈ [0, 1]); ours is the identical piecewise cubic as a CubicHermite.
+
+Mode 2 (path) against toppra 0.6 at 100, 500 and 1000 grid points: duration, solve time (best
+of 5, after one warm-up call that also builds our cached problem), and the dense maxima of
+|q̇|/v and |q̈|/a (20 001 samples) of toppra's default output (``ParametrizeSpline``), of its
+``ParametrizeConstAccel`` output and of ours; and our duration against toppra's made feasible
+(its ConstAccel output stretched uniformly until it respects the limits). Mode 2 with a jerk
+limit of 50 and 20 rad/s³ at 500 grid points. Mode 1 (knots; c1 from a monotone plan, c2 from
+a c2 plan; with and without a jerk limit of 50 rad/s³): duration and solve time against
+``plan()``'s. Ratios < 1: ours is shorter / faster. Targets (issue 5): mode 2 duration ≤
+toppra + 0.01% and time ≤ 1.0× toppra at 500 grid points; mode 2 with jerk ≤ 0.5 s at 500;
+mode 1 ≤ 0.2 s for 30 waypoints × 7 joints.
+
+Run: ``python benchmarks/bench_timescale.py`` (about 30 s).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import toppra as ta
+import toppra.algorithm as talgo
+import toppra.constraint as tcon
+from scipy.interpolate import CubicSpline
+
+import trajectory as tj
+
+V_MAX = 2.0
+A_MAX = 5.0
+JERK = 50.0
+GRIDS = (100, 500, 1000)
+REPEAT = 5
+
+
+def best_of(fn: Callable[[], Any], repeat: int = REPEAT) -> tuple[float, Any]:
+    fn()  # warm-up (builds and caches our casadi problem for this shape)
+    best = float("inf")
+    out = None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        out = fn()
+        best = min(best, time.perf_counter() - start)
+    return best, out
+
+
+def dense(vel: Callable[[np.ndarray], np.ndarray], acc: Callable[[np.ndarray], np.ndarray],
+          t0: float, t1: float) -> tuple[float, float]:  # fmt: skip
+    t = np.linspace(t0, t1, 20001)
+    return float(np.max(np.abs(vel(t))) / V_MAX), float(np.max(np.abs(acc(t))) / A_MAX)
+
+
+def toppra_dense(traj: Any) -> tuple[float, float]:
+    return dense(lambda t: traj(t, 1), lambda t: traj(t, 2), 0.0, traj.duration)
+
+
+def problem(n_j: int, n_k: int, seed: int) -> tuple[np.ndarray, np.ndarray, tj.CubicHermite]:
+    rng = np.random.default_rng(seed)
+    wp = rng.uniform(-2.0, 2.0, (n_k, n_j))
+    ss = np.linspace(0.0, 1.0, n_k)
+    spline = CubicSpline(ss, wp)
+    return ss, wp, tj.CubicHermite(ss, wp, spline(ss, 1))
+
+
+def toppra_solve(ss: np.ndarray, wp: np.ndarray, n: int, parametrizer: str) -> Any:
+    n_j = wp.shape[1]
+    path = ta.SplineInterpolator(ss, wp)
+    vlim = np.c_[-np.full(n_j, V_MAX), np.full(n_j, V_MAX)]
+    alim = np.c_[-np.full(n_j, A_MAX), np.full(n_j, A_MAX)]
+    instance = talgo.TOPPRA(
+        [tcon.JointVelocityConstraint(vlim), tcon.JointAccelerationConstraint(alim)],
+        path,
+        gridpoints=np.linspace(0.0, 1.0, n),
+        parametrizer=parametrizer,
+    )
+    return instance.compute_trajectory(0.0, 0.0)
+
+
+def row(*cells: object) -> str:
+    return " | ".join(str(c) for c in cells)
+
+
+def bench_path(label: str, n_j: int, n_k: int, seed: int) -> None:
+    ss, wp, path = problem(n_j, n_k, seed)
+    limits = tj.JointLimits(np.tile([-4.0, 4.0], (n_j, 1)), V_MAX, A_MAX)
+    print(f"\n## {label}: mode 2 (path) vs toppra {getattr(ta, '__version__', '')}")
+    print(
+        row(
+            "grid",
+            "toppra dur s",
+            "toppra ms",
+            "toppra(Spline) v/a",
+            "toppra(ConstAccel) v/a",
+            "ours dur s",
+            "ours ms",
+            "ours v/a",
+            "dur ratio",
+            "vs toppra made feasible",
+            "time ratio",
+        )
+    )
+    for n in GRIDS:
+        t_top, top = best_of(lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"))
+        top_ca = toppra_solve(ss, wp, n, "ParametrizeConstAccel")
+        rv_s, ra_s = toppra_dense(top)
+        rv_c, ra_c = toppra_dense(top_ca)
+        # toppra made feasible: its ConstAccel output stretched uniformly until it respects
+        # the limits (velocity scales 1/c, acceleration 1/c²) - the like-for-like duration.
+        fair = top_ca.duration * max(1.0, rv_c, float(np.sqrt(ra_c)))
+        t_our, ours = best_of(lambda n=n: tj.retime(path, limits, "path", gridpoints=n))
+        m = ours.trajectory
+        rv_o, ra_o = dense(m.velocity, m.acceleration, m.start_time, m.end_time)
+        print(
+            row(
+                n,
+                f"{top.duration:.4f}",
+                f"{t_top * 1e3:.1f}",
+                f"{rv_s:.4f}/{ra_s:.4f}",
+                f"{rv_c:.4f}/{ra_c:.4f}",
+                f"{ours.duration:.4f}",
+                f"{t_our * 1e3:.1f}",
+                f"{rv_o:.4f}/{ra_o:.4f}",
+                f"{ours.duration / top.duration:.5f}",
+                f"{ours.duration / fair:.5f}",
+                f"{t_our / t_top:.2f}",
+            )
+        )
+    print(f"\n{label}: mode 2 with a jerk limit (500 grid points)")
+    print(row("jerk rad/s³", "duration s", "vs no jerk", "solve s", "iterations", "stretch"))
+    free = tj.retime(path, limits, "path", gridpoints=500)
+    for jerk in (JERK, 20.0):
+        jl = tj.JointLimits(limits.position, V_MAX, A_MAX, jerk=jerk)
+        t_j, res = best_of(lambda jl=jl: tj.retime(path, jl, "path", gridpoints=500, jerk=True), 2)
+        print(
+            row(
+                f"{jerk:g}",
+                f"{res.duration:.4f}",
+                f"{res.duration / free.duration:.4f}",
+                f"{t_j:.3f}",
+                res.stats.iterations,
+                f"{res.stats.stretch:.5f}",
+            )
+        )
+
+
+def bench_knots(label: str, n_j: int, n_k: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    wp = rng.uniform(-2.0, 2.0, (n_k, n_j))
+    print(f"\n{label}: mode 1 (knots) vs plan()")
+    print(row("continuity", "jerk", "plan dur s", "ours dur s", "ratio", "solve s", "status"))
+    for continuity, method in (("c1", "monotone"), ("c2", "c2")):
+        for jerk in (None, JERK):
+            limits = tj.JointLimits(np.tile([-4.0, 4.0], (n_j, 1)), V_MAX, A_MAX, jerk=jerk)
+            planned = tj.plan(wp, limits, tangents=method)
+
+            def run(planned: tj.CubicHermite = planned, limits: tj.JointLimits = limits,
+                    continuity: str = continuity, jerk: float | None = jerk) -> Any:  # fmt: skip
+                return tj.retime(
+                    planned, limits, "knots", continuity=continuity, jerk=jerk is not None
+                )
+
+            t_k, res = best_of(run, 3)
+            assert tj.check(res.trajectory, limits).ok
+            print(
+                row(
+                    continuity,
+                    "-" if jerk is None else f"{jerk:g}",
+                    f"{planned.duration:.4f}",
+                    f"{res.duration:.4f}",
+                    f"{res.duration / planned.duration:.4f}",
+                    f"{t_k:.3f}",
+                    res.stats.status,
+                )
+            )
+
+
+def main() -> None:
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    print("Time scaling benchmark (best of 5 after a warm-up; ratios ours/toppra, < 1 is better)")
+    bench_path("anchors: 6 joints, 10 waypoints", 6, 10, 2024)
+    bench_path("7 joints, 30 waypoints", 7, 30, 2025)
+    bench_knots("anchors: 6 joints, 10 waypoints", 6, 10, 2024)
+    bench_knots("7 joints, 30 waypoints", 7, 30, 2025)
+
+
+if __name__ == "__main__":
+    main()
