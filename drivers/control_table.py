@@ -4,11 +4,14 @@ One table serves both sides of the wire: the driver (``drivers.dynamixel``) uses
 address registers and convert units, and the simulator (``sim``) uses it to lay out each
 simulated servo's memory and enforce its access rules. Nothing here does I/O.
 
-Sources: ROBOTIS e-Manual control tables for the XM430-W350 (model 1020), XL430-W250
-(model 1060) and XL330-M288 (model 1200), and ``../shared/reference/dynamixel.md``.
-Items added by late firmware revisions whose addresses could not be checked (Startup
-Configuration, PWM Slope, Backup Ready, the XM430 second indirect block) are left out on
+Sources: the ROBOTIS e-Manual control tables (github.com/ROBOTIS-GIT/emanual,
+``docs/en/dxl/x/*.md``) for the XM430-W350 (model 1020), XL430-W250 (model 1060) and
+XL330-M288 (model 1200), and ``../shared/reference/dynamixel.md``. Items that only some
+firmware revisions have and whose presence could not be pinned down (Acceleration Limit 40
+on XM430/XL430, Startup Configuration and Backup Ready on XM430/XL430) are left out on
 purpose: a register that is not here reads as 0 and rejects writes in the simulator.
+Goal PWM and Goal Current default to their limits: the e-Manual resets Goal PWM to PWM
+Limit on a mode change, and both cap the output in every mode.
 
 Conventions
 -----------
@@ -334,6 +337,8 @@ def _common_eeprom(
     min_voltage: tuple[int, int, int],
     velocity_limit: tuple[int, int, int],
     drive_mode_max: int,
+    shutdown: int = 52,
+    extra: tuple[_Row, ...] = (),
 ) -> list[_Row]:
     rows: list[_Row] = [
         ("model_number", 0, 2, _R, 0, 0, 65535, 1.0, "", False, None),
@@ -355,7 +360,8 @@ def _common_eeprom(
         ("velocity_limit", 44, 4, _RW, *velocity_limit, _VEL_UNIT, "rad/s", False, None),
         ("max_position_limit", 48, 4, _RW, 4095, 0, 4095, _TICK, "rad", False, None),
         ("min_position_limit", 52, 4, _RW, 0, 0, 4095, _TICK, "rad", False, None),
-        ("shutdown", 63, 1, _RW, 52, 0, 255, 1.0, "", False, None),
+        *extra,
+        ("shutdown", 63, 1, _RW, shutdown, 0, 255, 1.0, "", False, None),
     ]
     return rows
 
@@ -364,8 +370,10 @@ def _common_ram(
     *,
     gains: tuple[int, int, int, int, int],
     current_item: tuple[str, float, str],
-    goal_current: bool,
-    indirect: tuple[int, int, int, int],
+    goal_current: tuple[int, int] | None,
+    indirect: tuple[tuple[int, int, int], ...],
+    indirect_max: int,
+    extra: tuple[_Row, ...] = (),
 ) -> list[_Row]:
     vel_i, vel_p, pos_d, pos_i, pos_p = gains
     cur_name, cur_unit, cur_unit_name = current_item
@@ -383,18 +391,30 @@ def _common_ram(
         ("feedforward_2nd_gain", 88, 2, _RW, 0, 0, 16383, 1.0, "", False, None),
         ("feedforward_1st_gain", 90, 2, _RW, 0, 0, 16383, 1.0, "", False, None),
         ("bus_watchdog", 98, 1, _RW, 0, 0, 127, 0.02, "s", True, None),
-        ("goal_pwm", 100, 2, _RW, 0, -885, 885, 1.0 / 885.0, "", True, ("-pwm_limit", "pwm_limit")),
+        (
+            "goal_pwm",
+            100,
+            2,
+            _RW,
+            885,
+            -885,
+            885,
+            1.0 / 885.0,
+            "",
+            True,
+            ("-pwm_limit", "pwm_limit"),
+        ),
     ]
-    if goal_current:
+    if goal_current is not None:
         rows.append(
             (
                 "goal_current",
                 102,
                 2,
                 _RW,
-                0,
-                -32768,
-                32767,
+                goal_current[0],
+                -goal_current[1],
+                goal_current[1],
                 cur_unit,
                 "A",
                 True,
@@ -441,28 +461,30 @@ def _common_ram(
         ("position_trajectory", 140, 4, _R, 0, -(2**31), 2**31 - 1, _TICK, "rad", True, None),
         ("present_input_voltage", 144, 2, _R, 0, 0, 65535, 0.1, "V", False, None),
         ("present_temperature", 146, 1, _R, 0, 0, 255, 1.0, "degC", False, None),
+        *extra,
     ]
-    addr_start, data_start, count, addr_max = indirect
-    for k in range(count):
-        rows.append(
-            (
-                f"indirect_address_{k + 1}",
-                addr_start + 2 * k,
-                2,
-                _RW,
-                data_start + k,
-                64,
-                addr_max,
-                1.0,
-                "",
-                False,
-                None,
+    n = 0
+    for addr_start, data_start, count in indirect:
+        for k in range(count):
+            rows.append(
+                (
+                    f"indirect_address_{n + k + 1}",
+                    addr_start + 2 * k,
+                    2,
+                    _RW,
+                    data_start + k,
+                    64,
+                    indirect_max,
+                    1.0,
+                    "",
+                    False,
+                    None,
+                )
             )
-        )
-    for k in range(count):
-        rows.append(
-            (f"indirect_data_{k + 1}", data_start + k, 1, _RW, 0, 0, 255, 1.0, "", False, None)
-        )
+        for k in range(count):
+            name = f"indirect_data_{n + k + 1}"
+            rows.append((name, data_start + k, 1, _RW, 0, 0, 255, 1.0, "", False, None))
+        n += count
     return rows
 
 
@@ -502,8 +524,9 @@ def _xm430_w350() -> ServoModel:
     rows += _common_ram(
         gains=(1920, 100, 0, 0, 800),
         current_item=("present_current", 2.69e-3, "A"),
-        goal_current=True,
-        indirect=(168, 224, 28, 661),
+        goal_current=(1193, 1193),
+        indirect=((168, 224, 28), (578, 634, 28)),
+        indirect_max=661,
     )
     return ServoModel(
         name="XM430-W350",
@@ -538,14 +561,15 @@ def _xl430_w250() -> ServoModel:
     rows += _common_ram(
         gains=(1000, 100, 4000, 0, 640),
         current_item=("present_load", 1e-3, "fraction"),
-        goal_current=False,
-        indirect=(168, 224, 28, 661),
+        goal_current=None,
+        indirect=((168, 224, 28), (578, 634, 28)),
+        indirect_max=661,
     )
     return ServoModel(
         name="XL430-W250",
         model_number=1060,
         items=_items(rows, model_number=1060, firmware=46),
-        no_load_speed=57.0 * _RPM,
+        no_load_speed=61.0 * _RPM,
         ticks_per_rev=4096,
         current_unit=None,
         operating_modes=(
@@ -568,13 +592,20 @@ def _xl330_m288() -> ServoModel:
         min_voltage=(35, 31, 70),
         velocity_limit=(445, 0, 2047),
         drive_mode_max=13,
+        shutdown=53,
+        extra=(
+            ("startup_configuration", 60, 1, _RW, 0, 0, 3, 1.0, "", False, None),
+            ("pwm_slope", 62, 1, _RW, 140, 1, 255, 1.977e-3 / 1e-3, "V/s", False, None),
+        ),
     )
     rows.insert(-4, ("current_limit", 38, 2, _RW, 1750, 0, 1750, 1e-3, "A", False, None))
     rows += _common_ram(
-        gains=(1000, 100, 0, 0, 400),
+        gains=(1600, 180, 0, 0, 400),
         current_item=("present_current", 1e-3, "A"),
-        goal_current=True,
-        indirect=(168, 208, 20, 227),
+        goal_current=(1750, 1750),
+        indirect=((168, 208, 20),),
+        indirect_max=227,
+        extra=(("backup_ready", 147, 1, _R, 0, 0, 1, 1.0, "", False, None),),
     )
     return ServoModel(
         name="XL330-M288",

@@ -47,6 +47,10 @@ Status Return Level (68)
     Broadcast WRITE, REG_WRITE, ACTION, REBOOT, CLEAR, FACTORY_RESET, SYNC/BULK WRITE
     never answer. ID and baud-rate changes take effect after the status reply.
 
+Secondary ID (12)
+    A packet to a servo's Secondary ID is executed but never answered, and cannot write
+    EEPROM; the primary ID wins when both match (e-Manual).
+
 Examples
 --------
 >>> from sim.protocol import build_instruction
@@ -68,7 +72,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from drivers.control_table import Instruction, StatusError
+from drivers.control_table import EEPROM_END, Instruction, StatusError
 from sim.clock import VirtualClock
 from sim.errors import SimConfigError, UnknownServoError
 from sim.faults import Faults, fault_rng
@@ -263,9 +267,13 @@ class SimulatedChain:
         return self._servos
 
     def servo(self, servo_id: int) -> SimServo:
-        """The servo whose ID register is ``servo_id`` (raises :class:`UnknownServoError`)."""
+        """The servo whose ID register is ``servo_id``, integrated up to the clock's now.
+
+        Raises :class:`UnknownServoError` if no servo has that ID.
+        """
         for s in self._servos:
             if s.id == servo_id:
+                s.advance(self.clock.now())
                 return s
         raise UnknownServoError(
             f"no simulated servo has ID {servo_id}; "
@@ -463,6 +471,8 @@ class SimulatedChain:
                         break
             return
         self.stats.instructions += 1
+        for s in servos:
+            s.heard(t)  # any instruction packet feeds every listening servo's watchdog
         inst = packet.instruction
         if inst == Instruction.STATUS:
             return
@@ -476,8 +486,6 @@ class SimulatedChain:
             targets = servos
         else:
             targets = [s for s in servos if s.id == packet.id or s.secondary_id == packet.id]
-        for s in targets:
-            s.heard(t)
         if packet.id == BROADCAST_ID and inst == Instruction.PING:
             cursor = t
             for s in sorted(targets, key=lambda s: s.id):
@@ -513,12 +521,16 @@ class SimulatedChain:
         if len(p.params) < 3:
             return int(StatusError.DATA_LENGTH), b"", None
         address = p.params[0] | p.params[1] << 8
+        if s.id != p.id and address < EEPROM_END:
+            return int(StatusError.ACCESS), b"", None  # EEPROM is not writable via Secondary ID
         return s.write(address, p.params[2:], t), b"", None
 
     def _h_reg_write(self, s: SimServo, p: InstructionPacket, t: float) -> _Result:
         if len(p.params) < 3:
             return int(StatusError.DATA_LENGTH), b"", None
         address = p.params[0] | p.params[1] << 8
+        if s.id != p.id and address < EEPROM_END:
+            return int(StatusError.ACCESS), b"", None
         return s.reg_write(address, p.params[2:], t), b"", None
 
     def _h_action(self, s: SimServo, p: InstructionPacket, t: float) -> _Result:
@@ -556,7 +568,6 @@ class SimulatedChain:
         for k in range(4, len(params), length + 1):
             s = by_id.get(params[k])
             if s is not None:
-                s.heard(t)
                 s.write(address, params[k + 1 : k + 1 + length], t)
 
     def _g_bulk_write(self, servos: list[SimServo], params: bytes, t: float) -> None:
@@ -571,7 +582,6 @@ class SimulatedChain:
                 return
             s = by_id.get(sid)
             if s is not None:
-                s.heard(t)
                 s.write(address, data, t)
             k += 5 + length
 
@@ -595,10 +605,6 @@ class SimulatedChain:
             return
         by_id = {s.id: s for s in servos}
         inst = Instruction.BULK_READ if bulk else Instruction.SYNC_READ
-        for sid, _, _ in items:
-            s = by_id.get(sid)
-            if s is not None:
-                s.heard(t)
         cursor = t
         for sid, address, length in items:
             s = by_id.get(sid)
@@ -615,10 +621,6 @@ class SimulatedChain:
             return
         by_id = {s.id: s for s in servos}
         inst = Instruction.FAST_BULK_READ if bulk else Instruction.FAST_SYNC_READ
-        for sid, _, _ in items:
-            s = by_id.get(sid)
-            if s is not None:
-                s.heard(t)
         segments: list[tuple[int, int, bytes]] = []
         owners: list[SimServo] = []
         for sid, address, length in items:

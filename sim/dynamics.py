@@ -31,7 +31,7 @@ Default parameters per model (:meth:`MotorParams.for_model`, all overridable):
 model          ω_0       τ_stall    I_stall J (kg·m²)  bandwidth ζ
 =============  ========  =========  ======  =========  ========  ========
 XM430-W350     4.82 r/s  4.1 N·m    2.3 A   2.0e-3     8 Hz      0.9
-XL430-W250     5.97 r/s  1.5 N·m    1.4 A   1.0e-3     7 Hz      0.9
+XL430-W250     6.39 r/s  1.5 N·m    1.4 A   1.0e-3     7 Hz      0.9
 XL330-M288     10.8 r/s  0.52 N·m   1.47 A  2.0e-4     10 Hz     0.9
 =============  ========  =========  ======  =========  ========  ========
 

@@ -10,8 +10,9 @@ may belong to the length field), and ``LEN`` counts the stuffed bytes.
 Parsing (:class:`PacketParser`) behaves like a servo's receive state machine:
 
 * Header search skips anything that is not ``FF FF FD 00`` (``FF FF FD FD`` is stuffed data).
-* A length field below 3 or above :data:`MAX_PACKET_LENGTH` cannot be a packet: the parser
-  drops the first header byte and searches again.
+* An ID byte of 0xFD or 0xFF (never used as IDs), or a length field below 3 or above
+  :data:`MAX_PACKET_LENGTH`, cannot be a packet: the parser drops the first header byte
+  and searches again (e-Manual reception order: header, then a valid ID, then LEN bytes).
 * Once a plausible header and length are seen, the parser consumes exactly that many bytes.
   A CRC mismatch yields a :class:`CorruptPacket` (the chain decides whether to answer with
   a CRC Error status); the bytes are consumed either way.
@@ -270,6 +271,10 @@ class PacketParser:
                 self._stats_discarded += i - pos
                 pos = i
                 break
+            if buf[i + 4] in (0xFD, 0xFF):  # never an ID: not a header
+                self._stats_discarded += i + 1 - pos
+                pos = i + 1
+                continue
             length = buf[i + 5] | (buf[i + 6] << 8)
             if length < 3 or length > MAX_PACKET_LENGTH:
                 self._stats_discarded += i + 1 - pos

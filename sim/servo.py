@@ -25,7 +25,13 @@ Torque, shutdown and reboot
     * Reverse drive mode mirrors positions about tick 2048 (0 rad stays 0 rad):
       ``present = ±shaft_ticks + 2048 + Homing Offset``.
     * Torque on sets Goal Position to the present position (the servo holds where it is)
-      and restarts the profile there.
+      and restarts the profile there (an assumption: the e-Manual does not say).
+    * As the e-Manual states, Present Position comes back within one turn (0-4095 before
+      Homing Offset) when torque turns on in position mode, when Operating Mode changes
+      to position mode, and on reboot; a mode change also zeroes Profile Velocity and
+      Profile Acceleration and resets Goal PWM to PWM Limit. Goal PWM limits the output
+      duty in every mode (PWM Limit too); Goal Current limits the torque in
+      current-based position mode. Homing Offset's sign is not reversed by Reverse mode.
     * A Hardware Error Status bit that is also in Shutdown (63) turns torque off; writing
       Torque Enable = 1 is then accepted but has no effect until REBOOT. Every status
       carries the alert bit (0x80) while Hardware Error Status ≠ 0. Error bits latch
@@ -40,10 +46,11 @@ Torque, shutdown and reboot
       Result Fail (1) while the servo moves, other parameters give Data Range Error.
 
 Bus Watchdog (98)
-    Armed by writing 1-127 (× 20 ms) while torque is on; every instruction packet that
-    concerns the servo (its ID, broadcast, or a sync/bulk list naming it) feeds it. When it
-    expires the servo stops where it is (the profile becomes a hold), the register reads
-    0xFF (−1), and goal writes are refused with Data Range Error until 0 is written.
+    Armed by writing 1-127 (× 20 ms); it runs while torque is on, and every valid
+    instruction packet the servo hears feeds it ("the communication is defined as all the
+    Instruction Packet", e-Manual), whoever it is addressed to. When it expires the
+    servo stops where it is (the profile becomes a hold), the register reads 0xFF (−1),
+    and goal writes are refused with Data Range Error until 0 is written.
     Writing another non-zero value while tripped is also a Data Range Error.
 
 Hardware errors
@@ -216,6 +223,7 @@ class SimServo:
         self._boot_t = 0.0
         self.booting_until = -math.inf
         self._profile: Profile = hold_profile(0.0, self.present_ticks())
+        self._store("goal_position", round(self.present_ticks()))
         self._last_heard = 0.0
         self._stall_time = 0.0
         self._shutdown = False
@@ -645,8 +653,6 @@ class SimServo:
             return _ERR_RANGE
         if name == "baud_rate" and value not in self.model.baud_values:
             return _ERR_RANGE
-        if name == "secondary_id" and 252 < value < 255:
-            return _ERR_RANGE
         if name == "bus_watchdog" and self.memory[98] == 0xFF and value != 0:
             return _ERR_RANGE
         if name in _GOALS:
@@ -697,10 +703,29 @@ class SimServo:
                 self._plan_velocity(t)
         elif name == "bus_watchdog":
             self._last_heard = t
-        elif name == "operating_mode" or name in ("homing_offset", "drive_mode"):
+        elif name == "operating_mode":
+            # e-Manual: a mode change zeroes the profile and resets Goal PWM to PWM Limit;
+            # entering position mode brings Present Position back within one turn
+            self._store("profile_velocity", 0)
+            self._store("profile_acceleration", 0)
+            self._store("goal_pwm", self._u("pwm_limit"))
+            self._ctl = None
+            if value == OperatingMode.POSITION:
+                self._reduce_turns()
+            self._profile = hold_profile(t, self.present_ticks())
+        elif name in ("homing_offset", "drive_mode"):
             self._profile = hold_profile(t, self.present_ticks())
 
+    def _reduce_turns(self) -> None:
+        """Bring the shaft's multi-turn count back within one turn (0-4095 before homing)."""
+        phys_ticks = self.motor.position / self._tick + 2048.0
+        turns = math.floor(phys_ticks / 4096.0)
+        if turns:
+            self.motor.position -= turns * 4096.0 * self._tick
+
     def _torque_on(self, t: float) -> None:
+        if self._mode == OperatingMode.POSITION:
+            self._reduce_turns()  # e-Manual: torque on in position mode resets to one turn
         present = self.present_ticks()
         self._last_heard = t
         if self._mode in _POSITION_MODES:
@@ -758,11 +783,9 @@ class SimServo:
         self._shutdown = False
         self._registered = None
         self._stall_time = 0.0
-        # the multi-turn count is lost: the physical frame comes back within one turn
-        phys_ticks = self.motor.position / self._tick + 2048.0
-        turns = math.floor(phys_ticks / 4096.0)
-        self.motor.position -= turns * 4096.0 * self._tick
+        self._reduce_turns()  # the multi-turn count is lost on reboot
         self.motor.velocity = 0.0
+        self._store("goal_position", round(self.present_ticks()))
         self._boot_t = t
         self.booting_until = t + self.boot_time
         self._profile = hold_profile(t, self.present_ticks())
@@ -826,7 +849,11 @@ class _Controls:
         kp = u("position_p_gain")
         kp0 = items["position_p_gain"].default or 1
         self.wn = 2.0 * math.pi * p.bandwidth * math.sqrt(max(kp, 0) / kp0)
-        self.u_max = u("pwm_limit") / 885.0 * p.supply_voltage / p.nominal_voltage
+        # PWM Limit caps the output in every mode; Goal PWM caps it too outside PWM mode
+        cap = u("pwm_limit")
+        if self.mode != OperatingMode.PWM:
+            cap = min(cap, abs(u("goal_pwm")))
+        self.u_max = cap / 885.0 * p.supply_voltage / p.nominal_voltage
         unit = servo._current_unit()
         self.torque_limit = math.inf
         if "current_limit" in items:

@@ -100,7 +100,7 @@ def test_write_to_reserved_gap_is_access_error(port, ph) -> None:
 
 
 def test_read_past_table_end_is_access_error(port, ph) -> None:
-    _, result, error = ph.read4ByteTxRx(port, 1, 300)
+    _, result, error = ph.read4ByteTxRx(port, 1, 700)
     assert (result, error) == (OK, StatusError.ACCESS)
 
 
@@ -420,3 +420,61 @@ def test_closed_port_raises_a_sim_error(chain) -> None:
     port = InProcessPort(chain)
     with pytest.raises(PortClosedError, match="openPort"):
         port.writePort(b"\x00")
+
+
+def test_bus_watchdog_is_fed_by_traffic_to_other_ids(port, ph, chain) -> None:
+    # e-Manual: "the communication is defined as all the Instruction Packet"
+    assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 1, 98, 5) == (OK, 0)  # 100 ms
+    for _ in range(6):
+        chain.clock.advance(0.06)
+        assert ph.ping(port, 2)[1] == OK
+    assert chain.servo(1).get("bus_watchdog") == 5
+    chain.clock.advance(0.15)
+    assert chain.servo(1).get("bus_watchdog") == -1
+
+
+def test_operating_mode_change_resets_profile_and_goal_pwm(port, ph) -> None:
+    assert ph.write4ByteTxRx(port, 1, 112, 100) == (OK, 0)
+    assert ph.write4ByteTxRx(port, 1, 108, 10) == (OK, 0)
+    assert ph.write2ByteTxRx(port, 1, 100, 300) == (OK, 0)  # goal PWM
+    assert ph.write1ByteTxRx(port, 1, 11, 4) == (OK, 0)
+    assert ph.read4ByteTxRx(port, 1, 112)[0] == 0
+    assert ph.read4ByteTxRx(port, 1, 108)[0] == 0
+    assert ph.read2ByteTxRx(port, 1, 100)[0] == 885
+
+
+def test_torque_on_in_position_mode_brings_position_within_one_turn(port, ph, chain) -> None:
+    assert ph.write1ByteTxRx(port, 1, 11, 4) == (OK, 0)  # extended position
+    assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (OK, 0)
+    assert ph.write4ByteTxRx(port, 1, GOAL_POSITION, 6000) == (OK, 0)
+    chain.clock.advance(2.0)
+    assert abs(ph.read4ByteTxRx(port, 1, PRESENT_POSITION)[0] - 6000) <= 2
+    assert ph.write1ByteTxRx(port, 1, TORQUE, 0) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 1, 11, 3) == (OK, 0)  # position mode: back within a turn
+    assert abs(ph.read4ByteTxRx(port, 1, PRESENT_POSITION)[0] - (6000 - 4096)) <= 2
+
+
+def test_goal_pwm_caps_the_output_in_position_mode(chain) -> None:
+    port = InProcessPort(chain)
+    port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    speeds = []
+    for servo_id, pwm in ((1, 885), (2, 442)):
+        assert ph.write2ByteTxRx(port, servo_id, 100, pwm) == (OK, 0)
+        assert ph.write1ByteTxRx(port, servo_id, TORQUE, 1) == (OK, 0)
+        assert ph.write4ByteTxRx(port, servo_id, GOAL_POSITION, 4000) == (OK, 0)
+    chain.clock.advance(0.2)
+    for servo_id in (1, 2):
+        speeds.append(ph.read4ByteTxRx(port, servo_id, 128)[0])
+    assert speeds[1] == pytest.approx(speeds[0] / 2, rel=0.05)
+
+
+def test_secondary_id_executes_without_reply_and_cannot_write_eeprom(port, ph) -> None:
+    for i in (1, 2):
+        assert ph.write1ByteTxRx(port, i, 12, 100) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 100, LED, 1)[0] == TIMEOUT  # no status for secondary
+    assert ph.read1ByteTxRx(port, 1, LED) == (1, OK, 0)
+    assert ph.read1ByteTxRx(port, 2, LED) == (1, OK, 0)
+    ph.write1ByteTxRx(port, 100, 9, 0)  # return delay (EEPROM) via secondary ID
+    assert ph.read1ByteTxRx(port, 1, 9) == (250, OK, 0)

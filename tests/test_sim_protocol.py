@@ -172,3 +172,56 @@ def test_parser_never_raises_and_keeps_a_bounded_buffer(data: bytes) -> None:
         parser.feed(data[k : k + 7])
     assert parser.pending <= len(data)
     assert parser.pending <= 7 + 1017
+
+
+# e-Manual Protocol 2.0 examples (XM430-W210: model 1030, firmware 38)
+EMANUAL_VECTORS = [
+    (build_instruction(0xFE, 0x01), "ff ff fd 00 fe 03 00 01 31 42"),
+    (build_status(1, 0, bytes([0x06, 0x04, 0x26])), "ff ff fd 00 01 07 00 55 00 06 04 26 65 5d"),
+    (build_status(2, 0, bytes([0x06, 0x04, 0x26])), "ff ff fd 00 02 07 00 55 00 06 04 26 6f 6d"),
+    (
+        build_instruction(1, 0x02, bytes([0x84, 0, 4, 0])),
+        "ff ff fd 00 01 07 00 02 84 00 04 00 1d 15",
+    ),
+    (
+        build_status(1, 0, bytes([0xA6, 0, 0, 0])),
+        "ff ff fd 00 01 08 00 55 00 a6 00 00 00 8c c0",
+    ),
+    (
+        build_instruction(1, 0x03, bytes([0x74, 0, 0, 2, 0, 0])),
+        "ff ff fd 00 01 09 00 03 74 00 00 02 00 00 ca 89",
+    ),
+    (build_status(1, 0), "ff ff fd 00 01 04 00 55 00 a1 0c"),
+    (build_instruction(1, 0x08), "ff ff fd 00 01 03 00 08 2f 4e"),
+    (build_instruction(1, 0x06, b"\x01"), "ff ff fd 00 01 04 00 06 01 a1 e6"),
+    (
+        build_instruction(1, 0x10, bytes([0x01, 0x44, 0x58, 0x4C, 0x22])),
+        "ff ff fd 00 01 08 00 10 01 44 58 4c 22 b1 dc",
+    ),
+    (
+        build_instruction(0xFE, 0x82, bytes([0x84, 0, 4, 0, 1, 2])),
+        "ff ff fd 00 fe 09 00 82 84 00 04 00 01 02 ce fa",
+    ),
+    (
+        build_instruction(0xFE, 0x83, bytes([0x74, 0, 4, 0, 1, 0x96, 0, 0, 0, 2, 0xAA, 0, 0, 0])),
+        "ff ff fd 00 fe 11 00 83 74 00 04 00 01 96 00 00 00 02 aa 00 00 00 82 87",
+    ),
+    (
+        build_instruction(0xFE, 0x92, bytes([1, 0x90, 0, 2, 0, 2, 0x92, 0, 1, 0])),
+        "ff ff fd 00 fe 0d 00 92 01 90 00 02 00 02 92 00 01 00 1a 05",
+    ),
+]
+
+
+def test_emanual_packet_examples() -> None:
+    for packet, expected in EMANUAL_VECTORS:
+        assert packet.hex(" ") == expected
+
+
+def test_header_with_an_invalid_id_is_not_a_packet() -> None:
+    # e-Manual reception: "If Packet ID is valid, receive additional transmission";
+    # 0xFD and 0xFF are never IDs.
+    bogus = bytes.fromhex("ff ff fd 00 fd 03 00 01")
+    good = build_instruction(1, 0x01)
+    out = PacketParser().feed(bogus + good)
+    assert [(type(p).__name__, p.id) for _, p in out] == [("InstructionPacket", 1)]
