@@ -144,9 +144,12 @@ def test_stream_over_the_pty_server_like_a_usb_adapter(pty_chain: str, tmp_path:
     assert [i.id for i in found] == list(CONFIG.ids)
     traj = short_move(0.5)
     clock = MonotonicClock()
-    with DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=2.0) as bus:
+    # generous latency and failure window: this proves the path, not the timing (a busy CI
+    # machine may deschedule the server thread for tens of ms; the benchmark measures timing)
+    with DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=5.0) as bus:
         assert bus.read_method == "fast sync read"
-        result = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv").run(traj)
+        streamer = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv", failure_window=0.5)
+        result = streamer.run(traj)
     assert result.ok, result.summary()
     assert result.duration >= traj.duration
     assert np.all(result.max_error < 0.1)
