@@ -11,6 +11,7 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
    current/velocity/position block) against its own wire limit.
 2. ``Streamer`` at 200 Hz (default 5 s; ``--full`` for 30 s): p50/p99/max period error,
    missed deadlines, overruns, CPU per cycle; stock handler vs ours.
+3. The cost of one timeout (a servo that does not answer): wall and CPU time.
 
 Run: ``python benchmarks/bench_stream.py [--full] [--duration S] [--repeat K]``; the best
 of ``--repeat`` max-rate attempts counts (the machine is shared).
@@ -122,6 +123,15 @@ def bus_cycle_rate(bus: DynamixelBus, seconds: float) -> tuple[float, float, int
         n += 1
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     return n / wall, cpu / n, fails
+
+
+def timeout_cost(port: Any, n: int) -> tuple[float, float]:
+    """Wall and CPU seconds per ping of an absent ID (the SDK's timeout path)."""
+    ph = PacketHandler(2.0)
+    t0, c0 = time.perf_counter(), time.process_time()
+    for _ in range(n):
+        ph.ping(port, 99)
+    return (time.perf_counter() - t0) / n, (time.process_time() - c0) / n
 
 
 def long_move(config: Any, duration: float, seed: int = 2024) -> Any:
@@ -243,6 +253,16 @@ def main() -> int:
             f"   CPU per cycle ours / stock = {cpu_per['ours'] / cpu_per['stock']:.2f} "
             f"({cpu_per['stock'] / cpu_per['ours']:.1f}x less); target p99 period error <= 0.3 ms"
         )
+
+        print("\n3. a servo that does not answer (ping ID 99, 10 times): cost of one timeout")
+        for kind in ("stock", "ours"):
+            port = open_port(kind, path, args.latency_ms)
+            wall, cpu = timeout_cost(port, 10)
+            port.closePort()
+            print(
+                f"   {kind:<8}{wall * 1e3:7.2f} ms wall, {cpu * 1e3:6.2f} ms CPU per timeout "
+                f"(CPU/wall {cpu / wall:.2f})"
+            )
     finally:
         proc.terminate()
         try:
