@@ -118,12 +118,9 @@ class InProcessPort(PortHandler):
         if length <= 0:
             return b""
         deadline = (self.packet_start_time + self.packet_timeout) / 1000.0 + _EPS
-        pending = chain.pending
-        if pending:
-            target = chain.arrival_time(min(length, pending))
-            assert target is not None  # pending > 0
-            if now < deadline < target:
-                target = deadline
+        arrival = chain.arrival_time(min(length, chain.pending)) if chain.pending else None
+        if arrival is not None:
+            target = deadline if now < deadline < arrival else arrival
         elif deadline > now:
             target = deadline
         else:
