@@ -20,8 +20,11 @@ Knot velocities
 Exact limits per segment (``Δ = p1 − p0``, duration ``T``, knot velocities ``v0, v1``)
 --------------------------------------------------------------------------------------
 - acceleration is linear in time: ``a(0) = (6Δ − T(4v0 + 2v1)) / T²``, ``a(T) = (−6Δ + T(2v0 +
-  4v1)) / T²``; both ends bounded (written times ``T²``, polynomial).
-- jerk is constant: ``(12(p0 − p1) + 6T(v0 + v1)) / T³`` bounded (times ``T³``).
+  4v1)) / T²``; both ends bounded.
+- jerk is constant: ``(12(p0 − p1) + 6T(v0 + v1)) / T³`` bounded.
+- every row is divided by its limit, so IPOPT's feasibility tolerance is relative (a short
+  segment is held as tightly as a long one; rows multiplied out by ``T²`` let tiny segments
+  through with percent-level violations).
 - velocity is the quadratic with Bernstein coefficients ``v0, m, v1`` where
   ``m = 3Δ/T − v0 − v1``. ``V − v(u) ≥ 0`` on ``[0, 1]`` holds iff ``V − v0 ≥ 0``,
   ``V − v1 ≥ 0`` and ``V − m ≥ −√((V − v0)(V − v1))`` (substitute ``x = u/(1 − u)`` in the
@@ -43,7 +46,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -111,6 +113,8 @@ class KnotSolution:
 @lru_cache(maxsize=32)
 def _solver(n_knots: int, n_joints: int, continuity: str) -> tuple[Any, dict[str, slice]]:
     """Build (once per shape) the casadi NLP. Returns the solver and the layout of g."""
+    import casadi as ca  # lazy: importing trajectory must stay light
+
     n_seg = n_knots - 1
     n_j = n_joints
     t_var = ca.SX.sym("T", n_seg)

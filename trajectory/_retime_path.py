@@ -32,7 +32,6 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
-import casadi as ca
 import numpy as np
 from numpy.typing import NDArray
 
@@ -205,6 +204,8 @@ def _lp_solver(n_int: int, rows_per_interval: int, solver: str) -> tuple[Any, ND
         Permutation taking the row-major nonzero list (row by row, ``b_i`` then ``b_{i+1}``)
         to casadi's column-major (CSC) nonzero order.
     """
+    import casadi as ca  # lazy: importing trajectory must stay light
+
     n_rows = rows_per_interval * n_int
     rows = np.repeat(np.arange(n_rows), 2)
     cols = rows // rows_per_interval + np.tile([0, 1], n_rows)
@@ -318,6 +319,8 @@ def solve_path_lp(
     Infeasible
         The LP has no solution (e.g. the requested end speed is too fast for the limits).
     """
+    import casadi as ca  # lazy: importing trajectory must stay light
+
     t0 = _time.perf_counter()
     s, segment = make_grid(knots, gridpoints)
     n_int = s.size - 1
@@ -523,6 +526,8 @@ def _jerk_solver(n_int: int, n_joints: int) -> Any:
     at both interval ends (over the jerk limit). Rows: 2N continuity equations, then per node
     and joint the acceleration, then per interval and joint the jerk at its start and its end.
     """
+    import casadi as ca  # lazy: importing trajectory must stay light
+
     n = n_int
     n_j = n_joints
     sd = ca.SX.sym("sd", n + 1)

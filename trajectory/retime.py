@@ -81,7 +81,8 @@ class SolverStats:
     iterations : int
         Solver iterations (IPOPT iterations; simplex iterations for the LP when reported).
     solve_time : float
-        Wall time of :func:`retime`'s numerical work, s (the cached problem build excluded).
+        Wall time of :func:`retime`, s. The first call for a problem shape also builds (and
+        caches) the casadi problem; later calls of that shape pay only the solve.
     status : str
         Solver status (e.g. ``"Solve_Succeeded"``, ``"Optimal"``); prefixed with
         ``"fallback: "`` when mode 1 returned its feasible initial guess.

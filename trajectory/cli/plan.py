@@ -5,7 +5,7 @@ The command is a short pipeline, one function per stage, so that options can add
 
 1. :func:`load_inputs` — the config and the waypoints, columns put in the config's joint order;
 2. :func:`make_trajectory` — :func:`trajectory.plan` (times kept when the file has them);
-3. further stages transform the trajectory (time scaling goes here);
+3. further stages transform the trajectory: :func:`retime_stage` (``--retime``);
 4. :func:`trajectory.check` against the config's limits, :func:`print_summary`;
 5. write the output atomically, unless the limits are violated (then exit 1).
 """
@@ -26,7 +26,15 @@ if TYPE_CHECKING:
     from trajectory.limits import LimitReport
     from trajectory.waypoints import Waypoints
 
-__all__ = ["PlanInputs", "load_inputs", "make_trajectory", "print_summary", "register", "run"]
+__all__ = [
+    "PlanInputs",
+    "load_inputs",
+    "make_trajectory",
+    "print_summary",
+    "register",
+    "retime_stage",
+    "run",
+]
 
 # The contract's tangent methods (trajectory.TANGENT_METHODS); kept literal so that building
 # the parser does not import numpy.
@@ -58,6 +66,7 @@ examples:
   hermite plan configs/moves/wave.csv --config configs/arm6.toml -o wave.json
   hermite plan configs/moves/pick_and_place.csv -c configs/arm6.toml --tangents c2 -o pnp.json
   hermite plan configs/moves/reach_timed.json -c configs/arm6.toml   # summary only
+  hermite plan configs/moves/wave.csv -c configs/arm6.toml --retime knots -o fast.json
 
 exit status: 0 planned (and written), 1 the waypoint times violate a limit,
 2 bad input (message names the file, line or joint).
@@ -109,6 +118,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--force",
         action="store_true",
         help="write the output even when the given times violate a limit (exit status is still 1)",
+    )
+    add_retime_arguments(parser)
+
+
+def add_retime_arguments(parser: argparse.ArgumentParser) -> None:
+    """Options of the time-scaling stage (:func:`trajectory.retime`, owner E)."""
+    group = parser.add_argument_group("time scaling (trajectory.retime)")
+    group.add_argument(
+        "--retime",
+        choices=("knots", "path"),
+        default=None,
+        help="after planning, find the fastest timing: 'knots' = minimum-time knot times "
+        "through the same waypoints (exact limits); 'path' = time-optimal speed along the "
+        "planned path (written as a cubic Hermite refit at the grid times)",
+    )
+    group.add_argument(
+        "--jerk",
+        action="store_true",
+        help="with --retime: require a jerk limit (max_jerk for every joint in the config; "
+        "a jerk limit in the config is always honoured; --retime path then needs "
+        "--tangents c2)",
+    )
+    group.add_argument(
+        "--continuity",
+        choices=("c1", "c2"),
+        default=None,
+        help="with --retime knots: c1 keeps the knot velocity directions, c2 re-solves a C2 "
+        "spline (default: c2 when --tangents c2, else c1)",
+    )
+    group.add_argument(
+        "--gridpoints",
+        type=int,
+        default=500,
+        metavar="N",
+        help="with --retime path: grid points along the path (default 500)",
     )
 
 
@@ -222,6 +266,52 @@ def print_summary(
     print("\n".join(lines), file=out)
 
 
+def retime_stage(
+    args: argparse.Namespace, inputs: PlanInputs, traj: CubicHermite
+) -> tuple[CubicHermite, tuple[str, ...]]:
+    """``--retime``: :func:`trajectory.retime` on the planned trajectory (else unchanged)."""
+    from trajectory.errors import InvalidInput
+
+    if args.retime is None:
+        if args.jerk or args.continuity is not None:
+            raise InvalidInput("--jerk and --continuity apply only with --retime knots|path")
+        return traj, ()
+    from trajectory.hermite import CubicHermite
+    from trajectory.retime import retime
+
+    limits = inputs.config.limits
+    if args.jerk and limits.jerk is None:
+        raise InvalidInput(
+            f"--jerk needs a jerk limit: set max_jerk for every joint in {args.config}"
+        )
+    # The config's limits are the contract: a jerk limit there is always honoured.
+    jerk = limits.jerk is not None
+    continuity = args.continuity or ("c2" if args.tangents == "c2" else "c1")
+    try:
+        result = retime(
+            traj, limits, args.retime, jerk=jerk, continuity=continuity, gridpoints=args.gridpoints
+        )
+    except InvalidInput as exc:
+        if "C2 path" not in str(exc):
+            raise
+        raise InvalidInput(
+            f"--retime path with the jerk limits of {args.config} needs a C2 path: add "
+            "--tangents c2 (or use --retime knots --continuity c2)"
+        ) from None
+    out = result.trajectory
+    how = f"{args.retime}" + (f" ({continuity})" if args.retime == "knots" else "")
+    if not isinstance(out, CubicHermite):
+        how += f", {args.gridpoints} grid points, refit as cubic Hermite"
+        out = out.to_hermite(limits)
+    st = result.stats
+    note = (
+        f"retime      {how}{' with jerk' if jerk else ''}: {traj.duration:.3f} s -> "
+        f"{out.duration:.3f} s ({st.solver} {st.status}, {st.iterations} iterations, "
+        f"{st.solve_time * 1e3:.0f} ms)"
+    )
+    return out, (note,)
+
+
 def run(args: argparse.Namespace) -> int:
     """Plan, check, summarize, write; returns the exit status (0 ok, 1 limits violated)."""
     from trajectory.limits import check
@@ -232,6 +322,7 @@ def run(args: argparse.Namespace) -> int:
     notes: tuple[str, ...] = ()
     # Stages that transform the trajectory (e.g. time scaling) go here:
     #     traj, notes = some_stage(args, inputs, traj)
+    traj, notes = retime_stage(args, inputs, traj)
     report = check(traj, inputs.config.limits)
     print_summary(args, inputs, traj, report, notes=notes)
     if not report.ok:
