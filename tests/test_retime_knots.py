@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -236,3 +238,23 @@ def test_robustness_200_seeded_cases() -> None:
         assert result.duration <= planned.duration, seed
         outcomes["ok"] += 1
     assert outcomes["ok"] >= 190, outcomes
+
+
+def test_cli_plan_retime(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from trajectory.cli import main
+
+    root = Path(__file__).resolve().parents[1]
+    moves = root / "configs" / "moves" / "wave.csv"
+    config = root / "configs" / "arm6.toml"
+    out = tmp_path / "fast.json"
+    assert main(["plan", str(moves), "-c", str(config), "--retime", "knots", "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "retime      knots (c1)" in text
+    traj = tj.read_trajectory(out)
+    limits = tj.load_config(config).limits
+    assert tj.check(traj, limits).ok
+    planned = main(["plan", str(moves), "-c", str(config)])
+    assert planned == 0
+    # A jerk-limited config needs a C2 path for --retime path: a one-line error, exit 2.
+    assert main(["plan", str(moves), "-c", str(config), "--retime", "path"]) == 2
+    assert "--tangents c2" in capsys.readouterr().err
