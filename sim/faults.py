@@ -37,8 +37,8 @@ Meaning (a RATE without IDS applies to every servo; without WINDOW, all the time
     The input voltage sags below Min Voltage Limit in [A, B): input-voltage error (alert
     only with the default Shutdown mask).
 ``stall=IDS@A[-B]``
-    An obstacle blocks the shaft in [A, B); a servo that keeps pushing against it
-    (duty saturated, speed < 5 % of no-load) for 1.5 s raises overload.
+    An obstacle blocks the shaft in [A, B); a servo that keeps pushing against it draws
+    high current and raises overload after about a second (see ``sim.servo``).
 
 Examples
 --------

@@ -55,8 +55,15 @@ Bus Watchdog (98)
 
 Hardware errors
     Input voltage outside [Min, Max Voltage Limit]; winding temperature above
-    Temperature Limit; overload when the duty stays saturated with the shaft below 5 % of
-    no-load speed for ``overload_time`` (1.5 s). Moving Status "in position" means the
+    Temperature Limit; overload when the motor current stays high for seconds. The
+    firmware's rule is not published ("persistent load that exceeds maximum output";
+    ROBOTIS in DynamixelSDK#285: "when a high current flows for a few seconds, an
+    overload occurs", where an XM430-W350 holding 0.94 A, 41 % of stall current, tripped
+    after about 5 s). Modelled as a load integral ``∫ (|I|/I_stall − 0.3) dt`` (never
+    below 0) that trips at 0.55 s: about 5 s at 41 % of stall current, 0.8 s at stall,
+    never below 30 %. A servo pushing against an obstacle (``stall`` fault) or held
+    against a large error at full duty therefore trips in about a second. Moving Status
+    "in position" means the
     profile is finished and |Goal − Present| ≤ 2 ticks; "following error" means the
     profile is finished but the servo is not in position.
 
@@ -175,8 +182,11 @@ class SimServo:
         Motor parameters (default ``MotorParams.for_model(model)``).
     boot_time : float, optional
         Seconds a reboot keeps the servo deaf (default 0.1).
-    overload_time : float, optional
-        Seconds of saturated, stalled output before an overload error (default 1.5).
+    overload_threshold : float, optional
+        Current, as a fraction of stall current, above which overload load builds up
+        (default 0.3).
+    overload_capacity : float, optional
+        Load integral, in seconds at 100 % excess, that trips overload (default 0.55).
     """
 
     def __init__(
@@ -189,7 +199,8 @@ class SimServo:
         initial_position: float = 2048.0,
         motor: MotorParams | None = None,
         boot_time: float = 0.1,
-        overload_time: float = 1.5,
+        overload_threshold: float = 0.3,
+        overload_capacity: float = 0.55,
     ) -> None:
         if isinstance(model, str):
             if model not in MODELS:
@@ -205,7 +216,8 @@ class SimServo:
         self.uid = servo_id
         self.params = motor if motor is not None else MotorParams.for_model(model)
         self.boot_time = float(boot_time)
-        self.overload_time = float(overload_time)
+        self.overload_threshold = float(overload_threshold)
+        self.overload_capacity = float(overload_capacity)
         self._faults = Faults()
         self._fault_kinds: frozenset[str] = frozenset()
         self._ctl: _Controls | None = None
@@ -225,7 +237,7 @@ class SimServo:
         self._profile: Profile = hold_profile(0.0, self.present_ticks())
         self._store("goal_position", round(self.present_ticks()))
         self._last_heard = 0.0
-        self._stall_time = 0.0
+        self._overload_load = 0.0
         self._shutdown = False
         self._registered: tuple[int, bytes] | None = None
         self._onsets_done: set[float] = set()
@@ -412,6 +424,9 @@ class SimServo:
 
     def _coast_thermal(self, span: float) -> None:
         m, p = self.motor, self.params
+        if self._overload_load:
+            excess = abs(m.current) / p.stall_current - self.overload_threshold
+            self._overload_load = max(0.0, self._overload_load + span * excess)
         heat = m.current * m.current * p.winding_resistance
         t_eq = p.ambient_temperature + heat * p.thermal_resistance
         m.temperature = t_eq + (m.temperature - t_eq) * math.exp(-span / p.thermal_time_constant)
@@ -489,12 +504,12 @@ class SimServo:
         temp = self._temperature(t) if kinds else m.temperature
         if temp > ctl.temperature_limit:
             bits |= _HW_OVERHEAT
-        if m.saturated and self.memory[64] and abs(m.velocity) < ctl.stall_speed:
-            self._stall_time += dt
-            if self._stall_time >= self.overload_time:
-                bits |= _HW_OVERLOAD
-        else:
-            self._stall_time = 0.0
+        load = self._overload_load + dt * (
+            abs(m.current) * ctl.inv_stall_current - self.overload_threshold
+        )
+        self._overload_load = load if load > 0.0 else 0.0
+        if load >= self.overload_capacity:
+            bits |= _HW_OVERLOAD
         if "overload" in kinds:
             for onset in self._faults.onsets("overload", self.uid):
                 if onset <= t and onset not in self._onsets_done:
@@ -782,7 +797,7 @@ class SimServo:
         self._ram_defaults()
         self._shutdown = False
         self._registered = None
-        self._stall_time = 0.0
+        self._overload_load = 0.0
         self._reduce_turns()  # the multi-turn count is lost on reboot
         self.motor.velocity = 0.0
         self._store("goal_position", round(self.present_ticks()))
@@ -827,12 +842,12 @@ class _Controls:
         "goal_duty",
         "goal_torque",
         "homing",
+        "inv_stall_current",
         "max_voltage",
         "min_voltage",
         "mode",
         "position_torque_limit",
         "sign",
-        "stall_speed",
         "temperature_limit",
         "torque_limit",
         "u_max",
@@ -868,4 +883,4 @@ class _Controls:
         self.min_voltage = u("min_voltage_limit")
         self.max_voltage = u("max_voltage_limit")
         self.temperature_limit = u("temperature_limit")
-        self.stall_speed = 0.05 * p.no_load_speed
+        self.inv_stall_current = 1.0 / p.stall_current

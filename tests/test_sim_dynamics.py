@@ -236,9 +236,11 @@ def test_stalled_servo_raises_overload_after_the_threshold() -> None:
     ph = sdk.PacketHandler(2.0)
     assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (OK, 0)
     assert ph.write4ByteTxRx(port, 1, GOAL, 3000) == (OK, 0)
-    chain.clock.advance(1.4)
+    chain.clock.advance(0.6)
     assert ph.read1ByteTxRx(port, 1, 70) == (0, OK, 0)
-    chain.clock.advance(0.2)
+    current = ph.read2ByteTxRx(port, 1, 126)[0] * 2.69e-3
+    assert current == pytest.approx(2.3, rel=0.05)  # pushing at stall current
+    chain.clock.advance(0.4)
     status, _, error = ph.read1ByteTxRx(port, 1, 70)
     assert status == 0x20
     assert error & 0x80
@@ -280,3 +282,21 @@ def test_time_based_profile_clips_ramps_to_half_the_move() -> None:
     assert prof.kind == PROFILE_TRIANGLE
     assert prof.end_time == pytest.approx(1.0)
     assert prof.state(0.5)[0] == pytest.approx(50.0)
+
+
+def test_holding_41_percent_of_stall_current_overloads_after_about_5_s() -> None:
+    # DynamixelSDK#285: an XM430-W350 holding 0.94 A tripped overload after about 5 s
+    chain = SimulatedChain([SimServo(1, return_delay_time=0)], faults="stall=1@0.0-100.0")
+    port = InProcessPort(chain)
+    port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    assert ph.write2ByteTxRx(port, 1, 100, round(885 * 0.41)) == (OK, 0)  # Goal PWM 41 %
+    assert ph.write1ByteTxRx(port, 1, TORQUE, 1) == (OK, 0)
+    assert ph.write4ByteTxRx(port, 1, GOAL, 3000) == (OK, 0)
+    chain.clock.advance(0.5)
+    current = ph.read2ByteTxRx(port, 1, 126)[0] * 2.69e-3
+    assert current == pytest.approx(0.94, rel=0.05)
+    chain.clock.advance(4.0)
+    assert ph.read1ByteTxRx(port, 1, 70)[0] == 0
+    chain.clock.advance(1.5)
+    assert ph.read1ByteTxRx(port, 1, 70)[0] == 0x20
