@@ -11,8 +11,12 @@ Wire and timing model
       is serialised on the wire, as in a USB adapter's FIFO).
     * A servo answers ``Return Delay Time`` (register 9, 2 µs units) after the last byte
       of the instruction, plus ``processing_delay`` (default 0) and any fault latency.
-      Sync Read / Bulk Read / broadcast-ping replies follow each other in list (ID)
-      order, each after the previous reply and the servo's own return delay. Fast Sync /
+      Sync Read / Bulk Read replies follow each other in list order, each after the
+      previous reply and the servo's own return delay. Broadcast-ping replies go in ID
+      slots: servo ``k`` answers ``k × (14 byte times + its return delay)`` after the
+      ping (plus its return delay), so a lone high ID answers late. That is an assumption
+      that fits the SDK's ``3 ms × 252`` allowance (a 14-byte status at 57 600 baud plus
+      the default 500 µs delay is 2.9 ms) and Dynamixel2Arduino#106. Fast Sync /
       Fast Bulk Read send one frame after the first listed servo's return delay; the
       other servos append their parts with no gap.
     * A servo whose Baud Rate register differs from the host's rate, whose Protocol Type
@@ -487,9 +491,9 @@ class SimulatedChain:
         else:
             targets = [s for s in servos if s.id == packet.id or s.secondary_id == packet.id]
         if packet.id == BROADCAST_ID and inst == Instruction.PING:
-            cursor = t
+            slot = 14 * self.byte_time  # one ping status packet
             for s in sorted(targets, key=lambda s: s.id):
-                cursor = self._status(s, s.id, 0, s.ping_data(), cursor)
+                self._status(s, s.id, 0, s.ping_data(), t + s.id * (slot + s.return_delay))
             return
         cursor = t
         for s in targets:

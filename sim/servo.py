@@ -36,7 +36,8 @@ Torque, shutdown and reboot
       Torque Enable = 1 is then accepted but has no effect until REBOOT. Every status
       carries the alert bit (0x80) while Hardware Error Status ≠ 0. Error bits latch
       until reboot.
-    * REBOOT answers first, then the servo is deaf for ``boot_time`` (0.1 s, a guess),
+    * REBOOT answers at once, then the servo is deaf for ``boot_time`` (0.4 s, measured on
+      an XC330 in ROBOTIS-GIT/emanual#1698; other models may differ),
       RAM returns to defaults, errors clear, torque is off and the multi-turn count is
       lost (Present Position comes back within one turn).
     * FACTORY RESET (0xFF all, 0x01 all but ID, 0x02 all but ID and baud rate) restores
@@ -181,7 +182,7 @@ class SimServo:
     motor : MotorParams, optional
         Motor parameters (default ``MotorParams.for_model(model)``).
     boot_time : float, optional
-        Seconds a reboot keeps the servo deaf (default 0.1).
+        Seconds a reboot keeps the servo deaf (default 0.4).
     overload_threshold : float, optional
         Current, as a fraction of stall current, above which overload load builds up
         (default 0.3).
@@ -198,7 +199,7 @@ class SimServo:
         return_delay_time: int | None = None,
         initial_position: float = 2048.0,
         motor: MotorParams | None = None,
-        boot_time: float = 0.1,
+        boot_time: float = 0.4,
         overload_threshold: float = 0.3,
         overload_capacity: float = 0.55,
     ) -> None:

@@ -330,7 +330,7 @@ def test_shutdown_error_cuts_torque_until_reboot() -> None:
     assert ph.read1ByteTxRx(port, 2, TORQUE)[0] == 0
     assert ph.reboot(port, 2) == (OK, ALERT)
     assert ph.ping(port, 2)[1] == TIMEOUT  # still booting
-    chain.clock.advance(0.2)
+    chain.clock.advance(0.5)
     assert ph.read1ByteTxRx(port, 2, 70) == (0, OK, 0)
     assert ph.write1ByteTxRx(port, 2, TORQUE, 1) == (OK, 0)
     assert ph.read1ByteTxRx(port, 2, TORQUE) == (1, OK, 0)
@@ -340,7 +340,7 @@ def test_reboot_restores_ram_defaults_and_keeps_eeprom(port, ph, chain) -> None:
     assert ph.write1ByteTxRx(port, 1, 9, 10) == (OK, 0)  # EEPROM: return delay
     assert ph.write1ByteTxRx(port, 1, LED, 1) == (OK, 0)  # RAM
     assert ph.reboot(port, 1) == (OK, 0)
-    chain.clock.advance(0.2)
+    chain.clock.advance(0.5)
     assert ph.read1ByteTxRx(port, 1, LED) == (0, OK, 0)
     assert ph.read1ByteTxRx(port, 1, 9) == (10, OK, 0)
 
@@ -392,10 +392,10 @@ def test_baud_change_servo_only_answers_at_its_new_rate(port, ph) -> None:
 def test_factory_reset_options(port, ph, chain) -> None:
     assert ph.write1ByteTxRx(port, 2, 9, 0) == (OK, 0)
     assert ph.factoryReset(port, 2, 0x02) == (OK, 0)  # keep ID and baud
-    chain.clock.advance(0.2)
+    chain.clock.advance(0.5)
     assert ph.read1ByteTxRx(port, 2, 9) == (250, OK, 0)
     assert ph.factoryReset(port, 2, 0xFF) == (OK, 0)  # everything: ID 1, 57600
-    chain.clock.advance(0.2)
+    chain.clock.advance(0.5)
     assert port.setBaudRate(57_600)
     assert ph.ping(port, 1)[:2] == (1020, OK)
     assert ph.factoryReset(port, 1, 0x33) == (OK, StatusError.DATA_RANGE)
@@ -464,7 +464,7 @@ def test_goal_pwm_caps_the_output_in_position_mode(chain) -> None:
         assert ph.write2ByteTxRx(port, servo_id, 100, pwm) == (OK, 0)
         assert ph.write1ByteTxRx(port, servo_id, TORQUE, 1) == (OK, 0)
         assert ph.write4ByteTxRx(port, servo_id, GOAL_POSITION, 4000) == (OK, 0)
-    chain.clock.advance(0.2)
+    chain.clock.advance(0.5)
     for servo_id in (1, 2):
         speeds.append(ph.read4ByteTxRx(port, servo_id, 128)[0])
     assert speeds[1] == pytest.approx(speeds[0] / 2, rel=0.05)
