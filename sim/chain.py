@@ -24,9 +24,10 @@ Wire and timing model
       answers nothing. In a sync read it is skipped (the next servo answers after the
       last reply; the SDK still fails the whole group). In a fast read the frame is cut
       where its part should be.
-    * A host transmission that starts while status bytes are still on the wire discards
-      the rest of those bytes (a collision; counted in ``stats.collisions``); the
-      instruction itself is received intact.
+    * A host transmission that starts while status bytes are on the wire cuts them off
+      (a collision, ``stats.collisions``); a reply scheduled but not yet started (a servo
+      still in its return delay or a fault latency) is abandoned, since the servo hears a
+      new packet (``stats.abandoned``). The instruction itself is received intact.
     * A partial packet is dropped when the line stays idle for ``rx_idle_timeout``
       (default ``max(1.5 ms, 5 byte times)``), so a truncated packet cannot swallow the
       next good one sent after a host timeout.
@@ -120,6 +121,7 @@ class ChainStats:
     dropped: int = 0
     corrupted_bytes: int = 0
     collisions: int = 0
+    abandoned: int = 0
     host_bytes: int = 0
     servo_bytes: int = 0
 
@@ -408,6 +410,9 @@ class SimulatedChain:
         for seg in self._outbox:
             if seg.arrival(len(seg.data) - 1) <= start:
                 kept.append(seg)
+                continue
+            if seg.start >= start:
+                self.stats.abandoned += 1  # not started yet: the servo hears a new packet
                 continue
             k = max(
                 seg.pos, min(len(seg.data), math.floor((start - seg.start) / seg.t_byte + 1e-9))

@@ -478,3 +478,47 @@ def test_secondary_id_executes_without_reply_and_cannot_write_eeprom(port, ph) -
     assert ph.read1ByteTxRx(port, 2, LED) == (1, OK, 0)
     ph.write1ByteTxRx(port, 100, 9, 0)  # return delay (EEPROM) via secondary ID
     assert ph.read1ByteTxRx(port, 1, 9) == (250, OK, 0)
+
+
+def test_sdk_sends_unstuffed_packets_and_the_servo_still_reads_them(chain) -> None:
+    # dynamixel-sdk 4.1.0 txPacket() calls addStuffing() but drops the stuffed copy it
+    # returns, so FF FF FD inside the parameters goes out unstuffed. A servo parses by LEN
+    # and un-stuffs only FF FF FD FD, so the write still lands (as it does on hardware).
+    sent: list[bytes] = []
+
+    class Spy(InProcessPort):
+        def writePort(self, packet):  # type: ignore[no-untyped-def]
+            sent.append(bytes(packet))
+            return super().writePort(packet)
+
+    port = Spy(chain)
+    port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    data = le(-1) + le(253)
+    assert ph.writeTxRx(port, 1, 20, 8, data) == (OK, 0)
+    assert b"\xff\xff\xfd\x00" in sent[-1][7:]
+    assert b"\xff\xff\xfd\xfd" not in sent[-1]
+    assert chain.servo(1).get("homing_offset") == -1
+    assert chain.servo(1).get("moving_threshold") == 253
+
+
+def test_late_reply_is_abandoned_when_the_next_instruction_comes(chain) -> None:
+    from sim import Faults
+
+    slow = SimulatedChain([SimServo(1), SimServo(2)], faults=Faults.parse("latency=0.01:1"))
+    port = InProcessPort(slow, latency_ms=1.0)
+    port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    assert ph.ping(port, 1)[1] == TIMEOUT  # 10 ms late: after the 4.1 ms timeout
+    assert ph.ping(port, 2)[1] == OK  # sent while ID 1's reply would be on the wire
+    assert (slow.stats.abandoned, slow.stats.collisions) == (1, 0)
+
+
+def test_reply_on_the_wire_collides_with_a_new_instruction() -> None:
+    from sim.protocol import build_instruction
+
+    chain = SimulatedChain([SimServo(1, return_delay_time=0)])
+    chain.transmit(build_instruction(1, 0x01), 0.0)  # ping: reply from 100 µs to 240 µs
+    chain.transmit(build_instruction(1, 0x01), 150e-6)  # host talks over it
+    assert chain.stats.collisions == 1
+    assert chain.available(1.0) == 5 + 14  # 5 bytes of the first reply, then a whole one
