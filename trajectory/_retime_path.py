@@ -524,7 +524,9 @@ def _jerk_solver(n_int: int, n_joints: int) -> Any:
     with jerk ``(s̈_{i+1} − s̈_i) / h_i``. Parameters: the interval lengths, the path
     derivatives q', q'' at the nodes (over the acceleration limit) and q', q'', q''' one-sided
     at both interval ends (over the jerk limit). Rows: 2N continuity equations, then per node
-    and joint the acceleration, then per interval and joint the jerk at its start and its end.
+    and joint the acceleration, then per interval and joint the jerk at its start and its end,
+    then per interval the velocity (tightest joint) and acceleration at its time midpoint, then
+    acceleration and jerk at fractions of the first and last interval.
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
@@ -553,6 +555,15 @@ def _jerk_solver(n_int: int, n_joints: int) -> Any:
     aa, ab = rep(a_a, 1, n_j), rep(a_b, 1, n_j)
     jerk_s = p3s * sda * sda * sda + 3.0 * p2s * sda * aa + p1s * jk
     jerk_e = p3e * sdb * sdb * sdb + 3.0 * p2e * sdb * ab + p1e * jk
+    # Inside every interval, at its time midpoint: velocity (tightest joint) and acceleration,
+    # with the path derivatives taken where the LP profile is at that time (parameters).
+    vmid = ca.SX.sym("vmid", n)  # max_j |q'_j| / vmax_j there
+    m1 = ca.SX.sym("m1", n, n_j)  # q' / amax there
+    m2 = ca.SX.sym("m2", n, n_j)  # q'' / amax there
+    sd_m = sd_a + (3.0 * a_a + a_b) * h / 8.0
+    sdd_m = 0.5 * (a_a + a_b)
+    vel_mid = vmid * sd_m
+    acc_mid = m1 * rep(sdd_m, 1, n_j) + m2 * rep(sd_m * sd_m, 1, n_j)
     # The first and last interval start/end at rest in the usual case, where q' = 0 hides ṡ, s̈
     # from the node rows: impose acceleration and jerk also inside them, at τ = h·f, with the
     # path evaluated exactly at s(τ) (segment coefficients over the limits are parameters).
@@ -573,9 +584,18 @@ def _jerk_solver(n_int: int, n_joints: int) -> Any:
             d3 = 6 * cf[3, :]
             inner.append((d1 * a_s + d2 * v_s * v_s).T)  # bounded by ±amax
             inner.append((d3 * v_s**3 + 3 * d2 * v_s * a_s + d1 * jj).T)  # by ±jmax
-    g = ca.vertcat(e1, e2, ca.vec(acc), ca.vec(jerk_s), ca.vec(jerk_e), *inner)
+    g = ca.vertcat(
+        e1, e2, ca.vec(acc), ca.vec(jerk_s), ca.vec(jerk_e), vel_mid, ca.vec(acc_mid), *inner
+    )
     x = ca.vertcat(sd, sdd, h)
-    par = ca.vertcat(ds, *(ca.vec(m) for m in (q1, q2, p1s, p2s, p3s, p1e, p2e, p3e)), *cpar)
+    par = ca.vertcat(
+        ds,
+        *(ca.vec(m) for m in (q1, q2, p1s, p2s, p3s, p1e, p2e, p3e)),
+        vmid,
+        ca.vec(m1),
+        ca.vec(m2),
+        *cpar,
+    )
     nlp = {"x": x, "p": par, "f": ca.sum1(h), "g": g}
     opts: dict[str, Any] = {
         "ipopt": dict(_JERK_IPOPT),
@@ -652,6 +672,16 @@ def solve_path_jerk(
         (en[3], jmax),
     )
     par_list = [ds] + [(m / lim).T.reshape(-1) for m, lim in pieces]
+    # Where the LP profile is at the time midpoint of each interval (fraction of Δs).
+    sp = s_polynomials(prof)
+    half = 0.5 * prof.h
+    lam_mid = np.clip(half * (sp[:, 1] + half * sp[:, 2]) / ds, 0.0, 1.0)
+    mid = _poly_derivs(coef, segment, s[:-1] + lam_mid * ds - base)
+    par_list += [
+        np.max(np.abs(mid[1]) / vmax, axis=1),
+        (mid[1] / amax).T.reshape(-1),
+        (mid[2] / amax).T.reshape(-1),
+    ]
     n_inner = 0
     for i in (0, n - 1):
         # Raw coefficients: these rows are bounded by the limits themselves (lbg/ubg below),
@@ -674,8 +704,10 @@ def solve_path_jerk(
     n_eq = 2 * n
     n_ineq = (n + 1) * n_j + 2 * n * n_j
     inner_lim = np.tile(np.concatenate((amax, jmax)), 2 * len(_END_FRACTIONS))
-    lbg = np.concatenate((np.zeros(n_eq), -np.ones(n_ineq), -inner_lim))
-    ubg = np.concatenate((np.zeros(n_eq), np.ones(n_ineq), inner_lim))
+    lbg = np.concatenate(
+        (np.zeros(n_eq), -np.ones(n_ineq), np.full(n, -np.inf), -np.ones(n * n_j), -inner_lim)
+    )
+    ubg = np.concatenate((np.zeros(n_eq), np.ones(n_ineq), np.ones(n), np.ones(n * n_j), inner_lim))
     del n_inner
     sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
     stats = solver.stats()
