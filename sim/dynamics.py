@@ -5,13 +5,14 @@ Profile generator (what the servo's firmware plans when a goal is written), in t
 * Velocity-based profile (Drive Mode bit 2 clear), from the e-Manual's table:
   Profile Velocity = 0 → **step** (the reference jumps to the goal); PV ≠ 0 and Profile
   Acceleration = 0 → **rectangle** (constant velocity PV); both ≠ 0 → **trapezoid**, or a
-  **triangle** when the move is too short to reach PV. The plan starts from the current
-  reference position *and velocity*, so a goal written mid-move blends without a jump
-  (it brakes first if it must reverse). Profile Velocity is capped at the Velocity Limit.
+  **triangle** when the move is too short to reach PV. As the e-Manual describes, the
+  plan starts from the present position and present velocity ("Velocity Override"), so a
+  goal written mid-move blends without a jump in velocity (it brakes first if it must
+  reverse). Profile Velocity is capped at the Velocity Limit.
 * Time-based profile (Drive Mode bit 2 set): PV is the move time and PA the ramp time in
   ms (PA is clipped to PV/2, giving a triangle); PV = 0 → step. The plan starts from the
-  current reference position at rest (the current velocity is not blended — a
-  simplification; the e-Manual does not say how the firmware blends).
+  present position at rest (the present velocity is not blended — a simplification; the
+  e-Manual does not say how the firmware blends a time-based profile).
 * Velocity mode: the velocity reference ramps to Goal Velocity at Profile Acceleration
   (0 = at once).
 

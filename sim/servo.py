@@ -753,8 +753,15 @@ class SimServo:
         else:
             self._profile = hold_profile(t, present)
 
+    def _present_state(self) -> tuple[float, float]:
+        """Present position (ticks) and velocity (ticks/s) in the register frame."""
+        sign = self._sign
+        return self.present_ticks(), sign * self.motor.velocity / self._tick
+
     def _plan_position(self, t: float, goal: float) -> None:
-        p0, v0, _ = self._profile.state(t)
+        # e-Manual: the profile starts from the present position and present velocity
+        # ("Velocity Override" keeps the velocity continuous when a goal arrives mid-move)
+        p0, v0 = self._present_state()
         pv = self._u("profile_velocity")
         pa = self._u("profile_acceleration")
         if self.memory[10] & DriveMode.TIME_BASED_PROFILE:
@@ -768,7 +775,7 @@ class SimServo:
         self._profile = velocity_based_profile(t, p0, v0, goal, vmax, amax)
 
     def _plan_velocity(self, t: float) -> None:
-        p0, v0, _ = self._profile.state(t)
+        p0, v0 = self._present_state()
         goal = self._u("goal_velocity") * _VEL_TICKS
         pa = self._u("profile_acceleration")
         self._profile = velocity_profile(t, p0, v0, goal, pa * _ACC_TICKS if pa else math.inf)
