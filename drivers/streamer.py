@@ -66,7 +66,7 @@ from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
-from typing import IO, TYPE_CHECKING, Any, Literal
+from typing import IO, TYPE_CHECKING, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -533,7 +533,6 @@ class Streamer:
             self._stop_requested = None
         self._read_cost = 0.0
         state0 = self._initial_state()
-        n = len(self.joint_names)
         timeline = _Timeline()
         start = np.asarray(motion.position(motion.start_time), dtype=float)
         dev = np.abs(state0.position - start)
@@ -558,7 +557,7 @@ class Streamer:
             begin = float(approach_move.duration)
         timeline.append(motion, begin)
         goal = np.asarray(motion.position(motion.end_time), dtype=float)
-        return self._loop(timeline, goal, state0, n, on_cycle)
+        return self._loop(timeline, goal, state0, on_cycle)
 
     def _initial_state(self) -> JointState:
         last: BusError | None = None
@@ -582,242 +581,92 @@ class Streamer:
         timeline: _Timeline,
         goal: FloatArray,
         state0: JointState,
-        n: int,
         on_cycle: Callable[[CycleInfo], None] | None,
     ) -> StreamResult:
+        """The timing skeleton; what each cycle decides lives in :class:`_Run`."""
         period = self.period
-        lower = np.asarray(self.limits.lower, dtype=float)
-        upper = np.asarray(self.limits.upper, dtype=float)
-        step_max = np.asarray(self.limits.velocity, dtype=float) * period
-        last_cmd = np.clip(state0.position, lower, upper)
-        prev_cmd = last_cmd.copy()
-        stats = {"retries": 0, "read_failures": 0}
-        sq_err = np.zeros(n)
-        max_err = np.zeros(n)
-        n_err = 0
-        margin = None if self.path_tolerance is None else np.full(n, np.inf)
-        final_err = np.abs(goal - state0.position)
-        reason: StopReason | None = None
-        message = ""
-        stopping = False
-        stop_fn: Callable[[float], FloatArray] | None = None
-        stop_end = 0.0
-        periods: list[float] = []
-        lateness: list[float] = []
-        missed = 0
-        overruns = 0
-        cycles = 0
-        worst = 0.0
-        faulted: set[int] = set()
+        run = _Run(self, timeline, goal, state0)
+        log = _CsvLog(self.log_path, self.joint_names, self.clock)
         bar = ProgressBar(timeline.end, enabled=self.progress)
-        log_file, writer = self._open_log(n)
         cpu0 = time.process_time()
         t0 = self.clock.now()
         deadline = t0
-        last_good = t0
         prev_wake: float | None = None
-        t = 0.0
-
-        last_cmd_time = 0.0  # timeline time the last command was meant for
-
-        def begin_stop(why: StopReason, text: str) -> None:
-            nonlocal stopping, stop_fn, stop_end, reason, message
-            if stopping:
-                return
-            stopping = True
-            reason, message = why, text
-            v = (last_cmd - prev_cmd) / period
-            stop_fn, stop_end = self._stop_profile(last_cmd_time, last_cmd.copy(), v)
-
         try:
             with self._sigint():
                 while True:
                     self.clock.sleep_until(deadline)
                     wake = self.clock.now()
-                    late = wake - deadline
-                    if late >= period:
-                        skip = int(late // period)
-                        missed += skip
+                    if wake - deadline >= period:  # woke up cycles late: skip, keep the grid
+                        skip = int((wake - deadline) // period)
+                        run.missed += skip
                         deadline += skip * period
-                    lateness.append(wake - deadline)
+                    run.lateness.append(wake - deadline)
                     if prev_wake is not None:
-                        periods.append(wake - prev_wake)
+                        run.periods.append(wake - prev_wake)
                     prev_wake = wake
                     t = deadline - t0
                     flags: list[str] = []
-                    with self._lock:
-                        pending, self._pending = self._pending, None
-                        requested = self._stop_requested
-                    if requested is not None and not stopping:
-                        text = (
-                            "stop requested"
-                            if requested is StopReason.STOP_REQUESTED
-                            else "interrupted (Ctrl-C)"
-                        )
-                        begin_stop(requested, text)
-                    if pending is not None and not stopping:
-                        blend = self._splice(timeline, pending, t, last_cmd, prev_cmd)
-                        self.splices.append((t, blend))
-                        goal = np.asarray(pending.position(pending.end_time), dtype=float)
-                        bar.duration = max(timeline.end, 1e-9)
-                        flags.append("splice")
-                    # ---- command: one period ahead
-                    if stopping and stop_fn is not None:
-                        target = stop_fn(t + period)
-                        flags.append("stopping")
-                    else:
-                        target, _ = timeline.state(t + period, "cmd")
-                    cmd = np.clip(target, lower, upper)
-                    cmd = np.clip(cmd, last_cmd - step_max, last_cmd + step_max)
-                    cmd = np.clip(cmd, lower, upper)
-                    if float(np.max(np.abs(cmd - target))) > 1e-9:
-                        flags.append("clamped")
-                    state: JointState | None = None
+                    self._take_requests(run, t, flags)
+                    if "splice" in flags:
+                        bar.duration = max(run.timeline.end, 1e-9)
+                    cmd = run.command(t, flags)
                     try:
                         self.bus.write_positions(cmd)
-                        prev_cmd, last_cmd = last_cmd, cmd
-                        last_cmd_time = t + period
-                        state, err_text = self._read(deadline + period * 0.9, stats)
+                        run.sent(cmd, t + period)
+                        state, err_text = self._read(deadline + period * 0.9, run.stats)
                     except WatchdogTripped as exc:
-                        reason, message = StopReason.WATCHDOG, str(exc)
                         flags.append("watchdog")
+                        run.end(StopReason.WATCHDOG, str(exc))
                         with contextlib.suppress(BusError):
-                            self.bus.hold()
-                        self._row(writer, log_file, cycles, t, cmd, None, None, flags, reason)
-                        cycles += 1
+                            self.bus.hold()  # release the trip; the servos hold where they are
+                        log.row(run.cycles, t, cmd, None, None, flags, run.reason)
+                        run.cycles += 1
                         break
                     except PortError as exc:
-                        reason, message = StopReason.PORT_LOST, str(exc)
                         flags.append("port_lost")
-                        self._row(writer, log_file, cycles, t, cmd, None, None, flags, reason)
-                        cycles += 1
+                        run.end(StopReason.PORT_LOST, str(exc))
+                        log.row(run.cycles, t, cmd, None, None, flags, run.reason)
+                        run.cycles += 1
                         break
-                    except BusError as exc:  # a write failed (rare): count it like a read
+                    except BusError as exc:  # a write failed (rare): counted like a read
                         state, err_text = None, str(exc)
-                    ref, _ = timeline.state(t, "ref")
-                    if stopping:  # the reference is the braking command meant for now
-                        ref = prev_cmd
-                    now = self.clock.now()
-                    if state is None:
-                        flags.append("read_failed")
-                        if now - last_good >= self.failure_window and not stopping:
-                            begin_stop(
-                                StopReason.COMMUNICATION,
-                                f"no complete read-back for {now - last_good:.3f} s: {err_text}",
-                            )
-                    else:
-                        last_good = now
-                        err = ref - state.position
-                        abs_err = np.abs(err)
-                        final_err = np.abs(goal - state.position)
-                        if not stopping:
-                            sq_err += err * err
-                            max_err = np.maximum(max_err, abs_err)
-                            n_err += 1
-                            worst = max(worst, float(abs_err.max()))
-                            if margin is not None and self.path_tolerance is not None:
-                                tol = self.path_tolerance
-                                live = ~np.isnan(tol)
-                                margin[live] = np.minimum(margin[live], tol[live] - abs_err[live])
-                                bad = live & (abs_err > np.where(live, tol, np.inf))
-                                if bad.any() and t <= timeline.end:
-                                    k = int(np.flatnonzero(bad)[0])
-                                    begin_stop(
-                                        StopReason.PATH_TOLERANCE,
-                                        f"joint {self.joint_names[k]!r} is {abs_err[k]:.4f} rad "
-                                        f"off its path at t = {t:.3f} s (path tolerance "
-                                        f"{tol[k]} rad)",
-                                    )
-                        new_faults = [k for k in state.faulted if k not in faulted]
-                        if new_faults:
-                            faulted.update(new_faults)
-                            desc = "; ".join(
-                                f"{self.joint_names[k]}: "
-                                + ", ".join(decode_hardware_error(state.hardware_error[k]))
-                                for k in new_faults
-                            )
-                            flags.append("hardware_error")
-                            if self.on_fault == "torque_off":
-                                with contextlib.suppress(BusError):
-                                    self.bus.set_torque(False, new_faults)
-                            begin_stop(StopReason.HARDWARE_FAULT, f"hardware error on {desc}")
-                    # ---- end conditions
-                    done = False
-                    if stopping:
-                        if last_cmd_time >= stop_end + period:  # the hold is written too
-                            done = True
-                    elif t >= timeline.end and state is not None:
-                        gtol = self.goal_tolerance
-                        within = (
-                            True
-                            if gtol is None
-                            else bool(np.all(np.isnan(gtol) | (final_err <= np.nan_to_num(gtol))))
-                        )
-                        if within:
-                            reason, done = StopReason.COMPLETED, True
-                        elif t - timeline.end > self.goal_time_tolerance:
-                            slack = final_err - (0.0 if gtol is None else np.nan_to_num(gtol))
-                            k = int(np.argmax(np.nan_to_num(slack)))
-                            reason, done = StopReason.GOAL_TOLERANCE, True
-                            message = (
-                                f"joint {self.joint_names[k]!r} is {final_err[k]:.4f} rad from "
-                                f"its goal {self.goal_time_tolerance} s after the end "
-                                f"(goal tolerance {gtol[k] if gtol is not None else '-'} rad)"
-                            )
+                    ref = run.observe(t, state, err_text, flags)
+                    done = run.finished(t, state)
                     if done:
                         flags.append("done")
-                    self._row(
-                        writer,
-                        log_file,
-                        cycles,
-                        t,
-                        cmd,
-                        ref,
-                        state,
-                        flags,
-                        reason if done else None,
-                    )
-                    cycles += 1
-                    bar.update(t, worst)
+                    log.row(run.cycles, t, cmd, ref, state, flags, run.reason if done else None)
+                    run.cycles += 1
+                    bar.update(t, run.worst)
                     if on_cycle is not None:
-                        on_cycle(CycleInfo(cycles - 1, t, cmd, ref, state, stopping))
+                        on_cycle(CycleInfo(run.cycles - 1, t, cmd, ref, state, run.stopping))
                     if done:
                         break
                     if self.clock.now() > deadline + period:
-                        overruns += 1
+                        run.overruns += 1
                     deadline += period
         finally:
             bar.close()
-            if log_file is not None:
-                log_file.close()
-        cpu = time.process_time() - cpu0
-        per = np.asarray(periods, dtype=float)
-        perr = np.abs(per - period) if per.size else np.zeros(1)
-        rms = np.sqrt(sq_err / max(n_err, 1))
-        assert reason is not None
-        return StreamResult(
-            reason=reason,
-            message=message,
-            joint_names=self.joint_names,
-            cycles=cycles,
-            duration=t,
-            rms_error=rms,
-            max_error=max_err,
-            path_margin=None if margin is None else np.where(np.isinf(margin), np.nan, margin),
-            final_error=final_err,
-            period_p50=float(np.percentile(perr, 50)),
-            period_p99=float(np.percentile(perr, 99)),
-            period_max=float(perr.max()),
-            missed_deadlines=missed,
-            overruns=overruns,
-            retries=stats["retries"],
-            read_failures=stats["read_failures"],
-            cpu_time=cpu,
-            rate=self.rate,
-            log_path=self.log_path,
-            periods=per,
-            lateness=np.asarray(lateness, dtype=float),
-        )
+            log.close()
+        return run.result(time.process_time() - cpu0, self.log_path)
+
+    def _take_requests(self, run: _Run, t: float, flags: list[str]) -> None:
+        """Apply a stop request or a pending replacement (from other threads / callbacks)."""
+        with self._lock:
+            pending, self._pending = self._pending, None
+            requested = self._stop_requested
+        if requested is not None and not run.stopping:
+            text = (
+                "stop requested"
+                if requested is StopReason.STOP_REQUESTED
+                else "interrupted (Ctrl-C)"
+            )
+            run.begin_stop(requested, text)
+        if pending is not None and not run.stopping:
+            blend = self._splice(run.timeline, pending, t, run.last_cmd, run.prev_cmd)
+            self.splices.append((t, blend))
+            run.goal = np.asarray(pending.position(pending.end_time), dtype=float)
+            flags.append("splice")
 
     # ------------------------------------------------------------------ splice
     def _splice(
@@ -855,23 +704,226 @@ class Streamer:
             )
         return blend
 
-    # ------------------------------------------------------------------ log
-    def _open_log(self, n: int) -> tuple[IO[str] | None, Any]:
-        if self.log_path is None:
-            return None, None
-        f = open(self.log_path, "w", newline="", encoding="utf-8")  # noqa: SIM115
-        writer = csv.writer(f)
-        header = ["cycle", "time", "clock", "flags", "stop"]
-        for prefix in ("cmd", "ref", "meas", "vel", "err"):
-            header += [f"{name}:{prefix}" for name in self.joint_names]
-        writer.writerow(header)
-        f.flush()
-        return f, writer
 
-    def _row(
+# ------------------------------------------------------------------------- one run
+class _Run:
+    """The state of one run and the decisions of each cycle (command, checks, end)."""
+
+    def __init__(
+        self, streamer: Streamer, timeline: _Timeline, goal: FloatArray, state0: JointState
+    ) -> None:
+        self.s = streamer
+        self.timeline = timeline
+        self.goal = goal
+        lim = streamer.limits
+        self.period = streamer.period
+        self.lower = np.asarray(lim.lower, dtype=float)
+        self.upper = np.asarray(lim.upper, dtype=float)
+        self.step_max = np.asarray(lim.velocity, dtype=float) * self.period
+        n = len(streamer.joint_names)
+        self.last_cmd = np.clip(state0.position, self.lower, self.upper)
+        self.prev_cmd = self.last_cmd.copy()
+        self.last_cmd_time = 0.0  # timeline time the last command was meant for
+        self.stats = {"retries": 0, "read_failures": 0}
+        self.sq_err = np.zeros(n)
+        self.max_err = np.zeros(n)
+        self.n_err = 0
+        tol = streamer.path_tolerance
+        self.margin = None if tol is None else np.full(n, np.inf)
+        self.final_err = np.abs(goal - state0.position)
+        self.reason: StopReason | None = None
+        self.message = ""
+        self.stopping = False
+        self.stop_fn: Callable[[float], FloatArray] | None = None
+        self.stop_end = 0.0
+        self.periods: list[float] = []
+        self.lateness: list[float] = []
+        self.missed = 0
+        self.overruns = 0
+        self.cycles = 0
+        self.worst = 0.0
+        self.faulted: set[int] = set()
+        self.t = 0.0
+        self.last_good = streamer.clock.now()
+
+    # ---------------------------------------------------------------- stop
+    def end(self, reason: StopReason, message: str) -> None:
+        """End at once (no braking): the servos stopped already or cannot be reached."""
+        self.reason, self.message = reason, message
+
+    def begin_stop(self, reason: StopReason, message: str) -> None:
+        """Start a controlled stop from the last command (first cause wins)."""
+        if self.stopping:
+            return
+        self.stopping = True
+        self.reason, self.message = reason, message
+        v = (self.last_cmd - self.prev_cmd) / self.period
+        self.stop_fn, self.stop_end = self.s._stop_profile(
+            self.last_cmd_time, self.last_cmd.copy(), v
+        )
+
+    # ---------------------------------------------------------------- command
+    def command(self, t: float, flags: list[str]) -> FloatArray:
+        """The goal for ``t + period``, clamped to the limits and the per-cycle step."""
+        self.t = t
+        if self.stopping and self.stop_fn is not None:
+            target = self.stop_fn(t + self.period)
+            flags.append("stopping")
+        else:
+            target, _ = self.timeline.state(t + self.period, "cmd")
+        cmd = np.clip(target, self.lower, self.upper)
+        cmd = np.clip(cmd, self.last_cmd - self.step_max, self.last_cmd + self.step_max)
+        cmd = np.clip(cmd, self.lower, self.upper)
+        if float(np.max(np.abs(cmd - target))) > 1e-9:
+            flags.append("clamped")
+        return cmd
+
+    def sent(self, cmd: FloatArray, meant_for: float) -> None:
+        """Record that ``cmd`` reached the bus."""
+        self.prev_cmd, self.last_cmd = self.last_cmd, cmd
+        self.last_cmd_time = meant_for
+
+    # ---------------------------------------------------------------- checks
+    def observe(
+        self, t: float, state: JointState | None, err_text: str, flags: list[str]
+    ) -> FloatArray:
+        """Tracking statistics, path tolerance, faults, read failures; returns the reference."""
+        s = self.s
+        ref, _ = self.timeline.state(t, "ref")
+        if self.stopping:  # the reference is the braking command meant for now
+            ref = self.prev_cmd
+        now = s.clock.now()
+        if state is None:
+            flags.append("read_failed")
+            if now - self.last_good >= s.failure_window:
+                self.begin_stop(
+                    StopReason.COMMUNICATION,
+                    f"no complete read-back for {now - self.last_good:.3f} s: {err_text}",
+                )
+            return ref
+        self.last_good = now
+        err = ref - state.position
+        abs_err = np.abs(err)
+        self.final_err = np.abs(self.goal - state.position)
+        if not self.stopping:
+            self.sq_err += err * err
+            self.max_err = np.maximum(self.max_err, abs_err)
+            self.n_err += 1
+            self.worst = max(self.worst, float(abs_err.max()))
+            self._path_tolerance(t, abs_err)
+        self._faults(state, flags)
+        return ref
+
+    def _path_tolerance(self, t: float, abs_err: FloatArray) -> None:
+        tol = self.s.path_tolerance
+        if tol is None or self.margin is None:
+            return
+        live = ~np.isnan(tol)
+        self.margin[live] = np.minimum(self.margin[live], tol[live] - abs_err[live])
+        bad = live & (abs_err > np.where(live, tol, np.inf))
+        if bad.any() and t <= self.timeline.end:
+            k = int(np.flatnonzero(bad)[0])
+            self.begin_stop(
+                StopReason.PATH_TOLERANCE,
+                f"joint {self.s.joint_names[k]!r} is {abs_err[k]:.4f} rad off its path at "
+                f"t = {t:.3f} s (path tolerance {tol[k]} rad)",
+            )
+
+    def _faults(self, state: JointState, flags: list[str]) -> None:
+        new = [k for k in state.faulted if k not in self.faulted]
+        if not new:
+            return
+        self.faulted.update(new)
+        names = self.s.joint_names
+        desc = "; ".join(
+            f"{names[k]}: " + ", ".join(decode_hardware_error(state.hardware_error[k])) for k in new
+        )
+        flags.append("hardware_error")
+        if self.s.on_fault == "torque_off":
+            with contextlib.suppress(BusError):
+                self.s.bus.set_torque(False, new)
+        self.begin_stop(StopReason.HARDWARE_FAULT, f"hardware error on {desc}")
+
+    # ---------------------------------------------------------------- end
+    def finished(self, t: float, state: JointState | None) -> bool:
+        """Whether this cycle ends the run (braking done, goal reached, goal time over)."""
+        if self.stopping:
+            return self.last_cmd_time >= self.stop_end + self.period  # the hold is written too
+        if t < self.timeline.end or state is None:
+            return False
+        gtol = self.s.goal_tolerance
+        if gtol is None or bool(np.all(np.isnan(gtol) | (self.final_err <= np.nan_to_num(gtol)))):
+            self.reason = StopReason.COMPLETED
+            return True
+        if t - self.timeline.end <= self.s.goal_time_tolerance:
+            return False
+        k = int(np.argmax(np.nan_to_num(self.final_err - np.nan_to_num(gtol))))
+        self.reason = StopReason.GOAL_TOLERANCE
+        self.message = (
+            f"joint {self.s.joint_names[k]!r} is {self.final_err[k]:.4f} rad from its goal "
+            f"{self.s.goal_time_tolerance} s after the end (goal tolerance {gtol[k]} rad)"
+        )
+        return True
+
+    def result(self, cpu: float, log_path: Path | None) -> StreamResult:
+        """The :class:`StreamResult` of this run."""
+        per = np.asarray(self.periods, dtype=float)
+        perr = np.abs(per - self.period) if per.size else np.zeros(1)
+        if self.reason is None:  # pragma: no cover - every exit path sets a reason
+            raise RuntimeError("stream ended without a stop reason")
+        margin = self.margin
+        return StreamResult(
+            reason=self.reason,
+            message=self.message,
+            joint_names=self.s.joint_names,
+            cycles=self.cycles,
+            duration=self.t,
+            rms_error=np.sqrt(self.sq_err / max(self.n_err, 1)),
+            max_error=self.max_err,
+            path_margin=None if margin is None else np.where(np.isinf(margin), np.nan, margin),
+            final_error=self.final_err,
+            period_p50=float(np.percentile(perr, 50)),
+            period_p99=float(np.percentile(perr, 99)),
+            period_max=float(perr.max()),
+            missed_deadlines=self.missed,
+            overruns=self.overruns,
+            retries=self.stats["retries"],
+            read_failures=self.stats["read_failures"],
+            cpu_time=cpu,
+            rate=self.s.rate,
+            log_path=log_path,
+            periods=per,
+            lateness=np.asarray(self.lateness, dtype=float),
+        )
+
+
+class _CsvLog:
+    """One row per cycle, written and flushed as the run goes (append-only).
+
+    Columns: ``cycle, time, clock, flags, stop`` then ``<joint>:cmd``, ``:ref``, ``:meas``,
+    ``:vel``, ``:err`` per joint (``err = ref − meas``; empty where the read failed).
+    ``drivers.report.read_run_log`` parses it.
+    """
+
+    def __init__(self, path: Path | None, joint_names: Sequence[str], clock: Clock) -> None:
+        self.clock = clock
+        self.n = len(joint_names)
+        self.f: IO[str] | None = None
+        if path is None:
+            return
+        self.f = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+        self.writer = csv.writer(self.f)
+        header = ["cycle", "time", "clock", "flags", "stop"]
+        for suffix in ("cmd", "ref", "meas", "vel", "err"):
+            header += [f"{name}:{suffix}" for name in joint_names]
+        self.writer.writerow(header)
+        self.f.flush()
+
+    def _fmt(self, a: FloatArray | None) -> list[str]:
+        return [""] * self.n if a is None else [f"{x:.6f}" for x in a]
+
+    def row(
         self,
-        writer: Any,
-        f: IO[str] | None,
         cycle: int,
         t: float,
         cmd: FloatArray,
@@ -880,14 +932,8 @@ class Streamer:
         flags: Sequence[str],
         reason: StopReason | None,
     ) -> None:
-        if writer is None or f is None:
+        if self.f is None:
             return
-        n = len(self.joint_names)
-        blank = [""] * n
-
-        def fmt(a: FloatArray | None) -> list[str]:
-            return blank if a is None else [f"{x:.6f}" for x in a]
-
         meas = state.position if state is not None else None
         err = None if (state is None or ref is None) else ref - state.position
         row = [
@@ -897,7 +943,12 @@ class Streamer:
             ";".join(flags),
             reason.value if reason is not None else "",
         ]
-        row += fmt(cmd) + fmt(ref) + fmt(meas)
-        row += fmt(state.velocity if state is not None else None) + fmt(err)
-        writer.writerow(row)
-        f.flush()
+        row += self._fmt(cmd) + self._fmt(ref) + self._fmt(meas)
+        row += self._fmt(state.velocity if state is not None else None) + self._fmt(err)
+        self.writer.writerow(row)
+        self.f.flush()
+
+    def close(self) -> None:
+        if self.f is not None:
+            self.f.close()
+            self.f = None
