@@ -54,9 +54,9 @@ FloatArray = NDArray[np.float64]
 #: Largest path speed ṡ considered (the path parameter is the input's time, so this is
 #: "1000 times faster than the input"); only reached where the path does not move at all.
 _SPEED_CAP = 1.0e3
-#: Fractions of each grid interval where the velocity limit is imposed besides the grid points
-#: (for the tightest joint there): ``b`` is linear between grid points but ``v²/q'(s)²`` is not.
-_VEL_POINTS = (0.25, 0.5, 0.75)
+#: Fractions of each grid interval where the velocity limit is sampled for the node bounds
+#: (``b`` is linear between grid points but ``v²/q'(s)²`` is not), see velocity_bounds.
+_VEL_POINTS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 #: Solve again with refined rows while the exact check needs a stretch above this.
 _REFINE_ABOVE = 1e-3
 #: At most this many LP solves (the first plus refinements).
@@ -191,7 +191,9 @@ def one_sided(
 
 
 @lru_cache(maxsize=16)
-def _lp_solver(n_int: int, rows_per_interval: int, solver: str) -> tuple[Any, NDArray[np.intp]]:
+def _lp_solver(
+    n_int: int, rows_per_interval: int, solver: str
+) -> tuple[Any, NDArray[np.intp], Any]:
     """casadi conic LP for ``n_int`` grid intervals (cached per shape).
 
     The constraint matrix has ``rows_per_interval`` rows per grid interval ``i``, each touching
@@ -203,6 +205,8 @@ def _lp_solver(n_int: int, rows_per_interval: int, solver: str) -> tuple[Any, ND
     order : ndarray of int
         Permutation taking the row-major nonzero list (row by row, ``b_i`` then ``b_{i+1}``)
         to casadi's column-major (CSC) nonzero order.
+    sparsity : casadi.Sparsity
+        Of the constraint matrix.
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
@@ -224,7 +228,7 @@ def _lp_solver(n_int: int, rows_per_interval: int, solver: str) -> tuple[Any, ND
     lp = ca.conic(
         "hermite_path_lp", solver, {"a": sp, "h": ca.Sparsity(n_int + 1, n_int + 1)}, opts
     )
-    return lp, order
+    return lp, order, sp
 
 
 def lp_rows(
@@ -236,22 +240,20 @@ def lp_rows(
     amax: FloatArray,
     acc_points: tuple[float, ...],
 ) -> tuple[FloatArray, FloatArray]:
-    """Constraint rows of the LP, normalized to ``-1 <= row <= 1`` (or ``<= 1``).
+    """Acceleration rows of the LP, normalized to ``-1 <= row <= 1``.
 
-    Per interval: for each fraction λ in ``acc_points`` and each joint, the acceleration
+    Per interval, for each fraction λ in ``acc_points`` and each joint:
     ``(q'(s_λ) a_i + q''(s_λ) b(s_λ)) / amax`` with ``a_i = (b_{i+1} − b_i) / (2 Δs_i)`` and
-    ``b(s_λ) = (1 − λ) b_i + λ b_{i+1}`` (one-sided at the ends); then one velocity row at the
-    interval's fractions ``_VEL_POINTS`` for the tightest joint there,
-    ``q'(s_λ)² ((1 − λ) b_i + λ b_{i+1}) / v² <= 1``.
+    ``b(s_λ) = (1 − λ) b_i + λ b_{i+1}`` (one-sided at the ends). (Velocity is a simple bound
+    on each ``b_i``, see :func:`velocity_bounds`.)
 
     Returns
     -------
     coeff : ndarray, shape (N, R, 2)
-        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = len(acc_points) * J + len(_VEL_POINTS)``.
+        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = len(acc_points) * J``.
     lower : ndarray, shape (R,)
-        Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
+        Lower bound per row (``-1``).
     """
-    n_int = s.size - 1
     n_j = coef.shape[2]
     ds = np.diff(s)
     base = knots[segment]
@@ -264,16 +266,53 @@ def lp_rows(
         on_bi = q2 * (1.0 - lam) - q1 * inv
         on_bi1 = q2 * lam + q1 * inv
         blocks.append(np.stack((on_bi, on_bi1), axis=-1))  # (N, J, 2)
-    for lam in _VEL_POINTS:
-        qd = _poly_derivs(coef, segment, s[:-1] + lam * ds - base)[1]
-        tight = np.max((qd / vmax) ** 2, axis=1)  # (N,)
-        blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
     coeff = np.concatenate(blocks, axis=1)
-    lower = np.concatenate(
-        (np.full(len(acc_points) * n_j, -1.0), np.full(len(_VEL_POINTS), -np.inf))
-    )
-    del n_int
-    return coeff, lower
+    return coeff, np.full(len(acc_points) * n_j, -1.0)
+
+
+def velocity_bounds(
+    knots: FloatArray,
+    coef: FloatArray,
+    s: FloatArray,
+    segment: NDArray[np.intp],
+    vmax: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Upper bounds on ``b_i`` that keep the velocity within its limit between grid points too.
+
+    ``b`` is linear in ``s`` on an interval, the velocity bound ``w(s) = min_j v_j² / q'_j(s)²``
+    is not: where ``w`` is convex the chord of its node values rises above it. Each interval's
+    chord is scaled by ``f_i = min_λ w(λ) / chord(λ) ≤ 1`` (at ``_VEL_POINTS``), and a node
+    takes the smaller factor of its two intervals, so the linear ``b`` stays below ``w`` at every
+    sampled point. Simple bounds, no LP rows (rows cost 2-3x the simplex time, measured).
+
+    Returns
+    -------
+    ub : ndarray, shape (N+1,)
+        Bounds on ``b`` (capped at ``_SPEED_CAP²``).
+    d1 : ndarray, shape (N+1, J)
+        ``|q'|`` at the grid points.
+    """
+    ds = np.diff(s)
+    base = knots[segment]
+    d1s = np.abs(_poly_derivs(coef, segment, s[:-1] - base)[1])
+    d1e = np.abs(_poly_derivs(coef, segment[-1:], s[-1:] - base[-1:])[1])
+    d1 = np.concatenate((d1s, d1e))  # |q'| at every grid point (continuous: C1 path)
+    cap = _SPEED_CAP**2
+    with np.errstate(divide="ignore"):
+        w = np.minimum(np.min((vmax / d1) ** 2, axis=1), cap)
+        lam = np.asarray(_VEL_POINTS)[None, :]
+        tau = (s[:-1] - base)[:, None] + lam * ds[:, None]  # (N, L)
+        c = coef[segment]  # (N, 4, J)
+        qd = c[:, None, 1] + tau[..., None] * (
+            2.0 * c[:, None, 2] + 3.0 * tau[..., None] * c[:, None, 3]
+        )  # (N, L, J)
+        w_in = np.minimum(np.min((vmax / np.abs(qd)) ** 2, axis=2), cap)  # (N, L)
+    chord = w[:-1, None] * (1.0 - lam) + w[1:, None] * lam
+    f = np.minimum(1.0, np.min(w_in / chord, axis=1))  # (N,)
+    g = np.ones(w.size)
+    g[:-1] = f
+    g[1:] = np.minimum(g[1:], f)
+    return w * g, d1
 
 
 def solve_path_lp(
@@ -325,14 +364,7 @@ def solve_path_lp(
     s, segment = make_grid(knots, gridpoints)
     n_int = s.size - 1
     ds = np.diff(s)
-    base = knots[segment]
-    d1s = np.abs(_poly_derivs(coef, segment, s[:-1] - base)[1])
-    d1e = np.abs(_poly_derivs(coef, segment[-1:], s[-1:] - base[-1:])[1])
-    d1 = np.concatenate((d1s, d1e))  # |q'| at every grid point (continuous: C1 path)
-    with np.errstate(divide="ignore"):
-        ub_b = np.min((vmax / d1) ** 2, axis=1)
-    ub_b = np.minimum(ub_b, _SPEED_CAP**2)
-
+    ub_b, d1 = velocity_bounds(knots, coef, s, segment, vmax)
     b_start = float(start_speed) ** 2
     b_end = float(end_speed) ** 2
     for name, bval, idx in (("start_speed", b_start, 0), ("end_speed", b_end, n_int)):
@@ -355,15 +387,16 @@ def solve_path_lp(
     iterations = 0
     for _round in range(_LP_ROUNDS):
         rpi = coeff.shape[1]
-        lp, order = _lp_solver(n_int, rpi, solver)
+        lp, order, sparsity = _lp_solver(n_int, rpi, solver)
         nz = (coeff * scale).reshape(-1)[order]
-        sol = lp(
-            g=-np.ones(n_int + 1),
-            a=ca.DM(lp.sparsity_in("a"), nz),
-            lba=np.tile(lower, n_int),
-            uba=np.ones(rpi * n_int),
-            lbx=lbx,
-            ubx=ubx,
+        n_rows = rpi * n_int
+        sol = lp(  # (lists convert to casadi about twice as fast as arrays, measured)
+            g=[-1.0] * (n_int + 1),
+            a=ca.DM(sparsity, nz.tolist()),
+            lba=np.tile(lower, n_int).tolist(),
+            uba=[1.0] * n_rows,
+            lbx=lbx.tolist(),
+            ubx=ubx.tolist(),
         )
         stats = lp.stats()
         status = str(stats.get("return_status", ""))
