@@ -311,6 +311,11 @@ class Streamer:
         applies either way).
     handle_sigint : bool
         Turn Ctrl-C into a controlled stop (when running in the main thread).
+    lookahead : float
+        Extra seconds to sample ahead beyond one period (default 0, as ROS does). A
+        position-controlled servo lags its goal by roughly ``2ζ/ω_n`` (tens of ms on an
+        XM430 with factory gains); sampling that much further ahead cancels most of the
+        velocity-proportional tracking error. Limits and the per-cycle clamp still apply.
     """
 
     def __init__(
@@ -331,6 +336,7 @@ class Streamer:
         progress: bool | None = None,
         precheck: bool = True,
         handle_sigint: bool = True,
+        lookahead: float = 0.0,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise StreamRefused(f"rate must be a positive number of Hz, got {rate!r}")
@@ -358,6 +364,9 @@ class Streamer:
         self.progress = progress
         self.precheck = precheck
         self.handle_sigint = handle_sigint
+        if not (math.isfinite(lookahead) and lookahead >= 0.0):
+            raise StreamRefused(f"lookahead must be >= 0 s, got {lookahead!r}")
+        self.lookahead = float(lookahead)
         self._lock = threading.Lock()
         self._pending: Motion | None = None
         self._stop_requested: StopReason | None = None
@@ -770,7 +779,7 @@ class _Run:
             target = self.stop_fn(t + self.period)
             flags.append("stopping")
         else:
-            target, _ = self.timeline.state(t + self.period, "cmd")
+            target, _ = self.timeline.state(t + self.period + self.s.lookahead, "cmd")
         cmd = np.clip(target, self.lower, self.upper)
         cmd = np.clip(cmd, self.last_cmd - self.step_max, self.last_cmd + self.step_max)
         cmd = np.clip(cmd, self.lower, self.upper)

@@ -194,6 +194,16 @@ def test_plan_stream_track_and_log(tmp_path: Path) -> None:
         assert abs(run.bus.units.radians(np.full(6, ticks))[k] - end[k]) < 0.05
 
 
+def test_lookahead_cancels_the_servo_lag(tmp_path: Path) -> None:
+    plain = stream(pick_and_place(), tmp_path).result
+    ahead = stream(pick_and_place(), tmp_path, lookahead=0.03)
+    assert ahead.result.ok, ahead.result.summary()
+    # the simulated XM430 position loop lags ~30 ms: sampling that much ahead removes most of it
+    assert np.all(ahead.result.max_error < 0.25 * plain.max_error)
+    assert np.all(ahead.result.max_error < 0.01)
+    assert_setpoints_within_limits(ahead)
+
+
 def test_two_percent_dropped_replies_complete(tmp_path: Path) -> None:
     run = stream(sweep(), tmp_path, faults="drop=0.02", seed=3)
     r = run.result

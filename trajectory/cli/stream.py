@@ -68,6 +68,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     parser.add_argument("--baud", type=int, metavar="B", help="override the config's baud rate")
     parser.add_argument(
+        "--lookahead",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="sample this much further ahead to cancel the servos' lag, e.g. 0.03 "
+        "(default %(default)g: one period, as ROS)",
+    )
+    parser.add_argument(
         "--approach",
         action="store_true",
         help="if the arm is not at the first point, plan a move there first",
@@ -221,6 +229,7 @@ def run(args: argparse.Namespace) -> int:
             start_tolerance=args.start_tolerance,
             approach=args.approach,
             failure_window=args.failure_window,
+            lookahead=args.lookahead,
             log=log_path,
             progress=False if args.no_progress else None,
         )
