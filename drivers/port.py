@@ -71,7 +71,10 @@ class SerialPortHandler(PortHandler):
         Device path, e.g. ``/dev/ttyUSB0`` or a pty slave from ``hermite sim serve``.
     latency_ms : float, optional
         Allowance (ms) for the adapter/host latency, counted twice per packet timeout
-        (the SDK hard-codes 16). Default: the adapter's sysfs ``latency_timer`` or 1 ms.
+        (the SDK hard-codes 16). Default: the adapter's sysfs ``latency_timer`` (read again
+        after opening in low-latency mode, which sets FTDI adapters to 1 ms), else 1 ms.
+        With an FTDI adapter left at 16 ms, replies can wait that long: ``echo 1 >
+        /sys/bus/usb-serial/devices/ttyUSB0/latency_timer`` (root) if the mode did not take.
     margin_ms : float
         Constant added to every packet timeout (the SDK uses 2 ms).
     exclusive : bool
@@ -89,6 +92,7 @@ class SerialPortHandler(PortHandler):
         super().__init__(port_name)
         self.ser: Any = None
         self.is_open: bool = False
+        self._latency_auto = latency_ms is None
         if latency_ms is None:
             latency_ms = adapter_latency_ms(port_name)
         self.latency_ms = 1.0 if latency_ms is None else float(latency_ms)
@@ -180,6 +184,10 @@ class SerialPortHandler(PortHandler):
             # ASYNC_LOW_LATENCY: ask the driver to hand bytes over at once (not on a pty)
             with contextlib.suppress(OSError, ValueError, AttributeError):
                 self.ser.set_low_latency_mode(True)
+            if self._latency_auto:  # ftdi_sio drops its latency timer to 1 ms in that mode
+                found = adapter_latency_ms(self.port_name)
+                if found is not None:
+                    self.latency_ms = found
         self.ser.reset_input_buffer()
         self.tx_time_per_byte = (1000.0 / self.baudrate) * 10.0
         self._poller = None
