@@ -12,12 +12,15 @@ knot of the path, the unknowns are ``b_i = ṡ²(s_i)``; between grid points ``s
 quadratic in ``t``: the output is exactly this profile, nothing is interpolated. The acceleration
 limit is imposed at *both* ends of every interval with that interval's one-sided path derivatives
 (the path's ``q''`` jumps at knots; the grid contains the knots, so no interval straddles one);
-the velocity limit is a bound on each ``b_i``. The feasible set has a greatest element (the
-pointwise-largest profile), so maximizing ``Σ b_i`` gives the time-optimal profile. Inside an
-interval ``q̈(s)`` is a quadratic in ``s`` and ``q̇²`` a quintic, so the limits can be exceeded by
-``O(Δs²)`` between grid points: the result is checked (acceleration exactly from the quadratic's
-vertex, velocity on a dense sub-grid) and the whole profile is slowed uniformly by the factor
-needed (``b → b / c²`` scales velocity by ``1/c`` and acceleration by ``1/c²``).
+the velocity limit is a bound on each ``b_i``, tightened so that the linear ``b`` stays below
+``v²/q'(s)²`` between grid points as well (that function is convex almost everywhere; where the
+tightening would cost more than 0.2% the interval gets exact rows instead). The feasible set
+has a greatest element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the
+time-optimal profile. Inside an interval ``q̈(s)`` is a quadratic in ``s``: its vertex is
+checked exactly, and where it exceeds the limit by more than 0.1% the LP is solved again with
+one more row per interval at that vertex (at most twice). What is left (``O(Δs²)``) is removed
+by slowing the whole profile uniformly by the factor needed (``b → b / c²`` scales velocity by
+``1/c`` and acceleration by ``1/c²``); velocity is checked on 16 sub-samples per interval.
 
 **Jerk (a nonlinear program on top).** With a jerk limit, ``s(t)`` becomes a cubic in ``t`` on each
 interval with continuous ``ṡ`` and ``s̈`` (multiple shooting: node states ``ṡ_i``, ``s̈_i`` and
@@ -54,9 +57,14 @@ FloatArray = NDArray[np.float64]
 #: Largest path speed ṡ considered (the path parameter is the input's time, so this is
 #: "1000 times faster than the input"); only reached where the path does not move at all.
 _SPEED_CAP = 1.0e3
-#: Fractions of each grid interval where the velocity limit is sampled for the node bounds
-#: (``b`` is linear between grid points but ``v²/q'(s)²`` is not), see velocity_bounds.
+#: Fractions of each grid interval where the velocity bound is sampled (velocity_bounds).
 _VEL_POINTS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
+#: Node values of the velocity bound further apart than this ratio are "lopsided".
+_VEL_RATIO = 4.0
+#: Intervals whose bound tightening would lose more than this get exact rows instead ...
+_VEL_ROW_LOSS = 2e-3
+#: ... at these fractions (rows are zero, trivially satisfied, in the other intervals).
+_VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 #: Solve again with refined rows while the exact check needs a stretch above this.
 _REFINE_ABOVE = 1e-3
 #: At most this many LP solves (the first plus refinements).
@@ -239,21 +247,25 @@ def lp_rows(
     vmax: FloatArray,
     amax: FloatArray,
     acc_points: tuple[float, ...],
+    vel_rows: NDArray[np.bool_],
 ) -> tuple[FloatArray, FloatArray]:
-    """Acceleration rows of the LP, normalized to ``-1 <= row <= 1``.
+    """Constraint rows of the LP, normalized to ``-1 <= row <= 1`` (or ``<= 1``).
 
-    Per interval, for each fraction λ in ``acc_points`` and each joint:
+    Per interval: for each fraction λ in ``acc_points`` and each joint, the acceleration
     ``(q'(s_λ) a_i + q''(s_λ) b(s_λ)) / amax`` with ``a_i = (b_{i+1} − b_i) / (2 Δs_i)`` and
-    ``b(s_λ) = (1 − λ) b_i + λ b_{i+1}`` (one-sided at the ends). (Velocity is a simple bound
-    on each ``b_i``, see :func:`velocity_bounds`.)
+    ``b(s_λ) = (1 − λ) b_i + λ b_{i+1}`` (one-sided at the ends); then velocity rows at the
+    fractions ``_VEL_ROW_POINTS`` for the tightest joint there,
+    ``q'(s_λ)² ((1 − λ) b_i + λ b_{i+1}) / v² <= 1``, nonzero only in the intervals ``vel_rows``
+    (elsewhere :func:`velocity_bounds` tightened the node bounds instead).
 
     Returns
     -------
     coeff : ndarray, shape (N, R, 2)
-        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = len(acc_points) * J``.
+        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = len(acc_points) * J + 3``.
     lower : ndarray, shape (R,)
-        Lower bound per row (``-1``).
+        Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
     """
+    n_int = s.size - 1
     n_j = coef.shape[2]
     ds = np.diff(s)
     base = knots[segment]
@@ -266,8 +278,16 @@ def lp_rows(
         on_bi = q2 * (1.0 - lam) - q1 * inv
         on_bi1 = q2 * lam + q1 * inv
         blocks.append(np.stack((on_bi, on_bi1), axis=-1))  # (N, J, 2)
+    for lam in _VEL_ROW_POINTS:
+        qd = _poly_derivs(coef, segment, s[:-1] + lam * ds - base)[1]
+        tight = np.where(vel_rows, np.max((qd / vmax) ** 2, axis=1), 0.0)  # 1 / w(λ) or 0
+        blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
     coeff = np.concatenate(blocks, axis=1)
-    return coeff, np.full(len(acc_points) * n_j, -1.0)
+    lower = np.concatenate(
+        (np.full(len(acc_points) * n_j, -1.0), np.full(len(_VEL_ROW_POINTS), -np.inf))
+    )
+    del n_int
+    return coeff, lower
 
 
 def velocity_bounds(
@@ -276,14 +296,17 @@ def velocity_bounds(
     s: FloatArray,
     segment: NDArray[np.intp],
     vmax: FloatArray,
-) -> tuple[FloatArray, FloatArray]:
-    """Upper bounds on ``b_i`` that keep the velocity within its limit between grid points too.
+) -> tuple[FloatArray, FloatArray, NDArray[np.bool_]]:
+    """Node bounds on ``b`` that keep the velocity within its limit between grid points too.
 
-    ``b`` is linear in ``s`` on an interval, the velocity bound ``w(s) = min_j v_j² / q'_j(s)²``
-    is not: where ``w`` is convex the chord of its node values rises above it. Each interval's
-    chord is scaled by ``f_i = min_λ w(λ) / chord(λ) ≤ 1`` (at ``_VEL_POINTS``), and a node
-    takes the smaller factor of its two intervals, so the linear ``b`` stays below ``w`` at every
-    sampled point. Simple bounds, no LP rows (rows cost 2-3x the simplex time, measured).
+    ``b`` is linear in ``s`` on an interval; the velocity bound ``w(s) = min_j v_j² / q'_j(s)²``
+    is not (``1/q'²`` is convex almost everywhere), so the chord of ``w``'s node values rises
+    above ``w``. Per interval, sampled at ``_VEL_POINTS``: when the two node values are
+    comparable (ratio below ``_VEL_RATIO``) both are scaled by ``f = min_λ w(λ) / chord(λ)``;
+    otherwise (e.g. next to a rest point, where ``w`` is huge) only the larger one is lowered
+    until the chord to the smaller stays below ``w``. A node takes the smaller bound of its two
+    intervals, so every ``b`` within the bounds stays below ``w`` at the sampled points. These
+    are simple bounds: LP rows for this tripled the simplex iterations (measured).
 
     Returns
     -------
@@ -291,6 +314,9 @@ def velocity_bounds(
         Bounds on ``b`` (capped at ``_SPEED_CAP²``).
     d1 : ndarray, shape (N+1, J)
         ``|q'|`` at the grid points.
+    rows : ndarray of bool, shape (N,)
+        Intervals where tightening the bounds would lose more than ``_VEL_ROW_LOSS``: they keep
+        ``w`` at their nodes and get exact velocity rows in the LP instead.
     """
     ds = np.diff(s)
     base = knots[segment]
@@ -298,21 +324,36 @@ def velocity_bounds(
     d1e = np.abs(_poly_derivs(coef, segment[-1:], s[-1:] - base[-1:])[1])
     d1 = np.concatenate((d1s, d1e))  # |q'| at every grid point (continuous: C1 path)
     cap = _SPEED_CAP**2
+    lam = np.asarray(_VEL_POINTS)[None, :]
+    tau = (s[:-1] - base)[:, None] + lam * ds[:, None]  # (N, L)
+    c = coef[segment]  # (N, 4, J)
+    qd = c[:, None, 1] + tau[..., None] * (
+        2.0 * c[:, None, 2] + 3.0 * tau[..., None] * c[:, None, 3]
+    )  # (N, L, J)
     with np.errstate(divide="ignore"):
         w = np.minimum(np.min((vmax / d1) ** 2, axis=1), cap)
-        lam = np.asarray(_VEL_POINTS)[None, :]
-        tau = (s[:-1] - base)[:, None] + lam * ds[:, None]  # (N, L)
-        c = coef[segment]  # (N, 4, J)
-        qd = c[:, None, 1] + tau[..., None] * (
-            2.0 * c[:, None, 2] + 3.0 * tau[..., None] * c[:, None, 3]
-        )  # (N, L, J)
         w_in = np.minimum(np.min((vmax / np.abs(qd)) ** 2, axis=2), cap)  # (N, L)
-    chord = w[:-1, None] * (1.0 - lam) + w[1:, None] * lam
-    f = np.minimum(1.0, np.min(w_in / chord, axis=1))  # (N,)
-    g = np.ones(w.size)
-    g[:-1] = f
-    g[1:] = np.minimum(g[1:], f)
-    return w * g, d1
+    left, right = w[:-1], w[1:]
+    chord = left[:, None] * (1.0 - lam) + right[:, None] * lam
+    f = np.minimum(1.0, np.min(w_in / chord, axis=1))
+    # Lower only the larger end, keeping the smaller: A' = min_λ (w(λ) − B λ) / (1 − λ).
+    a_alt = np.min((w_in - right[:, None] * lam) / (1.0 - lam), axis=1)
+    b_alt = np.min((w_in - left[:, None] * (1.0 - lam)) / lam, axis=1)
+    lopsided = np.maximum(left, right) > _VEL_RATIO * np.minimum(left, right)
+    left_big = left >= right
+    use_a = lopsided & left_big & (a_alt >= 0)
+    use_b = lopsided & ~left_big & (b_alt >= 0)
+    new_left = np.where(use_a, np.minimum(left, a_alt), np.where(use_b, left, f * left))
+    new_right = np.where(use_b, np.minimum(right, b_alt), np.where(use_a, right, f * right))
+    # Where this would cost more than _VEL_ROW_LOSS of the bound, the interval keeps its node
+    # values and gets exact LP rows instead (see lp_rows).
+    rows = (new_left < (1.0 - _VEL_ROW_LOSS) * left) | (new_right < (1.0 - _VEL_ROW_LOSS) * right)
+    new_left = np.where(rows, left, new_left)
+    new_right = np.where(rows, right, new_right)
+    ub = w.copy()
+    ub[:-1] = np.minimum(ub[:-1], new_left)
+    ub[1:] = np.minimum(ub[1:], new_right)
+    return ub, d1, rows
 
 
 def solve_path_lp(
@@ -364,7 +405,8 @@ def solve_path_lp(
     s, segment = make_grid(knots, gridpoints)
     n_int = s.size - 1
     ds = np.diff(s)
-    ub_b, d1 = velocity_bounds(knots, coef, s, segment, vmax)
+    ub_b, d1, vel_rows = velocity_bounds(knots, coef, s, segment, vmax)
+
     b_start = float(start_speed) ** 2
     b_end = float(end_speed) ** 2
     for name, bval, idx in (("start_speed", b_start, 0), ("end_speed", b_end, n_int)):
@@ -379,7 +421,7 @@ def solve_path_lp(
             )
     # Scale b so the LP works with numbers of order one.
     scale = float(np.median(ub_b))
-    coeff, lower = lp_rows(knots, coef, s, segment, vmax, amax, acc_points)
+    coeff, lower = lp_rows(knots, coef, s, segment, vmax, amax, acc_points, vel_rows)
     lbx = np.zeros(n_int + 1)
     ubx = ub_b / scale
     lbx[0] = ubx[0] = b_start / scale
