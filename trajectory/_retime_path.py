@@ -24,8 +24,13 @@ by slowing the whole profile uniformly by the factor needed (``b → b / c²`` s
 
 **Jerk (a nonlinear program on top).** With a jerk limit, ``s(t)`` becomes a cubic in ``t`` on each
 interval with continuous ``ṡ`` and ``s̈`` (multiple shooting: node states ``ṡ_i``, ``s̈_i`` and
-interval durations ``h_i``), solved by IPOPT from the LP solution. Continuous ``q̈`` needs a C2
-path; a path whose acceleration jumps at knots is refused.
+interval durations ``h_i``), solved by IPOPT from the LP solution. Velocity and acceleration
+are imposed at the nodes and at every interval's time midpoint, jerk at both ends of every
+interval (one-sided ``q'''``), and acceleration and jerk also at fractions of the first and
+last interval (where ``q' = 0`` at rest hides the state from the node rows). The result is
+checked on 64 sub-samples per interval and slowed uniformly by the factor needed (jerk scales
+by ``1/c³``). Continuous ``q̈`` needs a C2 path; a path whose acceleration jumps at knots is
+refused.
 """
 
 from __future__ import annotations
