@@ -23,6 +23,7 @@ cores): absolute figures drift between runs, the ratios are the point.
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import time
@@ -173,6 +174,9 @@ def main() -> int:
     config = load_config(CONFIG_PATH)
     proc, path = start_server()
     print(f"pty server: {path} (6 x XM430-W350, {BAUD} bps, return delay 0, wire time emulated)")
+    if hasattr(os, "getloadavg"):
+        load = os.getloadavg()[0]
+        print(f"machine: {os.cpu_count()} cores, load average {load:.2f} at start (shared)")
     try:
         print(
             "\n1. highest sustained cycle rate, 6 servos (sync write goal + read present position)"
