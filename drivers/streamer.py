@@ -541,6 +541,7 @@ class Streamer:
             self._pending = None
             self._stop_requested = None
         self._read_cost = 0.0
+        self.splices = []
         state0 = self._initial_state()
         timeline = _Timeline()
         start = np.asarray(motion.position(motion.start_time), dtype=float)
