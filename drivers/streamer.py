@@ -316,6 +316,11 @@ class Streamer:
         position-controlled servo lags its goal by roughly ``2ζ/ω_n`` (tens of ms on an
         XM430 with factory gains); sampling that much further ahead cancels most of the
         velocity-proportional tracking error. Limits and the per-cycle clamp still apply.
+
+    Attributes
+    ----------
+    splices : list of (float, float)
+        ``(timeline time, blend duration)`` of each :meth:`replace` applied in the last run.
     """
 
     def __init__(
