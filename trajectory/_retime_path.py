@@ -18,7 +18,8 @@ tightening would cost more than 0.2% the interval gets exact rows instead). The 
 has a greatest element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the
 time-optimal profile. Inside an interval ``q̈(s)`` is a quadratic in ``s``: its vertex is
 checked exactly, and where it exceeds the limit by more than 0.1% the LP is solved again with
-one more row per interval at that vertex (at most twice). What is left (``O(Δs²)``) is removed
+one more acceleration row per interval at that vertex and one velocity row where the
+velocity peaked (once). What is left (``O(Δs²)``) is removed
 by slowing the whole profile uniformly by the factor needed (``b → b / c²`` scales velocity by
 ``1/c`` and acceleration by ``1/c²``); velocity is checked on 16 sub-samples per interval.
 
@@ -73,7 +74,7 @@ _VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 #: Solve again with refined rows while the exact check needs a stretch above this.
 _REFINE_ABOVE = 1e-3
 #: At most this many LP solves (the first plus refinements).
-_LP_ROUNDS = 3
+_LP_ROUNDS = 2
 #: Sub-samples per grid interval for the dense velocity check.
 _VEL_SUBSAMPLES = 16
 
@@ -459,14 +460,20 @@ def solve_path_lp(
         b = np.maximum(np.asarray(sol["x"]).reshape(-1) * scale, 0.0)
         b[0], b[-1] = b_start, b_end
         a = (b[1:] - b[:-1]) / (2.0 * ds)
-        factor, worst_j, worst_lam = _lp_worst_factor(s, segment, b, a, ds, vmax, amax, knots, coef)
+        factor, worst_j, worst_lam, vel_lam = _lp_worst_factor(
+            s, segment, b, a, ds, vmax, amax, knots, coef
+        )
         if factor <= 1.0 + _REFINE_ABOVE:
             break
         # Refine: one more acceleration row per interval, for its worst joint at the interior
-        # point where the acceleration peaked (the quadratic's vertex), then solve again.
+        # point where the acceleration peaked (the quadratic's vertex), then solve again ...
         extra = _acc_row(knots, coef, s, segment, amax, worst_j, worst_lam)
-        coeff = np.concatenate((coeff, extra[:, None, :]), axis=1)
-        lower = np.concatenate((lower, [-1.0]))
+        # ... and a velocity row where the velocity peaked (tightest joint there).
+        qd = _poly_derivs(coef, segment, s[:-1] + vel_lam * ds - knots[segment])[1]
+        tight = np.max((qd / vmax) ** 2, axis=1)
+        vrow = np.stack((tight * (1.0 - vel_lam), tight * vel_lam), axis=-1)
+        coeff = np.concatenate((coeff, extra[:, None, :], vrow[:, None, :]), axis=1)
+        lower = np.concatenate((lower, [-1.0, -np.inf]))
     profile, slowdown = _lp_profile(s, segment, b, ds, max(1.0, factor))
     elapsed = _time.perf_counter() - t0
     return LPSolution(
@@ -531,11 +538,12 @@ def _lp_worst_factor(
     amax: FloatArray,
     knots: FloatArray,
     coef: FloatArray,
-) -> tuple[float, NDArray[np.intp], FloatArray]:
+) -> tuple[float, NDArray[np.intp], FloatArray, FloatArray]:
     """Uniform slow-down factor c ≥ 0 making the piecewise-constant-s̈ profile exact.
 
     Also returns, per interval, the joint with the largest acceleration ratio and the fraction
-    λ where it peaks (the vertex when inside, else 0.5).
+    λ where it peaks (the vertex when inside, else 0.5), and the fraction where the velocity
+    ratio peaks.
 
     Acceleration inside interval i: ``q̈(λ) = q'(s) a_i + q''(s) b(s)`` with ``b`` linear in λ —
     a quadratic in λ ∈ [0, 1] (q' quadratic, q'' linear in s): checked at both ends and at the
@@ -574,8 +582,16 @@ def _lp_worst_factor(
     lam_v = np.linspace(0.0, 1.0, _VEL_SUBSAMPLES + 1)[None, :, None]
     qd = e0[:, None] + lam_v * (e1[:, None] + lam_v * e2[:, None])
     bl = bi[:, None] + lam_v * db[:, None]
-    vel_ratio = float(np.sqrt(np.max(qd * qd * np.maximum(bl, 0.0) / (vmax * vmax))))
-    return max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0)))), worst_j, worst_lam
+    vel_all = qd * qd * np.maximum(bl, 0.0) / (vmax * vmax)  # (N, L, J), squared ratios
+    vel_ratio = float(np.sqrt(np.max(vel_all)))
+    worst_v = np.argmax(np.max(vel_all, axis=2), axis=1)  # sub-sample index per interval
+    vel_lam = lam_v[0, worst_v, 0]
+    return (
+        max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0)))),
+        worst_j,
+        worst_lam,
+        vel_lam,
+    )
 
 
 # --------------------------------------------------------------------------------------------
