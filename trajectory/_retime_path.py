@@ -183,22 +183,6 @@ def _poly_derivs(coef: FloatArray, seg: NDArray[np.intp], tau: FloatArray) -> Fl
     return np.stack((p, d1, d2, d3))
 
 
-def one_sided(
-    knots: FloatArray, coef: FloatArray, s: FloatArray, segment: NDArray[np.intp]
-) -> tuple[FloatArray, FloatArray]:
-    """Path derivatives at both ends of every grid interval, from inside the interval.
-
-    Returns
-    -------
-    start, end : ndarray, shape (4, N, J)
-        Derivatives 0..3 at ``s_i+`` and ``s_{i+1}-``.
-    """
-    base = knots[segment]
-    start = _poly_derivs(coef, segment, s[:-1] - base)
-    end = _poly_derivs(coef, segment, s[1:] - base)
-    return start, end
-
-
 # --------------------------------------------------------------------------------------------
 # The LP
 # --------------------------------------------------------------------------------------------
@@ -271,7 +255,6 @@ def lp_rows(
     lower : ndarray, shape (R,)
         Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
     """
-    n_int = s.size - 1
     n_j = coef.shape[2]
     ds = np.diff(s)
     base = knots[segment]
@@ -292,7 +275,6 @@ def lp_rows(
     lower = np.concatenate(
         (np.full(len(acc_points) * n_j, -1.0), np.full(len(_VEL_ROW_POINTS), -np.inf))
     )
-    del n_int
     return coeff, lower
 
 
@@ -455,7 +437,9 @@ def solve_path_lp(
                 f"path LP failed: {status} (the limits cannot be met along this path with the "
                 f"requested end speeds)",
                 status=status,
-                binding=_binding_guess(lbx, ubx),
+                binding=(
+                    "acceleration limits with the boundary path speeds (start_speed / end_speed)",
+                ),
             )
         b = np.maximum(np.asarray(sol["x"]).reshape(-1) * scale, 0.0)
         b[0], b[-1] = b_start, b_end
@@ -503,10 +487,6 @@ def _acc_row(
     q2 = d[2][rows, joint] / amax[joint]
     inv = 0.5 / ds
     return np.stack((q2 * (1.0 - lam) - q1 * inv, q2 * lam + q1 * inv), axis=-1)
-
-
-def _binding_guess(lbx: FloatArray, ubx: FloatArray) -> tuple[str, ...]:
-    return ("boundary path speed (start_speed / end_speed) with the acceleration limits",)
 
 
 def _lp_profile(
@@ -601,8 +581,8 @@ def _lp_worst_factor(
 _JERK_IPOPT: dict[str, Any] = {
     "print_level": 0,
     "sb": "yes",
-    "tol": 1e-8,
-    "acceptable_tol": 1e-6,
+    "tol": 1e-6,  # the result is verified and stretched anyway; 1e-8 costs ~20% more
+    "acceptable_tol": 1e-4,
     "max_iter": 3000,  # near-duplicate waypoints need ~1000
     "mu_strategy": "monotone",  # measured: 31 vs 68 iterations at 300 grid points
 }

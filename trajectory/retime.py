@@ -535,7 +535,7 @@ def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> R
                 # The hull rows were off where the initial guess's hull was outside: impose
                 # them on the segments that left the limits and solve again.
                 ext = segment_extrema(cand, limits)
-                leave = ext.position[group_segments(group)] > 1.0 + 1e-12
+                leave = ext.position[_group_segments(group)] > 1.0 + 1e-12
                 if not (leave & ~force).any():
                     break
                 force |= leave
@@ -558,7 +558,7 @@ def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> R
     return RetimeResult(best, best.duration, stats, "knots")
 
 
-def group_segments(group: NDArray[np.intp]) -> NDArray[np.intp]:
+def _group_segments(group: NDArray[np.intp]) -> NDArray[np.intp]:
     """Indices of the positive-length segments of the expanded trajectory (one per distinct
     knot interval), given the distinct-knot index ``group`` of every knot."""
     return np.flatnonzero(np.diff(group) > 0)
