@@ -499,10 +499,14 @@ def _lp_profile(
     sd = np.sqrt(b)
     denom = sd[:-1] + sd[1:]
     if np.any(denom <= 0):
+        i = int(np.flatnonzero(denom <= 0)[0])
         raise Infeasible(
-            "path LP returned a profile that stops inside the path (zero speed at two "
-            "consecutive grid points)",
+            f"the path speed is zero at two consecutive grid points (s = {s[i]:.6g} and "
+            f"{s[i + 1]:.6g}): a constant path acceleration cannot leave a stop within one grid "
+            "interval; use more gridpoints (at least two intervals per segment that starts and "
+            "ends at rest)",
             status="stalled",
+            binding=(f"path speed at s={s[i]:.6g}",),
         )
     h = 2.0 * ds / denom
     return PathProfile(s=s, segment=segment, sd=sd, sdd=a, h=h, jerk_profile=False), c
