@@ -111,6 +111,30 @@ class RunTrace:
         idx = np.flatnonzero(self.stopping)
         return float(self.time[idx[0]]) if idx.size else None
 
+    def reorder(self, joint_names: Sequence[str], *, what: str = "the run log") -> RunTrace:
+        """This trace with its joint columns in the order of ``joint_names`` (same set).
+
+        Raises
+        ------
+        trajectory.errors.InvalidInput
+            When a joint is missing on either side (the message lists them).
+        """
+        from dataclasses import replace
+
+        from trajectory.waypoints import match_joints
+
+        names = tuple(joint_names)
+        if names == self.joint_names:
+            return self
+        perm = match_joints(self.joint_names, names, what=what)
+        return replace(
+            self,
+            joint_names=names,
+            command=self.command[:, perm],
+            reference=self.reference[:, perm],
+            measured=self.measured[:, perm],
+        )
+
     def measured_at(self, times: ArrayLike) -> FloatArray:
         """Measured positions linearly interpolated at ``times`` (s), shape ``(M, J)``.
 

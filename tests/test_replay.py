@@ -299,3 +299,15 @@ def test_hermite_demo_without_matplotlib_still_runs(
     assert main(["demo", "--virtual", "-o", str(tmp_path)]) == 0
     assert "plots skipped: plotting needs matplotlib" in capsys.readouterr().out
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "trajectory.json"]
+
+
+def test_trace_reorder_puts_columns_in_config_order() -> None:
+    from trajectory.errors import InvalidInput
+
+    trace = RunTrace.from_rows(["b", "a"], [(0.0, [2.0, 1.0], [2.0, 1.0], None, False)])
+    ordered = trace.reorder(["a", "b"])
+    assert ordered.joint_names == ("a", "b")
+    np.testing.assert_array_equal(ordered.command, [[1.0, 2.0]])
+    assert np.isnan(ordered.measured).all()
+    with pytest.raises(InvalidInput, match="missing 'c'"):
+        trace.reorder(["a", "c"])

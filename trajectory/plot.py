@@ -135,12 +135,11 @@ def _acceleration_jumps(traj: Motion) -> bool:
     return bool(np.max(np.abs(after - before)) > 1e-6 * scale)
 
 
-def _limit_columns(limits: JointLimits | None, n_joints: int) -> list[int]:
+def _limit_columns(limits: JointLimits | None) -> list[int]:
     """Which quantity columns to draw: jerk only when it is limited."""
     columns = [0, 1, 2]
-    if limits is not None and getattr(limits, "jerk", None) is not None:
+    if limits is not None and limits.jerk is not None:
         columns.append(3)
-    del n_joints
     return columns
 
 
@@ -273,7 +272,7 @@ def plot_trajectory(
         np.asarray(traj.acceleration(t), dtype=np.float64),
         np.asarray(traj.jerk(t), dtype=np.float64),
     ]
-    columns = _limit_columns(limits, n_joints)
+    columns = _limit_columns(limits)
 
     fig = figure_class(
         figsize=(4.2 * len(columns), 1.9 * n_joints + 1.2), dpi=100, layout="constrained"

@@ -84,32 +84,27 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.set_defaults(func=run)
 
 
-def reference_trajectory(trace: RunTrace, joint_names: tuple[str, ...]) -> CubicHermite:
+def reference_trajectory(trace: RunTrace) -> CubicHermite:
     """The reference a recorded run played, as a trajectory (Catmull–Rom through its samples).
 
     Only the cycles before a controlled stop count (during a stop there is no reference).
-    The columns are put in the order of ``joint_names``.
 
     Raises
     ------
     InvalidInput
-        When the log's joints differ from ``joint_names`` or it has fewer than two
-        reference samples.
+        When the log has fewer than two cycles with a reference.
     """
     import numpy as np
 
     from trajectory import CubicHermite, tangents
     from trajectory.errors import InvalidInput
-    from trajectory.waypoints import match_joints
 
-    perm = match_joints(trace.joint_names, joint_names, what="the run log")
-    ref = trace.reference[:, perm]
-    keep = ~trace.stopping & np.all(np.isfinite(ref), axis=1)
-    times, q = trace.time[keep], ref[keep]
+    keep = ~trace.stopping & np.all(np.isfinite(trace.reference), axis=1)
+    times, q = trace.time[keep], trace.reference[keep]
     if times.size < 2:
         raise InvalidInput("the run log has fewer than two cycles with a reference to replay")
     v = tangents(times, q, "catmull-rom")
-    return CubicHermite(times, q, v, joint_names=joint_names)
+    return CubicHermite(times, q, v, joint_names=trace.joint_names)
 
 
 def compare_runs(recorded: RunTrace, replayed: RunTrace) -> str:
@@ -218,8 +213,8 @@ def _replay_run_log(
     from drivers.report import read_run_log
     from sim.replay import replay
 
-    recorded = read_run_log(args.source)
-    traj = reference_trajectory(recorded, config.joint_names)
+    recorded = read_run_log(args.source).reorder(config.joint_names, what=str(args.source))
+    traj = reference_trajectory(recorded)
     rate = args.rate
     if rate is None:
         rate = float(1.0 / np.median(np.diff(traj.times)))
@@ -228,19 +223,6 @@ def _replay_run_log(
     # streamer's per-cycle clamp to the position and velocity limits still applies).
     result = replay(traj, config, rate=rate, precheck=False, **options)
     replayed: RunTrace = result.trace  # type: ignore[attr-defined]
-    from trajectory.waypoints import match_joints
-
-    perm = match_joints(recorded.joint_names, config.joint_names, what=str(args.source))
-    if perm != list(range(len(perm))):
-        from dataclasses import replace
-
-        recorded = replace(
-            recorded,
-            joint_names=config.joint_names,
-            command=recorded.command[:, perm],
-            reference=recorded.reference[:, perm],
-            measured=recorded.measured[:, perm],
-        )
     summary = "\n".join(
         [
             f"recorded run {args.source.name}: {recorded.n_cycles} cycles, stop "
