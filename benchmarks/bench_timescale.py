@@ -38,7 +38,7 @@ V_MAX = 2.0
 A_MAX = 5.0
 JERK = 50.0
 GRIDS = (100, 500, 1000)
-REPEAT = 5
+REPEAT = 7
 
 
 def best_of(fn: Callable[[], Any], repeat: int = REPEAT) -> tuple[float, Any]:
@@ -50,6 +50,25 @@ def best_of(fn: Callable[[], Any], repeat: int = REPEAT) -> tuple[float, Any]:
         out = fn()
         best = min(best, time.perf_counter() - start)
     return best, out
+
+
+def best_of_pair(
+    a: Callable[[], Any], b: Callable[[], Any], repeat: int = REPEAT
+) -> tuple[float, Any, float, Any]:
+    """Best times of ``a`` and ``b`` measured alternately (the machine is shared: a load spike
+    then hits both sides alike)."""
+    a()
+    b()
+    best_a = best_b = float("inf")
+    out_a = out_b = None
+    for _ in range(repeat):
+        start = time.perf_counter()
+        out_a = a()
+        best_a = min(best_a, time.perf_counter() - start)
+        start = time.perf_counter()
+        out_b = b()
+        best_b = min(best_b, time.perf_counter() - start)
+    return best_a, out_a, best_b, out_b
 
 
 def dense(vel: Callable[[np.ndarray], np.ndarray], acc: Callable[[np.ndarray], np.ndarray],
@@ -108,14 +127,16 @@ def bench_path(label: str, n_j: int, n_k: int, seed: int) -> None:
         )
     )
     for n in GRIDS:
-        t_top, top = best_of(lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"))
+        t_top, top, t_our, ours = best_of_pair(
+            lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"),
+            lambda n=n: tj.retime(path, limits, "path", gridpoints=n),
+        )
         top_ca = toppra_solve(ss, wp, n, "ParametrizeConstAccel")
         rv_s, ra_s = toppra_dense(top)
         rv_c, ra_c = toppra_dense(top_ca)
         # toppra made feasible: its ConstAccel output stretched uniformly until it respects
         # the limits (velocity scales 1/c, acceleration 1/c²) - the like-for-like duration.
         fair = top_ca.duration * max(1.0, rv_c, float(np.sqrt(ra_c)))
-        t_our, ours = best_of(lambda n=n: tj.retime(path, limits, "path", gridpoints=n))
         m = ours.trajectory
         rv_o, ra_o = dense(m.velocity, m.acceleration, m.start_time, m.end_time)
         print(
@@ -138,7 +159,7 @@ def bench_path(label: str, n_j: int, n_k: int, seed: int) -> None:
     free = tj.retime(path, limits, "path", gridpoints=500)
     for jerk in (JERK, 20.0):
         jl = tj.JointLimits(limits.position, V_MAX, A_MAX, jerk=jerk)
-        t_j, res = best_of(lambda jl=jl: tj.retime(path, jl, "path", gridpoints=500, jerk=True), 2)
+        t_j, res = best_of(lambda jl=jl: tj.retime(path, jl, "path", gridpoints=500, jerk=True), 3)
         print(
             row(
                 f"{jerk:g}",
@@ -184,7 +205,7 @@ def bench_knots(label: str, n_j: int, n_k: int, seed: int) -> None:
 
 def main() -> None:
     logging.getLogger("toppra").setLevel(logging.ERROR)
-    print("Time scaling benchmark (best of 5 after a warm-up; ratios ours/toppra, < 1 is better)")
+    print("Time scaling benchmark (best of 7 after a warm-up; ratios ours/toppra, < 1 is better)")
     bench_path("anchors: 6 joints, 10 waypoints", 6, 10, 2024)
     bench_path("7 joints, 30 waypoints", 7, 30, 2025)
     bench_knots("anchors: 6 joints, 10 waypoints", 6, 10, 2024)

@@ -14,7 +14,7 @@ limit is imposed at *both* ends of every interval with that interval's one-sided
 (the path's ``q''`` jumps at knots; the grid contains the knots, so no interval straddles one);
 the velocity limit is a bound on each ``b_i``, tightened so that the linear ``b`` stays below
 ``v²/q'(s)²`` between grid points as well (that function is convex almost everywhere; where the
-tightening would cost more than 0.2% the interval gets exact rows instead). The feasible set
+tightening would cost more than 1% the interval gets exact rows instead). The feasible set
 has a greatest element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the
 time-optimal profile. Inside an interval ``q̈(s)`` is a quadratic in ``s``: its vertex is
 checked exactly, and where it exceeds the limit by more than 0.1% the LP is solved again with
@@ -68,7 +68,7 @@ _VEL_POINTS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 #: Node values of the velocity bound further apart than this ratio are "lopsided".
 _VEL_RATIO = 4.0
 #: Intervals whose bound tightening would lose more than this get exact rows instead ...
-_VEL_ROW_LOSS = 2e-3
+_VEL_ROW_LOSS = 1e-2
 #: ... at these fractions (rows are zero, trivially satisfied, in the other intervals).
 _VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 #: Solve again with refined rows while the exact check needs a stretch above this.
