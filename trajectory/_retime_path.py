@@ -625,6 +625,7 @@ _JERK_IPOPT: dict[str, Any] = {
     "acceptable_tol": 1e-4,
     "max_iter": 3000,  # near-duplicate waypoints need ~1000
     "mu_strategy": "monotone",  # measured: 31 vs 68 iterations at 300 grid points
+    "min_refinement_steps": 0,  # back-solves dominate; refine only when the residual asks
 }
 
 
