@@ -25,8 +25,20 @@
     uniformly by the factor needed so every limit holds (see :mod:`trajectory._retime_path`);
     :meth:`PathMotion.to_hermite` refits it as a CubicHermite that passes ``check`` exactly.
 
-casadi problems are built once per problem shape and cached; repeated solves of the same shape
-pay only the solve.
+casadi problems are built once per problem shape and cached (a bounded ``functools.lru_cache``
+memo of pure builders, keyed by the shape); repeated solves of the same shape pay only the solve.
+
+Notes
+-----
+- Mode 1 position limits: each segment's Bézier control points are kept within the limits
+  (sufficient by the convex hull, conservative) where the initial guess satisfies that; if the
+  result still leaves the limits, those segments get the rows and IPOPT runs again; if that is
+  slower than the initial guess, the guess is returned (``status`` says ``"fallback: ..."``).
+- Uniform stretches divide the boundary velocities by the (tiny) stretch factor too.
+- Mode 2 path speeds at the ends (``start_speed``, ``end_speed``) are in units of the input's
+  time: 1 keeps the input's velocity there. Rest to rest (0) is the default, like toppra's.
+- ``trajectory.retime`` is the function (the package re-exports it); import the module's other
+  names with ``from trajectory.retime import PathMotion``.
 
 Examples
 --------
