@@ -101,7 +101,7 @@ class PacedClock:
     5.001
     """
 
-    def __init__(self, inner: Clock, wall: MonotonicClock | None = None) -> None:
+    def __init__(self, inner: Clock, wall: Clock | None = None) -> None:
         self.inner = inner
         self.wall = wall if wall is not None else MonotonicClock()
         self._inner0 = inner.now()

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from drivers import MODELS
+from drivers import MODELS, PacedClock
 from drivers.errors import (
     BusError,
     BusTimeout,
@@ -135,3 +135,29 @@ def test_decode_hardware_error_names() -> None:
     assert decode_hardware_error(0) == ()
     assert decode_hardware_error(0x01) == ("input voltage",)
     assert decode_hardware_error(0x10 | 0x08) == ("motor encoder", "electrical shock")
+
+
+# ----------------------------------------------------------------------------- clocks
+class _Manual:
+    def __init__(self, t: float) -> None:
+        self.t = t
+        self.waits: list[float] = []
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, deadline: float) -> None:
+        self.waits.append(deadline)
+        self.t = max(self.t, deadline)
+
+
+def test_paced_clock_follows_the_inner_clock_at_wall_pace() -> None:
+    inner, wall = _Manual(5.0), _Manual(100.0)
+    paced = PacedClock(inner, wall=wall)
+    paced.sleep_until(5.25)
+    assert wall.waits == [100.25]  # waited on the wall clock for the same 0.25 s
+    assert paced.now() == 5.25
+    inner.t = 5.4  # the simulated wire advanced the inner clock meanwhile
+    paced.sleep_until(5.5)
+    assert wall.waits[-1] == pytest.approx(100.5)
+    assert paced.now() == 5.5
