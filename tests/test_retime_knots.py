@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
-from trajectory import _retime_knots
 from trajectory.errors import Infeasible, InvalidInput
+from trajectory.time_scaling import DEFAULT_CACHE, SolverCache
 
 
 def _limits(n_j: int, rng: np.random.Generator, jerk: bool = False) -> tj.JointLimits:
@@ -144,13 +144,31 @@ def test_problem_is_built_once_per_shape() -> None:
     rng = np.random.default_rng(11)
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
     first = tj.plan(rng.uniform(-2, 2, (9, 2)), limits)
-    tj.retime(first, limits, "knots")
-    before = _retime_knots._solver.cache_info()
+    cache = SolverCache(maxsize=4)
+    tj.retime(first, limits, "knots", cache=cache)
+    assert (cache.hits, cache.misses, len(cache)) == (0, 1, 1)
+    assert ("knots", 9, 2, "c1") in cache
     second = tj.plan(rng.uniform(-2, 2, (9, 2)), limits)
-    tj.retime(second, limits, "knots")
-    after = _retime_knots._solver.cache_info()
-    assert after.misses == before.misses
-    assert after.hits > before.hits
+    tj.retime(second, limits, "knots", cache=cache)
+    assert (cache.hits, cache.misses) == (1, 1)
+    cache.clear()
+    assert len(cache) == 0
+
+
+def test_default_cache_is_used_and_bounded() -> None:
+    assert isinstance(DEFAULT_CACHE, SolverCache)
+    assert DEFAULT_CACHE.maxsize == 32
+    small = SolverCache(maxsize=1)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
+    rng = np.random.default_rng(3)
+    for n_k in (4, 5):
+        tj.retime(tj.plan(rng.uniform(-2, 2, (n_k, 2)), limits), limits, "knots", cache=small)
+    assert len(small) == 1
+    assert ("knots", 5, 2, "c1") in small
+    with pytest.raises(InvalidInput, match="cache"):
+        tj.retime(tj.plan(rng.uniform(-2, 2, (4, 2)), limits), limits, cache={})  # type: ignore[arg-type]
+    with pytest.raises(InvalidInput, match="maxsize"):
+        SolverCache(maxsize=0)
 
 
 def test_repeated_waypoint_keeps_its_zero_length_segment() -> None:

@@ -8,8 +8,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
-from trajectory import _retime_path
 from trajectory.errors import Infeasible, InvalidInput
+from trajectory.time_scaling import SolverCache
 
 DENSE_TOL = 1e-3  # the standard: dense samples within 0.1% of every limit
 
@@ -213,11 +213,16 @@ def test_clp_agrees_with_highs() -> None:
 def test_lp_is_built_once_per_shape() -> None:
     rng = np.random.default_rng(12)
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
-    tj.retime(tj.plan(rng.uniform(-2, 2, (5, 2)), limits), limits, "path", gridpoints=77)
-    before = _retime_path._lp_solver.cache_info()
-    tj.retime(tj.plan(rng.uniform(-2, 2, (6, 2)), limits), limits, "path", gridpoints=77)
-    after = _retime_path._lp_solver.cache_info()
-    assert after.hits > before.hits
+    cache = SolverCache()
+    tj.retime(
+        tj.plan(rng.uniform(-2, 2, (5, 2)), limits), limits, "path", gridpoints=77, cache=cache
+    )
+    misses = cache.misses
+    tj.retime(
+        tj.plan(rng.uniform(-2, 2, (6, 2)), limits), limits, "path", gridpoints=77, cache=cache
+    )
+    assert cache.misses == misses
+    assert cache.hits >= 1
 
 
 def test_path_leaving_position_limits_is_infeasible() -> None:

@@ -1,5 +1,7 @@
 """Mode 1 of :func:`trajectory.retime`: minimum-time knot times (private).
 
+Used by :mod:`trajectory.time_scaling`.
+
 The classic formulation (Lin, Chang & Luh 1983) on cubic Hermite segments: the waypoints stay,
 the variables are the segment durations ``T_k``, and the limits hold *exactly* because a cubic's
 extrema on a segment are known in closed form. One casadi NLP (IPOPT, exact Hessian from SX) is
@@ -43,11 +45,12 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+
+from trajectory._solver_cache import SolverCache
 
 __all__ = ["KnotProblem", "KnotSolution", "solve_knots"]
 
@@ -110,9 +113,8 @@ class KnotSolution:
     success: bool
 
 
-@lru_cache(maxsize=32)
-def _solver(n_knots: int, n_joints: int, continuity: str) -> tuple[Any, dict[str, slice]]:
-    """Build (once per shape) the casadi NLP. Returns the solver and the layout of g."""
+def _build_solver(n_knots: int, n_joints: int, continuity: str) -> tuple[Any, dict[str, slice]]:
+    """Build the casadi NLP of one shape (cached by the caller). Returns it and g's layout."""
     import casadi as ca  # lazy: importing trajectory must stay light
 
     n_seg = n_knots - 1
@@ -203,7 +205,12 @@ def _slack_guess(g0: FloatArray, g1: FloatArray, g2: FloatArray) -> FloatArray:
     return np.where(hi >= lo, 0.5 * (lo + hi), lo)
 
 
-def solve_knots(problem: KnotProblem, force_hull: NDArray[np.bool_] | None = None) -> KnotSolution:
+def solve_knots(
+    problem: KnotProblem,
+    force_hull: NDArray[np.bool_] | None = None,
+    *,
+    cache: SolverCache,
+) -> KnotSolution:
     """Solve one mode-1 problem (see the module notes); never raises for solver failures.
 
     Parameters
@@ -213,6 +220,9 @@ def solve_knots(problem: KnotProblem, force_hull: NDArray[np.bool_] | None = Non
     force_hull : ndarray of bool, shape (K-1, J), optional
         Segments and joints whose position hull rows are imposed even where the initial guess
         violates them (the caller's second round after a position violation).
+    cache : SolverCache
+        Where the NLP of this shape is looked up (built on a miss), key
+        ``("knots", K, J, continuity)``.
 
     Returns
     -------
@@ -223,7 +233,8 @@ def solve_knots(problem: KnotProblem, force_hull: NDArray[np.bool_] | None = Non
     pos = problem.positions
     n_k, n_j = pos.shape
     n_seg = n_k - 1
-    solver, layout = _solver(n_k, n_j, problem.continuity)
+    key = ("knots", n_k, n_j, problem.continuity)
+    solver, layout = cache.get(key, lambda: _build_solver(n_k, n_j, problem.continuity))
     v_init = problem.velocities
     # Without a jerk limit the jerk rows are free (bounds -inf..inf); any finite value works.
     jmax = problem.jmax if problem.jmax is not None else np.ones(n_j)

@@ -1,5 +1,7 @@
 """Mode 2 of :func:`trajectory.retime`: time-optimal speed along a fixed path (private).
 
+Used by :mod:`trajectory.time_scaling`.
+
 The geometric path is the input piecewise cubic ``q(s)``, parameterized by the input's own time
 ``s`` (so ``q'(s)`` and ``q''(s)`` are the input's velocity and acceleration). Only the speed
 ``ṡ(t)`` along it changes:
@@ -36,14 +38,15 @@ refused.
 
 from __future__ import annotations
 
+import functools
 import time as _time
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
+from trajectory._solver_cache import SolverCache
 from trajectory.errors import Infeasible, InvalidInput
 
 __all__ = [
@@ -188,11 +191,10 @@ def _poly_derivs(coef: FloatArray, seg: NDArray[np.intp], tau: FloatArray) -> Fl
 # --------------------------------------------------------------------------------------------
 
 
-@lru_cache(maxsize=16)
-def _lp_solver(
+def _build_lp_solver(
     n_int: int, rows_per_interval: int, solver: str
 ) -> tuple[Any, NDArray[np.intp], Any]:
-    """casadi conic LP for ``n_int`` grid intervals (cached per shape).
+    """casadi conic LP for ``n_int`` grid intervals (cached per shape by the caller).
 
     The constraint matrix has ``rows_per_interval`` rows per grid interval ``i``, each touching
     ``b_i`` and ``b_{i+1}`` only (a banded matrix with two nonzeros per row).
@@ -376,6 +378,7 @@ def solve_path_lp(
     end_speed: float,
     solver: str = "highs",
     joint_names: tuple[str, ...],
+    cache: SolverCache,
     acc_points: tuple[float, ...] = (0.0, 1.0),
 ) -> LPSolution:
     """Time-optimal profile under velocity and acceleration limits.
@@ -396,6 +399,8 @@ def solve_path_lp(
         casadi conic plugin (``"highs"`` default; ``"clp"``, ``"qpoases"``, ... work too).
     joint_names : tuple of str
         For error messages.
+    cache : SolverCache
+        Where the conic solver of this shape is looked up (built on a miss).
     acc_points : tuple of float
         Fractions of each interval where the acceleration limit is imposed (ends always).
 
@@ -453,7 +458,10 @@ def solve_path_lp(
     iterations = 0
     for _round in range(_LP_ROUNDS):
         rpi = coeff.shape[1]
-        lp, order, sparsity = _lp_solver(n_int, rpi, solver)
+        key = ("path_lp", n_int, rpi, solver)
+        lp, order, sparsity = cache.get(
+            key, functools.partial(_build_lp_solver, n_int, rpi, solver)
+        )
         nz = (coeff * scale).reshape(-1)[order]
         n_rows = rpi * n_int
         sol = lp(  # (lists convert to casadi about twice as fast as arrays, measured)
@@ -633,9 +641,8 @@ _JERK_IPOPT: dict[str, Any] = {
 _END_FRACTIONS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 
 
-@lru_cache(maxsize=8)
-def _jerk_solver(n_int: int, n_joints: int) -> Any:
-    """IPOPT NLP of the jerk-limited profile for ``n_int`` intervals (cached per shape).
+def _build_jerk_solver(n_int: int, n_joints: int) -> Any:
+    """IPOPT NLP of the jerk-limited profile for ``n_int`` intervals (cached by the caller).
 
     Variables ``x = [ṡ_0..ṡ_N, s̈_0..s̈_N, h_0..h_{N-1}]``; ``s(t)`` is cubic on each interval
     with jerk ``(s̈_{i+1} − s̈_i) / h_i``. Parameters: the interval lengths, the path
@@ -753,8 +760,11 @@ def solve_path_jerk(
     start_speed: float,
     end_speed: float,
     joint_names: tuple[str, ...],
+    cache: SolverCache,
 ) -> LPSolution:
     """Jerk-limited time-optimal profile, from the LP profile ``lp`` (same grid).
+
+    The NLP of this shape is looked up in ``cache`` (built on a miss).
 
     Returns
     -------
@@ -777,7 +787,7 @@ def solve_path_jerk(
     en = _poly_derivs(coef, segment, s[1:] - base)
     node1 = np.concatenate((st[1], en[1][-1:]))
     node2 = np.concatenate((st[2], en[2][-1:]))
-    solver = _jerk_solver(n, n_j)
+    solver = cache.get(("path_jerk", n, n_j), lambda: _build_jerk_solver(n, n_j))
     pieces = (
         (node1, amax),
         (node2, amax),

@@ -277,7 +277,7 @@ def retime_stage(
             raise InvalidInput("--jerk and --continuity apply only with --retime knots|path")
         return traj, ()
     from trajectory.hermite import CubicHermite
-    from trajectory.retime import retime
+    from trajectory.time_scaling import retime
 
     limits = inputs.config.limits
     if args.jerk and limits.jerk is None:

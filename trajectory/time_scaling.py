@@ -25,8 +25,10 @@
     uniformly by the factor needed so every limit holds (see :mod:`trajectory._retime_path`);
     :meth:`PathMotion.to_hermite` refits it as a CubicHermite that passes ``check`` exactly.
 
-casadi problems are built once per problem shape and cached (a bounded ``functools.lru_cache``
-memo of pure builders, keyed by the shape); repeated solves of the same shape pay only the solve.
+casadi problems are built once per problem shape and kept in a :class:`SolverCache` (an explicit,
+bounded LRU object keyed by the shape, with ``clear()``); repeated solves of the same shape pay
+only the solve. :func:`retime` uses :data:`DEFAULT_CACHE` unless given ``cache=`` (pass your own
+for isolation or a different size bound).
 
 Notes
 -----
@@ -37,8 +39,10 @@ Notes
 - Uniform stretches divide the boundary velocities by the (tiny) stretch factor too.
 - Mode 2 path speeds at the ends (``start_speed``, ``end_speed``) are in units of the input's
   time: 1 keeps the input's velocity there. Rest to rest (0) is the default, like toppra's.
-- ``trajectory.retime`` is the function (the package re-exports it); import the module's other
-  names with ``from trajectory.retime import PathMotion``.
+- This module is ``trajectory.time_scaling``; ``trajectory.retime`` is its function (the
+  package re-exports it; no module of that name shadows it). Import the other names from
+  ``trajectory`` or ``trajectory.time_scaling`` (``from trajectory.time_scaling import
+  PathMotion``).
 
 Examples
 --------
@@ -68,17 +72,32 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajectory import _retime_path as _path
 from trajectory._retime_knots import KnotProblem, solve_knots
+from trajectory._solver_cache import SolverCache
 from trajectory.errors import Infeasible, InvalidInput
 from trajectory.hermite import CubicHermite
 from trajectory.limits import JointLimits, Quantity, check, segment_extrema
 from trajectory.tangents import tangents as compute_tangents
 
-__all__ = ["MODES", "PathMotion", "PathSampler", "RetimeResult", "SolverStats", "retime"]
+__all__ = [
+    "DEFAULT_CACHE",
+    "MODES",
+    "PathMotion",
+    "PathSampler",
+    "RetimeResult",
+    "SolverCache",
+    "SolverStats",
+    "retime",
+]
 
 FloatArray = NDArray[np.float64]
 
 MODES = ("knots", "path")
 """The modes of :func:`retime`."""
+
+DEFAULT_CACHE = SolverCache(maxsize=32)
+"""The solver cache :func:`retime` uses when not given one (the only shared state: built casadi
+solvers keyed by problem shape, at most 32, dropped least-recently-used; ``clear()`` empties it).
+"""
 
 _CONTINUITY = ("c1", "c2")
 _LP_SOLVERS = ("highs", "clp", "qpoases")
@@ -347,6 +366,7 @@ def retime(
     start_speed: float = 0.0,
     end_speed: float = 0.0,
     solver: str = "highs",
+    cache: SolverCache | None = None,
 ) -> RetimeResult:
     """The fastest timing of ``traj`` within ``limits`` (see the module notes).
 
@@ -373,6 +393,9 @@ def retime(
     solver : str
         Mode ``"path"`` only: casadi conic plugin for the LP (``"highs"``, ``"clp"``,
         ``"qpoases"``, ``"cbc"``).
+    cache : SolverCache, optional
+        Where built casadi problems are kept and looked up by shape (default
+        :data:`DEFAULT_CACHE`).
 
     Returns
     -------
@@ -400,10 +423,14 @@ def retime(
     if jerk and limits.jerk is None:
         raise InvalidInput("jerk=True needs limits with a jerk limit (JointLimits(..., jerk=...))")
     check(traj, limits)  # validates joint count and names
+    if cache is None:
+        cache = DEFAULT_CACHE
+    elif not isinstance(cache, SolverCache):
+        raise InvalidInput(f"cache must be a SolverCache, got {type(cache).__name__}")
     eff = limits if jerk else _without_jerk(limits)
     if mode == "knots":
-        return _retime_knots(traj, eff, continuity)
-    return _retime_path(traj, eff, gridpoints, start_speed, end_speed, solver)
+        return _retime_knots(traj, eff, continuity, cache)
+    return _retime_path(traj, eff, gridpoints, start_speed, end_speed, solver, cache)
 
 
 def _without_jerk(limits: JointLimits) -> JointLimits:
@@ -456,7 +483,9 @@ def _stretch_until_ok(traj: CubicHermite, limits: JointLimits) -> CubicHermite:
 # ----------------------------------------------------------------------------- mode 1
 
 
-def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> RetimeResult:
+def _retime_knots(
+    traj: CubicHermite, limits: JointLimits, continuity: str, cache: SolverCache
+) -> RetimeResult:
     t_start = _time.perf_counter()
     times, pos, vel = traj.times, traj.positions, traj.velocities
     names = traj.joint_names
@@ -536,7 +565,7 @@ def _retime_knots(traj: CubicHermite, limits: JointLimits, continuity: str) -> R
     else:
         force = np.zeros((p_u.shape[0] - 1, p_u.shape[1]), dtype=bool)
         for _round in range(3):
-            sol = solve_knots(problem, force)
+            sol = solve_knots(problem, force, cache=cache)
             status = sol.status
             iterations += sol.iterations
             if not sol.success:
@@ -612,6 +641,7 @@ def _retime_path(
     start_speed: float,
     end_speed: float,
     solver: str,
+    cache: SolverCache,
 ) -> RetimeResult:
     t_start = _time.perf_counter()
     names = traj.joint_names
@@ -655,6 +685,7 @@ def _retime_path(
         end_speed=float(end_speed),
         solver=solver,
         joint_names=names,
+        cache=cache,
     )
     sol = lp
     if limits.jerk is not None:
@@ -668,6 +699,7 @@ def _retime_path(
             start_speed=float(start_speed),
             end_speed=float(end_speed),
             joint_names=names,
+            cache=cache,
         )
     motion = PathMotion(sol.profile, knots, coef, names, traj.start_time)
     stats = SolverStats(
