@@ -16,6 +16,7 @@ from drivers import StopReason, StreamResult
 from drivers.report import RunLogError, RunTrace, read_run_log
 from sim import SimulatedArm, assert_completed, assert_stop_reason, assert_tracking, replay
 from trajectory.cli import main
+from trajectory.cli.demo import largest_acceleration_step
 from trajectory.config import RobotConfig, load_config
 from trajectory.trajectory_json import read_trajectory, write_trajectory
 from trajectory.waypoints import read_waypoints
@@ -274,7 +275,13 @@ def test_hermite_demo_end_to_end_on_virtual_time(
     out = tmp_path / "demo"
     assert main(["demo", "--virtual", "-o", str(out)]) == 0
     printed = capsys.readouterr().out
-    for step in ("robot   arm6", "plan    ", "scale   minimum time", "check   ok", "stream  "):
+    for step in (
+        "robot   arm6",
+        "plan    configs/moves/wave.csv: 12 waypoints, c2 tangents",
+        "scale   time-optimal along the path with casadi (jerk-limited)",
+        "check   ok",
+        "stream  ",
+    ):
         assert step in printed
     assert "stop: completed" in printed
     assert f"look at {out / 'tracking.png'}" in printed
@@ -286,7 +293,13 @@ def test_hermite_demo_end_to_end_on_virtual_time(
     ]
     assert png_size(out / "trajectory.png") == (1680, 1260)
     assert png_size(out / "tracking.png") == (1200, 1200)
-    assert tj.check(read_trajectory(out / "trajectory.json"), load_config(CONFIG).limits).ok
+    streamed = read_trajectory(out / "trajectory.json")
+    assert tj.check(streamed, load_config(CONFIG).limits).ok
+    # Jerk-limited for real: besides the checked jerk inside each segment, acceleration
+    # barely steps at a knot (the C1 plan it replaced stepped by 10 rad/s², a full limit).
+    step, _, _ = largest_acceleration_step(streamed)
+    assert step < 0.5
+    assert f"largest acceleration step at a knot {step:.2f} rad/s²" in printed
 
 
 def test_hermite_demo_without_matplotlib_still_runs(

@@ -50,6 +50,7 @@ if TYPE_CHECKING:
     from trajectory import JointLimits, Motion
 
 __all__ = [
+    "MAX_MARKED_KNOTS",
     "PlotUnavailable",
     "plot_tracking",
     "plot_trajectory",
@@ -65,6 +66,9 @@ _CURVE = "#0072B2"
 _LIMIT = "#D55E00"
 _WORST = "#CC0000"
 _BAND = "#009E73"
+
+#: :func:`plot_trajectory` marks a trajectory's knots as waypoints up to this many knots.
+MAX_MARKED_KNOTS = 60
 
 _QUANTITIES = (
     ("position", "rad"),
@@ -228,7 +232,9 @@ def plot_trajectory(
     traj : Motion
         The trajectory (a :class:`trajectory.CubicHermite` or anything with its sampling
         interface). When it has ``times`` and ``positions`` (knots) they are marked as
-        waypoints unless ``waypoints`` is given.
+        waypoints unless ``waypoints`` is given, or there are more than
+        ``MAX_MARKED_KNOTS`` of them (the dense knots of a refitted time scaling are not
+        waypoints; pass ``waypoints`` and ``waypoint_times`` to mark the real ones).
     limits : JointLimits, optional
         Joint limits to draw as dashed lines and to rate the curves against. The jerk
         column appears only when ``limits.jerk`` is set.
@@ -331,7 +337,7 @@ def _waypoints(
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
     if waypoints is None:
         knots, positions = getattr(traj, "times", None), getattr(traj, "positions", None)
-        if knots is None or positions is None:
+        if knots is None or positions is None or len(knots) > MAX_MARKED_KNOTS:
             return None, None
         return np.asarray(knots, dtype=np.float64), np.asarray(positions, dtype=np.float64)
     if waypoint_times is None:

@@ -10,30 +10,48 @@ from typing import TYPE_CHECKING, Any
 from trajectory.cli import HelpFormatter
 
 if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
     from trajectory.config import RobotConfig
     from trajectory.hermite import CubicHermite
     from trajectory.waypoints import Waypoints
 
-__all__ = ["DEFAULT_CONFIG", "DEFAULT_MOVE", "find_file", "register", "run"]
+    FloatArray = NDArray[Any]
+
+__all__ = [
+    "DEFAULT_CONFIG",
+    "DEFAULT_MOVE",
+    "find_file",
+    "largest_acceleration_step",
+    "register",
+    "run",
+]
 
 DEFAULT_CONFIG = "configs/arm6.toml"
-DEFAULT_MOVE = "configs/moves/pick_and_place.csv"
+DEFAULT_MOVE = "configs/moves/wave.csv"
 #: Path tolerance of the demo run (rad), so that the plot has a band to stay inside.
-DEMO_PATH_TOLERANCE = 0.15
+DEMO_PATH_TOLERANCE = 0.05
+#: How far ahead of the period the streamer samples (s): cancels the servos' position-loop
+#: lag (see ``drivers.Streamer(lookahead=...)``).
+DEMO_LOOKAHEAD = 0.03
 
 _DESCRIPTION = f"""\
-Run the whole pipeline once, on the simulated arm, in about ten seconds:
+Run the whole pipeline once, on the simulated arm, in about fifteen seconds:
 
-  1. plan    the pick-and-place waypoints of {DEFAULT_MOVE} on {DEFAULT_CONFIG}
-             (monotone tangents: never overshoots a waypoint; times chosen within every
-             limit, checked exactly);
-  2. scale   to minimum time with casadi (knot times, velocity/acceleration/jerk limits);
+  1. plan    the wave waypoints of {DEFAULT_MOVE} on {DEFAULT_CONFIG}
+             (c2 tangents: continuous acceleration; times chosen within every limit,
+             checked exactly);
+  2. scale   to the time-optimal speed along that path with casadi, jerk-limited: the
+             motion starts and ends at zero acceleration and its jerk stays within the
+             config's max_jerk (refitted as a dense cubic Hermite spline, whose largest
+             acceleration step at a knot is printed);
   3. stream  it in real time through the real Dynamixel driver and dynamixel-sdk to a
              simulated chain of six XM430-W350 servos, with a progress bar;
   4. report  the tracking summary, and write the trajectory, the run log and two plots
              (trajectory vs limits, reference vs measured) to OUTPUT_DIR.
 
-No hardware and no arguments needed; run it from the repository root.
+No hardware and no arguments needed; run it from the repository root. With --move, any
+waypoint file works (a path with a jerk limit needs c2 tangents, which the demo uses).
 """
 
 
@@ -84,20 +102,61 @@ def find_file(name: str) -> Path:
     )
 
 
-def _plan(config: RobotConfig, waypoints: Waypoints) -> tuple[CubicHermite, CubicHermite, float]:
-    """(planned, time-scaled, solve seconds) for the demo move (joints in config order)."""
+def _plan(
+    config: RobotConfig, waypoints: Waypoints
+) -> tuple[CubicHermite, CubicHermite, float, FloatArray]:
+    """(planned, time-scaled, solve seconds, waypoint times (K,) s of the time-scaled one)
+    for the demo move (joints in config order).
+
+    The planned spline has c2 tangents; the time scaling is :func:`trajectory.retime` in
+    mode ``"path"`` (with ``jerk=True`` when the config limits jerk), refitted as a
+    :class:`~trajectory.CubicHermite` that passes :func:`~trajectory.check` exactly.
+    """
+    import numpy as np
+
     import trajectory as tj
 
     planned = tj.plan(
-        waypoints.positions, config.limits, joint_names=config.joint_names, tangents="monotone"
+        waypoints.positions, config.limits, joint_names=config.joint_names, tangents="c2"
     )
     started = time.perf_counter()
-    scaled = tj.retime(planned, config.limits, mode="knots", jerk=True)
+    scaled = tj.retime(planned, config.limits, mode="path", jerk=config.limits.jerk is not None)
     solve = time.perf_counter() - started
-    traj = scaled.trajectory
-    if not isinstance(traj, tj.CubicHermite):  # mode "knots" gives one; keep the type honest
-        raise TypeError(f"retime returned {type(traj).__name__}, expected CubicHermite")
-    return planned, traj, solve
+    motion = scaled.trajectory
+    if not isinstance(motion, tj.PathMotion):  # mode "path" gives one; keep the type honest
+        raise TypeError(f"retime returned {type(motion).__name__}, expected PathMotion")
+    traj = motion.to_hermite(config.limits)  # knots at the grid times (maybe stretched)
+    # Every input knot is a grid point; the grid is in the input's time.
+    at_knot = np.searchsorted(motion.grid, planned.times).clip(0, traj.times.size - 1)
+    return planned, traj, solve, traj.times[at_knot]
+
+
+def largest_acceleration_step(traj: CubicHermite) -> tuple[float, str, float]:
+    """The largest jump of acceleration at a knot, from rest before the start to rest after
+    the end: ``(step rad/s², joint, time s)``.
+
+    Inside a segment a cubic's jerk is constant (and checked against the limit); a jump of
+    acceleration at a knot is what a jerk limit cannot see, so this is the figure that
+    says how jerk-limited a cubic Hermite spline really is (0 for an exact C2 spline that
+    starts and ends at zero acceleration).
+
+    Examples
+    --------
+    >>> from trajectory import CubicHermite
+    >>> traj = CubicHermite([0.0, 1.0], [[0.0], [1.0]], [[0.0], [0.0]], joint_names=["a"])
+    >>> largest_acceleration_step(traj)  # starts at 6 rad/s² from rest
+    (6.0, 'a', 0.0)
+    """
+    import numpy as np
+
+    coef = traj.coefficients()  # (S, 4, J), local time in s
+    h = np.diff(traj.times)[:, None]
+    start = 2.0 * coef[:, 2]  # acceleration at each segment's start (S, J)
+    end = start + 6.0 * coef[:, 3] * h  # ... and at its end
+    zero = np.zeros((1, traj.n_joints))
+    steps = np.abs(np.vstack([start, zero]) - np.vstack([zero, end]))  # (K, J) at the knots
+    k, j = np.unravel_index(int(np.argmax(steps)), steps.shape)
+    return float(steps[k, j]), traj.joint_names[j], float(traj.times[k])
 
 
 def run(args: argparse.Namespace) -> int:
@@ -112,22 +171,24 @@ def run(args: argparse.Namespace) -> int:
     config_path, move_path = find_file(args.config), find_file(args.move)
     config = load_config(config_path)
     waypoints = read_waypoints(move_path).reorder(config.joint_names, against=str(config_path))
-    planned, traj, solve = _plan(config, waypoints)
+    planned, traj, solve, waypoint_times = _plan(config, waypoints)
     report = tj.check(traj, config.limits)
     worst = report.worst()
     print(f"robot   {config.name}: {config.n_joints} joints ({', '.join(config.joint_names)})")
+    step, step_joint, step_time = largest_acceleration_step(traj)
     print(
-        f"plan    {move_path}: {waypoints.positions.shape[0]} waypoints, monotone tangents "
-        "(no overshoot), "
-        f"{planned.duration:.2f} s within every limit"
+        f"plan    {move_path}: {waypoints.positions.shape[0]} waypoints, c2 tangents "
+        f"(continuous acceleration), {planned.duration:.2f} s within every limit"
     )
+    jerk = "jerk-limited" if config.limits.jerk is not None else "no jerk limit in the config"
     print(
-        f"scale   minimum time with casadi (knot times, jerk-limited): {planned.duration:.2f} s "
+        f"scale   time-optimal along the path with casadi ({jerk}): {planned.duration:.2f} s "
         f"-> {traj.duration:.2f} s, solved in {solve:.2f} s"
     )
     print(
         f"check   {'ok' if report.ok else 'VIOLATED'}; worst {worst.joint} "
-        f"{worst.quantity.value} at {worst.ratio:.0%} of its limit"
+        f"{worst.quantity.value} at {worst.ratio:.0%} of its limit; largest acceleration "
+        f"step at a knot {step:.2f} rad/s² ({step_joint} at {step_time:.2f} s)"
     )
 
     out: Path = args.output
@@ -139,10 +200,14 @@ def run(args: argparse.Namespace) -> int:
     pace = "virtual time" if args.virtual else "real time"
     print(
         f"stream  {traj.duration:.2f} s to the simulated {config.name} through dynamixel-sdk "
-        f"at 100 Hz ({pace}) ..."
+        f"at 100 Hz, sampling {DEMO_LOOKAHEAD * 1e3:.0f} ms ahead ({pace}) ..."
     )
     arm = SimulatedArm(config, initial_positions=traj.position(traj.start_time))
-    options: dict[str, Any] = {"path_tolerance": DEMO_PATH_TOLERANCE, "progress": None}
+    options: dict[str, Any] = {
+        "path_tolerance": DEMO_PATH_TOLERANCE,
+        "lookahead": DEMO_LOOKAHEAD,
+        "progress": None,
+    }
     if args.virtual:
         options["progress"] = False
     result = arm.replay(traj, log=log_path, realtime=not args.virtual, **options)
@@ -152,7 +217,13 @@ def run(args: argparse.Namespace) -> int:
     try:
         from trajectory.plot import plot_trajectory, save_figure
 
-        fig = plot_trajectory(traj, config.limits, title=f"demo: {move_path.stem}")
+        fig = plot_trajectory(
+            traj,
+            config.limits,
+            waypoints=planned.positions,
+            waypoint_times=waypoint_times,
+            title=f"demo: {move_path.stem}",
+        )
         written.append(save_figure(fig, out / "trajectory.png"))
         trace = result.trace  # type: ignore[attr-defined]
         fig = plot_run(
