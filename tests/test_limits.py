@@ -221,3 +221,53 @@ def test_limit_entry_is_frozen() -> None:
     assert Quantity.VELOCITY == "velocity"
     assert str(Quantity.JERK) == "jerk"
     assert Quantity.ACCELERATION.unit == "rad/s²"
+
+
+def test_position_margin_reads_plainly_on_an_asymmetric_range() -> None:
+    # A gripper from -0.4 to 1.2 rad: mid-range is 0.4, so the ratio from the centre of the
+    # range reads oddly (0 rad is at 0.5); the margin to the nearer bound does not.
+    limits = JointLimits([[-0.4, 1.2]], 2.0, 6.0, joint_names=["gripper"])
+    still = CubicHermite([0.0, 1.0], [[0.0], [0.0]], [[0.0], [0.0]], joint_names=["gripper"])
+    entry = check(still, limits).worst(Quantity.POSITION)
+    assert entry.ratio == pytest.approx(0.5)
+    assert entry.limit == -0.4
+    assert entry.margin == pytest.approx(0.4)
+    assert entry.describe() == "+0 rad, 0.4 rad inside min -0.4"
+
+    up = CubicHermite([0.0, 1.0], [[0.0], [0.9]], [[0.0], [0.0]], joint_names=["gripper"])
+    entry = check(up, limits).worst(Quantity.POSITION)
+    assert (entry.ratio, entry.limit) == (pytest.approx(0.625), 1.2)
+    assert entry.margin == pytest.approx(0.3)
+    assert entry.describe() == "+0.9 rad, 0.3 rad inside max 1.2"
+    # The margin is the ratio's complement in rad: margin = half_range * (1 - ratio).
+    assert entry.margin == pytest.approx(0.8 * (1.0 - entry.ratio))
+
+
+@pytest.mark.parametrize(
+    ("value", "limit", "ratio", "text"),
+    [
+        (1.5, 1.2, 1.375, "+1.5 rad, 0.3 rad beyond max 1.2"),
+        (-0.5, -0.4, 1.125, "-0.5 rad, 0.1 rad beyond min -0.4"),
+        (-0.3, -0.4, 0.875, "-0.3 rad, 0.1 rad inside min -0.4"),
+    ],
+)
+def test_position_margin_sign_and_bound(
+    value: float, limit: float, ratio: float, text: str
+) -> None:
+    entry = LimitEntry("gripper", Quantity.POSITION, ratio, 0.0, value, limit)
+    assert entry.margin == pytest.approx(abs(value - limit) if ratio <= 1 else -abs(value - limit))
+    assert entry.describe() == text
+
+
+def test_margin_of_derivatives_and_ok_semantics_unchanged() -> None:
+    over = LimitEntry("elbow", Quantity.VELOCITY, 1.2, 0.5, -3.0, 2.5)
+    assert over.margin == pytest.approx(-0.5)
+    assert over.describe() == "-3 rad/s vs limit 2.5, 0.5 over"
+    at = LimitEntry("elbow", Quantity.ACCELERATION, 1.0 + 1e-12, 0.5, 6.0 + 6e-12, 6.0)
+    assert at.describe() == "+6 rad/s² vs limit 6"  # within the tolerance: no "over"
+    # ok is still decided by the ratio alone.
+    limits = JointLimits([[-0.4, 1.2]], 2.0, 6.0)
+    edge = CubicHermite([0.0, 1.0], [[0.0], [1.2]], [[0.0], [0.0]])
+    report = check(edge, limits)
+    assert report.worst(Quantity.POSITION).ratio == pytest.approx(1.0)
+    assert report.ok == all(e.ratio <= 1.0 + report.tol for e in report.entries)

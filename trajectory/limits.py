@@ -9,7 +9,11 @@ Ratios
 ------
 - velocity, acceleration, jerk: ``|value| / limit``.
 - position: ``|p - centre| / half_range`` with ``centre = (min + max) / 2`` and
-  ``half_range = (max - min) / 2``: 1 means on a bound, > 1 outside the allowed range.
+  ``half_range = (max - min) / 2``: 1 means on a bound, > 1 outside the allowed range. The
+  ratio measures from the centre of the range, not from 0 rad: on an asymmetric range
+  (a gripper with ``min = -0.4``, ``max = 1.2``) 0 rad is at ratio 0.5. The reports therefore
+  also give :attr:`LimitEntry.margin`, the distance to the nearer bound (rad), which reads
+  the same on any range.
 
 A ratio ``<= 1 + tol`` (``tol = 1e-9`` by default) is within the limit.
 
@@ -230,6 +234,14 @@ class LimitEntry:
         The worst value itself (signed), in the quantity's unit.
     limit : float
         The limit it is compared with (for position, the nearer bound).
+
+    Examples
+    --------
+    >>> e = LimitEntry("gripper", Quantity.POSITION, ratio=0.625, time=1.0, value=0.9, limit=1.2)
+    >>> round(e.margin, 6), e.describe()
+    (0.3, '+0.9 rad, 0.3 rad inside max 1.2')
+    >>> LimitEntry("elbow", Quantity.VELOCITY, 1.2, 0.5, -3.0, 2.5).describe()
+    '-3 rad/s vs limit 2.5, 0.5 over'
     """
 
     joint: str
@@ -238,6 +250,37 @@ class LimitEntry:
     time: float
     value: float
     limit: float
+
+    @property
+    def margin(self) -> float:
+        """How far the worst value stays inside its limit, in the quantity's unit.
+
+        ``limit - |value|`` for velocity, acceleration and jerk; for position the distance
+        from the value to the nearer bound. Negative when the limit is exceeded.
+        """
+        if self.quantity is Quantity.POSITION:
+            distance = abs(self.value - self.limit)
+            return distance if self.ratio <= 1.0 else -distance
+        return self.limit - abs(self.value)
+
+    def describe(self) -> str:
+        """The worst value against its limit in words, e.g. ``+0.9 rad, 0.3 rad inside max
+        1.2`` (position) or ``+2.45 rad/s vs limit 3`` (others; ``, 0.5 over`` when
+        exceeded beyond :data:`DEFAULT_TOL`)."""
+        unit = self.quantity.unit
+        exceeded = self.ratio > 1.0 + DEFAULT_TOL
+        margin = self.margin if exceeded else max(self.margin, 0.0)
+        if self.quantity is Quantity.POSITION:
+            # Inside the range the value is below the upper bound and above the lower one.
+            upper = (self.value <= self.limit) != exceeded
+            where = "beyond" if exceeded else "inside"
+            bound = "max" if upper else "min"
+            return (
+                f"{self.value:+.4g} {unit}, {abs(margin):.4g} {unit} {where} {bound} "
+                f"{self.limit:.4g}"
+            )
+        over = f", {-margin:.4g} over" if exceeded else ""
+        return f"{self.value:+.4g} {unit} vs limit {self.limit:.4g}{over}"
 
 
 @dataclass(frozen=True)
@@ -310,7 +353,7 @@ class LimitReport:
         if w is not None:
             status += (
                 f"; worst {w.joint} {w.quantity.value} ratio {w.ratio:.4f} at t={w.time:.3f} s"
-                f" ({w.value:+.4g} {w.quantity.unit} vs limit {w.limit:.4g})"
+                f" ({w.describe()})"
             )
         lines.append(status)
         return "\n".join(lines)

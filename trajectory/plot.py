@@ -94,11 +94,13 @@ def _figure_class() -> type[Figure]:
 
 @dataclass(frozen=True)
 class _Worst:
-    """The worst ratio to a limit within one panel."""
+    """The worst ratio to a limit within one panel; ``margin`` is the distance to the nearer
+    bound for position (rad, negative outside), None for the other quantities."""
 
     ratio: float
     time: float
     value: float
+    margin: float | None = None
 
 
 def _sample_times(traj: Motion, per_segment: int) -> NDArray[np.float64]:
@@ -170,7 +172,9 @@ def _worst(
     else:
         ratios = np.abs(values) / hi
     i = int(np.argmax(ratios))
-    return _Worst(ratio=float(ratios[i]), time=float(times[i]), value=float(values[i]))
+    value = float(values[i])
+    margin = min(value - lo, hi - value) if quantity == 0 else None
+    return _Worst(ratio=float(ratios[i]), time=float(times[i]), value=value, margin=margin)
 
 
 def _worst_points(
@@ -182,13 +186,16 @@ def _worst_points(
 ) -> dict[tuple[int, int], _Worst]:
     """Worst ratio per (joint, quantity column): exact for a CubicHermite, else sampled."""
     if isinstance(traj, CubicHermite):
-        from trajectory.limits import check
+        from trajectory.limits import Quantity, check
 
         quantities = [q for q, _unit in _QUANTITIES]
         names = list(traj.joint_names)
         return {
             (names.index(e.joint), quantities.index(e.quantity.value)): _Worst(
-                ratio=e.ratio, time=e.time, value=e.value
+                ratio=e.ratio,
+                time=e.time,
+                value=e.value,
+                margin=e.margin if e.quantity is Quantity.POSITION else None,
             )
             for e in check(traj, limits).entries
         }
@@ -202,8 +209,14 @@ def _worst_points(
 
 def _annotate_worst(ax: Axes, worst: _Worst, emphasise: bool) -> None:
     ax.plot([worst.time], [worst.value], "o", color=_WORST, markersize=5, zorder=5)
+    if worst.margin is None:
+        label = f"{worst.ratio:.0%} of limit"
+    elif worst.margin >= 0.0:  # position: the ratio is from mid-range, the margin reads plainly
+        label = f"{worst.margin:.2f} rad inside the limits"
+    else:
+        label = f"{-worst.margin:.2f} rad outside the limits"
     ax.annotate(
-        f"{worst.ratio:.0%} of limit",
+        label,
         xy=(worst.time, worst.value),
         xytext=(0.015, 0.985),
         textcoords="axes fraction",

@@ -261,7 +261,7 @@ def print_summary(
         flag = "  EXCEEDED" if e.ratio > 1.0 + report.tol else ""
         lines.append(
             f"    {quantity.value:<13}{e.ratio:7.3f}  {e.joint} at t={e.time:.3f} s "
-            f"({e.value:+.4g} {quantity.unit} vs limit {e.limit:.4g}){flag}"
+            f"({e.describe()}){flag}"
         )
     print("\n".join(lines), file=out)
 
