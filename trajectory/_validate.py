@@ -164,6 +164,31 @@ def positive_vector(
     return array
 
 
+def knots_and_positions(times: ArrayLike, positions: ArrayLike) -> tuple[FloatArray, FloatArray]:
+    """``times (K,)`` and ``positions (K, J)`` as float arrays, ``K >= 2`` and ``J >= 1``.
+
+    The order of the times is not checked here (callers decide strict or non-decreasing).
+
+    Raises
+    ------
+    InvalidInput
+        NaN/inf, ragged input, fewer than two knots, row count unlike ``len(times)``, no
+        joint column.
+    """
+    t = float_array(times, "times", ndim=1)
+    if t.shape[0] < 2:
+        raise InvalidInput(f"times must have at least 2 knots, got {t.shape[0]}")
+    p = float_array(positions, "positions", ndim=2)
+    if p.shape[0] != t.shape[0]:
+        raise InvalidInput(
+            f"positions has {p.shape[0]} rows but times has {t.shape[0]} knots "
+            "(positions must be (K, J) with K = len(times))"
+        )
+    if p.shape[1] < 1:
+        raise InvalidInput(f"positions must have at least one joint column, got shape {p.shape}")
+    return t, p
+
+
 def strictly_increasing(times: FloatArray, name: str) -> None:
     """Raise unless ``times`` (1-D) is strictly increasing."""
     diff = np.diff(times)

@@ -59,6 +59,7 @@ from numpy.typing import ArrayLike, NDArray
 from trajectory._validate import (
     float_array,
     joint_names_or_default,
+    knots_and_positions,
     nondecreasing_times,
     readonly,
 )
@@ -276,19 +277,7 @@ class CubicHermite:
         velocities: ArrayLike,
         joint_names: Sequence[str] | None = None,
     ) -> None:
-        t = float_array(times, "times", ndim=1)
-        if t.shape[0] < 2:
-            raise InvalidInput(f"times must have at least 2 knots, got {t.shape[0]}")
-        p = float_array(positions, "positions", ndim=2)
-        if p.shape[0] != t.shape[0]:
-            raise InvalidInput(
-                f"positions has {p.shape[0]} rows but times has {t.shape[0]} knots "
-                "(positions must be (K, J) with K = len(times))"
-            )
-        if p.shape[1] < 1:
-            raise InvalidInput(
-                f"positions must have at least one joint column, got shape {p.shape}"
-            )
+        t, p = knots_and_positions(times, positions)
         v = float_array(velocities, "velocities", shape=(p.shape[0], p.shape[1]))
         nondecreasing_times(t, "times")
         for k in np.flatnonzero(np.diff(t) == 0).tolist():

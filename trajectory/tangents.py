@@ -48,7 +48,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajectory._validate import float_array, joint_vector, nondecreasing_times
+from trajectory._validate import joint_vector, knots_and_positions, nondecreasing_times
 from trajectory.errors import InvalidInput
 
 __all__ = ["TANGENT_METHODS", "tangents"]
@@ -101,18 +101,8 @@ def tangents(
     """
     if not isinstance(method, str) or method not in TANGENT_METHODS:
         raise InvalidInput(f"method must be one of {list(TANGENT_METHODS)}, got {method!r}")
-    t = float_array(times, "times", ndim=1)
-    if t.shape[0] < 2:
-        raise InvalidInput(f"times must have at least 2 knots, got {t.shape[0]}")
-    p = float_array(positions, "positions", ndim=2)
-    if p.shape[0] != t.shape[0]:
-        raise InvalidInput(
-            f"positions has {p.shape[0]} rows but times has {t.shape[0]} knots "
-            "(positions must be (K, J) with K = len(times))"
-        )
+    t, p = knots_and_positions(times, positions)
     n_j = p.shape[1]
-    if n_j < 1:
-        raise InvalidInput(f"positions must have at least one joint column, got {p.shape}")
     v_start = joint_vector(start_velocity, "start_velocity", n_j)
     v_end = joint_vector(end_velocity, "end_velocity", n_j)
     if not (isinstance(tension, (int, float)) and 0.0 <= float(tension) <= 1.0):
