@@ -44,9 +44,13 @@ import importlib.util
 import os
 import sys
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from trajectory.errors import TrajectoryError
+
+if TYPE_CHECKING:
+    from trajectory.config import RobotConfig
+    from trajectory.hermite import CubicHermite
 
 __all__ = [
     "SUBCOMMANDS",
@@ -55,6 +59,7 @@ __all__ = [
     "available_subcommands",
     "build_parser",
     "is_reported_error",
+    "load_config_and_trajectory",
     "main",
 ]
 
@@ -94,6 +99,41 @@ def add_config_argument(parser: argparse.ArgumentParser, *, required: bool = Tru
         required=required,
         help="robot config (TOML): bus, joints, servo IDs and limits, e.g. configs/arm6.toml",
     )
+
+
+def load_config_and_trajectory(
+    config: str | os.PathLike[str], trajectory: str | os.PathLike[str]
+) -> tuple[RobotConfig, CubicHermite]:
+    """Read the robot config and a trajectory file, the trajectory's joints in config order.
+
+    The inputs of ``hermite check``, ``plot``, ``stream`` and ``replay``.
+
+    Parameters
+    ----------
+    config : path
+        Robot config TOML (``--config``).
+    trajectory : path
+        Trajectory JSON (ROS JointTrajectory shape).
+
+    Returns
+    -------
+    (RobotConfig, CubicHermite)
+
+    Raises
+    ------
+    InvalidInput
+        A malformed file, or joints that do not match (the message names both files).
+    OSError
+        A file that cannot be read.
+    """
+    from trajectory.config import load_config
+    from trajectory.trajectory_json import read_trajectory, reorder_joints
+
+    robot = load_config(config)
+    traj = reorder_joints(
+        read_trajectory(trajectory), robot.joint_names, what=str(trajectory), against=str(config)
+    )
+    return robot, traj
 
 
 def available_subcommands() -> tuple[str, ...]:

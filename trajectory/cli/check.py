@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from trajectory.cli import HelpFormatter, add_config_argument
+from trajectory.cli import HelpFormatter, add_config_argument, load_config_and_trajectory
 
 __all__ = ["register", "run"]
 
@@ -51,17 +51,9 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Print the limit report; 0 when every limit holds, 1 when one is violated."""
-    from trajectory.config import load_config
     from trajectory.limits import check
-    from trajectory.trajectory_json import read_trajectory, reorder_joints
 
-    config = load_config(args.config)
-    traj = reorder_joints(
-        read_trajectory(args.trajectory),
-        config.joint_names,
-        what=str(args.trajectory),
-        against=str(args.config),
-    )
+    config, traj = load_config_and_trajectory(args.config, args.trajectory)
     report = check(traj, config.limits)
     if not args.quiet:
         print(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from trajectory.cli import HelpFormatter, add_config_argument
+from trajectory.cli import HelpFormatter, add_config_argument, load_config_and_trajectory
 
 __all__ = ["register", "run"]
 
@@ -51,17 +51,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Read the trajectory (and config), write the plot, print where it is."""
-    from trajectory.config import load_config
     from trajectory.plot import plot_trajectory, save_figure
-    from trajectory.trajectory_json import read_trajectory, reorder_joints
+    from trajectory.trajectory_json import read_trajectory
 
-    traj = read_trajectory(args.trajectory)
     limits = None
-    if args.config is not None:
-        config = load_config(args.config)
-        traj = reorder_joints(
-            traj, config.joint_names, what=str(args.trajectory), against=args.config
-        )
+    if args.config is None:
+        traj = read_trajectory(args.trajectory)
+    else:
+        config, traj = load_config_and_trajectory(args.config, args.trajectory)
         limits = config.limits
     output = args.output if args.output is not None else args.trajectory.with_suffix(".png")
     title = args.title or f"{args.trajectory.name}: {traj.duration:.3f} s"
