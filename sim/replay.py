@@ -357,6 +357,13 @@ def assert_completed(result: StreamResult) -> None:
 def assert_stop_reason(result: StreamResult, expected: object) -> None:
     """Fail unless the run stopped for ``expected`` (a ``StopReason`` or its value string).
 
+    Parameters
+    ----------
+    result : drivers.StreamResult
+        A run (from :func:`replay` or a real stream).
+    expected : drivers.StopReason or str
+        The reason, e.g. ``StopReason.HARDWARE_FAULT`` or ``"hardware_fault"``.
+
     Raises
     ------
     AssertionError

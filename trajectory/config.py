@@ -631,5 +631,18 @@ def config_to_toml(config: RobotConfig) -> str:
 
 
 def write_config(path: str | os.PathLike[str], config: RobotConfig) -> None:
-    """Write *config* to a TOML file atomically (see :func:`config_to_toml`)."""
+    """Write *config* to a TOML file atomically (see :func:`config_to_toml`).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination ``.toml`` file; its directory must exist. Whole file or nothing.
+    config : RobotConfig
+        The config; :func:`load_config` reads the file back to an equal config.
+
+    Raises
+    ------
+    OSError
+        When the file cannot be written (the destination is untouched).
+    """
     atomic_write_text(path, config_to_toml(config))

@@ -118,7 +118,21 @@ def trajectory_to_dict(traj: CubicHermite, *, accelerations: bool = True) -> dic
 
 
 def trajectory_to_json(traj: CubicHermite, *, accelerations: bool = True) -> str:
-    """JSON text of *traj*, one point per line (see :func:`trajectory_to_dict`)."""
+    """JSON text of *traj*, one point per line (see :func:`trajectory_to_dict`).
+
+    Parameters
+    ----------
+    traj : CubicHermite
+        The trajectory; its knots become the points (rad, rad/s, s).
+    accelerations : bool
+        Also write each knot's acceleration (rad/s², informative; see the module notes);
+        :func:`read_trajectory` ignores them.
+
+    Returns
+    -------
+    str
+        The file content, ending with a newline.
+    """
     data = trajectory_to_dict(traj, accelerations=accelerations)
     names = json.dumps(data["joint_names"], ensure_ascii=False)
     points = ",\n".join(

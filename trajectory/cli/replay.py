@@ -112,6 +112,18 @@ def compare_runs(recorded: RunTrace, replayed: RunTrace) -> str:
 
     Compared at the recorded cycle times (the replay resampled linearly) while neither
     run was stopping; RMS and max of ``replay - recorded`` per joint, rad.
+
+    Parameters
+    ----------
+    recorded : RunTrace
+        The recorded run (its log, joints in config order).
+    replayed : RunTrace
+        The simulator's run of the same reference.
+
+    Returns
+    -------
+    str
+        A header line and one row per joint (``-`` where no cycle had both readings).
     """
     import numpy as np
 
@@ -145,7 +157,28 @@ def write_report(
     title: str,
     label: str = "measured",
 ) -> list[Path]:
-    """Write ``summary.txt`` and ``tracking.png`` (if matplotlib is there) to ``directory``."""
+    """Write ``summary.txt`` and ``tracking.png`` (if matplotlib is there) to ``directory``.
+
+    Parameters
+    ----------
+    directory : Path
+        An existing directory.
+    summary : str
+        Text of ``summary.txt``.
+    trace : RunTrace
+        The run plotted as the measured trace.
+    tolerance : float or array_like (J,), optional
+        Path-tolerance band to draw, rad.
+    compare : dict of str to RunTrace, optional
+        Further measured traces to overlay, by label.
+    title, label : str
+        Figure title; legend label of ``trace``.
+
+    Returns
+    -------
+    list of Path
+        The files written (each whole or not at all).
+    """
     from trajectory._atomic import atomic_write_text
 
     written = [directory / "summary.txt"]
