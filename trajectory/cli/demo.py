@@ -54,6 +54,15 @@ No hardware and no arguments needed; run it from the repository root. With --mov
 waypoint file works (a path with a jerk limit needs c2 tangents, which the demo uses).
 """
 
+_EPILOG = """\
+examples:
+  hermite demo                         # files in ./hermite-demo
+  hermite demo -o /tmp/demo --move configs/moves/pick_and_place.csv
+  hermite stream hermite-demo/trajectory.json -c configs/arm6.toml --sim   # again
+
+exit status: 0 the run completed within tolerances, 1 it stopped early, 2 bad input.
+"""
+
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``demo`` subcommand to ``subparsers``."""
@@ -61,6 +70,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "demo",
         help="plan, time-scale and stream a move to the simulated arm, plot it (no arguments)",
         description=_DESCRIPTION,
+        epilog=_EPILOG,
         formatter_class=HelpFormatter,
     )
     parser.add_argument(
