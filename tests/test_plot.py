@@ -122,6 +122,48 @@ def test_saved_png_is_nonempty_and_of_the_figure_size(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["pnp.png"]  # no temp file left
 
 
+def test_save_figure_refuses_a_bad_format_or_dpi_and_writes_nothing(
+    tmp_path: Path, pick_and_place: tj.CubicHermite
+) -> None:
+    fig = plot_trajectory(pick_and_place)
+    with pytest.raises(InvalidInput, match=r"out\.txt: cannot write a 'txt' image; .*png"):
+        save_figure(fig, tmp_path / "out.txt")
+    for dpi in (0, -5, 1.5, True):
+        with pytest.raises(InvalidInput, match="dpi must be a positive integer"):
+            save_figure(fig, tmp_path / "x.png", dpi=dpi)  # type: ignore[arg-type]
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_dense_knots_are_not_marked_as_waypoints(pick_and_place: tj.CubicHermite) -> None:
+    from trajectory.plot import MAX_MARKED_KNOTS
+
+    t = np.linspace(0.0, pick_and_place.duration, MAX_MARKED_KNOTS + 1)
+    dense = tj.CubicHermite(t, pick_and_place.position(t), pick_and_place.velocity(t))
+    marked = [
+        line for line in panels(plot_trajectory(dense))[0].get_lines() if line.get_marker() == "o"
+    ]
+    assert marked == []
+    few = tj.CubicHermite(t[:MAX_MARKED_KNOTS], dense.positions[:-1], dense.velocities[:-1])
+    marked = [
+        line for line in panels(plot_trajectory(few))[0].get_lines() if line.get_marker() == "o"
+    ]
+    assert len(marked) == 1
+
+
+def test_position_panels_state_the_margin_to_the_nearer_limit(
+    pick_and_place: tj.CubicHermite, arm6: tj.JointLimits
+) -> None:
+    fig = plot_trajectory(pick_and_place, arm6)
+    report = tj.check(pick_and_place, arm6)
+    columns = 4  # position, velocity, acceleration, jerk
+    for j, name in enumerate(pick_and_place.joint_names):
+        entry = next(e for e in report.entries if e.joint == name and e.quantity == "position")
+        texts = [t.get_text() for t in panels(fig)[j * columns].texts]
+        assert f"{entry.margin:.2f} rad inside the limits" in texts
+    velocity_texts = [t.get_text() for t in panels(fig)[1].texts]
+    assert any(t.endswith("% of limit") for t in velocity_texts)
+
+
 def test_mismatched_limits_are_refused(pick_and_place: tj.CubicHermite) -> None:
     two = tj.JointLimits([[-1, 1], [-1, 1]], 1.0, 1.0)
     with pytest.raises(InvalidInput, match="limits: has 2 joints but the trajectory has 6"):

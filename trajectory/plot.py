@@ -587,9 +587,25 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 100) ->
     -------
     pathlib.Path
         The path written.
+
+    Raises
+    ------
+    InvalidInput
+        ``dpi`` not a positive integer, or a suffix matplotlib cannot write (nothing is
+        written).
+    OSError
+        The file cannot be written (the destination is untouched).
     """
+    if isinstance(dpi, bool) or not isinstance(dpi, int) or dpi <= 0:
+        raise InvalidInput(f"dpi must be a positive integer (dots per inch), got {dpi!r}")
     target = Path(path)
     suffix = target.suffix.lstrip(".").lower() or "png"
+    formats = fig.canvas.get_supported_filetypes()
+    if suffix not in formats:
+        raise InvalidInput(
+            f"{target}: cannot write a {suffix!r} image; use a suffix among "
+            f"{', '.join(sorted(formats))}"
+        )
     with atomic_open(target, "wb", encoding=None, newline=None) as fh:
         fig.savefig(fh, format=suffix, dpi=dpi)
     return target
