@@ -220,7 +220,34 @@ def _derivative_table(coefficients: FloatArray, order: int) -> FloatArray:
     return np.ascontiguousarray(coefficients[:, order:, :] * factors)
 
 
-class CubicHermite:
+class _DerivativeMethods:
+    """``position``/``velocity``/``acceleration``/``jerk`` of a :class:`Motion` in terms of its
+    ``evaluate(t, order)``: one definition for every motion type (mix it in first)."""
+
+    __slots__ = ()
+
+    def evaluate(self, t: ArrayLike, order: int = 0) -> FloatArray:  # pragma: no cover
+        raise NotImplementedError
+
+    def position(self, t: ArrayLike) -> FloatArray:
+        """Position at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad."""
+        return self.evaluate(t, 0)
+
+    def velocity(self, t: ArrayLike) -> FloatArray:
+        """Velocity at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad/s."""
+        return self.evaluate(t, 1)
+
+    def acceleration(self, t: ArrayLike) -> FloatArray:
+        """Acceleration at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad/s²."""
+        return self.evaluate(t, 2)
+
+    def jerk(self, t: ArrayLike) -> FloatArray:
+        """Jerk at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad/s³ (inside the
+        segments; at a knot the segment that starts there)."""
+        return self.evaluate(t, 3)
+
+
+class CubicHermite(_DerivativeMethods):
     """Piecewise cubic Hermite trajectory of ``J`` joints through ``K`` knots.
 
     Parameters
@@ -374,22 +401,6 @@ class CubicHermite:
         return self._coef
 
     # ----------------------------------------------------------------------------- evaluation
-    def position(self, t: ArrayLike) -> FloatArray:
-        """Position at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad."""
-        return self.evaluate(t, 0)
-
-    def velocity(self, t: ArrayLike) -> FloatArray:
-        """Velocity at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad/s."""
-        return self.evaluate(t, 1)
-
-    def acceleration(self, t: ArrayLike) -> FloatArray:
-        """Acceleration at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad/s²."""
-        return self.evaluate(t, 2)
-
-    def jerk(self, t: ArrayLike) -> FloatArray:
-        """Jerk at ``t`` (s): scalar → ``(J,)``, ``(M,)`` → ``(M, J)``, rad/s³."""
-        return self.evaluate(t, 3)
-
     def evaluate(self, t: ArrayLike, order: int = 0) -> FloatArray:
         """Derivative of order ``order`` at ``t``.
 
