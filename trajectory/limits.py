@@ -38,8 +38,9 @@ True
 from __future__ import annotations
 
 import enum
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -82,12 +83,14 @@ class Quantity(str, enum.Enum):
         return _UNITS[self]
 
 
-_UNITS = {
-    Quantity.POSITION: "rad",
-    Quantity.VELOCITY: "rad/s",
-    Quantity.ACCELERATION: "rad/s²",
-    Quantity.JERK: "rad/s³",
-}
+_UNITS: Mapping[Quantity, str] = MappingProxyType(
+    {
+        Quantity.POSITION: "rad",
+        Quantity.VELOCITY: "rad/s",
+        Quantity.ACCELERATION: "rad/s²",
+        Quantity.JERK: "rad/s³",
+    }
+)
 
 
 @dataclass(frozen=True, eq=False, init=False)
