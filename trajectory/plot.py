@@ -207,16 +207,19 @@ def _worst_points(
     return out
 
 
+def _worst_label(worst: _Worst, limit: str = "limit") -> str:
+    """``"82% of limit"``; for position the margin instead, which reads plainly on any range
+    (the ratio is measured from mid-range): ``"0.30 rad inside the limits"``."""
+    if worst.margin is None:
+        return f"{worst.ratio:.0%} of {limit}"
+    side = "inside" if worst.margin >= 0.0 else "outside"
+    return f"{abs(worst.margin):.2f} rad {side} the limits"
+
+
 def _annotate_worst(ax: Axes, worst: _Worst, emphasise: bool) -> None:
     ax.plot([worst.time], [worst.value], "o", color=_WORST, markersize=5, zorder=5)
-    if worst.margin is None:
-        label = f"{worst.ratio:.0%} of limit"
-    elif worst.margin >= 0.0:  # position: the ratio is from mid-range, the margin reads plainly
-        label = f"{worst.margin:.2f} rad inside the limits"
-    else:
-        label = f"{-worst.margin:.2f} rad outside the limits"
     ax.annotate(
-        label,
+        _worst_label(worst),
         xy=(worst.time, worst.value),
         xytext=(0.015, 0.985),
         textcoords="axes fraction",
@@ -298,13 +301,13 @@ def plot_trajectory(
     )
     axes = fig.subplots(n_joints, len(columns), sharex=True, squeeze=False)
 
-    worst_overall: tuple[float, str, str, float] | None = None
+    worst_overall: tuple[float, str, str, _Worst] | None = None
     worst_by_panel: dict[tuple[int, int], _Worst] = {}
     if limits is not None:
         worst_by_panel = _worst_points(traj, limits, t, series, columns)
         for (j, c), w in worst_by_panel.items():
             if worst_overall is None or w.ratio > worst_overall[0]:
-                worst_overall = (w.ratio, names[j], _QUANTITIES[c][0], w.time)
+                worst_overall = (w.ratio, names[j], _QUANTITIES[c][0], w)
 
     for j in range(n_joints):
         for col, c in enumerate(columns):
@@ -339,8 +342,8 @@ def plot_trajectory(
     _legend_trajectory(fig, limits is not None, wp_t is not None)
     heading = title if title is not None else f"trajectory, {traj.duration:.3f} s"
     if worst_overall is not None:
-        ratio, joint, quantity, when = worst_overall
-        heading += f" — worst: {joint} {quantity} at {when:.2f} s, {ratio:.0%} of its limit"
+        _ratio, joint, quantity, w = worst_overall
+        heading += f" — worst: {joint} {quantity} at {w.time:.2f} s, {_worst_label(w, 'its limit')}"
     fig.suptitle(heading, fontsize=12)
     return fig
 
