@@ -138,6 +138,16 @@ class _Segment:
     def arrival(self, i: int) -> float:
         return self.start + (i + 1) * self.t_byte
 
+    def arrived(self, t: float) -> int:
+        """How many bytes have fully arrived by ``t`` (consistent with :meth:`arrival`)."""
+        n = len(self.data)
+        k = min(n, max(0, math.floor((t - self.start) / self.t_byte)))
+        while k < n and self.arrival(k) <= t:
+            k += 1
+        while k > 0 and self.arrival(k - 1) > t:
+            k -= 1
+        return k
+
 
 def _srl_allows(servo: SimServo, instruction: int) -> bool:
     level = servo.status_return_level
@@ -161,7 +171,8 @@ class SimulatedChain:
     clock : Clock, optional
         Time source (default a new :class:`~sim.clock.VirtualClock`).
     faults : Faults or str, optional
-        Faults to inject (a ``Faults`` or a spec string for ``Faults.parse``).
+        Faults to inject (a ``Faults`` or a spec string for ``Faults.parse``); their
+        times count from the moment the chain is built (``clock.now()`` then).
     seed : int, optional
         Seed of the fault random streams (default 0).
     processing_delay : float, optional
@@ -209,10 +220,12 @@ class SimulatedChain:
         self._bus_free = -math.inf
         self._last_rx = -math.inf
         t0 = self.clock.now()
+        self._epoch = t0
         for s in self._servos:
             s._t = t0
             s._boot_t = t0
             s._last_heard = t0
+            s.fault_epoch = t0
 
     @classmethod
     def from_config(
@@ -328,7 +341,7 @@ class SimulatedChain:
         for seg in self._outbox:
             if seg.arrival(seg.pos) > t:
                 break
-            k = min(len(seg.data), math.floor((t - seg.start) / seg.t_byte + 1e-9))
+            k = seg.arrived(t)
             n += k - seg.pos
             if k < len(seg.data):
                 break
@@ -356,7 +369,7 @@ class SimulatedChain:
         out = bytearray()
         while self._outbox and len(out) < n:
             seg = self._outbox[0]
-            k = min(len(seg.data), math.floor((t - seg.start) / seg.t_byte + 1e-9))
+            k = seg.arrived(t)
             k = min(k, seg.pos + n - len(out))
             if k <= seg.pos:
                 break
@@ -372,7 +385,7 @@ class SimulatedChain:
         """The host flushed its receive buffer at ``t``: bytes arrived by then are gone."""
         while self._outbox:
             seg = self._outbox[0]
-            k = min(len(seg.data), math.floor((t - seg.start) / seg.t_byte + 1e-9))
+            k = seg.arrived(t)
             if k <= seg.pos:
                 return
             seg.pos = k
@@ -394,7 +407,7 @@ class SimulatedChain:
         self._collide(start)
         if self._parser.pending and start - self._last_rx > self.rx_idle_timeout:
             self._parser.reset()
-        p_wire = self.faults.wire_corruption(start) if self.faults else 0.0
+        p_wire = self.faults.wire_corruption(start - self._epoch) if self.faults else 0.0
         if p_wire > 0.0:
             data = self._corrupt(data, p_wire, self._wire_rng)
         self.stats.host_bytes += len(data)
@@ -414,9 +427,7 @@ class SimulatedChain:
             if seg.start >= start:
                 self.stats.abandoned += 1  # not started yet: the servo hears a new packet
                 continue
-            k = max(
-                seg.pos, min(len(seg.data), math.floor((start - seg.start) / seg.t_byte + 1e-9))
-            )
+            k = max(seg.pos, seg.arrived(start))
             self.stats.collisions += 1
             if k > seg.pos:
                 seg.data = seg.data[:k]
@@ -440,15 +451,15 @@ class SimulatedChain:
         if delay:
             start += servo.return_delay + self.processing_delay
         if self.faults:
-            start += self.faults.delay(uid, after, rng)
+            start += self.faults.delay(uid, after - self._epoch, rng)
         start = max(start, self._bus_free)
         end = start + len(packet) * self.byte_time
         self._bus_free = end
         if self.faults:
-            if rng.random() < self.faults.probability("drop", uid, after):
+            if rng.random() < self.faults.probability("drop", uid, after - self._epoch):
                 self.stats.dropped += 1
                 return end
-            p = self.faults.probability("corrupt", uid, after)
+            p = self.faults.probability("corrupt", uid, after - self._epoch)
             if p > 0.0:
                 packet = self._corrupt(packet, p, rng)
         self._outbox.append(_Segment(start, self.byte_time, packet))
@@ -640,7 +651,7 @@ class SimulatedChain:
             if err:
                 data = bytes(length)
             if self.faults and self._rngs[s.uid].random() < self.faults.probability(
-                "drop", s.uid, t
+                "drop", s.uid, t - self._epoch
             ):
                 self.stats.dropped += 1
                 break
@@ -657,12 +668,12 @@ class SimulatedChain:
             for (_, _, data), s in zip(segments, owners, strict=True):
                 chunk = frame[pos : pos + len(data) + 4]
                 pos += len(chunk)
-                p = self.faults.probability("corrupt", s.uid, t)
+                p = self.faults.probability("corrupt", s.uid, t - self._epoch)
                 out += self._corrupt(chunk, p, self._rngs[s.uid]) if p > 0.0 else chunk
             frame = bytes(out)
             first = owners[0]
             start = t + first.return_delay + self.processing_delay
-            start += self.faults.delay(first.uid, t, self._rngs[first.uid])
+            start += self.faults.delay(first.uid, t - self._epoch, self._rngs[first.uid])
         else:
             start = t + owners[0].return_delay + self.processing_delay
         start = max(start, self._bus_free)

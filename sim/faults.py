@@ -13,7 +13,7 @@ Grammar of ``Faults.parse(spec)`` (the ``--faults SPEC`` string)::
     EVENT  := EKIND "=" IDS WINDOW
     EKIND  := "silent" | "overload" | "overheat" | "voltage" | "stall"
     IDS    := ID ("+" ID)* | "*"             servo IDs (0-252); "*" = every servo
-    WINDOW := "@" START ["-" END]            chain time in seconds; no END = until the end
+    WINDOW := "@" START ["-" END]            seconds since the chain was built; no END = forever
 
 Meaning (a RATE without IDS applies to every servo; without WINDOW, all the time):
 

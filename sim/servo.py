@@ -36,10 +36,10 @@ Torque, shutdown and reboot
       Torque Enable = 1 is then accepted but has no effect until REBOOT. Every status
       carries the alert bit (0x80) while Hardware Error Status ≠ 0. Error bits latch
       until reboot.
-    * REBOOT answers at once, then the servo is deaf for ``boot_time`` (0.4 s, measured on
-      an XC330 in ROBOTIS-GIT/emanual#1698; other models may differ),
-      RAM returns to defaults, errors clear, torque is off and the multi-turn count is
-      lost (Present Position comes back within one turn).
+    * REBOOT answers at once, then the servo is deaf for ``boot_time`` (0.4 s, measured
+      on an XC330 in ROBOTIS-GIT/emanual#1698; other models may differ). RAM returns to
+      defaults, errors clear, torque is off and the multi-turn count is lost (Present
+      Position comes back within one turn).
     * FACTORY RESET (0xFF all, 0x01 all but ID, 0x02 all but ID and baud rate) restores
       EEPROM and RAM defaults (ID 1, 57 600 baud) and reboots. Other options → Data Range
       Error.
@@ -63,10 +63,14 @@ Hardware errors
     after about 5 s). Modelled as a load integral ``∫ (|I|/I_stall − 0.3) dt`` (never
     below 0) that trips at 0.55 s: about 5 s at 41 % of stall current, 0.8 s at stall,
     never below 30 %. A servo pushing against an obstacle (``stall`` fault) or held
-    against a large error at full duty therefore trips in about a second. Moving Status
-    "in position" means the
-    profile is finished and |Goal − Present| ≤ 2 ticks; "following error" means the
-    profile is finished but the servo is not in position.
+    against a large error at full duty therefore trips in about a second.
+
+Moving (122) and Moving Status (123)
+    Moving is 1 while a profile runs or |Present Velocity| > Moving Threshold. Moving
+    Status bits 4-5 give the profile type, bit 1 "profile ongoing"; in the position modes
+    bit 0 "in position" means the profile is finished and |Goal − Present| ≤ 2 ticks (the
+    X-series threshold is not published), bit 3 "following error" means the profile is
+    finished but the servo is not there yet.
 
 Examples
 --------
@@ -220,6 +224,8 @@ class SimServo:
         self.overload_threshold = float(overload_threshold)
         self.overload_capacity = float(overload_capacity)
         self._faults = Faults()
+        #: Chain time at which fault windows start counting (set by the chain), s.
+        self.fault_epoch = 0.0
         self._fault_kinds: frozenset[str] = frozenset()
         self._ctl: _Controls | None = None
         self._items = model.items
@@ -383,7 +389,9 @@ class SimServo:
         """Whether the servo hears the bus at ``t`` (not rebooting, not silenced by a fault)."""
         if t < self.booting_until:
             return False
-        return "silent" not in self._fault_kinds or not self._faults.active("silent", self.uid, t)
+        return "silent" not in self._fault_kinds or not self._faults.active(
+            "silent", self.uid, t - self.fault_epoch
+        )
 
     def advance(self, t: float) -> None:
         """Integrate the servo up to time ``t`` (s); earlier times are ignored."""
@@ -408,9 +416,8 @@ class SimServo:
 
     def _skip_to(self, t: float) -> None:
         dt = self.params.step
-        n = math.floor((t + 1e-12 - self._t) / dt)
-        if n <= 0:
-            return
+        # advance() only calls this when one more step fits, so take at least one
+        n = max(1, math.floor((t + 1e-12 - self._t) / dt))
         wd = self._watchdog_deadline()
         t_new = self._t + n * dt
         if wd is not None and wd < t_new:
@@ -443,7 +450,9 @@ class SimServo:
         m = self.motor
         kinds = self._fault_kinds
         if kinds:
-            m.blocked = "stall" in kinds and self._faults.active("stall", self.uid, t)
+            m.blocked = "stall" in kinds and self._faults.active(
+                "stall", self.uid, t - self.fault_epoch
+            )
         # watchdog
         wd = self._watchdog_deadline()
         if wd is not None and t >= wd:
@@ -486,12 +495,16 @@ class SimServo:
         return self.model.current_unit if self.model.current_unit is not None else 1e-3
 
     def _supply_voltage(self, t: float) -> float:
-        if "voltage" in self._fault_kinds and self._faults.active("voltage", self.uid, t):
+        if "voltage" in self._fault_kinds and self._faults.active(
+            "voltage", self.uid, t - self.fault_epoch
+        ):
             return 0.9 * self._u("min_voltage_limit") * 0.1
         return self.params.supply_voltage
 
     def _temperature(self, t: float) -> float:
-        if "overheat" in self._fault_kinds and self._faults.active("overheat", self.uid, t):
+        if "overheat" in self._fault_kinds and self._faults.active(
+            "overheat", self.uid, t - self.fault_epoch
+        ):
             return self._u("temperature_limit") + 5.0
         return self.motor.temperature
 
@@ -513,7 +526,7 @@ class SimServo:
             bits |= _HW_OVERLOAD
         if "overload" in kinds:
             for onset in self._faults.onsets("overload", self.uid):
-                if onset <= t and onset not in self._onsets_done:
+                if onset <= t - self.fault_epoch and onset not in self._onsets_done:
                     self._onsets_done.add(onset)
                     bits |= _HW_OVERLOAD
         if bits:

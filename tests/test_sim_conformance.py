@@ -519,6 +519,6 @@ def test_reply_on_the_wire_collides_with_a_new_instruction() -> None:
 
     chain = SimulatedChain([SimServo(1, return_delay_time=0)])
     chain.transmit(build_instruction(1, 0x01), 0.0)  # ping: reply from 100 µs to 240 µs
-    chain.transmit(build_instruction(1, 0x01), 150e-6)  # host talks over it
+    chain.transmit(build_instruction(1, 0x01), 155e-6)  # host talks over it
     assert chain.stats.collisions == 1
     assert chain.available(1.0) == 5 + 14  # 5 bytes of the first reply, then a whole one

@@ -165,3 +165,18 @@ def test_faults_act_on_the_servo_identity_not_a_later_id() -> None:
     chain.clock.sleep_until(1.5)
     assert ph.ping(port, 9)[1] == sdk.COMM_RX_TIMEOUT
     assert math.isinf(Faults.parse("silent=1@1").events[0].end)
+
+
+def test_fault_times_count_from_when_the_chain_is_built() -> None:
+    from sim import VirtualClock
+
+    clock = VirtualClock(start=1000.0)  # e.g. a monotonic clock in the pty server
+    chain = SimulatedChain([SimServo(1)], clock=clock, faults="silent=1@0.5-1.0")
+    port = InProcessPort(chain)
+    port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    assert ph.ping(port, 1)[1] == OK
+    clock.sleep_until(1000.7)
+    assert ph.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT
+    clock.sleep_until(1001.0)
+    assert ph.ping(port, 1)[1] == OK

@@ -124,3 +124,24 @@ def test_virtual_clock_does_not_move_without_traffic_or_sleep() -> None:
     t = chain.clock.now()
     assert port.getBytesAvailable() == 0
     assert chain.clock.now() == t
+
+
+@pytest.mark.parametrize("start", [1e3, 123_456.789, 1e7])
+def test_timing_holds_at_large_clock_values(start: float) -> None:
+    # a monotonic clock reads thousands of seconds; arrival arithmetic must not stall
+    from sim import VirtualClock
+
+    clock = VirtualClock(start=start)
+    chain = SimulatedChain([SimServo(i, return_delay_time=0) for i in range(1, 7)], clock=clock)
+    port = InProcessPort(chain)
+    assert port.openPort()
+    ph = sdk.PacketHandler(2.0)
+    sw = sdk.GroupSyncWrite(port, ph, GOAL, 4)
+    sr = sdk.GroupSyncRead(port, ph, PRESENT, 4)
+    for i in range(1, 7):
+        sw.addParam(i, [0, 8, 0, 0])
+        sr.addParam(i)
+    t0 = clock.now()
+    assert sw.txPacket() == sdk.COMM_SUCCESS
+    assert sr.txRxPacket() == sdk.COMM_SUCCESS
+    assert (clock.now() - t0) * 1e3 == pytest.approx(1.54, rel=0.01)
