@@ -30,10 +30,9 @@ def read_first_line(proc: subprocess.Popen[str], timeout: float) -> str:
     return proc.stdout.readline().strip()
 
 
-@pytest.fixture
-def server():
+def start_server(*extra: str) -> subprocess.Popen[str]:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    proc = subprocess.Popen(
+    return subprocess.Popen(
         [
             sys.executable,
             "-m",
@@ -44,6 +43,7 @@ def server():
             str(CONFIG),
             "--return-delay",
             "0",
+            *extra,
         ],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -51,12 +51,21 @@ def server():
         env=env,
         cwd=ROOT,
     )
+
+
+def stop(proc: subprocess.Popen[str]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait(5)
+
+
+@pytest.fixture
+def server():
+    proc = start_server()
     try:
         yield proc
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(5)
+        stop(proc)
 
 
 def test_sim_serve_answers_the_sdk_in_real_time(server: subprocess.Popen[str]) -> None:
@@ -121,3 +130,23 @@ def test_sim_serve_stops_cleanly_on_sigterm(server: subprocess.Popen[str]) -> No
     assert line.startswith("serving 6 servos on /dev/")
     server.send_signal(signal.SIGTERM)
     assert server.wait(10) == 0
+
+
+def test_sim_serve_applies_faults_from_its_start() -> None:
+    proc = start_server("--faults", "silent=3@0-600", "--baud", "57600")
+    try:
+        line = read_first_line(proc, timeout=20.0)
+        path = line.split()[-1]
+        port = sdk.PortHandler(path)
+        assert port.openPort()
+        assert port.setBaudRate(57_600)
+        ph = sdk.PacketHandler(2.0)
+        try:
+            assert ph.ping(port, 2)[1] == sdk.COMM_SUCCESS
+            assert ph.ping(port, 3)[1] == sdk.COMM_RX_TIMEOUT
+        finally:
+            port.closePort()
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(10) == 0
+    finally:
+        stop(proc)
