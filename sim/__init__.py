@@ -3,6 +3,15 @@
 The real ``dynamixel_sdk`` talks to it unmodified, through :class:`InProcessPort` (virtual
 time, deterministic) or a pseudo-terminal (:func:`serve_pty`, real time).
 
+Modules, one concept each: ``clock`` (:class:`VirtualClock`), ``protocol`` (CRC, byte
+stuffing, the servo's receive state machine, status packets), ``dynamics`` (profile
+generator and closed-loop motor), ``servo`` (:class:`SimServo`: control-table memory,
+access rules, instruction semantics, watchdog, hardware errors), ``faults``
+(:class:`Faults`), ``chain`` (:class:`SimulatedChain`: the bus, wire time, return delays,
+replies on the clock), ``inprocess`` and ``pty`` (transports), ``errors``
+(:class:`SimError` and its subclasses); ``replay`` and ``pytest_plugin`` compose the
+simulator with the real driver for users' tests.
+
 Examples
 --------
 >>> import dynamixel_sdk as sdk
