@@ -39,7 +39,7 @@ import math
 import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -53,6 +53,13 @@ if TYPE_CHECKING:
     from sim.inprocess import InProcessPort
     from trajectory import Motion
     from trajectory.config import RobotConfig
+
+    class ReplayResult(StreamResult):
+        """What the type checker knows of the class :func:`_replay_result_class` builds."""
+
+        trace: RunTrace
+        path_tolerance: FloatArray | None
+
 
 __all__ = [
     "SimulatedArm",
@@ -116,7 +123,7 @@ def _replay_result_class() -> type[StreamResult]:
 
 def _with_trace(
     result: StreamResult, trace: RunTrace, path_tolerance: ArrayLike | None
-) -> StreamResult:
+) -> ReplayResult:
     """``result`` as a ``ReplayResult``: a :class:`drivers.StreamResult` with the trace."""
     values = {f.name: getattr(result, f.name) for f in fields(result)}
     tol = None
@@ -124,8 +131,8 @@ def _with_trace(
         shape = (len(result.joint_names),)
         tol = np.broadcast_to(np.asarray(path_tolerance, dtype=np.float64), shape).copy()
     cls: Any = _replay_result_class()
-    out: StreamResult = cls(**values, trace=trace, path_tolerance=tol)
-    return out
+    # The checker's ReplayResult (under TYPE_CHECKING) declares these fields; trace is set.
+    return cast("ReplayResult", cls(**values, trace=trace, path_tolerance=tol))
 
 
 def _load(config: RobotConfig | str | os.PathLike[str]) -> RobotConfig:
@@ -216,7 +223,7 @@ class SimulatedArm:
         bus_options: Mapping[str, Any] | None = None,
         realtime: bool = False,
         **streamer_options: Any,
-    ) -> StreamResult:
+    ) -> ReplayResult:
         """Stream ``traj`` to this arm through the real bus and streamer; see :func:`replay`.
 
         With ``realtime=True`` the streamer paces the virtual clock at wall-clock speed
@@ -293,7 +300,7 @@ def replay(
     initial_positions: ArrayLike | None = None,
     bus_options: Mapping[str, Any] | None = None,
     **streamer_options: Any,
-) -> StreamResult:
+) -> ReplayResult:
     """Stream ``traj`` through the real driver into a simulated arm on virtual time.
 
     Parameters
@@ -321,8 +328,10 @@ def replay(
 
     Returns
     -------
-    drivers.StreamResult
-        Stop reason, per-joint tracking errors and margins, timing, the per-cycle log.
+    ReplayResult
+        A :class:`drivers.StreamResult` (stop reason, per-joint tracking errors and margins,
+        timing) that also has ``trace`` (every cycle, a :class:`drivers.report.RunTrace`) and
+        ``path_tolerance`` (``(J,)`` rad the run was judged by, NaN: not checked; or None).
 
     Raises
     ------

@@ -235,7 +235,7 @@ def run(args: argparse.Namespace) -> int:
             title=f"demo: {move_path.stem}",
         )
         written.append(save_figure(fig, out / "trajectory.png"))
-        trace = result.trace  # type: ignore[attr-defined]
+        trace = result.trace
         fig = plot_run(
             trace,
             tolerance=DEMO_PATH_TOLERANCE,

@@ -224,7 +224,7 @@ def run(args: argparse.Namespace) -> int:
         )
         result = replay(traj, config, rate=args.rate or 100.0, **options)
         summary = result.summary()
-        trace, compare, label = result.trace, None, "measured (sim)"  # type: ignore[attr-defined]
+        trace, compare, label = result.trace, None, "measured (sim)"
         title = f"replay of {args.source.name} on the simulated {config.name}"
     print(summary)
     if out is not None:
@@ -255,7 +255,7 @@ def _replay_run_log(
     # re-fitted through its samples is not bit-identical, so it is not re-checked (the
     # streamer's per-cycle clamp to the position and velocity limits still applies).
     result = replay(traj, config, rate=rate, precheck=False, **options)
-    replayed: RunTrace = result.trace  # type: ignore[attr-defined]
+    replayed = result.trace
     summary = "\n".join(
         [
             f"recorded run {args.source.name}: {recorded.n_cycles} cycles, stop "
