@@ -390,12 +390,27 @@ def assert_stop_reason(result: StreamResult, expected: object) -> None:
 def _per_joint(
     value: float | ArrayLike | Mapping[str, float], names: Sequence[str], what: str
 ) -> FloatArray:
+    """``value`` (one number, ``(J,)``, or joint name → number) as ``(J,)``; NaN: unchecked.
+
+    Raises
+    ------
+    SimConfigError
+        Unknown joint names, a value that is not a number, or the wrong number of values.
+    """
+    from sim.errors import SimConfigError
+
     if isinstance(value, Mapping):
         unknown = sorted(set(value) - set(names))
         if unknown:
-            raise ValueError(f"{what}: unknown joint(s) {unknown}; joints are {list(names)}")
-        return np.array([float(value.get(n, math.nan)) for n in names], dtype=np.float64)
-    arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (len(names),))
+            raise SimConfigError(f"{what}: unknown joint(s) {unknown}; joints are {list(names)}")
+        value = [value.get(n, math.nan) for n in names]
+    try:
+        arr = np.broadcast_to(np.asarray(value, dtype=np.float64), (len(names),))
+    except (TypeError, ValueError):
+        raise SimConfigError(
+            f"{what}: expected one number (rad), {len(names)} numbers (one per joint: "
+            f"{', '.join(names)}) or a mapping joint name -> rad, got {value!r}"
+        ) from None
     return np.array(arr, dtype=np.float64)
 
 

@@ -141,6 +141,17 @@ def test_assert_tracking_names_joint_time_and_amount(clean_run: StreamResult) ->
         assert_tracking(clean_run, np.inf, rms={"gripper": 0.001})
 
 
+def test_assert_tracking_refuses_malformed_tolerances(clean_run: StreamResult) -> None:
+    from sim.errors import SimConfigError
+
+    with pytest.raises(SimConfigError, match=r"tolerance: unknown joint\(s\) \['knee'\]"):
+        assert_tracking(clean_run, {"knee": 0.01})
+    with pytest.raises(SimConfigError, match=r"tolerance: expected one number .* 6 numbers"):
+        assert_tracking(clean_run, [0.1, 0.1])
+    with pytest.raises(ValueError, match=r"rms: expected one number"):  # also a ValueError
+        assert_tracking(clean_run, 0.1, rms="small")  # type: ignore[arg-type]
+
+
 def test_assert_stop_reason_says_what_happened(clean_run: StreamResult) -> None:
     with pytest.raises(AssertionError, match="expected the run to stop with 'watchdog', but"):
         assert_stop_reason(clean_run, StopReason.WATCHDOG)
