@@ -84,6 +84,24 @@ def test_unknown_command_and_missing_option_are_usage_errors(
     assert "invalid choice" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize(
+    ("argv", "expected"),
+    [
+        (["frobnicate"], "hermite: error: argument COMMAND: invalid choice: 'frobnicate'"),
+        (["plan", "x.csv"], "hermite plan: error: the following arguments are required: "),
+        (["check", "t.json", "-c", "c.toml", "--bogus"], "hermite: error: unrecognized"),
+    ],
+)
+def test_usage_errors_are_one_line_with_a_help_hint(
+    capsys: pytest.CaptureFixture[str], argv: list[str], expected: str
+) -> None:
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(expected)
+    assert err.count("\n") == 1
+    assert err.rstrip().endswith("--help')")
+
+
 def test_version(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.startswith("hermite ")

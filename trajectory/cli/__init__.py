@@ -44,7 +44,7 @@ import importlib.util
 import os
 import sys
 from collections.abc import Sequence
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from trajectory.errors import TrajectoryError
 
@@ -81,6 +81,15 @@ exit status: 0 ok, 1 ran but the result is bad (e.g. a limit is violated),
 2 bad input or error (one line on stderr), 130 interrupted.
 Run 'hermite COMMAND --help' for a command's options and examples.
 """
+
+
+class _Parser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line on stderr, like every other
+    error of ``hermite`` (argparse's default prints the whole usage first). Subcommand
+    parsers inherit the class."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter):
@@ -154,7 +163,7 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``hermite`` parser with every available subcommand registered."""
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="hermite",
         description=_DESCRIPTION,
         epilog=_EPILOG,
