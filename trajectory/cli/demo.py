@@ -30,7 +30,7 @@ __all__ = [
 DEFAULT_CONFIG = "configs/arm6.toml"
 DEFAULT_MOVE = "configs/moves/wave.csv"
 #: Path tolerance of the demo run (rad), so that the plot has a band to stay inside.
-DEMO_PATH_TOLERANCE = 0.05
+DEMO_PATH_TOLERANCE = 0.01
 #: How far ahead of the period the streamer samples (s): cancels the servos' position-loop
 #: lag (see ``drivers.Streamer(lookahead=...)``).
 DEMO_LOOKAHEAD = 0.03
