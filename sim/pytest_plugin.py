@@ -14,7 +14,7 @@ test suite in an environment that has the package gets these fixtures without a
     0 s): ``sim_arm.bus()`` is a real :class:`drivers.DynamixelBus` on it,
     ``sim_arm.replay(traj)`` streams to it, ``sim_arm.positions()`` says where it is.
 ``replay``
-    ``replay(traj, *, faults=None, rate=100, seed=0, **options) -> StreamResult``: the
+    ``replay(traj, *, faults=None, rate=100, seed=0, **options) -> ReplayResult``: the
     trajectory streamed by the real driver into a new simulated arm of ``robot_config``
     whose joints start at the trajectory's first point (:func:`sim.replay`).
 
@@ -47,8 +47,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 if TYPE_CHECKING:
-    from drivers import StreamResult
-    from sim.replay import SimulatedArm
+    from sim.replay import ReplayResult, SimulatedArm
     from trajectory import Motion
     from trajectory.config import RobotConfig
 
@@ -67,7 +66,7 @@ __all__ = [
 #: Config used when nothing else is chosen, relative to the rootdir.
 DEFAULT_CONFIG = "configs/arm6.toml"
 
-ReplayFunction = Callable[..., "StreamResult"]
+ReplayFunction = Callable[..., "ReplayResult"]
 
 
 def pytest_addoption(parser: pytest.Parser) -> None:
@@ -148,7 +147,7 @@ def replay(robot_config: RobotConfig) -> ReplayFunction:
     """``replay(traj, **options)``: :func:`sim.replay` on a new arm of ``robot_config``."""
     from sim.replay import replay as replay_on
 
-    def run(traj: Motion, **options: Any) -> StreamResult:
+    def run(traj: Motion, **options: Any) -> ReplayResult:
         return replay_on(traj, robot_config, **options)
 
     return run
