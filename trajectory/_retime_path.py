@@ -75,7 +75,7 @@ _VEL_ROW_LOSS = 1e-2
 #: ... at these fractions (rows are zero, trivially satisfied, in the other intervals).
 _VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 #: Solve again with refined rows while the exact check needs a stretch above this.
-_REFINE_ABOVE = 1e-3
+_REFINE_ABOVE = 2e-3
 #: At most this many LP solves (the first plus refinements).
 _LP_ROUNDS = 2
 #: Sub-samples per grid interval for the dense velocity check.
@@ -379,7 +379,7 @@ def solve_path_lp(
     solver: str = "highs",
     joint_names: tuple[str, ...],
     cache: SolverCache,
-    acc_points: tuple[float, ...] = (0.0, 1.0),
+    acc_points: tuple[float, ...] = (0.0, 0.5, 1.0),
 ) -> LPSolution:
     """Time-optimal profile under velocity and acceleration limits.
 
@@ -634,6 +634,12 @@ _JERK_IPOPT: dict[str, Any] = {
     "max_iter": 3000,  # near-duplicate waypoints need ~1000
     "mu_strategy": "monotone",  # measured: 31 vs 68 iterations at 300 grid points
     "min_refinement_steps": 0,  # back-solves dominate; refine only when the residual asks
+    # Start near the LP profile (first solve, zero multipliers) or the previous solution (a
+    # solve with re-filled slots, its multipliers): measured 23 vs 31 iterations on the first.
+    "warm_start_init_point": "yes",
+    "mu_init": 1e-4,
+    "warm_start_bound_push": 1e-6,
+    "warm_start_mult_bound_push": 1e-6,
 }
 
 
@@ -641,21 +647,23 @@ _JERK_IPOPT: dict[str, Any] = {
 _END_FRACTIONS = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)
 
 
-def _build_jerk_solver(n_int: int, n_joints: int) -> Any:
+def _build_jerk_solver(n_int: int, n_slots: int, n_joints: int) -> Any:
     """IPOPT NLP of the jerk-limited profile for ``n_int`` intervals (cached by the caller).
 
     Variables ``x = [ṡ_0..ṡ_N, s̈_0..s̈_N, h_0..h_{N-1}]``; ``s(t)`` is cubic on each interval
     with jerk ``(s̈_{i+1} − s̈_i) / h_i``. Parameters: the interval lengths, the path
     derivatives q', q'' at the nodes (over the acceleration limit) and q', q'', q''' one-sided
-    at both interval ends (over the jerk limit). Rows: 2N continuity equations, then per node
-    and joint the acceleration, then per interval and joint the jerk at its start and its end,
-    then per interval the velocity (tightest joint) and acceleration at its time midpoint, then
-    acceleration and jerk at fractions of the first and last interval.
+    at both interval ends (over the jerk limit), each for ``n_slots`` joints per row family and
+    node or interval (which joint fills a slot is data, see :class:`_JerkRows`). Rows: 2N
+    continuity equations, then per node and slot the acceleration, then per interval and slot
+    the jerk at its start and its end, then per interval the velocity (tightest joint) and the
+    acceleration (per slot) at its time midpoint, then acceleration and jerk of all
+    ``n_joints`` joints at fractions of the first and last interval.
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
     n = n_int
-    n_j = n_joints
+    n_j = n_slots
     sd = ca.SX.sym("sd", n + 1)
     sdd = ca.SX.sym("sdd", n + 1)
     h = ca.SX.sym("h", n)
@@ -694,7 +702,7 @@ def _build_jerk_solver(n_int: int, n_joints: int) -> Any:
     inner = []
     cpar = []
     for i in (0, n - 1):
-        cf = ca.SX.sym(f"cf{i}", 4, n_j)  # power-basis coefficients of the interval's segment,
+        cf = ca.SX.sym(f"cf{i}", 4, n_joints)  # power-basis coefficients of its segment,
         off = ca.SX.sym(f"off{i}")  # and s_i minus that segment's knot
         cpar += [ca.vec(cf), off]
         jj = (sdd[i + 1] - sdd[i]) / h[i]
@@ -749,6 +757,116 @@ def require_c2(knots: FloatArray, coef: FloatArray, joint_names: tuple[str, ...]
         )
 
 
+#: Joints per row family and node (or interval) in the jerk NLP: the tightest ones there.
+_JERK_SLOTS = 2
+#: Solve again with re-filled slots while a joint outside them exceeds its limit by this.
+_JERK_SLOT_TOL = 1e-6
+#: At most this many jerk NLP solves (the first plus re-filled slots).
+_JERK_ROUNDS = 3
+#: The first slot choice takes the path jerk as the largest of this many intervals each side.
+_JERK_WINDOW = 3
+
+
+class _JerkRows:
+    """Every joint's path derivatives for the jerk NLP rows, and the joints in the slots.
+
+    The row families (acceleration at the nodes, jerk at both ends of every interval,
+    acceleration at every interval's time midpoint) hold ``k`` joints per node or interval in
+    the NLP, not all ``J``: the ``k`` whose rows are largest at the current point (the LP
+    profile first, then the NLP solution). This shrinks IPOPT's linear systems by about
+    ``J / k``. A joint left out that exceeds its limit at the solution triggers another solve
+    with the slots re-filled there; the dense check and uniform stretch afterwards guarantee
+    the limits in every case.
+
+    Parameters
+    ----------
+    node : tuple of ndarray, each (N+1, J)
+        ``q'``, ``q''`` at the nodes over the acceleration limits.
+    start, end : tuple of ndarray, each (N, J)
+        ``q'``, ``q''``, ``q'''`` one-sided at the start / end of every interval over the jerk
+        limits.
+    mid : tuple of ndarray, each (N, J)
+        ``q'``, ``q''`` at every interval's time midpoint over the acceleration limits.
+    """
+
+    def __init__(
+        self,
+        node: tuple[FloatArray, FloatArray],
+        start: tuple[FloatArray, FloatArray, FloatArray],
+        end: tuple[FloatArray, FloatArray, FloatArray],
+        mid: tuple[FloatArray, FloatArray],
+    ) -> None:
+        self._node, self._start, self._end, self._mid = node, start, end, mid
+        self._chosen: list[NDArray[np.intp]] = []
+
+    def values(self, x: FloatArray, bound: bool = False) -> list[FloatArray]:
+        """Rows of every joint at ``x`` over the limits: node acc, jerk start, jerk end, mid acc.
+
+        With ``bound`` each jerk term counts with its magnitude and the path jerk ``s⃛`` is the
+        largest of the nearest few intervals (a guess for an initial point whose ``s⃛`` is
+        rough, like the LP profile's).
+        """
+        n = self._start[0].shape[0]
+        sd, sdd, h = x[: n + 1, None], x[n + 1 : 2 * n + 2, None], x[2 * n + 2 :, None]
+        sa, sb, aa, ab = sd[:-1], sd[1:], sdd[:-1], sdd[1:]
+        jk = (ab - aa) / h
+        if bound:
+            near = np.abs(jk[:, 0])
+            for shift in range(1, _JERK_WINDOW + 1):
+                near = np.maximum(near, np.roll(np.abs(jk[:, 0]), shift))
+                near = np.maximum(near, np.roll(np.abs(jk[:, 0]), -shift))
+            p1, p2, p3, e1, e2, e3 = (np.abs(a) for a in (*self._start, *self._end))
+            ua, ub, va, vb = np.abs(sa), np.abs(sb), np.abs(aa), np.abs(ab)
+            exact = self.values(x)
+            jb = near[:, None]
+            return [
+                exact[0],
+                p3 * ua**3 + 3.0 * p2 * ua * va + p1 * jb,
+                e3 * ub**3 + 3.0 * e2 * ub * vb + e1 * jb,
+                exact[3],
+            ]
+        p1, p2, p3 = self._start
+        e1, e2, e3 = self._end
+        sd_m = sa + (3.0 * aa + ab) * h / 8.0
+        sdd_m = 0.5 * (aa + ab)
+        return [
+            self._node[0] * sdd + self._node[1] * sd * sd,
+            p3 * sa**3 + 3.0 * p2 * sa * aa + p1 * jk,
+            e3 * sb**3 + 3.0 * e2 * sb * ab + e1 * jk,
+            self._mid[0] * sdd_m + self._mid[1] * sd_m * sd_m,
+        ]
+
+    def select(
+        self, x: FloatArray, k: int, bound: bool = False
+    ) -> tuple[list[FloatArray], list[FloatArray], list[FloatArray]]:
+        """Slot parameters (column-major) of the ``k`` largest rows per node/interval at ``x``.
+
+        Returns the node acceleration, the jerk (start then end) and the midpoint acceleration
+        parameters, in the NLP's order. ``bound``: rank by :meth:`values` ``(x, bound=True)``.
+        """
+        vals = self.values(x, bound)
+        self._chosen = [np.argsort(-np.abs(v), axis=1)[:, :k] for v in vals]
+        c_node, c_start, c_end, c_mid = self._chosen
+
+        def take(arrays: tuple[FloatArray, ...], chosen: NDArray[np.intp]) -> list[FloatArray]:
+            return [np.take_along_axis(a, chosen, axis=1).T.reshape(-1) for a in arrays]
+
+        return (
+            take(self._node, c_node),
+            take(self._start, c_start) + take(self._end, c_end),
+            take(self._mid, c_mid),
+        )
+
+    def worst_unselected(self, x: FloatArray) -> float:
+        """Largest row at ``x`` (over its limit) among the joints outside the slots."""
+        worst = 0.0
+        for v, chosen in zip(self.values(x), self._chosen, strict=True):
+            a = np.abs(v)
+            np.put_along_axis(a, chosen, 0.0, axis=1)
+            worst = max(worst, float(np.max(a)))
+        return worst
+
+
 def solve_path_jerk(
     knots: FloatArray,
     coef: FloatArray,
@@ -781,46 +899,38 @@ def solve_path_jerk(
     s, segment = prof.s, prof.segment
     n = s.size - 1
     n_j = coef.shape[2]
+    k_slots = min(n_j, _JERK_SLOTS)
     ds = np.diff(s)
     base = knots[segment]
     st = _poly_derivs(coef, segment, s[:-1] - base)
     en = _poly_derivs(coef, segment, s[1:] - base)
     node1 = np.concatenate((st[1], en[1][-1:]))
     node2 = np.concatenate((st[2], en[2][-1:]))
-    solver = cache.get(("path_jerk", n, n_j), lambda: _build_jerk_solver(n, n_j))
-    pieces = (
-        (node1, amax),
-        (node2, amax),
-        (st[1], jmax),
-        (st[2], jmax),
-        (st[3], jmax),
-        (en[1], jmax),
-        (en[2], jmax),
-        (en[3], jmax),
+    solver = cache.get(
+        ("path_jerk", n, k_slots, n_j), functools.partial(_build_jerk_solver, n, k_slots, n_j)
     )
-    par_list = [ds] + [(m / lim).T.reshape(-1) for m, lim in pieces]
     # Where the LP profile is at the time midpoint of each interval (fraction of Δs).
     sp = s_polynomials(prof)
     half = 0.5 * prof.h
     lam_mid = np.clip(half * (sp[:, 1] + half * sp[:, 2]) / ds, 0.0, 1.0)
     mid = _poly_derivs(coef, segment, s[:-1] + lam_mid * ds - base)
-    par_list += [
-        np.max(np.abs(mid[1]) / vmax, axis=1),
-        (mid[1] / amax).T.reshape(-1),
-        (mid[2] / amax).T.reshape(-1),
-    ]
-    n_inner = 0
+    rows = _JerkRows(
+        node=(node1 / amax, node2 / amax),
+        start=(st[1] / jmax, st[2] / jmax, st[3] / jmax),
+        end=(en[1] / jmax, en[2] / jmax, en[3] / jmax),
+        mid=(mid[1] / amax, mid[2] / amax),
+    )
+    vmid = [np.max(np.abs(mid[1]) / vmax, axis=1)]
+    inner_par: list[FloatArray] = []
     for i in (0, n - 1):
         # Raw coefficients: these rows are bounded by the limits themselves (lbg/ubg below),
         # alternating acceleration and jerk per fraction.
         k = int(segment[i])
-        par_list += [coef[k].T.reshape(-1), np.array([s[i] - knots[k]])]
-        n_inner += 2 * len(_END_FRACTIONS) * n_j
-    par = np.concatenate(par_list)
+        inner_par += [coef[k].T.reshape(-1), np.array([s[i] - knots[k]])]
     # Initial guess from the LP: node accelerations as averages of the adjacent intervals.
     a_lp = prof.sdd
     sdd0 = np.concatenate(([a_lp[0]], 0.5 * (a_lp[:-1] + a_lp[1:]), [a_lp[-1]]))
-    x0 = np.concatenate((prof.sd, sdd0, prof.h))
+    x = np.concatenate((prof.sd, sdd0, prof.h))
     with np.errstate(divide="ignore"):
         ub_sd = np.min(vmax / np.abs(node1), axis=1)
     ub_sd = np.minimum(ub_sd, _SPEED_CAP)
@@ -829,25 +939,39 @@ def solve_path_jerk(
     lbx[0] = ubx[0] = start_speed
     lbx[n] = ubx[n] = end_speed
     n_eq = 2 * n
-    n_ineq = (n + 1) * n_j + 2 * n * n_j
+    n_ineq = (n + 1) * k_slots + 2 * n * k_slots
     inner_lim = np.tile(np.concatenate((amax, jmax)), 2 * len(_END_FRACTIONS))
     lbg = np.concatenate(
-        (np.zeros(n_eq), -np.ones(n_ineq), np.full(n, -np.inf), -np.ones(n * n_j), -inner_lim)
+        (np.zeros(n_eq), -np.ones(n_ineq), np.full(n, -np.inf), -np.ones(n * k_slots), -inner_lim)
     )
-    ubg = np.concatenate((np.zeros(n_eq), np.ones(n_ineq), np.ones(n), np.ones(n * n_j), inner_lim))
-    del n_inner
-    sol = solver(x0=x0, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-    stats = solver.stats()
-    status = str(stats.get("return_status", ""))
-    ok = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
-    x = np.asarray(sol["x"]).reshape(-1)
-    if not ok or not np.all(np.isfinite(x)):
-        raise Infeasible(
-            f"jerk-limited path NLP did not converge: {status}; try fewer gridpoints or a larger "
-            "jerk limit",
-            status=status,
-            binding=("jerk",),
-        )
+    ubg = np.concatenate(
+        (np.zeros(n_eq), np.ones(n_ineq), np.ones(n), np.ones(n * k_slots), inner_lim)
+    )
+    iterations = 0
+    status = ""
+    lam_x = np.zeros(x.size)
+    lam_g = np.zeros(lbg.size)
+    for _round in range(_JERK_ROUNDS):
+        # Fill the slots with the joints whose rows are largest at the current point.
+        node_p, jerk_p, mid_p = rows.select(x, k_slots, bound=_round == 0)
+        par = np.concatenate([ds, *node_p, *jerk_p, *vmid, *mid_p, *inner_par])
+        sol = solver(x0=x, p=par, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg, lam_x0=lam_x, lam_g0=lam_g)
+        stats = solver.stats()
+        status = str(stats.get("return_status", ""))
+        iterations += int(stats.get("iter_count", 0))
+        ok = bool(stats.get("success", False)) or status == "Solved_To_Acceptable_Level"
+        x = np.asarray(sol["x"]).reshape(-1)
+        lam_x = np.asarray(sol["lam_x"]).reshape(-1)
+        lam_g = np.asarray(sol["lam_g"]).reshape(-1)
+        if not ok or not np.all(np.isfinite(x)):
+            raise Infeasible(
+                f"jerk-limited path NLP did not converge: {status}; try fewer gridpoints or a "
+                "larger jerk limit",
+                status=status,
+                binding=("jerk",),
+            )
+        if k_slots == n_j or rows.worst_unselected(x) <= 1.0 + _JERK_SLOT_TOL:
+            break
     sd = np.maximum(x[: n + 1], 0.0)
     sdd = x[n + 1 : 2 * n + 2]
     h = x[2 * n + 2 :]
@@ -856,7 +980,7 @@ def solve_path_jerk(
     profile = slow_down(profile, c)
     return LPSolution(
         profile=profile,
-        iterations=int(stats.get("iter_count", 0)),
+        iterations=iterations,
         solve_time=_time.perf_counter() - t0 + lp.solve_time,
         status=status,
         solver="highs+ipopt",

@@ -75,7 +75,7 @@ from trajectory._retime_knots import KnotProblem, solve_knots
 from trajectory._solver_cache import SolverCache
 from trajectory.errors import Infeasible, InvalidInput
 from trajectory.hermite import CubicHermite
-from trajectory.limits import JointLimits, Quantity, check, segment_extrema
+from trajectory.limits import JointLimits, LimitReport, Quantity, check, segment_extrema
 from trajectory.tangents import tangents as compute_tangents
 
 __all__ = [
@@ -422,7 +422,7 @@ def retime(
         raise InvalidInput(f"jerk must be True or False, got {jerk!r}")
     if jerk and limits.jerk is None:
         raise InvalidInput("jerk=True needs limits with a jerk limit (JointLimits(..., jerk=...))")
-    check(traj, limits)  # validates joint count and names
+    report = check(traj, limits)  # validates joint count and names
     if cache is None:
         cache = DEFAULT_CACHE
     elif not isinstance(cache, SolverCache):
@@ -430,7 +430,7 @@ def retime(
     eff = limits if jerk else _without_jerk(limits)
     if mode == "knots":
         return _retime_knots(traj, eff, continuity, cache)
-    return _retime_path(traj, eff, gridpoints, start_speed, end_speed, solver, cache)
+    return _retime_path(traj, eff, gridpoints, start_speed, end_speed, solver, cache, report)
 
 
 def _without_jerk(limits: JointLimits) -> JointLimits:
@@ -642,6 +642,7 @@ def _retime_path(
     end_speed: float,
     solver: str,
     cache: SolverCache,
+    report: LimitReport,
 ) -> RetimeResult:
     t_start = _time.perf_counter()
     names = traj.joint_names
@@ -650,7 +651,6 @@ def _retime_path(
     for label, value in (("start_speed", start_speed), ("end_speed", end_speed)):
         if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
             raise InvalidInput(f"{label} must be a finite number >= 0, got {value!r}")
-    report = check(traj, limits)
     pos_bad = [e for e in report.violations if e.quantity is Quantity.POSITION]
     if pos_bad:
         e = pos_bad[0]
