@@ -121,6 +121,13 @@ def _replay_result_class() -> type[StreamResult]:
     return ReplayResult
 
 
+def __getattr__(name: str) -> Any:
+    """``sim.replay.ReplayResult``: the class, built (and the drivers imported) on first use."""
+    if name == "ReplayResult":
+        return _replay_result_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 def _with_trace(
     result: StreamResult, trace: RunTrace, path_tolerance: ArrayLike | None
 ) -> ReplayResult:

@@ -141,6 +141,15 @@ def test_assert_tracking_names_joint_time_and_amount(clean_run: StreamResult) ->
         assert_tracking(clean_run, np.inf, rms={"gripper": 0.001})
 
 
+def test_replay_result_is_a_stream_result_with_the_trace(clean_run: StreamResult) -> None:
+    from sim.replay import ReplayResult  # built on first use (the drivers import lazily)
+
+    assert isinstance(clean_run, ReplayResult)
+    assert isinstance(clean_run, StreamResult)
+    assert isinstance(clean_run.trace, RunTrace)
+    assert clean_run.trace.n_cycles == clean_run.cycles
+
+
 def test_assert_tracking_refuses_malformed_tolerances(clean_run: StreamResult) -> None:
     from sim.errors import SimConfigError
 
