@@ -13,27 +13,34 @@ knot of the path, the unknowns are ``b_i = ṡ²(s_i)``; between grid points ``s
 (``a_i = (b_{i+1} − b_i) / (2 Δs_i)``), so ``b`` is linear in ``s`` and ``s(t)`` is piecewise
 quadratic in ``t``: the output is exactly this profile, nothing is interpolated. The acceleration
 limit is imposed at *both* ends of every interval with that interval's one-sided path derivatives
-(the path's ``q''`` jumps at knots; the grid contains the knots, so no interval straddles one);
-the velocity limit is a bound on each ``b_i``, tightened so that the linear ``b`` stays below
-``v²/q'(s)²`` between grid points as well (that function is convex almost everywhere; where the
-tightening would cost more than 1% the interval gets exact rows instead). The feasible set
-has a greatest element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the
-time-optimal profile. Inside an interval ``q̈(s)`` is a quadratic in ``s``: its vertex is
-checked exactly, and where it exceeds the limit by more than 0.1% the LP is solved again with
-one more acceleration row per interval at that vertex and one velocity row where the
-velocity peaked (once). What is left (``O(Δs²)``) is removed
-by slowing the whole profile uniformly by the factor needed (``b → b / c²`` scales velocity by
-``1/c`` and acceleration by ``1/c²``); velocity is checked on 8 sub-samples per interval.
+(the path's ``q''`` jumps at knots; the grid contains the knots, so no interval straddles one),
+and at its midpoint for the three joints whose acceleration bulges most between the ends
+(inside an interval ``q̈`` is a quadratic in ``s`` that leaves its chord by
+``15 c3 Δs² s̈ λ(λ − 1)``: the joints with the largest ``|c3| / a_max``). The velocity limit is
+a bound on each ``b_i``, tightened so that the linear ``b`` stays below ``v²/q'(s)²`` between
+grid points as well (that function is convex almost everywhere; where the tightening would
+cost more than 1% the interval gets exact rows instead). The feasible set has a greatest
+element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the time-optimal
+profile. The result is checked exactly (acceleration: each interval's quadratic at its vertex;
+velocity: 8 sub-samples per interval). One LP is solved; only where that check finds more than
+0.2% is it solved again, with one more acceleration row per interval at the vertex and one
+velocity row where the velocity peaked. What is left (``O(Δs²)``, typically below 0.06%) is
+removed by slowing the whole profile uniformly by the factor needed (``b → b / c²`` scales
+velocity by ``1/c`` and acceleration by ``1/c²``).
 
 **Jerk (a nonlinear program on top).** With a jerk limit, ``s(t)`` becomes a cubic in ``t`` on each
 interval with continuous ``ṡ`` and ``s̈`` (multiple shooting: node states ``ṡ_i``, ``s̈_i`` and
 interval durations ``h_i``), solved by IPOPT from the LP solution. Velocity and acceleration
 are imposed at the nodes and at every interval's time midpoint, jerk at both ends of every
 interval (one-sided ``q'''``), and acceleration and jerk also at fractions of the first and
-last interval (where ``q' = 0`` at rest hides the state from the node rows). The result is
-checked on 64 sub-samples per interval and slowed uniformly by the factor needed (jerk scales
-by ``1/c³``). Continuous ``q̈`` needs a C2 path; a path whose acceleration jumps at knots is
-refused.
+last interval (where ``q' = 0`` at rest hides the state from the node rows). The node, midpoint
+and jerk rows hold two joints per node or interval, the two tightest there (chosen from the LP
+profile, then re-chosen from the solution if a joint left out exceeds its limit; see
+:class:`_JerkRows`): the slots are data, so the NLP is still built once per shape, and IPOPT's
+linear systems shrink by about ``J / 2`` (measured 0.16–0.34 s instead of 0.5–0.9 s at 500 grid
+points, same durations). IPOPT starts warm from the LP profile. The result is checked on 64
+sub-samples per interval and slowed uniformly by the factor needed (jerk scales by ``1/c³``).
+Continuous ``q̈`` needs a C2 path; a path whose acceleration jumps at knots is refused.
 """
 
 from __future__ import annotations
@@ -78,6 +85,8 @@ _VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 _REFINE_ABOVE = 2e-3
 #: At most this many LP solves (the first plus refinements).
 _LP_ROUNDS = 2
+#: Joints per interval with an acceleration row at interior fractions (the rest are zero).
+_MID_JOINTS = 3
 #: Sub-samples per grid interval for the dense velocity check.
 _VEL_SUBSAMPLES = 8
 
@@ -258,7 +267,9 @@ def lp_rows(
     ``q'(s_λ)² ((1 − λ) b_i + λ b_{i+1}) / v² <= 1``, nonzero only in the intervals ``vel_rows``
     (elsewhere :func:`velocity_bounds` tightened the node bounds instead). ``known`` maps
     fractions to already evaluated path derivatives ``(4, N, J)``, ``qd_points`` is ``q'`` at
-    ``_VEL_POINTS`` ``(N, L, J)`` (both optional, to avoid evaluating twice).
+    ``_VEL_POINTS`` ``(N, L, J)`` (both optional, to avoid evaluating twice). At interior
+    fractions (``0 < λ < 1``) only the ``_MID_JOINTS`` joints with the largest ``|c3| / a_max``
+    per interval get nonzero rows (the others are zero, trivially satisfied).
 
     Returns
     -------
@@ -278,6 +289,14 @@ def lp_rows(
         else:
             d = _poly_derivs(coef, segment, s[:-1] + lam * ds - base)
         q1, q2 = d[1] / amax, d[2] / amax
+        if 0.0 < lam < 1.0 and n_j > _MID_JOINTS:
+            # Interior rows for the joints whose acceleration bulges most between the ends
+            # (the bulge is 15 c3 Δs² s̈ / 4, the same s̈ for all joints: largest |c3| / a_max).
+            bulge = np.abs(coef[segment, 3]) / amax
+            order = np.argsort(-bulge, axis=1)[:, :_MID_JOINTS]
+            keep = np.zeros(q1.shape, dtype=bool)
+            np.put_along_axis(keep, order, True, axis=1)
+            q1, q2 = q1 * keep, q2 * keep
         on_bi = q2 * (1.0 - lam) - q1 * inv
         on_bi1 = q2 * lam + q1 * inv
         blocks.append(np.stack((on_bi, on_bi1), axis=-1))  # (N, J, 2)
