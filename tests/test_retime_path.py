@@ -8,6 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
+from trajectory import _retime_path
 from trajectory.errors import Infeasible, InvalidInput
 from trajectory.time_scaling import SolverCache
 
@@ -255,3 +256,17 @@ def test_robustness_200_seeded_cases() -> None:
         assert max(ratios.values()) <= 1.0 + DENSE_TOL, (seed, ratios)
         if not with_jerk:
             assert result.duration <= planned.duration * 1.001, seed
+
+
+def test_jerk_slots_give_the_all_joint_answer(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The jerk NLP holds rows for the 2 tightest joints per node/interval only; the answer is
+    the one with rows for every joint, and the limits hold densely."""
+    rng = np.random.default_rng(31)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (4, 1)), 2.0, 5.0, jerk=15.0)
+    planned = tj.plan(rng.uniform(-2, 2, (6, 4)), _no_jerk(limits), tangents="c2")
+    slots = tj.retime(planned, limits, "path", gridpoints=120, jerk=True, cache=SolverCache())
+    monkeypatch.setattr(_retime_path, "_JERK_SLOTS", 4)
+    full = tj.retime(planned, limits, "path", gridpoints=120, jerk=True, cache=SolverCache())
+    assert slots.duration == pytest.approx(full.duration, rel=1e-5)
+    ratios = dense_ratios(slots.trajectory, limits)
+    assert max(ratios.values()) <= 1.0 + DENSE_TOL, ratios
