@@ -85,7 +85,7 @@ _VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 _REFINE_ABOVE = 2e-3
 #: At most this many LP solves (the first plus refinements).
 _LP_ROUNDS = 2
-#: Joints per interval with an acceleration row at interior fractions (the rest are zero).
+#: Joints per interval with an acceleration row at interior fractions (most bulging ones).
 _MID_JOINTS = 3
 #: Sub-samples per grid interval for the dense velocity check.
 _VEL_SUBSAMPLES = 8
@@ -246,6 +246,11 @@ def _build_lp_solver(
     return lp, order, sp
 
 
+def _lp_constants(n_int: int, lower: FloatArray) -> tuple[list[float], ...]:
+    """The LP's constant inputs as lists (cached per shape): cost, row lower/upper bounds."""
+    return [-1.0] * (n_int + 1), np.tile(lower, n_int).tolist(), [1.0] * (lower.size * n_int)
+
+
 def lp_rows(
     knots: FloatArray,
     coef: FloatArray,
@@ -269,12 +274,13 @@ def lp_rows(
     fractions to already evaluated path derivatives ``(4, N, J)``, ``qd_points`` is ``q'`` at
     ``_VEL_POINTS`` ``(N, L, J)`` (both optional, to avoid evaluating twice). At interior
     fractions (``0 < λ < 1``) only the ``_MID_JOINTS`` joints with the largest ``|c3| / a_max``
-    per interval get nonzero rows (the others are zero, trivially satisfied).
+    per interval get rows.
 
     Returns
     -------
     coeff : ndarray, shape (N, R, 2)
-        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = len(acc_points) * J + 3``.
+        Coefficients on ``b_i`` and ``b_{i+1}``; ``R = 2 J + min(J, _MID_JOINTS) + 3`` for
+        the default ``acc_points``.
     lower : ndarray, shape (R,)
         Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
     """
@@ -292,11 +298,11 @@ def lp_rows(
         if 0.0 < lam < 1.0 and n_j > _MID_JOINTS:
             # Interior rows for the joints whose acceleration bulges most between the ends
             # (the bulge is 15 c3 Δs² s̈ / 4, the same s̈ for all joints: largest |c3| / a_max).
+            # These rows are slots: row k of the interval holds its k-th such joint.
             bulge = np.abs(coef[segment, 3]) / amax
             order = np.argsort(-bulge, axis=1)[:, :_MID_JOINTS]
-            keep = np.zeros(q1.shape, dtype=bool)
-            np.put_along_axis(keep, order, True, axis=1)
-            q1, q2 = q1 * keep, q2 * keep
+            q1 = np.take_along_axis(q1, order, axis=1)
+            q2 = np.take_along_axis(q2, order, axis=1)
         on_bi = q2 * (1.0 - lam) - q1 * inv
         on_bi1 = q2 * lam + q1 * inv
         blocks.append(np.stack((on_bi, on_bi1), axis=-1))  # (N, J, 2)
@@ -308,9 +314,8 @@ def lp_rows(
         tight = np.where(vel_rows, np.max((qd / vmax) ** 2, axis=1), 0.0)  # 1 / w(λ) or 0
         blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
     coeff = np.concatenate(blocks, axis=1)
-    lower = np.concatenate(
-        (np.full(len(acc_points) * n_j, -1.0), np.full(len(_VEL_ROW_POINTS), -np.inf))
-    )
+    n_acc = coeff.shape[1] - len(_VEL_ROW_POINTS)
+    lower = np.concatenate((np.full(n_acc, -1.0), np.full(len(_VEL_ROW_POINTS), -np.inf)))
     return coeff, lower
 
 
@@ -482,12 +487,15 @@ def solve_path_lp(
             key, functools.partial(_build_lp_solver, n_int, rpi, solver)
         )
         nz = (coeff * scale).reshape(-1)[order]
-        n_rows = rpi * n_int
+        g, lba, uba = cache.get(
+            ("path_lp_bounds", n_int, lower.tobytes()),
+            functools.partial(_lp_constants, n_int, lower),
+        )
         sol = lp(  # (lists convert to casadi about twice as fast as arrays, measured)
-            g=[-1.0] * (n_int + 1),
+            g=g,
             a=ca.DM(sparsity, nz.tolist()),
-            lba=np.tile(lower, n_int).tolist(),
-            uba=[1.0] * n_rows,
+            lba=lba,
+            uba=uba,
             lbx=lbx.tolist(),
             ubx=ubx.tolist(),
         )

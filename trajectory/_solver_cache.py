@@ -21,7 +21,7 @@ __all__ = ["SolverCache"]
 
 
 class SolverCache:
-    """Least-recently-used cache of built solvers, keyed by problem shape.
+    """Least-recently-used cache of built solvers (and their constant inputs), keyed by shape.
 
     Parameters
     ----------
