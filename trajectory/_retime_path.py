@@ -23,7 +23,7 @@ cost more than 1% the interval gets exact rows instead). The feasible set has a 
 element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the time-optimal
 profile. The result is checked exactly (acceleration: each interval's quadratic at its vertex;
 velocity: 8 sub-samples per interval). One LP is solved; only where that check finds more than
-0.2% is it solved again, with one more acceleration row per interval at the vertex and one
+0.1% is it solved again, with one more acceleration row per interval at the vertex and one
 velocity row where the velocity peaked. What is left (``O(Δs²)``, typically below 0.06%) is
 removed by slowing the whole profile uniformly by the factor needed (``b → b / c²`` scales
 velocity by ``1/c`` and acceleration by ``1/c²``).
@@ -82,7 +82,7 @@ _VEL_ROW_LOSS = 1e-2
 #: ... at these fractions (rows are zero, trivially satisfied, in the other intervals).
 _VEL_ROW_POINTS = (0.25, 0.5, 0.75)
 #: Solve again with refined rows while the exact check needs a stretch above this.
-_REFINE_ABOVE = 2e-3
+_REFINE_ABOVE = 1e-3
 #: At most this many LP solves (the first plus refinements).
 _LP_ROUNDS = 2
 #: Joints per interval with an acceleration row at interior fractions (most bulging ones).
