@@ -6,7 +6,8 @@ Public API:
   :class:`ServoInfo`.
 - :class:`DynamixelBus` (dynamixel-sdk, Protocol 2.0) and :func:`scan_bus`;
   :class:`SerialPortHandler`, the ``PortHandler`` that waits on the fd instead of spinning.
-- :class:`Streamer`, :class:`StreamResult`, :class:`StopReason`, :class:`CycleInfo`.
+- :class:`Streamer`, :class:`StreamResult`, :class:`StopReason`, :class:`CycleInfo`;
+  :func:`tolerances_from_config` (a config's path/goal tolerances as streamer options).
 - :class:`UnitConverter`, :class:`JointUnits` (rad ↔ ticks, velocity, current).
 - Errors: :class:`DriverError`, :class:`BusError` and its family, :class:`StreamRefused`.
 - Clocks: :class:`Clock`, :class:`MonotonicClock`, :class:`PacedClock` (a virtual clock
@@ -37,7 +38,13 @@ from drivers.errors import (
     decode_hardware_error,
 )
 from drivers.port import SerialPortHandler
-from drivers.streamer import CycleInfo, StopReason, Streamer, StreamResult
+from drivers.streamer import (
+    CycleInfo,
+    StopReason,
+    Streamer,
+    StreamResult,
+    tolerances_from_config,
+)
 from drivers.units import JointUnits, UnitConverter
 
 __all__ = [
@@ -73,4 +80,5 @@ __all__ = [
     "decode_hardware_error",
     "model_by_number",
     "scan_bus",
+    "tolerances_from_config",
 ]

@@ -72,7 +72,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drivers.bus import JointState, ServoBus
-from drivers.clock import Clock, MonotonicClock
+from drivers.clock import Clock, MonotonicClock, PacedClock
 from drivers.errors import (
     BusError,
     PortError,
@@ -84,8 +84,9 @@ from drivers.progress import ProgressBar
 
 if TYPE_CHECKING:
     from trajectory import JointLimits, Motion, Sampler
+    from trajectory.config import RobotConfig
 
-__all__ = ["CycleInfo", "StopReason", "StreamResult", "Streamer"]
+__all__ = ["CycleInfo", "StopReason", "StreamResult", "Streamer", "tolerances_from_config"]
 
 FloatArray = NDArray[np.float64]
 
@@ -152,11 +153,14 @@ class StreamResult:
     final_error : ndarray (J,)
         |goal − measured| at the last good read, rad.
     period_p50, period_p99, period_max : float
-        Absolute period error |actual − nominal| percentiles, s.
+        Absolute period error |actual − nominal| percentiles, s, measured on the
+        streamer's ``timing_clock`` (wall time when paced by a
+        :class:`~drivers.clock.PacedClock`).
     missed_deadlines : int
-        Cycles skipped because the loop woke up later than one period.
+        Cycles that woke up more than one period late: skipped to keep the grid; with a
+        separate timing clock (paced simulation), played late on it.
     overruns : int
-        Cycles whose work did not finish before the next deadline.
+        Cycles whose work did not finish before the next deadline (timing clock).
     retries : int
         Extra read attempts.
     read_failures : int
@@ -165,9 +169,10 @@ class StreamResult:
         Process CPU seconds spent in the loop.
     log_path : Path or None
     periods : ndarray
-        Measured wake-to-wake periods, s.
+        Measured wake-to-wake periods on the timing clock, s.
     lateness : ndarray
-        How late each cycle woke after its deadline, s (after skipping missed ones).
+        How late each cycle woke after its deadline on the timing clock, s (after
+        skipping missed ones).
     """
 
     reason: StopReason
@@ -273,6 +278,55 @@ def _as_joint_array(value: float | ArrayLike | None, n: int, name: str) -> Float
     return arr
 
 
+def tolerances_from_config(
+    config: RobotConfig,
+    *,
+    path_tolerance: float | None = None,
+    goal_tolerance: float | None = None,
+) -> dict[str, FloatArray]:
+    """The config's per-joint ``path_tolerance`` / ``goal_tolerance`` as :class:`Streamer` options.
+
+    Parameters
+    ----------
+    config : trajectory.config.RobotConfig
+        Joints with their optional tolerances (rad).
+    path_tolerance, goal_tolerance : float, optional
+        Value for the joints that have none in the config (rad, > 0).
+
+    Returns
+    -------
+    dict
+        Subset of ``{"path_tolerance": (J,), "goal_tolerance": (J,)}``, rad, config joint
+        order; NaN for a joint that is not checked. A tolerance that neither the config nor
+        the fallback sets is left out, so the streamer's default applies (path: off, goal:
+        0.05 rad).
+
+    Raises
+    ------
+    ValueError
+        A fallback that is not a positive number (the message names it).
+
+    Examples
+    --------
+    >>> from types import SimpleNamespace as NS
+    >>> config = NS(joints=(NS(path_tolerance=0.1, goal_tolerance=None),
+    ...                     NS(path_tolerance=None, goal_tolerance=None)))
+    >>> sorted(tolerances_from_config(config))  # no goal tolerance: the streamer's default
+    ['path_tolerance']
+    >>> {k: v.tolist() for k, v in tolerances_from_config(config, goal_tolerance=0.02).items()}
+    {'path_tolerance': [0.1, nan], 'goal_tolerance': [0.02, 0.02]}
+    """
+    out: dict[str, FloatArray] = {}
+    for key, fallback in (("path_tolerance", path_tolerance), ("goal_tolerance", goal_tolerance)):
+        if fallback is not None and not fallback > 0:
+            raise ValueError(f"{key} must be a positive angle in rad, got {fallback!r}")
+        default = math.nan if fallback is None else float(fallback)
+        values = [getattr(joint, key) for joint in config.joints]
+        if fallback is not None or any(v is not None for v in values):
+            out[key] = np.array([default if v is None else v for v in values], dtype=np.float64)
+    return out
+
+
 # ------------------------------------------------------------------------- streamer
 class Streamer:
     """Fixed-rate trajectory playback on a servo bus.
@@ -316,6 +370,13 @@ class Streamer:
         position-controlled servo lags its goal by roughly ``2ζ/ω_n`` (tens of ms on an
         XM430 with factory gains); sampling that much further ahead cancels most of the
         velocity-proportional tracking error. Limits and the per-cycle clamp still apply.
+    timing_clock : Clock, optional
+        The clock the period statistics, lateness and overruns are measured on (its
+        ``now()`` on the same timeline as ``clock``); deadlines and every decision still run
+        on ``clock``. Default ``clock``, except that a :class:`~drivers.clock.PacedClock`
+        (a virtual clock paced to wall time, whose ``now()`` is always exactly on the
+        deadline) is timed on its :attr:`~drivers.clock.PacedClock.wall_timeline`, so the
+        figures are the real wall-clock lateness.
 
     Attributes
     ----------
@@ -342,6 +403,7 @@ class Streamer:
         precheck: bool = True,
         handle_sigint: bool = True,
         lookahead: float = 0.0,
+        timing_clock: Clock | None = None,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise StreamRefused(f"rate must be a positive number of Hz, got {rate!r}")
@@ -351,6 +413,9 @@ class Streamer:
             raise StreamRefused(f"on_fault must be 'torque_off' or 'hold', got {on_fault!r}")
         self.bus = bus
         self.clock: Clock = clock if clock is not None else MonotonicClock()
+        if timing_clock is None and isinstance(self.clock, PacedClock):
+            timing_clock = self.clock.wall_timeline
+        self.timing_clock: Clock = timing_clock if timing_clock is not None else self.clock
         self.rate = float(rate)
         self.period = 1.0 / self.rate
         self.limits = limits if limits is not None else bus.limits
@@ -600,6 +665,8 @@ class Streamer:
     ) -> StreamResult:
         """The timing skeleton; what each cycle decides lives in :class:`_Run`."""
         period = self.period
+        timing = self.timing_clock
+        separate_timing = timing is not self.clock
         run = _Run(self, timeline, goal, state0)
         log = _CsvLog(self.log_path, self.joint_names, self.clock)
         bar = ProgressBar(timeline.end, enabled=self.progress)
@@ -616,6 +683,10 @@ class Streamer:
                         skip = int((wake - deadline) // period)
                         run.missed += skip
                         deadline += skip * period
+                    if separate_timing:  # statistics on the timing (wall) clock
+                        wake = timing.now()
+                        if wake - deadline >= period:  # late in real time: played late
+                            run.missed += 1
                     run.lateness.append(wake - deadline)
                     if prev_wake is not None:
                         run.periods.append(wake - prev_wake)
@@ -657,7 +728,7 @@ class Streamer:
                         on_cycle(CycleInfo(run.cycles - 1, t, cmd, ref, state, run.stopping))
                     if done:
                         break
-                    if self.clock.now() > deadline + period:
+                    if timing.now() > deadline + period:
                         run.overruns += 1
                     deadline += period
         finally:

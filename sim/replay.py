@@ -66,7 +66,6 @@ __all__ = [
     "assert_completed",
     "assert_stop_reason",
     "assert_tracking",
-    "config_tolerances",
     "replay",
 ]
 
@@ -237,12 +236,12 @@ class SimulatedArm:
         (:class:`drivers.clock.PacedClock`): the run takes as long as the motion, as a
         real arm would (``hermite demo``). The default runs as fast as the CPU allows.
         """
-        from drivers import Streamer
+        from drivers import Streamer, tolerances_from_config
 
         options: dict[str, Any] = {
             "progress": False,
             "handle_sigint": False,
-            **config_tolerances(self.config),
+            **tolerances_from_config(self.config),
             **streamer_options,
         }
         recorder = _Recorder(tuple(self.config.joint_names))
@@ -256,44 +255,6 @@ class SimulatedArm:
             result = streamer.run(traj, on_cycle=recorder)
         trace = recorder.trace(result.reason.value)
         return _with_trace(result, trace, options.get("path_tolerance"))
-
-
-def config_tolerances(
-    config: RobotConfig,
-    *,
-    path_tolerance: float | None = None,
-    goal_tolerance: float | None = None,
-) -> dict[str, FloatArray]:
-    """The config's per-joint ``path_tolerance`` / ``goal_tolerance`` as streamer options.
-
-    Parameters
-    ----------
-    config : RobotConfig
-        Joints with their optional tolerances (rad).
-    path_tolerance, goal_tolerance : float, optional
-        Value for the joints that have none in the config (rad, > 0).
-
-    Returns
-    -------
-    dict
-        Subset of ``{"path_tolerance": (J,), "goal_tolerance": (J,)}``, rad; NaN for a joint
-        that is not checked. A tolerance neither the config nor the fallback sets is left
-        out, so the streamer's default applies.
-
-    Raises
-    ------
-    ValueError
-        A fallback that is not a positive number.
-    """
-    out: dict[str, FloatArray] = {}
-    for key, fallback in (("path_tolerance", path_tolerance), ("goal_tolerance", goal_tolerance)):
-        if fallback is not None and not fallback > 0:
-            raise ValueError(f"{key} must be a positive angle in rad, got {fallback!r}")
-        default = math.nan if fallback is None else float(fallback)
-        values = [getattr(j, key) for j in config.joints]
-        if fallback is not None or any(v is not None for v in values):
-            out[key] = np.array([default if v is None else v for v in values], dtype=np.float64)
-    return out
 
 
 def replay(

@@ -161,3 +161,19 @@ def test_paced_clock_follows_the_inner_clock_at_wall_pace() -> None:
     paced.sleep_until(5.5)
     assert wall.waits[-1] == pytest.approx(100.5)
     assert paced.now() == 5.5
+
+
+def test_paced_clock_wall_now_is_real_time_on_the_inner_timeline() -> None:
+    inner, wall = _Manual(5.0), _Manual(100.0)
+    paced = PacedClock(inner, wall=wall)
+    inner.t, wall.t = 5.2, 100.3  # connecting took 0.2 s virtual, 0.3 s wall: not counted
+    assert paced.wall_now() == 5.2  # before the first sleep: the inner time
+    paced.sleep_until(5.2)  # the pacing starts here
+    assert wall.waits == [100.3]
+    wall.t += 0.004  # 4 ms of real work
+    assert paced.wall_now() == pytest.approx(5.204)
+    assert paced.now() == 5.2  # the virtual clock does not see it
+    paced.sleep_until(5.21)
+    assert wall.waits[-1] == pytest.approx(100.31)
+    wall.t = 100.3125  # woke 2.5 ms late
+    assert paced.wall_timeline.now() - 5.21 == pytest.approx(0.0025)

@@ -18,9 +18,19 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.typing import ArrayLike, NDArray
 
-from drivers import JointState, ServoInfo, StopReason, Streamer, StreamRefused
+from drivers import (
+    CycleInfo,
+    JointState,
+    PacedClock,
+    ServoInfo,
+    StopReason,
+    Streamer,
+    StreamRefused,
+    tolerances_from_config,
+)
 from drivers.errors import BusError, BusTimeout, PortError, WatchdogTripped
 from trajectory import CubicHermite, JointLimits, plan
+from trajectory.config import BusConfig, JointConfig, RobotConfig
 
 NAMES = ("a", "b")
 
@@ -135,7 +145,7 @@ def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
 
 def test_refuses_a_trajectory_that_violates_the_limits() -> None:
     clock = Clock()
-    fast = CubicHermite([0, 0.2], [[0, 0], [0.9, 0]], [[0, 0], [0, 0]], joint_names=NAMES)
+    fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
     with pytest.raises(StreamRefused, match="violates") as info:
         Streamer(FakeBus(clock, LIMITS), clock).run(fast)
     assert info.value.report is not None
@@ -154,7 +164,7 @@ def test_refuses_a_far_start_unless_approach_is_asked() -> None:
 
 def test_refuses_mismatched_joints() -> None:
     clock = Clock()
-    other = CubicHermite([0, 1], [[0, 0], [0.1, 0]], [[0, 0], [0, 0]], joint_names=("b", "a"))
+    other = CubicHermite([0, 1], [[0.0, 0.0], [0.1, 0.0]], np.zeros((2, 2)), joint_names=("b", "a"))
     with pytest.raises(StreamRefused, match="order"):
         Streamer(FakeBus(clock, LIMITS), clock).run(other)
 
@@ -382,3 +392,116 @@ def test_ctrl_c_becomes_a_controlled_stop() -> None:
     assert "Ctrl-C" in result.message
     assert signal.getsignal(signal.SIGINT) is previous  # handler restored
     _decel_ok(bus, 0.8, LIMITS, 0.01)
+
+
+# ----------------------------------------------------------------------------- tolerances
+def _config(path: list[float | None], goal: list[float | None]) -> RobotConfig:
+    joints = tuple(
+        JointConfig(
+            name=f"j{k}",
+            id=k + 1,
+            model="XM430-W350",
+            min=-1.0,
+            max=1.0,
+            max_velocity=1.0,
+            max_acceleration=4.0,
+            path_tolerance=p,
+            goal_tolerance=g,
+        )
+        for k, (p, g) in enumerate(zip(path, goal, strict=True))
+    )
+    return RobotConfig(name="t", bus=BusConfig(), joints=joints, source=None)
+
+
+def test_tolerances_from_config_fills_joints_without_one() -> None:
+    config = _config([0.1, None], [None, None])
+    tol = tolerances_from_config(config)
+    assert set(tol) == {"path_tolerance"}  # no goal tolerance anywhere: streamer default
+    np.testing.assert_array_equal(tol["path_tolerance"], [0.1, np.nan])  # NaN: not checked
+    tol = tolerances_from_config(config, path_tolerance=0.2, goal_tolerance=0.03)
+    np.testing.assert_array_equal(tol["path_tolerance"], [0.1, 0.2])  # the config's value wins
+    np.testing.assert_array_equal(tol["goal_tolerance"], [0.03, 0.03])
+
+
+def test_tolerances_from_config_leaves_out_what_nobody_sets() -> None:
+    assert tolerances_from_config(_config([None, None], [None, None])) == {}
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, float("nan")])
+def test_tolerances_from_config_refuses_a_non_positive_fallback(bad: float) -> None:
+    config = _config([None, None], [None, None])
+    with pytest.raises(ValueError, match="path_tolerance must be a positive angle"):
+        tolerances_from_config(config, path_tolerance=bad)
+    with pytest.raises(ValueError, match="goal_tolerance must be a positive angle"):
+        tolerances_from_config(config, goal_tolerance=bad)
+
+
+# ----------------------------------------------------------------------------- paced timing
+class Wall:
+    """A wall clock whose sleeps overshoot their deadline by a repeating pattern (s)."""
+
+    def __init__(self, overshoot: list[float]) -> None:
+        self.t = 1000.0
+        self.overshoot = overshoot
+        self.k = 0
+
+    def now(self) -> float:
+        return self.t
+
+    def sleep_until(self, deadline: float) -> None:
+        if deadline > self.t:
+            self.t = deadline + self.overshoot[self.k % len(self.overshoot)]
+            self.k += 1
+
+
+def test_paced_run_reports_wall_clock_lateness_and_plays_the_same() -> None:
+    traj = move([[0, 0], [0.5, -0.5]])
+    virtual = Clock()
+    bus_v = FakeBus(virtual, LIMITS)
+    plain = Streamer(bus_v, virtual).run(traj)
+    # on the virtual clock alone every wake-up is exactly on time, deterministically
+    assert plain.period_max < 1e-12
+    assert np.all(np.abs(plain.lateness) < 1e-12)
+
+    inner = Clock()
+    bus_p = FakeBus(inner, LIMITS)
+    wall = Wall([0.0001, 0.0005])
+    stall_at = 40
+
+    def on_cycle(info: CycleInfo) -> None:
+        if info.index == stall_at:
+            wall.t += 0.035  # the host stalls 35 ms (wall time only)
+
+    paced = Streamer(bus_p, PacedClock(inner, wall=wall)).run(traj, on_cycle=on_cycle)
+    # what the servos saw is the same run: the virtual clock kept its grid
+    assert paced.cycles == plain.cycles
+    assert paced.reason is plain.reason
+    assert len(bus_p.writes) == len(bus_v.writes)
+    for (tv, qv), (tp, qp) in zip(bus_v.writes, bus_p.writes, strict=True):
+        assert tp == tv
+        np.testing.assert_array_equal(qp, qv)
+    # the statistics are the wall clock's: 0.1 / 0.5 ms late, so periods off by 0.4 ms
+    late = paced.lateness
+    assert late[0] == 0.0  # the first deadline is the pacing's anchor
+    steady = np.r_[late[1 : stall_at + 1], late[stall_at + 5 :]]
+    assert set(np.round(steady * 1e6).astype(int)) <= {100, 500}
+    assert paced.period_p50 == pytest.approx(0.0004, abs=1e-9)
+    # after the stall, cycles stall_at+1 and +2 ran more than one period late (25, 15 ms),
+    # back to back; +3 was 5 ms late; the stall cycle and those two overran
+    l0 = late[stall_at]
+    np.testing.assert_allclose(
+        late[stall_at + 1 : stall_at + 4], l0 + np.array([0.025, 0.015, 0.005])
+    )
+    assert paced.missed_deadlines == 2
+    assert paced.overruns == 3
+    assert paced.period_max == pytest.approx(0.025, abs=1e-9)  # 35 ms wake to wake
+    assert "max 25.000 ms; missed deadlines 2, overruns 3" in paced.summary()
+
+
+def test_timing_clock_can_be_given() -> None:
+    clock = Clock()
+    wall = Wall([0.0002])
+    paced = PacedClock(clock, wall=wall)
+    streamer = Streamer(FakeBus(clock, LIMITS), paced, timing_clock=paced)
+    assert streamer.timing_clock is paced  # explicit: the virtual view, zero error
+    assert streamer.run(move([[0, 0], [0.2, 0.2]])).period_max < 1e-12

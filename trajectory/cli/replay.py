@@ -196,7 +196,8 @@ def write_report(
 
 def run(args: argparse.Namespace) -> int:
     """Replay, print the summary, write the report; 0 completed, 1 stopped early."""
-    from sim.replay import config_tolerances, replay
+    from drivers import tolerances_from_config
+    from sim.replay import replay
     from trajectory.config import load_config
 
     config = load_config(args.config)
@@ -206,7 +207,7 @@ def run(args: argparse.Namespace) -> int:
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
     log = None if out is None else out / "replay.csv"
-    tolerances = config_tolerances(config, path_tolerance=args.path_tolerance)
+    tolerances = tolerances_from_config(config, path_tolerance=args.path_tolerance)
     tolerance = tolerances.get("path_tolerance")
     options: dict[str, Any] = {"faults": args.faults, "seed": args.seed, "log": log, **tolerances}
 

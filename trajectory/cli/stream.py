@@ -9,7 +9,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from trajectory.cli import HelpFormatter, add_config_argument
+from trajectory.cli import HelpFormatter, add_config_argument, load_config_and_trajectory
 
 __all__ = ["register", "run"]
 
@@ -146,29 +146,13 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.set_defaults(func=run)
 
 
-def _tolerances(config: Any, fallback: float | None, key: str) -> list[float] | None:
-    values = [getattr(j, key) for j in config.joints]
-    if fallback is None and all(v is None for v in values):
-        return None
-    default = math.nan if fallback is None else float(fallback)
-    return [default if v is None else float(v) for v in values]
-
-
 def run(args: argparse.Namespace) -> int:
     """Stream; 0 completed, 1 aborted."""
-    from drivers import DynamixelBus, Streamer
+    from drivers import DynamixelBus, Streamer, tolerances_from_config
     from drivers.clock import MonotonicClock, PacedClock
     from drivers.dynamixel import wire_cycle_time
-    from trajectory.config import load_config
-    from trajectory.trajectory_json import read_trajectory, reorder_joints
 
-    config = load_config(args.config)
-    traj = reorder_joints(
-        read_trajectory(args.trajectory),
-        config.joint_names,
-        what=str(args.trajectory),
-        against=str(args.config),
-    )
+    config, traj = load_config_and_trajectory(args.config, args.trajectory)
     port_name = args.port or (None if args.sim else config.bus.port)
     if (args.faults or args.virtual) and port_name is not None:
         raise ValueError("--faults and --virtual apply to the simulated chain only (drop --port)")
@@ -209,11 +193,12 @@ def run(args: argparse.Namespace) -> int:
             f"{wire * 1e3:.2f} ms on the wire for {config.n_joints} servos at {baud} baud "
             f"(at most {1.0 / wire:.0f} Hz before any host latency)"
         )
-    path_tol = _tolerances(config, args.path_tolerance, "path_tolerance")
+    tolerances = tolerances_from_config(
+        config, path_tolerance=args.path_tolerance, goal_tolerance=args.goal_tolerance
+    )
     log_path = args.log
     if args.plot and log_path is None:  # the plot is drawn from the log
         log_path = Path(tempfile.mkdtemp(prefix="hermite-stream-")) / "run.csv"
-    goal_tol = _tolerances(config, args.goal_tolerance, "goal_tolerance")
     print(
         f"streaming {args.trajectory} ({traj.duration:.2f} s, {traj.n_joints} joints) to "
         f"{where} at {args.rate:g} Hz"
@@ -223,8 +208,8 @@ def run(args: argparse.Namespace) -> int:
             bus,
             stream_clock,
             rate=args.rate,
-            path_tolerance=path_tol,
-            goal_tolerance=goal_tol,
+            path_tolerance=tolerances.get("path_tolerance"),  # absent: off
+            goal_tolerance=tolerances["goal_tolerance"],  # --goal-tolerance always sets it
             goal_time_tolerance=args.goal_time,
             start_tolerance=args.start_tolerance,
             approach=args.approach,
@@ -244,7 +229,11 @@ def run(args: argparse.Namespace) -> int:
         from drivers.report import plot_run, read_run_log
         from trajectory.plot import save_figure
 
-        fig = plot_run(read_run_log(log_path), tolerance=path_tol, title=str(args.trajectory))
+        fig = plot_run(
+            read_run_log(log_path),
+            tolerance=tolerances.get("path_tolerance"),
+            title=str(args.trajectory),
+        )
         print(f"plot: {save_figure(fig, args.plot)}")
     if result.ok:
         return 0
