@@ -215,13 +215,13 @@ def test_lp_is_built_once_per_shape() -> None:
     rng = np.random.default_rng(12)
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0)
     cache = SolverCache()
-    tj.retime(
-        tj.plan(rng.uniform(-2, 2, (5, 2)), limits), limits, "path", gridpoints=77, cache=cache
-    )
+    first = tj.plan(rng.uniform(-2, 2, (5, 2)), limits)
+    tj.retime(first, limits, "path", gridpoints=77, cache=cache)
+    assert ("path_lp", 76, 2 * 2 + 2 + 3, "highs") in cache  # 2 joints: ends, midpoints, velocity
     misses = cache.misses
-    tj.retime(
-        tj.plan(rng.uniform(-2, 2, (6, 2)), limits), limits, "path", gridpoints=77, cache=cache
-    )
+    # A repeated solve of the same shape reuses the built LP: only the solve is paid.
+    again = tj.CubicHermite(first.times, first.positions + 0.1, first.velocities)
+    tj.retime(again, limits, "path", gridpoints=77, cache=cache)
     assert cache.misses == misses
     assert cache.hits >= 1
 
