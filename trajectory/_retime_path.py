@@ -280,7 +280,8 @@ def lp_rows(
     -------
     coeff : ndarray, shape (N, R, 2)
         Coefficients on ``b_i`` and ``b_{i+1}``; ``R = 2 J + min(J, _MID_JOINTS) + 3`` for
-        the default ``acc_points``.
+        the default ``acc_points`` (``+ 0`` instead of ``+ 3`` when no interval needs velocity
+        rows).
     lower : ndarray, shape (R,)
         Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
     """
@@ -306,7 +307,9 @@ def lp_rows(
         on_bi = q2 * (1.0 - lam) - q1 * inv
         on_bi1 = q2 * lam + q1 * inv
         blocks.append(np.stack((on_bi, on_bi1), axis=-1))  # (N, J, 2)
-    for lam in _VEL_ROW_POINTS:
+    n_acc = sum(b.shape[1] for b in blocks)
+    vel_points = _VEL_ROW_POINTS if vel_rows.any() else ()  # no rows at all when none needed
+    for lam in vel_points:
         if qd_points is not None:
             qd = qd_points[:, _VEL_POINTS.index(lam)]
         else:
@@ -314,8 +317,7 @@ def lp_rows(
         tight = np.where(vel_rows, np.max((qd / vmax) ** 2, axis=1), 0.0)  # 1 / w(λ) or 0
         blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
     coeff = np.concatenate(blocks, axis=1)
-    n_acc = coeff.shape[1] - len(_VEL_ROW_POINTS)
-    lower = np.concatenate((np.full(n_acc, -1.0), np.full(len(_VEL_ROW_POINTS), -np.inf)))
+    lower = np.concatenate((np.full(n_acc, -1.0), np.full(len(vel_points), -np.inf)))
     return coeff, lower
 
 
