@@ -27,6 +27,7 @@ import os
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -48,6 +49,7 @@ from trajectory.config import load_config
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG_PATH = ROOT / "configs" / "arm6.toml"
 BAUD = 1_000_000
+READ_NAMES = {True: "fast sync read", False: "sync read"}
 
 
 def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD) -> float:
@@ -89,6 +91,17 @@ def open_port(kind: str, path: str, latency_ms: float = 1.0) -> Any:
     return port
 
 
+def timed_cycles(cycle: Callable[[], bool], seconds: float) -> tuple[float, float, int]:
+    """Run ``cycle`` (True = it succeeded) back to back: (rate Hz, CPU s per cycle, failures)."""
+    n = fails = 0
+    t0, c0 = time.perf_counter(), time.process_time()
+    while time.perf_counter() - t0 < seconds:
+        fails += not cycle()
+        n += 1
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    return n / wall, cpu / n, fails
+
+
 def raw_cycle_rate(port: Any, *, fast: bool, seconds: float) -> tuple[float, float, int]:
     """Back-to-back sync write (116, 4 B) + (fast) sync read (132, 4 B) with the bare SDK."""
     ph = PacketHandler(2.0)
@@ -99,31 +112,38 @@ def raw_cycle_rate(port: Any, *, fast: bool, seconds: float) -> tuple[float, flo
     gsr = GroupSyncRead(port, ph, 132, 4)
     for i in ids:
         gsr.addParam(i)
-    n = fails = 0
-    t0, c0 = time.perf_counter(), time.process_time()
-    while time.perf_counter() - t0 < seconds:
+
+    def cycle() -> bool:
         gsw.txPacket()
-        result = gsr.fastSyncRead() if fast else gsr.txRxPacket()
-        n += 1
-        fails += result != COMM_SUCCESS
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return n / wall, cpu / n, fails
+        return bool((gsr.fastSyncRead() if fast else gsr.txRxPacket()) == COMM_SUCCESS)
+
+    return timed_cycles(cycle, seconds)
 
 
 def bus_cycle_rate(bus: DynamixelBus, seconds: float) -> tuple[float, float, int]:
     """Back-to-back ``write_positions`` + ``read_state`` through the driver."""
     q = np.zeros(6)
-    n = fails = 0
-    t0, c0 = time.perf_counter(), time.process_time()
-    while time.perf_counter() - t0 < seconds:
+
+    def cycle() -> bool:
         bus.write_positions(q)
         try:
             bus.read_state()
         except OSError:
-            fails += 1
-        n += 1
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return n / wall, cpu / n, fails
+            return False
+        return True
+
+    return timed_cycles(cycle, seconds)
+
+
+def print_rate_row(
+    kind: str, name: str, measured: tuple[float, float, int], wire: float, note: str = ""
+) -> None:
+    """One row of table 1: measured rate next to the wire limit, as a ratio."""
+    rate, cpu, fails = measured
+    print(
+        f"   {kind:<8}{name:<20}{rate:9.0f}{wire:9.0f}{rate / wire:7.2f}"
+        f"{cpu * 1e3:9.3f} ms{fails:6d}{note}"
+    )
 
 
 def timeout_cost(port: Any, n: int) -> tuple[float, float]:
@@ -182,23 +202,18 @@ def main() -> int:
             "\n1. highest sustained cycle rate, 6 servos (sync write goal + read present position)"
         )
         print(
-            f"   {'handler':<8}{'read':<16}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}"
+            f"   {'handler':<8}{'read':<20}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}"
             f"{'CPU/cycle':>11}{'fails':>6}"
         )
         for kind in ("ours", "stock"):
             port = open_port(kind, path, args.latency_ms)
             try:
                 for fast in (True, False):
-                    rate, cpu, fails = max(
+                    best = max(
                         raw_cycle_rate(port, fast=fast, seconds=args.rate_seconds)
                         for _ in range(args.repeat)
                     )
-                    wire = wire_limit_hz(6, 4, fast=fast)
-                    name = "fast sync read" if fast else "sync read"
-                    print(
-                        f"   {kind:<8}{name:<16}{rate:9.0f}{wire:9.0f}{rate / wire:7.2f}"
-                        f"{cpu * 1e3:9.3f} ms{fails:6d}"
-                    )
+                    print_rate_row(kind, READ_NAMES[fast], best, wire_limit_hz(6, 4, fast=fast))
             finally:
                 port.closePort()
         print("   (wire limits from reference §5: 833 Hz fast sync read, 649 Hz sync read)")
@@ -206,15 +221,10 @@ def main() -> int:
             port = open_port(kind, path, args.latency_ms)
             for fast in (True, False):
                 with DynamixelBus(config, port=port, fast_read=fast) as bus:
-                    rate, cpu, fails = max(
-                        bus_cycle_rate(bus, args.rate_seconds) for _ in range(args.repeat)
-                    )
+                    best = max(bus_cycle_rate(bus, args.rate_seconds) for _ in range(args.repeat))
                     wire = wire_limit_hz(6, 10, fast=fast)
-                    name = "fast sync read" if fast else "sync read"
-                    print(
-                        f"   {kind:<8}{'bus ' + name:<16}{rate:9.0f}{wire:9.0f}{rate / wire:7.2f}"
-                        f"{cpu * 1e3:9.3f} ms{fails:6d}   (DynamixelBus, 10-byte state block)"
-                    )
+                    note = "   (DynamixelBus, 10-byte state block)"
+                    print_rate_row(kind, "bus " + READ_NAMES[fast], best, wire, note)
             port.closePort()
 
         print(

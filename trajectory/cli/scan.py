@@ -104,10 +104,9 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--sim needs --config CONFIG (the chain to simulate)")
         if args.port:
             raise ValueError("give either --port or --sim, not both")
-        from sim import InProcessPort, SimulatedChain
+        from sim.replay import SimulatedArm
 
-        chain = SimulatedChain.from_config(config)
-        port: Any = InProcessPort(chain)
+        port: Any = SimulatedArm(config).port
         label = f"simulated chain of {args.config}"
     else:
         port = args.port or (config.bus.port if config is not None else None)

@@ -165,16 +165,16 @@ def run(args: argparse.Namespace) -> int:
         "latency_ms": args.latency_ms,
     }
     if port_name is None:
-        from sim import Faults, InProcessPort, SimulatedChain
+        from sim.replay import SimulatedArm
 
-        faults = Faults.parse(args.faults) if args.faults else None
         # the simulated arm starts at the trajectory's first point (a real one is wherever
         # it is: there --approach plans the way to the start)
-        start = [float(x) for x in traj.position(traj.start_time)]
-        chain = SimulatedChain.from_config(config, faults=faults, initial_positions=start, seed=0)
-        port: Any = InProcessPort(chain)
-        bus_clock: Any = chain.clock
-        stream_clock: Any = chain.clock if args.virtual else PacedClock(chain.clock)
+        arm = SimulatedArm(
+            config, faults=args.faults or None, initial_positions=traj.position(traj.start_time)
+        )
+        port: Any = arm.port
+        bus_clock: Any = arm.clock
+        stream_clock: Any = arm.clock if args.virtual else PacedClock(arm.clock)
         pace = "virtual time" if args.virtual else "real time"
         where = f"the simulated chain of {args.config} ({pace})"
     else:
