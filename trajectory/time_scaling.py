@@ -74,7 +74,7 @@ from trajectory import _retime_path as _path
 from trajectory._retime_knots import KnotProblem, solve_knots
 from trajectory._solver_cache import SolverCache
 from trajectory.errors import Infeasible, InvalidInput
-from trajectory.hermite import CubicHermite
+from trajectory.hermite import CubicHermite, _DerivativeMethods
 from trajectory.limits import JointLimits, LimitReport, Quantity, check, segment_extrema
 from trajectory.tangents import tangents as compute_tangents
 
@@ -157,7 +157,7 @@ class RetimeResult:
 # --------------------------------------------------------------------------------------------
 
 
-class PathMotion:
+class PathMotion(_DerivativeMethods):
     """The exact composition ``q(s(t))`` of a path and a speed profile (a :class:`Motion`).
 
     On grid interval ``i`` (time ``t_i .. t_{i+1}``) ``s(t)`` is a polynomial in ``τ = t − t_i``
@@ -167,7 +167,8 @@ class PathMotion:
     interval that starts there is used (right-continuous, like :class:`CubicHermite`); outside
     ``[start_time, end_time]`` the end state is held. Without a jerk limit ``s̈`` steps at grid
     times (the acceleration is piecewise continuous), so :meth:`jerk` gives the jerk inside the
-    intervals only.
+    intervals only. ``position``/``velocity``/``acceleration``/``jerk`` come from
+    ``evaluate`` (orders 0..3) through ``trajectory.hermite._DerivativeMethods``.
 
     Built by :func:`retime`; not meant to be constructed directly.
     """
@@ -249,22 +250,6 @@ class PathMotion:
         out = _path.compose(self._profile, self._spoly, self._knots, self._coef, i, tau, order)
         val = out[order]
         return val[0] if arr.ndim == 0 else val.reshape(*arr.shape, -1)
-
-    def position(self, t: ArrayLike) -> FloatArray:
-        """Position, rad."""
-        return self.evaluate(t, 0)
-
-    def velocity(self, t: ArrayLike) -> FloatArray:
-        """Velocity, rad/s."""
-        return self.evaluate(t, 1)
-
-    def acceleration(self, t: ArrayLike) -> FloatArray:
-        """Acceleration, rad/s²."""
-        return self.evaluate(t, 2)
-
-    def jerk(self, t: ArrayLike) -> FloatArray:
-        """Jerk inside the grid intervals, rad/s³."""
-        return self.evaluate(t, 3)
 
     def sampler(self) -> PathSampler:
         """A per-tick sampler for non-decreasing times (O(1) per call)."""
