@@ -214,6 +214,21 @@ def test_names_must_match() -> None:
     assert check(traj, JointLimits([[-1, 1]] * 2, 1, 1)).ok  # unnamed limits: by order
 
 
+def test_check_of_a_path_motion_says_how_to_get_a_cubic() -> None:
+    # retime(mode="path") returns a PathMotion (q(s(t)), not cubic segments): check() must
+    # say so and point at to_hermite(), not fail with an AttributeError.
+    from trajectory import plan, retime
+
+    limits = JointLimits([[-2, 2]], 1.0, 4.0, joint_names=("a",))
+    traj = plan([[0.0], [1.0], [0.5]], limits, tangents="c2", joint_names=("a",))
+    motion = retime(traj, limits, mode="path").trajectory
+    with pytest.raises(InvalidInput, match=r"CubicHermite.*PathMotion.*to_hermite\(limits\)"):
+        check(motion, limits)  # type: ignore[arg-type]
+    assert check(motion.to_hermite(limits), limits).ok  # type: ignore[union-attr]
+    with pytest.raises(InvalidInput, match=r"got list$"):
+        check([[0.0], [1.0]], limits)  # type: ignore[arg-type]
+
+
 def test_limit_entry_is_frozen() -> None:
     entry = LimitEntry("a", Quantity.VELOCITY, 0.5, 1.0, 1.0, 2.0)
     with pytest.raises(AttributeError):

@@ -494,6 +494,16 @@ def segment_extrema(traj: CubicHermite, limits: JointLimits) -> SegmentExtrema:
 
 
 def _match_joints(traj: CubicHermite, limits: JointLimits) -> None:
+    if not (callable(getattr(traj, "coefficients", None)) and hasattr(traj, "times")):
+        hint = (
+            "; refit it with traj.to_hermite(limits), which passes check() exactly"
+            if callable(getattr(traj, "to_hermite", None))
+            else ""
+        )
+        raise InvalidInput(
+            f"traj must be a CubicHermite (times and coefficients() of cubic segments, "
+            f"so the check can be exact), got {type(traj).__name__}{hint}"
+        )
     if not isinstance(limits, JointLimits):
         raise InvalidInput(f"limits must be a JointLimits, got {type(limits).__name__}")
     if traj.n_joints != limits.n_joints:
@@ -526,7 +536,9 @@ def check(traj: CubicHermite, limits: JointLimits, *, tol: float = DEFAULT_TOL) 
     Raises
     ------
     InvalidInput
-        Joint count or names mismatch, ``tol`` negative or not finite.
+        Joint count or names mismatch, ``tol`` negative or not finite, or ``traj`` not a
+        piecewise cubic (a ``PathMotion`` from ``retime(mode="path")``: check
+        ``motion.to_hermite(limits)``).
 
     Examples
     --------
