@@ -82,6 +82,30 @@ def test_title_names_the_worst_ratio_that_check_reports(
     assert f"{worst.ratio:.0%} of its limit" in title
 
 
+def test_every_exceeded_panel_is_red_and_the_title_counts_them(
+    pick_and_place: tj.CubicHermite, arm6: tj.JointLimits
+) -> None:
+    # twice as fast: velocity x2, acceleration x4, jerk x8 -- many panels over their limit
+    fast = tj.CubicHermite(
+        pick_and_place.times / 2,
+        pick_and_place.positions,
+        pick_and_place.velocities * 2,
+        joint_names=pick_and_place.joint_names,
+    )
+    report = tj.check(fast, arm6)
+    fig = plot_trajectory(fast, arm6, title="fast")
+    assert fig.get_suptitle().startswith(f"fast — {len(report.violations)} limit(s) exceeded; ")
+    columns = [q.value for q in tj.Quantity]  # position, velocity, acceleration, jerk
+    over = {(e.joint, e.quantity.value) for e in report.violations}
+    for j, name in enumerate(fast.joint_names):
+        for c, quantity in enumerate(columns):
+            (label,) = [t for t in panels(fig)[j * 4 + c].texts if t.get_text()]
+            red = label.get_color().lower() == "#cc0000"
+            assert red == ((name, quantity) in over), (name, quantity, label.get_text())
+    ok = plot_trajectory(pick_and_place, arm6, title="pnp").get_suptitle()
+    assert "exceeded" not in ok
+
+
 def test_limit_lines_are_drawn_at_the_limits(
     pick_and_place: tj.CubicHermite, arm6: tj.JointLimits
 ) -> None:

@@ -216,7 +216,15 @@ def _worst_label(worst: _Worst, limit: str = "limit") -> str:
     return f"{abs(worst.margin):.2f} rad {side} the limits"
 
 
+def _exceeded(worst: _Worst) -> bool:
+    """Whether the panel's worst point is over its limit (check()'s relative tolerance)."""
+    return worst.ratio > 1.0 + 1e-9
+
+
 def _annotate_worst(ax: Axes, worst: _Worst, emphasise: bool) -> None:
+    """Mark the worst point; the label is bold red for the overall worst and for any panel
+    over its limit, so every violation stands out, not only the largest."""
+    emphasise = emphasise or _exceeded(worst)
     ax.plot([worst.time], [worst.value], "o", color=_WORST, markersize=5, zorder=5)
     ax.annotate(
         _worst_label(worst),
@@ -343,7 +351,9 @@ def plot_trajectory(
     heading = title if title is not None else f"trajectory, {traj.duration:.3f} s"
     if worst_overall is not None:
         _ratio, joint, quantity, w = worst_overall
-        heading += f" — worst: {joint} {quantity} at {w.time:.2f} s, {_worst_label(w, 'its limit')}"
+        n_over = sum(_exceeded(p) for p in worst_by_panel.values())
+        heading += f" — {n_over} limit(s) exceeded;" if n_over else " —"
+        heading += f" worst: {joint} {quantity} at {w.time:.2f} s, {_worst_label(w, 'its limit')}"
     fig.suptitle(heading, fontsize=12)
     return fig
 
