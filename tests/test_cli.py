@@ -396,6 +396,34 @@ def test_multi_line_messages_are_joined(
     assert capsys.readouterr().err == "hermite plan: error: first second\n"
 
 
+@pytest.mark.parametrize(
+    ("exc", "expected"),
+    [
+        (FileNotFoundError(2, "No such file or directory", "moves/x.csv"), "moves/x.csv: no such"),
+        (NotADirectoryError(20, "Not a directory", "a.csv/x.json"), "a.csv/x.json: not a dir"),
+        (PermissionError(13, "Permission denied", "/root/t.json"), "/root/t.json: permission"),
+        (OSError(5, "Input/output error"), "input/output error"),
+        (OSError("plain text"), "plain text"),
+    ],
+)
+def test_os_errors_read_path_colon_reason(
+    exc: OSError, expected: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr(plan_cmd, "run", _failing(exc))
+    assert main(["plan", "w.csv", "-c", "c.toml"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"hermite plan: error: {expected}"), err
+    assert "Errno" not in err
+
+
+def test_missing_input_file_names_it_without_errno(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "nope.csv"
+    assert main(["plan", str(missing), "-c", str(ROOT / "configs" / "arm6.toml")]) == 2
+    assert capsys.readouterr().err == f"hermite plan: error: {missing}: no such file or directory\n"
+
+
 def test_keyboard_interrupt_exits_130(
     monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

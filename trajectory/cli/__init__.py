@@ -201,6 +201,12 @@ def is_reported_error(exc: BaseException) -> bool:
 
 
 def _one_line(exc: BaseException) -> str:
+    """The message on one line; a plain ``OSError`` reads ``path: what went wrong``."""
+    if isinstance(exc, OSError) and exc.strerror and type(exc).__str__ is OSError.__str__:
+        # "[Errno 2] No such file or directory: 'x.csv'" -> "x.csv: no such file or directory"
+        reason = exc.strerror[:1].lower() + exc.strerror[1:]
+        names = [str(n) for n in (exc.filename, exc.filename2) if n is not None]
+        return f"{' -> '.join(names)}: {reason}" if names else reason
     text = " ".join(part.strip() for part in str(exc).splitlines() if part.strip())
     return text or type(exc).__name__
 
