@@ -288,6 +288,84 @@ def test_hermite_replay_bad_log_is_one_line(
     assert "no 'time' column" in err
 
 
+def test_hermite_replay_over_the_limits_prints_the_report_and_exits_1(
+    tmp_path: Path, pick_and_place: tj.CubicHermite, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fast = tj.CubicHermite(  # twice as fast: over the velocity and acceleration limits
+        pick_and_place.times / 2,
+        pick_and_place.positions,
+        pick_and_place.velocities * 2,
+        joint_names=pick_and_place.joint_names,
+    )
+    traj = tmp_path / "fast.json"
+    write_trajectory(traj, fast)
+    out = tmp_path / "report"
+    assert main(["replay", str(traj), "-c", str(CONFIG), "-o", str(out)]) == 1
+    captured = capsys.readouterr()
+    assert captured.err == ""
+    lines = captured.out.splitlines()
+    assert lines[0].split() == ["joint", "position", "velocity", "acceleration", "jerk"]
+    assert lines[-1].startswith(f"REFUSED: nothing replayed; {traj} exceeds the limits of ")
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--faults", "drop=2"], "drop is a probability"),
+        (["--faults", "dorp=0.1"], "unknown kind 'dorp'"),
+        (["--rate", "0"], "--rate must be a positive"),
+    ],
+)
+def test_hermite_replay_bad_input_creates_no_report_directory(
+    tmp_path: Path,
+    pick_and_place: tj.CubicHermite,
+    capsys: pytest.CaptureFixture[str],
+    args: list[str],
+    message: str,
+) -> None:
+    traj = tmp_path / "pnp.json"
+    write_trajectory(traj, pick_and_place)
+    out = tmp_path / "a" / "report"
+    assert main(["replay", str(traj), "-c", str(CONFIG), "-o", str(out), *args]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert message in line
+    assert not (tmp_path / "a").exists()
+
+
+def test_hermite_replay_of_a_waypoint_file_says_to_plan_it_first(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    move = ROOT / "configs" / "moves" / "pick_and_place.csv"
+    out = tmp_path / "report"
+    assert main(["replay", str(move), "-c", str(CONFIG), "-o", str(out)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert f"{move} is a waypoint file, not a run log" in line
+    assert f"hermite plan {move} -c {CONFIG}" in line
+    assert not out.exists()
+
+
+def test_hermite_replay_failing_mid_run_removes_the_empty_directories(
+    tmp_path: Path,
+    pick_and_place: tj.CubicHermite,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import importlib
+
+    def broken(*args: object, **kwargs: object) -> StreamResult:
+        raise ConnectionError("port vanished")
+
+    # the module, not the function sim/__init__ re-exports under the same name
+    monkeypatch.setattr(importlib.import_module("sim.replay"), "replay", broken)
+    traj = tmp_path / "pnp.json"
+    write_trajectory(traj, pick_and_place)
+    out = tmp_path / "a" / "report"
+    assert main(["replay", str(traj), "-c", str(CONFIG), "-o", str(out)]) == 2
+    assert capsys.readouterr().err == "hermite replay: error: port vanished\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["pnp.json"]
+
+
 def test_hermite_demo_end_to_end_on_virtual_time(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

@@ -42,7 +42,8 @@ examples:
   hermite replay run.csv -c configs/arm6.toml -o report/
 
 exit status: 0 the replay completed within tolerances, 1 it stopped early (the reason is
-printed), 2 bad input.
+printed) or the trajectory exceeds the config's limits (the report is printed, nothing is
+replayed), 2 bad input (nothing is written).
 """
 
 
@@ -195,60 +196,152 @@ def write_report(
 
 
 def run(args: argparse.Namespace) -> int:
-    """Replay, print the summary, write the report; 0 completed, 1 stopped early."""
+    """Replay, print the summary, write the report; 0 completed, 1 stopped early or refused.
+
+    Every input (config, rate, fault spec, the trajectory or run log, the trajectory's limit
+    check) is read and checked before ``REPORT_DIR`` is created, so bad input leaves nothing
+    behind; a failure after that removes the directories this run created if they are empty.
+    """
     from drivers import tolerances_from_config
-    from sim.replay import replay
+    from sim import Faults
     from trajectory.config import load_config
 
     config = load_config(args.config)
     if args.rate is not None and not (args.rate > 0 and math.isfinite(args.rate)):
         raise ValueError(f"--rate must be a positive number of Hz, got {args.rate}")
-    out: Path | None = args.output
-    if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-    log = None if out is None else out / "replay.csv"
+    faults = None if args.faults is None else Faults.parse(args.faults)
     tolerances = tolerances_from_config(config, path_tolerance=args.path_tolerance)
     tolerance = tolerances.get("path_tolerance")
-    options: dict[str, Any] = {"faults": args.faults, "seed": args.seed, "log": log, **tolerances}
 
+    out: Path | None = args.output
+    if out is not None and out.exists() and not out.is_dir():
+        raise NotADirectoryError(20, "exists and is not a directory", str(out))
     if args.source.suffix.lower() == ".csv":
-        result, summary, trace, compare, title = _replay_run_log(args, config, options)
-        label = "recorded"
+        recorded, traj = _read_run_log(args, config)
     else:
-        from trajectory.trajectory_json import read_trajectory, reorder_joints
+        recorded, traj = None, _read_trajectory(args, config)
+        refusal = _limit_refusal(traj, config, args)
+        if refusal:
+            print(refusal)
+            return 1
 
-        traj = reorder_joints(
-            read_trajectory(args.source),
-            config.joint_names,
-            what=str(args.source),
-            against=str(args.config),
-        )
-        result = replay(traj, config, rate=args.rate or 100.0, **options)
-        summary = result.summary()
-        trace, compare, label = result.trace, None, "measured (sim)"
-        title = f"replay of {args.source.name} on the simulated {config.name}"
-    print(summary)
-    if out is not None:
-        written = write_report(
-            out, summary, trace, tolerance=tolerance, compare=compare, title=title, label=label
-        )
-        print("report: " + ", ".join(str(p) for p in [*written, log]))
+    log = None if out is None else out / "replay.csv"
+    options: dict[str, Any] = {"faults": faults, "seed": args.seed, "log": log, **tolerances}
+    created = _make_directory(out)
+    try:
+        if recorded is not None:
+            result, summary, trace, compare, title = _replay_run_log(
+                args, config, recorded, traj, options
+            )
+            label = "recorded"
+        else:
+            from sim.replay import replay
+
+            result = replay(traj, config, rate=args.rate or 100.0, **options)
+            summary = result.summary()
+            trace, compare, label = result.trace, None, "measured (sim)"
+            title = f"replay of {args.source.name} on the simulated {config.name}"
+        print(summary)
+        if out is not None:
+            written = write_report(
+                out, summary, trace, tolerance=tolerance, compare=compare, title=title, label=label
+            )
+            print("report: " + ", ".join(str(p) for p in [*written, log]))
+    except BaseException:
+        _remove_if_empty(created)
+        raise
     if result.ok:
         return 0
     print(f"STOPPED: {result.reason.value}: {result.message}")
     return 1
 
 
+def _read_trajectory(args: argparse.Namespace, config: RobotConfig) -> CubicHermite:
+    from trajectory.trajectory_json import read_trajectory, reorder_joints
+
+    return reorder_joints(
+        read_trajectory(args.source),
+        config.joint_names,
+        what=str(args.source),
+        against=str(args.config),
+    )
+
+
+def _limit_refusal(traj: CubicHermite, config: RobotConfig, args: argparse.Namespace) -> str:
+    """The report and a one-line verdict when ``traj`` exceeds the config's limits, else ``""``.
+
+    The streamer would refuse it with the same exact check; saying so here keeps the report
+    readable (a table, not one long error line) and exits 1 like ``hermite check``.
+    """
+    from trajectory import check
+
+    report = check(traj, config.limits)
+    if report.ok:
+        return ""
+    return (
+        f"{report.table()}\n"
+        f"REFUSED: nothing replayed; {args.source} exceeds the limits of {args.config} (the "
+        f"report above); plan it within them with 'hermite plan WAYPOINTS -c {args.config}'"
+    )
+
+
+def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTrace, CubicHermite]:
+    """The recorded run (config joint order) and its reference as a trajectory."""
+    from drivers.report import read_run_log
+    from trajectory.errors import InvalidInput
+
+    try:
+        recorded = read_run_log(args.source)
+    except ValueError as exc:
+        if _is_waypoint_file(args.source):
+            raise InvalidInput(
+                f"{args.source} is a waypoint file, not a run log ('hermite stream --log'): "
+                f"plan it first (hermite plan {args.source} -c {args.config} -o traj.json) "
+                f"and replay traj.json"
+            ) from exc
+        raise
+    recorded = recorded.reorder(config.joint_names, what=str(args.source))
+    return recorded, reference_trajectory(recorded)
+
+
+def _is_waypoint_file(path: Path) -> bool:
+    from trajectory.waypoints import read_waypoints
+
+    try:
+        read_waypoints(path)
+    except (ValueError, OSError):
+        return False
+    return True
+
+
+def _make_directory(out: Path | None) -> list[Path]:
+    """Create ``out`` (and missing parents); the directories created, deepest first."""
+    if out is None:
+        return []
+    missing = [d for d in (out, *out.parents) if not d.exists()]
+    out.mkdir(parents=True, exist_ok=True)
+    return missing
+
+
+def _remove_if_empty(directories: list[Path]) -> None:
+    for directory in directories:  # deepest first
+        try:
+            directory.rmdir()
+        except OSError:  # not empty (a log of the aborted run is kept), or already gone
+            return
+
+
 def _replay_run_log(
-    args: argparse.Namespace, config: RobotConfig, options: dict[str, Any]
+    args: argparse.Namespace,
+    config: RobotConfig,
+    recorded: RunTrace,
+    traj: CubicHermite,
+    options: dict[str, Any],
 ) -> tuple[StreamResult, str, RunTrace, dict[str, RunTrace], str]:
     import numpy as np
 
-    from drivers.report import read_run_log
     from sim.replay import replay
 
-    recorded = read_run_log(args.source).reorder(config.joint_names, what=str(args.source))
-    traj = reference_trajectory(recorded)
     rate = args.rate
     if rate is None:
         rate = float(1.0 / np.median(np.diff(traj.times)))
