@@ -270,3 +270,35 @@ def test_jerk_slots_give_the_all_joint_answer(monkeypatch: pytest.MonkeyPatch) -
     assert slots.duration == pytest.approx(full.duration, rel=1e-5)
     ratios = dense_ratios(slots.trajectory, limits)
     assert max(ratios.values()) <= 1.0 + DENSE_TOL, ratios
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    n_j=st.integers(1, 6),
+    zero=st.booleans(),
+)
+def test_acceleration_bound_is_the_two_variable_lp_optimum(seed: int, n_j: int, zero: bool) -> None:
+    """The implied bound on b alone equals max b s.t. |q' a + q'' b| <= amax (linprog)."""
+    linprog = pytest.importorskip("scipy.optimize").linprog
+    rng = np.random.default_rng(seed)
+    q1 = rng.normal(0.0, 2.0, (1, n_j))
+    q2 = rng.normal(0.0, 2.0, (1, n_j))
+    if zero:
+        q1[0, 0] = 0.0  # a joint at rest on the path: bounds b by itself
+    amax = rng.uniform(0.5, 5.0, n_j)
+    got = float(_retime_path.acceleration_bound(q1, q2, amax)[0])
+    a_ub = np.vstack((np.c_[q1[0], q2[0]], -np.c_[q1[0], q2[0]]))
+    res = linprog(
+        [0.0, -1.0],
+        A_ub=a_ub,
+        b_ub=np.concatenate((amax, amax)),
+        bounds=[(None, None), (0.0, 1e9)],
+        method="highs",
+    )
+    assert res.status == 0
+    want = -float(res.fun)
+    if want >= 1e9 * (1 - 1e-9):
+        assert not np.isfinite(got) or got >= 1e8
+    else:
+        assert got == pytest.approx(want, rel=1e-7)
