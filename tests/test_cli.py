@@ -150,6 +150,20 @@ def test_plan_pick_and_place_with_each_tangent_method_then_check(
     assert "wrist_pitch" in out
 
 
+def test_check_states_the_verdict_once(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out_path = tmp_path / "pnp.json"
+    assert (
+        main(["plan", str(MOVES / "pick_and_place.csv"), "-c", str(ARM6), "-o", str(out_path)]) == 0
+    )
+    capsys.readouterr()
+    assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    # a heading, the table (header, rule, one row per joint), then one verdict line
+    assert len(lines) == 1 + 2 + 6 + 1
+    assert lines[-1].startswith("OK: within every limit; worst ")
+    assert not any("worst" in line for line in lines[:-1])
+
+
 def test_plan_without_output_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -60,18 +60,18 @@ def run(args: argparse.Namespace) -> int:
             f"{args.trajectory}: {traj.n_joints} joints, {traj.n_segments} segments, "
             f"{traj.duration:.3f} s, against {args.config} ({config.name})"
         )
-        print(report.table())
+        # the table without its own status line: the verdict below says it once
+        print("\n".join(report.table().splitlines()[:-1]))
+    worst = report.worst()
+    where = f"at t={worst.time:.3f} s ({worst.describe()})"
     if report.ok:
-        worst = report.worst()
         print(
-            f"OK: within every limit (worst: {worst.joint} {worst.quantity.value} at "
-            f"{worst.ratio:.3f} of its limit)"
+            f"OK: within every limit; worst {worst.joint} {worst.quantity.value} at "
+            f"{worst.ratio:.3f} of its limit {where}"
         )
         return 0
-    bad = report.violations
-    worst = bad[0]
     print(
-        f"VIOLATED: {len(bad)} limit(s) exceeded; worst {worst.joint} {worst.quantity.value} "
-        f"at {worst.ratio:.3f} of its limit at t={worst.time:.3f} s"
+        f"VIOLATED: {len(report.violations)} limit(s) exceeded; worst {worst.joint} "
+        f"{worst.quantity.value} at {worst.ratio:.3f} of its limit {where}"
     )
     return 1
