@@ -323,6 +323,7 @@ def assert_completed(result: StreamResult) -> None:
     AssertionError
         Naming the stop reason and the streamer's message (which names the joint or servo).
     """
+    __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
     if not result.ok:
         detail = f": {result.message}" if result.message else ""
         raise AssertionError(
@@ -346,6 +347,7 @@ def assert_stop_reason(result: StreamResult, expected: object) -> None:
     AssertionError
         Naming both reasons and the streamer's message.
     """
+    __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
     want = getattr(expected, "value", expected)
     if result.reason.value != want:
         detail = f" ({result.message})" if result.message else ""
@@ -406,6 +408,7 @@ def assert_tracking(
         Listing, for each joint that broke its bound, when it first left the tolerance,
         the worst error, when that happened and by how much it exceeded the bound.
     """
+    __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
     names = tuple(result.joint_names)
     tol = _per_joint(tolerance, names, "tolerance")
     trace = _trace_of(result)
