@@ -277,6 +277,28 @@ def test_plan_bad_input_is_one_line_exit_2_and_output_untouched(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv", "out.json"]
 
 
+@pytest.mark.parametrize(
+    ("output", "reason"),
+    [
+        ("no/such/dir/x.json", "directory '{tmp}/no/such/dir' does not exist"),
+        ("m.csv/x.json", "'{tmp}/m.csv' is not a directory"),
+        (".", "is a directory, not a file"),
+    ],
+)
+def test_plan_unwritable_output_fails_before_planning(
+    output: str, reason: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = tmp_path / "m.csv"
+    src.write_text((MOVES / "pick_and_place.csv").read_text())
+    target = tmp_path / output
+    assert main(["plan", str(src), "-c", str(ARM6), "-o", str(target)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # no summary printed before the error
+    line = _one_error_line(captured.err, "plan")
+    assert line == f"hermite plan: error: {target}: {reason.format(tmp=tmp_path)}"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv"]
+
+
 def test_plan_velocities_without_times_is_bad_input(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -27,7 +27,46 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text"]
+__all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text", "check_writable"]
+
+
+def check_writable(target: str | os.PathLike[str]) -> Path:
+    """Raise the ``OSError`` that writing *target* would meet, before any work is done.
+
+    Parameters
+    ----------
+    target : path-like
+        The file to be written (it need not exist).
+
+    Returns
+    -------
+    Path
+        ``target`` as a Path.
+
+    Raises
+    ------
+    IsADirectoryError, FileNotFoundError, NotADirectoryError, PermissionError
+        ``target`` is a directory; its directory does not exist, is not a directory, or is
+        not writable. The exception's filename is ``target``.
+
+    Examples
+    --------
+    >>> check_writable("no/such/dir/x.json")
+    Traceback (most recent call last):
+    ...
+    FileNotFoundError: [Errno 2] directory 'no/such/dir' does not exist: 'no/such/dir/x.json'
+    """
+    path = Path(target)
+    parent = path.parent
+    if path.is_dir():
+        raise IsADirectoryError(errno.EISDIR, "is a directory, not a file", str(path))
+    if not parent.exists():
+        raise FileNotFoundError(errno.ENOENT, f"directory '{parent}' does not exist", str(path))
+    if not parent.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, f"'{parent}' is not a directory", str(path))
+    if not os.access(parent, os.W_OK):
+        raise PermissionError(errno.EACCES, f"directory '{parent}' is not writable", str(path))
+    return path
 
 
 def _create_temp(target: Path) -> tuple[int, Path]:

@@ -166,6 +166,7 @@ class PlanInputs:
 
 def load_inputs(args: argparse.Namespace) -> PlanInputs:
     """Load ``args.config`` and ``args.waypoints``; waypoint columns in the config's order."""
+    from trajectory._atomic import check_writable
     from trajectory.config import load_config
     from trajectory.errors import InvalidInput
     from trajectory.waypoints import read_waypoints
@@ -174,6 +175,8 @@ def load_inputs(args: argparse.Namespace) -> PlanInputs:
         raise InvalidInput(
             f"-o {args.output} would overwrite the waypoint file; choose another output file"
         )
+    if args.output is not None:  # fail now, not after planning and printing the summary
+        check_writable(args.output)
     config = load_config(args.config)
     waypoints = read_waypoints(args.waypoints).reorder(config.joint_names, against=str(args.config))
     if args.ignore_times:
