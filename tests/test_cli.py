@@ -164,6 +164,17 @@ def test_check_states_the_verdict_once(tmp_path: Path, capsys: pytest.CaptureFix
     assert not any("worst" in line for line in lines[:-1])
 
 
+def test_plan_summary_after_a_path_retime_tells_waypoints_from_refit_segments(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    argv = ["plan", str(MOVES / "wave.csv"), "-c", str(ARM6), "--tangents", "c2"]
+    assert main([*argv, "--retime", "path", "--gridpoints", "100"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].startswith("  waypoints   12 (11 segments; the trajectory has ")
+    assert lines[1].endswith(" segments after the refit)")
+    assert lines[2].endswith(", then minimum time by --retime path (below)")
+
+
 def test_plan_without_output_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -223,6 +223,9 @@ def _timing(args: argparse.Namespace, inputs: PlanInputs) -> str:
         timing = "chosen by the planner to fit the limits (file times ignored)"
     else:
         timing = "chosen by the planner to fit the limits"
+    retimed = getattr(args, "retime", None)
+    if retimed is not None:
+        timing += f", then minimum time by --retime {retimed} (below)"
     if wp.velocities is not None:
         tangents = "from the waypoint file"
         if args.tangents:
@@ -230,6 +233,10 @@ def _timing(args: argparse.Namespace, inputs: PlanInputs) -> str:
     else:
         tangents = args.tangents or "monotone"
     return f"  timing      {timing}\n  velocities  {tangents}"
+
+
+def _segments(n: int) -> str:
+    return f"{n} segment{'' if n == 1 else 's'}"
 
 
 def print_summary(
@@ -249,8 +256,12 @@ def print_summary(
     lines = [
         f"{args.waypoints} for {config.name} ({config.n_joints} joints: "
         f"{', '.join(config.joint_names)})",
-        f"  waypoints   {wp.n_waypoints} ({traj.n_segments} segment"
-        f"{'' if traj.n_segments == 1 else 's'})",
+        f"  waypoints   {wp.n_waypoints} ({_segments(wp.n_waypoints - 1)}"
+        + (
+            f"; the trajectory has {_segments(traj.n_segments)} after the refit)"
+            if traj.n_segments != wp.n_waypoints - 1
+            else ")"
+        ),
         _timing(args, inputs),
         *(f"  {note}" for note in notes),
         f"  duration    {traj.duration:.3f} s",
