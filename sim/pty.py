@@ -35,9 +35,11 @@ True
 
 from __future__ import annotations
 
+import array
 import contextlib
 import os
 import select
+import sys
 import termios
 import threading
 import time
@@ -85,6 +87,23 @@ def _termios_bauds() -> dict[int, int]:
 
 
 _BAUDS = _termios_bauds()
+_BOTHER = 0o010000  # Linux: "other" speed, the real rate is in struct termios2
+_TCGETS2 = 0x802C542A  # Linux ioctl reading struct termios2 (as pyserial uses it)
+
+
+def _custom_speed(fd: int) -> int | None:
+    """The output speed of a Linux tty set to a non-standard rate (``BOTHER``), else None."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import fcntl
+
+    buf = array.array("i", [0] * 64)
+    try:
+        fcntl.ioctl(fd, _TCGETS2, buf)
+    except OSError:
+        return None
+    speed = int(buf[10])  # c_ospeed, after c_iflag..c_lflag, c_line + c_cc[19], c_ispeed
+    return speed if speed > 0 else None
 
 
 @dataclass
@@ -129,11 +148,16 @@ class PtyServer:
         self._stop.set()
 
     def _host_baud(self) -> int | None:
+        """The baud rate the client set on the slave; a non-standard one (pyserial sets
+        e.g. 12345 baud with ``BOTHER``) is read exactly, so servos at another rate stay
+        silent as on a real bus. None when it cannot be read."""
         try:
-            speed = termios.tcgetattr(self._slave)[4]
+            speed = int(termios.tcgetattr(self._slave)[4])
         except termios.error:
             return None
-        return _BAUDS.get(int(speed))
+        if speed == _BOTHER:
+            return _custom_speed(self._slave)
+        return _BAUDS.get(speed)
 
     def serve_forever(self) -> PtyStats:
         """Answer the client until :meth:`stop`; then close the pty and return the stats."""

@@ -150,3 +150,34 @@ def test_sim_serve_applies_faults_from_its_start() -> None:
         assert proc.wait(10) == 0
     finally:
         stop(proc)
+
+
+def test_sim_serve_is_silent_at_a_non_standard_host_baud(
+    server: subprocess.Popen[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    # pyserial sets 12345 baud with BOTHER (termios reports no standard speed): the server
+    # reads the real rate, so the servos at 1 Mbps do not answer, as on a real bus.
+    from trajectory.cli import main
+
+    path = read_first_line(server, timeout=20.0).split()[-1]
+    assert main(["scan", "--port", path, "--baud", "12345"]) == 1
+    assert f"no servo answered on {path} at 12345 baud" in capsys.readouterr().out
+    assert main(["scan", "--port", path, "--baud", "1000000"]) == 0
+    assert "6 servo(s) on" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="termios2 is Linux only")
+def test_host_baud_reads_non_standard_rates() -> None:
+    import serial
+
+    from sim import PtyServer, SimulatedChain
+    from trajectory.config import load_config
+
+    server = PtyServer(SimulatedChain.from_config(load_config(CONFIG)))
+    try:
+        with serial.Serial(server.path, 12_345) as client:
+            assert server._host_baud() == 12_345
+            client.baudrate = 57_600
+            assert server._host_baud() == 57_600
+    finally:
+        server.close()
