@@ -9,14 +9,15 @@ Mode 2 (path) against toppra 0.6 at 100, 500 and 1000 grid points: duration, sol
 of 5, after one warm-up call that also builds our cached problem), and the dense maxima of
 |q̇|/v and |q̈|/a (20 001 samples) of toppra's default output (``ParametrizeSpline``), of its
 ``ParametrizeConstAccel`` output and of ours; and our duration against toppra's made feasible
-(its ConstAccel output stretched uniformly until it respects the limits). Mode 2 with a jerk
+(its ConstAccel output stretched uniformly until it respects the limits); the same with
+``grid="adaptive"`` (grid denser where the path bends). Mode 2 with a jerk
 limit of 50 and 20 rad/s³ at 500 grid points. Mode 1 (knots; c1 from a monotone plan, c2 from
 a c2 plan; with and without a jerk limit of 50 rad/s³): duration and solve time against
 ``plan()``'s. Ratios < 1: ours is shorter / faster. Targets (issue 5): mode 2 duration ≤
 toppra + 0.01% and time ≤ 1.0× toppra at 500 grid points; mode 2 with jerk ≤ 0.5 s at 500;
 mode 1 ≤ 0.2 s for 30 waypoints × 7 joints.
 
-Run: ``python benchmarks/bench_timescale.py`` (about 30 s).
+Run: ``python benchmarks/bench_timescale.py`` (about 40 s).
 """
 
 from __future__ import annotations
@@ -151,6 +152,26 @@ def bench_path(label: str, n_j: int, n_k: int, seed: int) -> None:
                 f"{rv_o:.4f}/{ra_o:.4f}",
                 f"{ours.duration / top.duration:.5f}",
                 f"{ours.duration / fair:.5f}",
+                f"{t_our / t_top:.2f}",
+            )
+        )
+    print(f"\n{label}: mode 2 with grid='adaptive' (denser where the path bends) vs toppra")
+    print(row("grid", "toppra ms", "ours dur s", "ours ms", "ours v/a", "dur ratio", "time ratio"))
+    for n in GRIDS:
+        t_top, top, t_our, ours = best_of_pair(
+            lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"),
+            lambda n=n: tj.retime(path, limits, "path", gridpoints=n, grid="adaptive"),
+        )
+        m = ours.trajectory
+        rv_o, ra_o = dense(m.velocity, m.acceleration, m.start_time, m.end_time)
+        print(
+            row(
+                n,
+                f"{t_top * 1e3:.1f}",
+                f"{ours.duration:.4f}",
+                f"{t_our * 1e3:.1f}",
+                f"{rv_o:.4f}/{ra_o:.4f}",
+                f"{ours.duration / top.duration:.5f}",
                 f"{t_our / t_top:.2f}",
             )
         )

@@ -302,3 +302,40 @@ def test_acceleration_bound_is_the_two_variable_lp_optimum(seed: int, n_j: int, 
         assert not np.isfinite(got) or got >= 1e8
     else:
         assert got == pytest.approx(want, rel=1e-7)
+
+
+def test_adaptive_grid_robustness_200_seeded_cases() -> None:
+    """grid="adaptive" on the same 200 cases: dense within limits, never slower than planned."""
+    for seed in range(200):
+        wp, limits = make_case(seed)
+        method = ("monotone", "catmull-rom", "c2")[seed % 3]
+        plain = _no_jerk(limits)
+        planned = tj.plan(wp, plain, tangents=method)
+        result = tj.retime(planned, plain, "path", gridpoints=60, grid="adaptive")
+        ratios = dense_ratios(result.trajectory, plain, n=4001)
+        assert max(ratios.values()) <= 1.0 + DENSE_TOL, (seed, ratios)
+        assert result.duration <= planned.duration * 1.001, seed
+        if not isinstance(result.trajectory, tj.PathMotion):
+            assert result.stats.status == "nothing to do", seed  # the path does not move
+            continue
+        grid = result.trajectory.grid
+        assert grid.size == 60, seed
+        assert np.all(np.diff(grid) > 0), seed
+        distinct = planned.times[np.concatenate(([True], np.diff(planned.times) > 0))]
+        assert np.isin(distinct, grid).all(), seed  # every knot is a grid point
+
+
+def test_adaptive_grid_is_denser_where_the_path_bends() -> None:
+    """One segment bends hard (large q''), the other barely: the first gets more points."""
+    traj = tj.CubicHermite([0.0, 1.0, 2.0], [[0.0], [1.0], [1.05]], [[0.0], [0.1], [0.0]])
+    knots = traj.times
+    coef = traj.coefficients()
+    _s_uni, seg_uni = _retime_path.make_grid(knots, 41)
+    s_ad, seg_ad = _retime_path.make_grid(knots, 41, coef, np.array([5.0]))
+    assert np.bincount(seg_uni).tolist() == [20, 20]
+    counts = np.bincount(seg_ad)
+    assert counts.sum() == 40
+    assert counts[0] > counts[1] >= 8  # (1 - α) keeps a uniform share
+    assert (s_ad[0], s_ad[counts[0]], s_ad[-1]) == (0.0, 1.0, 2.0)
+    with pytest.raises(InvalidInput, match="grid"):
+        tj.retime(traj, tj.JointLimits([[-3.0, 3.0]], 2.0, 5.0), "path", grid="fine")

@@ -106,3 +106,40 @@ def test_anchor_problem_spline_path() -> None:
     assert ours.duration <= theirs.duration * (1 + 1e-3), (ours.duration, theirs.duration)
     assert ours.duration == pytest.approx(14.09, rel=2e-3)
     assert _dense_max(ours.trajectory, limits) <= 1.0 + DENSE_TOL
+
+
+def test_anchor_problem_adaptive_grid_meets_toppra_within_a_hundredth_percent() -> None:
+    """grid="adaptive" (denser where the path bends): the issue's target, 500 points, toppra's
+    duration + 0.01% at most, every limit held densely."""
+    rng = np.random.default_rng(2024)
+    wp = rng.uniform(-2, 2, (10, 6))
+    ss = np.linspace(0.0, 1.0, 10)
+    spline = interpolate.CubicSpline(ss, wp)
+    planned = tj.CubicHermite(ss, wp, spline(ss, 1))
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0)
+    theirs = algorithm.TOPPRA(
+        [
+            constraint.JointVelocityConstraint(np.c_[-limits.velocity, limits.velocity]),
+            constraint.JointAccelerationConstraint(
+                np.c_[-limits.acceleration, limits.acceleration]
+            ),
+        ],
+        ta.SplineInterpolator(ss, wp),
+        gridpoints=np.linspace(0, 1, 500),
+    ).compute_trajectory(0.0, 0.0)
+    ours = tj.retime(planned, limits, "path", gridpoints=500, grid="adaptive")
+    assert ours.duration <= theirs.duration * (1 + 1e-4), (ours.duration, theirs.duration)
+    assert _dense_max(ours.trajectory, limits) <= 1.0 + DENSE_TOL
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_adaptive_grid_same_c2_path_same_grid(seed: int) -> None:
+    """toppra on our adaptive grid (it contains the knots): we are within 0.1% or shorter."""
+    planned, limits = _case(seed, "c2")
+    ours = tj.retime(planned, limits, "path", gridpoints=500, grid="adaptive")
+    motion = ours.trajectory
+    assert isinstance(motion, tj.PathMotion)
+    path = ta.SimplePath(planned.times, planned.positions, planned.velocities)
+    theirs = _toppra(path, motion.grid, limits.velocity, limits.acceleration)
+    assert ours.duration <= theirs.duration * (1 + 1e-3), (ours.duration, theirs.duration)
+    assert _dense_max(motion, limits) <= 1.0 + DENSE_TOL

@@ -90,6 +90,10 @@ _LP_ROUNDS = 2
 _MID_JOINTS = 3
 #: Sub-samples per grid interval for the dense velocity check.
 _VEL_SUBSAMPLES = 8
+#: Share of the grid placed by the acceleration time scale (make_grid; the rest uniformly).
+_GRID_ACC_SHARE = 0.8
+#: Samples per path segment of that time scale (make_grid).
+_GRID_SAMPLES = 32
 
 
 @dataclass(frozen=True)
@@ -143,8 +147,23 @@ class LPSolution:
 # --------------------------------------------------------------------------------------------
 
 
-def make_grid(knots: FloatArray, gridpoints: int) -> tuple[FloatArray, NDArray[np.intp]]:
-    """Grid of ``gridpoints`` points containing every knot, spread by segment duration.
+def make_grid(
+    knots: FloatArray,
+    gridpoints: int,
+    coef: FloatArray | None = None,
+    amax: FloatArray | None = None,
+) -> tuple[FloatArray, NDArray[np.intp]]:
+    """Grid of ``gridpoints`` points containing every knot.
+
+    Without ``coef``/``amax`` the points are spread uniformly by segment duration. With them,
+    by the density ``(1 − α) / L + α g(s) / ∫g`` (``α = _GRID_ACC_SHARE``, ``L`` the path's
+    length) where ``g = sqrt(max_j |q''_j(s)| / amax_j)`` is the time scale of motion at the
+    acceleration limit: more points where the path bends hard, where a piecewise-constant
+    ``s̈`` loses most (measured at 500 points: anchors problem 1.00038 → 0.99997 of toppra's
+    duration, 7 joints × 30 waypoints 1.00360 → 1.00338, at the cost of 10–15% more simplex
+    iterations, hence ``retime(..., grid="adaptive")`` is an option, not the default). ``g``
+    is sampled at ``_GRID_SAMPLES`` points per segment; the density is piecewise constant
+    between them.
 
     Parameters
     ----------
@@ -152,6 +171,10 @@ def make_grid(knots: FloatArray, gridpoints: int) -> tuple[FloatArray, NDArray[n
         Strictly increasing knot values of the path parameter.
     gridpoints : int
         Number of grid points (``N + 1``); at least ``K``.
+    coef : ndarray, shape (K-1, 4, J), optional
+        Power-basis coefficients of the path per segment.
+    amax : ndarray, shape (J,), optional
+        Acceleration limits, rad/s².
 
     Returns
     -------
@@ -162,7 +185,19 @@ def make_grid(knots: FloatArray, gridpoints: int) -> tuple[FloatArray, NDArray[n
     n_seg = knots.size - 1
     n_int = gridpoints - 1
     lengths = np.diff(knots)
-    share = lengths / lengths.sum() * n_int
+    cell_mass = None
+    if coef is not None and amax is not None:
+        n_f = _GRID_SAMPLES
+        tau = lengths[:, None] * ((np.arange(n_f) + 0.5) / n_f)  # (S, F)
+        q2 = 2.0 * coef[:, None, 2] + 6.0 * tau[..., None] * coef[:, None, 3]  # (S, F, J)
+        g = np.sqrt(np.max(np.abs(q2) / amax, axis=2))
+        cell = lengths[:, None] / n_f
+        total = float(np.sum(g * cell))
+        if total > 0.0 and np.isfinite(total):
+            dens = (1.0 - _GRID_ACC_SHARE) / lengths.sum() + _GRID_ACC_SHARE * g / total
+            cell_mass = dens * cell  # (S, F), every cell > 0
+    share_of = lengths if cell_mass is None else cell_mass.sum(axis=1)
+    share = share_of / share_of.sum() * n_int
     counts = np.maximum(1, np.floor(share).astype(np.intp))
     # Largest remainders get the leftover intervals; remove from the largest counts if over.
     while counts.sum() < n_int:
@@ -171,11 +206,22 @@ def make_grid(knots: FloatArray, gridpoints: int) -> tuple[FloatArray, NDArray[n
         candidates = np.where(counts > 1)[0]
         counts[candidates[np.argmin((share - counts)[candidates])]] -= 1
     segment = np.repeat(np.arange(n_seg, dtype=np.intp), counts)
-    # Local fraction of each grid interval's start within its segment.
+    # Local fraction (of its segment's share) of each grid interval's start.
     first = np.concatenate(([0], np.cumsum(counts)[:-1]))
     local = (np.arange(n_int) - first[segment]) / counts[segment]
     s = np.empty(n_int + 1)
-    s[:-1] = knots[segment] + local * lengths[segment]
+    if cell_mass is None:
+        s[:-1] = knots[segment] + local * lengths[segment]
+    else:
+        # Invert the cumulative mass (piecewise linear over the cells) at the targets.
+        n_f = cell_mass.shape[1]
+        cum = np.concatenate(([0.0], np.cumsum(cell_mass)))
+        x = np.concatenate(
+            ((knots[:-1, None] + lengths[:, None] * (np.arange(n_f) / n_f)).reshape(-1), knots[-1:])
+        )
+        seg_start = cum[np.arange(n_seg) * n_f]
+        target = seg_start[segment] + local * share_of[segment]
+        s[:-1] = np.interp(target, cum, x)
     s[-1] = knots[-1]
     s[first] = knots[:-1]  # exact knots
     return s, segment
@@ -459,6 +505,7 @@ def solve_path_lp(
     joint_names: tuple[str, ...],
     cache: SolverCache,
     acc_points: tuple[float, ...] = (0.0, 0.5, 1.0),
+    grid: str = "uniform",
 ) -> LPSolution:
     """Time-optimal profile under velocity and acceleration limits.
 
@@ -482,6 +529,9 @@ def solve_path_lp(
         Where the conic solver of this shape is looked up (built on a miss).
     acc_points : tuple of float
         Fractions of each interval where the acceleration limit is imposed (ends always).
+    grid : {"uniform", "adaptive"}
+        How :func:`make_grid` spreads the points: by segment duration, or denser where the
+        path bends (the acceleration time scale; shorter durations, more simplex iterations).
 
     Returns
     -------
@@ -493,7 +543,10 @@ def solve_path_lp(
         The LP has no solution (e.g. the requested end speed is too fast for the limits).
     """
     t0 = _time.perf_counter()
-    s, segment = make_grid(knots, gridpoints)
+    if grid == "adaptive":
+        s, segment = make_grid(knots, gridpoints, coef, amax)
+    else:
+        s, segment = make_grid(knots, gridpoints)
     n_int = s.size - 1
     ds = np.diff(s)
     base = knots[segment]
