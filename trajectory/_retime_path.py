@@ -585,13 +585,14 @@ def solve_path_lp(
     # The acceleration rows at both ends of every interval imply a bound on each b alone (the
     # largest b any path acceleration allows there): the same LP, but HiGHS's dual simplex
     # starts nearer the optimum (measured 337 -> 289 iterations, 7 joints x 500 points).
-    ub_acc = np.empty(n_int + 1)
-    ub_acc[:-1] = acceleration_bound(d_start[1], d_start[2], amax)
     ends = np.flatnonzero(np.diff(segment, append=-1) != 0)  # intervals ending at a knot
-    ub_acc[-1] = np.inf
-    ub_acc[ends + 1] = np.minimum(
-        ub_acc[ends + 1], acceleration_bound(d_end[1][ends], d_end[2][ends], amax)
+    bound = acceleration_bound(  # one call: start of every interval, then the knot ends
+        np.concatenate((d_start[1], d_end[1][ends])),
+        np.concatenate((d_start[2], d_end[2][ends])),
+        amax,
     )
+    ub_acc = np.append(bound[:n_int], np.inf)
+    ub_acc[ends + 1] = np.minimum(ub_acc[ends + 1], bound[n_int:])
     ubx = np.minimum(ub_b, ub_acc * (1.0 + 1e-9)) / scale
     lbx[0] = ubx[0] = b_start / scale
     lbx[-1] = ubx[-1] = b_end / scale
