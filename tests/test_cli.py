@@ -310,6 +310,29 @@ def test_plan_unwritable_output_fails_before_planning(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv"]
 
 
+@pytest.mark.parametrize("command", ["plot", "demo", "replay"])
+def test_outputs_under_a_file_fail_before_any_work(
+    command: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traj = tmp_path / "t.json"
+    assert main(["plan", str(MOVES / "pick_and_place.csv"), "-c", str(ARM6), "-o", str(traj)]) == 0
+    capsys.readouterr()
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    argv = {
+        "plot": ["plot", str(traj), "-c", str(ARM6), "-o", str(blocker / "x.png")],
+        "demo": ["demo", "--virtual", "-c", str(ARM6), "-o", str(blocker / "demo")],
+        "replay": ["replay", str(traj), "-c", str(ARM6), "-o", str(blocker / "a" / "b")],
+    }[command]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""  # nothing planned, streamed or printed first
+    line = _one_error_line(captured.err, command)
+    assert f"'{blocker}' is " in line
+    assert line.endswith("not a directory")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "t.json"]
+
+
 def test_plan_velocities_without_times_is_bad_input(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

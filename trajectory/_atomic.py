@@ -27,7 +27,13 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_open", "atomic_write_bytes", "atomic_write_text", "check_writable"]
+__all__ = [
+    "atomic_open",
+    "atomic_write_bytes",
+    "atomic_write_text",
+    "check_directory",
+    "check_writable",
+]
 
 
 def check_writable(target: str | os.PathLike[str]) -> Path:
@@ -66,6 +72,46 @@ def check_writable(target: str | os.PathLike[str]) -> Path:
         raise NotADirectoryError(errno.ENOTDIR, f"'{parent}' is not a directory", str(path))
     if not os.access(parent, os.W_OK):
         raise PermissionError(errno.EACCES, f"directory '{parent}' is not writable", str(path))
+    return path
+
+
+def check_directory(target: str | os.PathLike[str]) -> Path:
+    """Raise the ``OSError`` that ``Path(target).mkdir(parents=True, exist_ok=True)`` and
+    writing files in it would meet, before any work is done; creates nothing.
+
+    Parameters
+    ----------
+    target : path-like
+        An output directory (it need not exist).
+
+    Returns
+    -------
+    Path
+        ``target`` as a Path.
+
+    Raises
+    ------
+    NotADirectoryError, PermissionError
+        ``target`` or its nearest existing ancestor is not a directory, or that directory is
+        not writable. The exception's filename is ``target``.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.NamedTemporaryFile() as f:
+    ...     check_directory(f"{f.name}/report")
+    Traceback (most recent call last):
+    ...
+    NotADirectoryError: [Errno 20] '...' is a file, not a directory: '.../report'
+    """
+    path = Path(target)
+    existing = next((d for d in (path, *path.parents) if d.exists()), Path("."))
+    if not existing.is_dir():
+        raise NotADirectoryError(
+            errno.ENOTDIR, f"'{existing}' is a file, not a directory", str(path)
+        )
+    if not os.access(existing, os.W_OK):
+        raise PermissionError(errno.EACCES, f"directory '{existing}' is not writable", str(path))
     return path
 
 

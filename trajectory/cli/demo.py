@@ -174,10 +174,12 @@ def run(args: argparse.Namespace) -> int:
     import trajectory as tj
     from drivers.report import plot_run
     from sim.replay import SimulatedArm
+    from trajectory._atomic import check_directory
     from trajectory.config import load_config
     from trajectory.trajectory_json import read_trajectory, write_trajectory
     from trajectory.waypoints import read_waypoints
 
+    out: Path = check_directory(args.output)  # fail now, not after planning and scaling
     config_path, move_path = find_file(args.config), find_file(args.move)
     config = load_config(config_path)
     waypoints = read_waypoints(move_path).reorder(config.joint_names, against=str(config_path))
@@ -201,7 +203,6 @@ def run(args: argparse.Namespace) -> int:
         f"step at a knot {step:.2f} rad/s² ({step_joint} at {step_time:.2f} s)"
     )
 
-    out: Path = args.output
     out.mkdir(parents=True, exist_ok=True)
     traj_path, log_path = out / "trajectory.json", out / "run.csv"
     write_trajectory(traj_path, traj)

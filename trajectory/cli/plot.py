@@ -51,9 +51,12 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Read the trajectory (and config), write the plot, print where it is."""
+    from trajectory._atomic import check_writable
     from trajectory.plot import plot_trajectory, save_figure
     from trajectory.trajectory_json import read_trajectory
 
+    if args.output is not None:
+        check_writable(args.output)
     limits = None
     if args.config is None:
         traj = read_trajectory(args.trajectory)

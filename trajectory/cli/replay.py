@@ -204,6 +204,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from drivers import tolerances_from_config
     from sim import Faults
+    from trajectory._atomic import check_directory
     from trajectory.config import load_config
 
     config = load_config(args.config)
@@ -213,9 +214,7 @@ def run(args: argparse.Namespace) -> int:
     tolerances = tolerances_from_config(config, path_tolerance=args.path_tolerance)
     tolerance = tolerances.get("path_tolerance")
 
-    out: Path | None = args.output
-    if out is not None and out.exists() and not out.is_dir():
-        raise NotADirectoryError(20, "exists and is not a directory", str(out))
+    out: Path | None = None if args.output is None else check_directory(args.output)
     if args.source.suffix.lower() == ".csv":
         recorded, traj = _read_run_log(args, config)
     else:
