@@ -279,3 +279,10 @@ def test_atomic_write_keeps_mode_of_replaced_file(tmp_path: Path) -> None:
 def test_atomic_write_refuses_a_directory(tmp_path: Path) -> None:
     with pytest.raises(IsADirectoryError):
         write_trajectory(tmp_path, CubicHermite([0, 1], [[0.0], [1.0]], [[0.0], [0.0]]))
+
+
+def test_a_csv_given_as_a_trajectory_says_what_a_trajectory_file_is(tmp_path: Path) -> None:
+    waypoints = tmp_path / "move.csv"
+    waypoints.write_text("# a move\nbase,elbow\n0,0\n1,1\n")
+    with pytest.raises(InvalidInput, match=r"move\.csv: a trajectory file is JSON .*hermite plan"):
+        read_trajectory(waypoints)

@@ -288,12 +288,19 @@ def read_trajectory(path: str | os.PathLike[str]) -> CubicHermite:
     Raises
     ------
     InvalidInput
-        Invalid JSON (with line and column) or content breaking a rule (with the key path).
+        Invalid JSON (with line and column) or content breaking a rule (with the key path);
+        a ``.csv`` file that is not JSON (a waypoint file or run log given by mistake).
     OSError
         When the file cannot be read.
     """
     path = Path(path)
-    return trajectory_from_dict(load_json_object(read_text(path), path), source=path)
+    text = read_text(path)
+    if path.suffix.lower() == ".csv" and not text.lstrip().startswith("{"):
+        raise InvalidInput(
+            f"{path}: a trajectory file is JSON (written by 'hermite plan -o'), not CSV; "
+            "plan a waypoint CSV with 'hermite plan', replay a run log with 'hermite replay'"
+        )
+    return trajectory_from_dict(load_json_object(text, path), source=path)
 
 
 def reorder_joints(
