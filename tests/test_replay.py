@@ -288,6 +288,23 @@ def test_hermite_replay_bad_log_is_one_line(
     assert "no 'time' column" in err
 
 
+def test_hermite_replay_lookahead_cancels_the_servo_lag(
+    tmp_path: Path, pick_and_place: tj.CubicHermite, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traj = tmp_path / "pnp.json"
+    write_trajectory(traj, pick_and_place)
+
+    def max_errors(*extra: str) -> list[float]:
+        assert main(["replay", str(traj), "-c", str(CONFIG), *extra]) == 0
+        rows = capsys.readouterr().out.splitlines()[3:9]  # the per-joint table
+        return [float(row.split()[2]) for row in rows]
+
+    plain, ahead = max_errors(), max_errors("--lookahead", "0.03")
+    assert max(ahead) < 0.2 * max(plain)
+    assert main(["replay", str(traj), "-c", str(CONFIG), "--lookahead", "-1"]) == 2
+    assert "--lookahead must be >= 0 s" in capsys.readouterr().err
+
+
 def test_hermite_replay_over_the_limits_prints_the_report_and_exits_1(
     tmp_path: Path, pick_and_place: tj.CubicHermite, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -74,6 +74,14 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     parser.add_argument("--seed", type=int, default=0, help="fault random seed (default 0)")
     parser.add_argument(
+        "--lookahead",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="sample this much further ahead to cancel the servos' lag, as 'hermite stream "
+        "--lookahead' (e.g. 0.03; default %(default)g: one period)",
+    )
+    parser.add_argument(
         "--path-tolerance",
         type=float,
         metavar="RAD",
@@ -225,7 +233,15 @@ def run(args: argparse.Namespace) -> int:
             return 1
 
     log = None if out is None else out / "replay.csv"
-    options: dict[str, Any] = {"faults": faults, "seed": args.seed, "log": log, **tolerances}
+    if not (math.isfinite(args.lookahead) and args.lookahead >= 0.0):
+        raise ValueError(f"--lookahead must be >= 0 s, got {args.lookahead}")
+    options: dict[str, Any] = {
+        "faults": faults,
+        "seed": args.seed,
+        "log": log,
+        "lookahead": args.lookahead,
+        **tolerances,
+    }
     created = _make_directory(out)
     try:
         if recorded is not None:
