@@ -258,8 +258,7 @@ def _build_lp_solver(
     Returns
     -------
     solver : casadi.Function
-        ``(nonzeros, lba, uba, lbx, ubx) -> b`` (scaled): the conic LP with the constant cost
-        ``-Σ b`` inside; ``nonzeros`` in CSC order.
+        The conic LP (see :func:`_build_lp_function` for how it is called).
     order : ndarray of int
         Permutation taking the row-major nonzero list (row by row, ``b_i`` then ``b_{i+1}``)
         to casadi's column-major (CSC) nonzero order.
@@ -292,20 +291,32 @@ def _build_lp_solver(
     lp = ca.conic(
         "hermite_path_lp", solver, {"a": sp, "h": ca.Sparsity(n_int + 1, n_int + 1)}, opts
     )
-    # Wrapped in a function of the nonzeros (a plain vector) and the bounds, with the constant
-    # cost inside: building a sparse DM of the matrix per solve cost about 0.6 ms (measured,
-    # 7 joints x 500 points). The conic's statistics are the wrapper's stats().
-    nz = ca.MX.sym("nz", sp.nnz())
-    lba, uba = ca.MX.sym("lba", n_rows), ca.MX.sym("uba", n_rows)
+    return lp, order, sp
+
+
+def _build_lp_function(lp: Any, sparsity: Any, n_int: int, lower: FloatArray) -> Any:
+    """``(nonzeros, lbx, ubx) -> b`` (scaled): the conic ``lp`` with its constant inputs inside.
+
+    The cost ``-Σ b`` and the row bounds (``lower`` per row kind, 1 above) are constants of the
+    function, and the matrix is given by its nonzeros (CSC order) as a plain vector: building
+    a sparse DM per solve cost about 0.6 ms and converting the two row-bound lists about
+    0.4 ms (measured, 7 joints x 500 points). The conic's statistics are this function's
+    ``stats()``. Cached per shape and row kinds by the caller.
+    """
+    import casadi as ca  # lazy: importing trajectory must stay light
+
+    n_rows = lower.size * n_int
+    nz = ca.MX.sym("nz", sparsity.nnz())
     lbx, ubx = ca.MX.sym("lbx", n_int + 1), ca.MX.sym("ubx", n_int + 1)
-    out = lp(g=ca.DM.ones(n_int + 1) * -1.0, a=ca.MX(sp, nz), lba=lba, uba=uba, lbx=lbx, ubx=ubx)
-    fn = ca.Function("hermite_path_lp_nz", [nz, lba, uba, lbx, ubx], [out["x"]])
-    return fn, order, sp
-
-
-def _lp_constants(n_int: int, lower: FloatArray) -> tuple[list[float], ...]:
-    """The LP's constant inputs as lists (cached per shape): cost, row lower/upper bounds."""
-    return [-1.0] * (n_int + 1), np.tile(lower, n_int).tolist(), [1.0] * (lower.size * n_int)
+    out = lp(
+        g=ca.DM.ones(n_int + 1) * -1.0,
+        a=ca.MX(sparsity, nz),
+        lba=ca.DM(np.tile(lower, n_int)),
+        uba=ca.DM.ones(n_rows),
+        lbx=lbx,
+        ubx=ubx,
+    )
+    return ca.Function("hermite_path_lp_nz", [nz, lbx, ubx], [out["x"]])
 
 
 def lp_rows(
@@ -600,16 +611,16 @@ def solve_path_lp(
     for _round in range(_LP_ROUNDS):
         rpi = coeff.shape[1]
         key = ("path_lp", n_int, rpi, solver)
-        lp, order, _sparsity = cache.get(
+        conic, order, sparsity = cache.get(
             key, functools.partial(_build_lp_solver, n_int, rpi, solver)
         )
-        nz = (coeff * scale).reshape(-1)[order]
-        _g, lba, uba = cache.get(
-            ("path_lp_bounds", n_int, lower.tobytes()),
-            functools.partial(_lp_constants, n_int, lower),
+        lp = cache.get(
+            ("path_lp_fn", n_int, rpi, solver, lower.tobytes()),
+            functools.partial(_build_lp_function, conic, sparsity, n_int, lower),
         )
+        nz = (coeff * scale).reshape(-1)[order]
         # (lists convert to casadi about twice as fast as arrays, measured)
-        x_sol = lp(nz.tolist(), lba, uba, lbx.tolist(), ubx.tolist())
+        x_sol = lp(nz.tolist(), lbx.tolist(), ubx.tolist())
         stats = lp.stats()
         status = str(stats.get("return_status", ""))
         count = stats.get("simplex_iteration_count", stats.get("iter_count", 0))
