@@ -243,7 +243,7 @@ def test_repeated_time_needs_repeated_waypoint_only_at_planning(tmp_path: Path) 
         ('{"positions": [[0], [1]]}', r"m\.json: missing required key 'joint_names'"),
         (
             '{"joint_names": ["a"], "positions": [[0], [1]], "time": [0, 1]}',
-            r"m\.json: unknown key 'time'",
+            r"m\.json: unknown key 'time'; did you mean 'times'\? \(allowed: joint_names, ",
         ),
         ('{"joint_names": "a", "positions": [[0], [1]]}', r"joint_names must be a list"),
         ('{"joint_names": ["a", ""], "positions": [[0, 0], [1, 1]]}', r"non-empty strings"),

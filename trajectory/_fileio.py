@@ -21,6 +21,7 @@ trajectory.errors.InvalidInput: x.json: times[1] must be a number, got True
 
 from __future__ import annotations
 
+import difflib
 import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -101,7 +102,11 @@ def json_check_keys(
     """Refuse unknown keys and require *required* ones (internal helper)."""
     for key in obj:
         if key not in allowed:
-            raise InvalidInput(f"{where}: unknown key {key!r} (allowed: {', '.join(allowed)})")
+            close = difflib.get_close_matches(str(key), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise InvalidInput(
+                f"{where}: unknown key {key!r}{hint} (allowed: {', '.join(allowed)})"
+            )
     for key in required:
         if key not in obj:
             raise InvalidInput(f"{where}: missing required key {key!r}")
