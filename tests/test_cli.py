@@ -345,6 +345,17 @@ def test_plan_velocities_without_times_is_bad_input(
     assert "--ignore-times" in line
     assert main(["plan", str(src), "-c", str(ARM6), "--ignore-times"]) == 0
     assert "(1 segment)" in capsys.readouterr().out
+    # the same rule for a JSON waypoint file, in its own words
+    src_json = tmp_path / "v.json"
+    names = ARM6_JOINTS.split(",")
+    src_json.write_text(
+        json.dumps(
+            {"joint_names": names, "positions": [[0] * 6, [0.1] * 6], "velocities": [[0] * 6] * 2}
+        )
+    )
+    assert main(["plan", str(src_json), "-c", str(ARM6)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    assert "v.json: 'velocities' need 'times'" in line
 
 
 def test_broken_pipe_exits_quietly(

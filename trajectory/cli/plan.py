@@ -183,10 +183,17 @@ def load_inputs(args: argparse.Namespace) -> PlanInputs:
         waypoints = waypoints.positions_only()
     elif waypoints.velocities is not None and waypoints.times is None:
         raise InvalidInput(
-            f"{args.waypoints}: velocity columns need a time column (knot velocities belong to "
-            "given times); add times, or pass --ignore-times to plan from the positions only"
+            f"{args.waypoints}: {_velocities_need_times(args.waypoints)} (knot velocities "
+            "belong to given times); add times, or pass --ignore-times to plan from the "
+            "positions only"
         )
     return PlanInputs(config, waypoints)
+
+
+def _velocities_need_times(path: Path) -> str:
+    if path.suffix.lower() == ".json":
+        return "'velocities' need 'times'"
+    return "velocity columns need a time column"
 
 
 def _same_file(a: Path, b: Path) -> bool:
