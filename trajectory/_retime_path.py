@@ -21,12 +21,14 @@ a bound on each ``b_i``, tightened so that the linear ``b`` stays below ``v²/q'
 grid points as well (that function is convex almost everywhere; where the tightening would
 cost more than 1% the interval gets exact rows instead). The feasible set has a greatest
 element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the time-optimal
-profile. The result is checked exactly (acceleration: each interval's quadratic at its vertex;
-velocity: 8 sub-samples per interval). One LP is solved; only where that check finds more than
-0.1% is it solved again, with one more acceleration row per interval at the vertex and one
-velocity row where the velocity peaked. What is left (``O(Δs²)``, typically below 0.06%) is
-removed by slowing the whole profile uniformly by the factor needed (``b → b / c²`` scales
-velocity by ``1/c`` and acceleration by ``1/c²``).
+profile. Each ``b_i`` also gets the bound its acceleration rows imply on it alone
+(:func:`acceleration_bound`): the same LP, but HiGHS's dual simplex, which starts from the upper
+bounds, needs fewer iterations. The result is checked exactly (acceleration: each interval's
+quadratic at its vertex; velocity: 8 sub-samples per interval). One LP is solved; only where
+that check finds more than 0.1% is it solved again, with one more acceleration row per interval
+at the vertex and one velocity row where the velocity peaked. What is left (``O(Δs²)``,
+typically below 0.06%) is removed by slowing the whole profile uniformly by the factor needed
+(``b → b / c²`` scales velocity by ``1/c`` and acceleration by ``1/c²``).
 
 **Jerk (a nonlinear program on top).** With a jerk limit, ``s(t)`` becomes a cubic in ``t`` on each
 interval with continuous ``ṡ`` and ``s̈`` (multiple shooting: node states ``ṡ_i``, ``s̈_i`` and

@@ -24,6 +24,8 @@
     the exact composition ``q(s(t))`` (no interpolation), checked densely and stretched
     uniformly by the factor needed so every limit holds (see :mod:`trajectory._retime_path`);
     :meth:`PathMotion.to_hermite` refits it as a CubicHermite that passes ``check`` exactly.
+    The grid is spread by segment duration, or with ``grid="adaptive"`` denser where the path
+    bends hard (a slightly shorter result on the same number of points, for a slower LP).
 
 casadi problems are built once per problem shape and kept in a :class:`SolverCache` (an explicit,
 bounded LRU object keyed by the shape, with ``clear()``); repeated solves of the same shape pay
