@@ -491,9 +491,12 @@ class Streamer:
                 lim = JointLimits(lim.position, lim.velocity, lim.acceleration, lim.jerk)
             report = check(motion, lim)  # type: ignore[arg-type]
             if not report.ok:
+                worst = report.worst()
                 raise StreamRefused(
-                    "trajectory violates the joint limits; refusing to stream it:\n"
-                    f"{report.table()}",
+                    f"trajectory violates the joint limits ({len(report.violations)} "
+                    f"exceeded; worst {worst.joint} {worst.quantity.value} at "
+                    f"{worst.ratio:.3f} of its limit at t={worst.time:.3f} s); refusing to "
+                    "stream it (the full report is on the exception's .report)",
                     report=report,
                 )
             return

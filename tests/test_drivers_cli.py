@@ -81,8 +81,10 @@ def test_stream_aborted_run_exits_1_with_the_reason(
 
 
 def test_stream_refuses_a_trajectory_over_the_limits(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
+    import drivers
+
     fast = CubicHermite(
         [0.0, 0.1],
         np.vstack([np.zeros(6), np.full(6, 0.3)]),
@@ -91,11 +93,20 @@ def test_stream_refuses_a_trajectory_over_the_limits(
     )
     path = tmp_path / "fast.json"
     write_trajectory(path, fast)
-    code = main(["stream", str(path), "-c", str(CONFIG_PATH), "--virtual"])
-    err = capsys.readouterr().err
-    assert code == 2
-    assert err.startswith("hermite stream: error: trajectory violates the joint limits")
-    assert len(err.strip().splitlines()) == 1
+
+    def no_bus(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the bus was opened for a trajectory over the limits")
+
+    monkeypatch.setattr(drivers, "DynamixelBus", no_bus)
+    code = main(["stream", str(path), "-c", str(CONFIG_PATH), "--port", "/dev/nonexistent"])
+    captured = capsys.readouterr()
+    assert code == 1
+    assert captured.err == ""
+    lines = captured.out.strip().splitlines()
+    assert lines[-1].startswith(f"REFUSED: nothing streamed; {path} exceeds the limits of ")
+    assert "!" in captured.out  # the table marks the violations
+    assert len(lines) > 3
+    assert not any(line.startswith("streaming") for line in lines)
 
 
 def test_stream_bad_port_is_one_line_exit_2(

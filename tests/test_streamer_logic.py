@@ -29,7 +29,7 @@ from drivers import (
     tolerances_from_config,
 )
 from drivers.errors import BusError, BusTimeout, PortError, WatchdogTripped
-from trajectory import CubicHermite, JointLimits, plan
+from trajectory import CubicHermite, JointLimits, LimitReport, plan
 from trajectory.config import BusConfig, JointConfig, RobotConfig
 
 NAMES = ("a", "b")
@@ -146,9 +146,19 @@ def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
 def test_refuses_a_trajectory_that_violates_the_limits() -> None:
     clock = Clock()
     fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
+    bus = FakeBus(clock, LIMITS)
     with pytest.raises(StreamRefused, match="violates") as info:
-        Streamer(FakeBus(clock, LIMITS), clock).run(fast)
-    assert info.value.report is not None
+        Streamer(bus, clock).run(fast)
+    report = info.value.report
+    assert isinstance(report, LimitReport)
+    assert not report.ok
+    assert not bus.writes
+    # the message is one short line naming the worst entry; the table is on .report
+    message = str(info.value)
+    assert "\n" not in message
+    assert len(message) < 250, message
+    worst = report.worst()
+    assert f"worst {worst.joint} {worst.quantity.value} at {worst.ratio:.3f}" in message
 
 
 def test_refuses_a_far_start_unless_approach_is_asked() -> None:

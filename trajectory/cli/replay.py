@@ -283,21 +283,11 @@ def _read_trajectory(args: argparse.Namespace, config: RobotConfig) -> CubicHerm
 
 
 def _limit_refusal(traj: CubicHermite, config: RobotConfig, args: argparse.Namespace) -> str:
-    """The report and a one-line verdict when ``traj`` exceeds the config's limits, else ``""``.
+    """The report and a one-line verdict when ``traj`` exceeds the config's limits, else ``""``
+    (:func:`trajectory.cli._common.limit_refusal`, shared with ``hermite stream``)."""
+    from trajectory.cli._common import limit_refusal
 
-    The streamer would refuse it with the same exact check; saying so here keeps the report
-    readable (a table, not one long error line) and exits 1 like ``hermite check``.
-    """
-    from trajectory import check
-
-    report = check(traj, config.limits)
-    if report.ok:
-        return ""
-    return (
-        f"{report.table()}\n"
-        f"REFUSED: nothing replayed; {args.source} exceeds the limits of {args.config} (the "
-        f"report above); plan it within them with 'hermite plan WAYPOINTS -c {args.config}'"
-    )
+    return limit_refusal(traj, config, source=args.source, config_path=args.config, verb="replayed")
 
 
 def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTrace, CubicHermite]:

@@ -37,8 +37,9 @@ examples:
   hermite stream wave.json -c configs/arm6.toml --port /dev/ttyUSB0 --rate 200 --log run.csv
   hermite stream wave.json -c configs/arm6.toml --sim --faults drop=0.02 --log run.csv
 
-exit status: 0 completed within tolerances, 1 aborted (the reason is printed),
-2 bad input (file, config, limits violated, start too far, port cannot be opened).
+exit status: 0 completed within tolerances, 1 aborted (the reason is printed) or the
+trajectory exceeds the config's limits (the report is printed, nothing is streamed),
+2 bad input (file, config, start too far, port cannot be opened).
 """
 
 
@@ -151,8 +152,15 @@ def run(args: argparse.Namespace) -> int:
     from drivers import DynamixelBus, Streamer, tolerances_from_config
     from drivers.clock import MonotonicClock, PacedClock
     from drivers.dynamixel import wire_cycle_time
+    from trajectory.cli._common import limit_refusal
 
     config, traj = load_config_and_trajectory(args.config, args.trajectory)
+    refusal = limit_refusal(
+        traj, config, source=args.trajectory, config_path=args.config, verb="streamed"
+    )
+    if refusal:  # before the bus is opened: nothing is configured, nothing moves
+        print(refusal)
+        return 1
     port_name = args.port or (None if args.sim else config.bus.port)
     if (args.faults or args.virtual) and port_name is not None:
         raise ValueError("--faults and --virtual apply to the simulated chain only (drop --port)")
