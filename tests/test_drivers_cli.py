@@ -109,6 +109,42 @@ def test_stream_refuses_a_trajectory_over_the_limits(
     assert not any(line.startswith("streaming") for line in lines)
 
 
+@pytest.mark.parametrize(
+    ("option", "name", "message"),
+    [
+        ("--plot", "run.jpgg", "cannot write a 'jpgg' image"),
+        ("--plot", "missing/run.png", "does not exist"),
+        ("--log", "missing/run.csv", "does not exist"),
+    ],
+)
+def test_stream_bad_outputs_fail_before_the_bus_is_opened(
+    traj_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    option: str,
+    name: str,
+    message: str,
+) -> None:
+    import drivers
+
+    if option == "--plot":
+        pytest.importorskip("matplotlib")
+
+    def no_bus(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"the bus was opened with a bad {option}")
+
+    monkeypatch.setattr(drivers, "DynamixelBus", no_bus)
+    out = tmp_path / name
+    code = main(["stream", str(traj_file), "-c", str(CONFIG_PATH), "--virtual", option, str(out)])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert captured.out == ""  # not even the 'streaming ...' line
+    assert captured.err.startswith("hermite stream: error: ")
+    assert message in captured.err
+    assert str(out) in captured.err
+
+
 def test_stream_bad_port_is_one_line_exit_2(
     traj_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -166,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--faults and --virtual apply to the simulated chain only (drop --port)")
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise ValueError(f"--rate must be a positive number of Hz, got {args.rate}")
+    _check_outputs(args)  # before anything moves: a bad --log/--plot fails a finished run
     bus_kwargs: dict[str, Any] = {
         "return_delay_zero": not args.keep_return_delay,
         "watchdog": args.watchdog if args.watchdog > 0 else None,
@@ -247,3 +248,37 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"ABORTED: {result.reason.value}: {result.message}")
     return 1
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Raise the error writing ``--log`` or ``--plot`` would meet at the end of the run.
+
+    Their directories must exist and be writable, and the ``--plot`` suffix must be an
+    image format matplotlib writes (the rule :func:`trajectory.plot.save_figure` applies).
+
+    Raises
+    ------
+    OSError
+        A missing, non-directory or unwritable directory, or the path is a directory.
+    InvalidInput
+        An image suffix matplotlib cannot write.
+    PlotUnavailable
+        ``--plot`` without matplotlib installed.
+    """
+    from trajectory._atomic import check_writable
+
+    if args.log is not None:
+        check_writable(args.log)
+    if args.plot is None:
+        return
+    check_writable(args.plot)
+    from trajectory.errors import InvalidInput
+    from trajectory.plot import _figure_class
+
+    suffix = args.plot.suffix.lstrip(".").lower() or "png"
+    formats = _figure_class()().canvas.get_supported_filetypes()
+    if suffix not in formats:
+        raise InvalidInput(
+            f"{args.plot}: cannot write a {suffix!r} image; use a suffix among "
+            f"{', '.join(sorted(formats))}"
+        )
