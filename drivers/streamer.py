@@ -203,7 +203,12 @@ class StreamResult:
         return self.reason is StopReason.COMPLETED
 
     def summary(self) -> str:
-        """A short table: stop reason, timing, and per-joint tracking errors."""
+        """A short table: stop reason, timing, and per-joint tracking errors.
+
+        Columns per joint (rad): ``rms err`` and ``max err`` (tracking), ``margin`` (path
+        tolerance left, ``-`` without one) and ``goal err`` (:attr:`final_error`,
+        |goal − last measured position|, not a position).
+        """
         lines = [
             f"stop: {self.reason.value}" + (f" ({self.message})" if self.message else ""),
             f"cycles {self.cycles} at {self.rate:g} Hz over {self.duration:.3f} s; "
@@ -211,7 +216,7 @@ class StreamResult:
             f" ms, max {self.period_max * 1e3:.3f} ms; missed deadlines {self.missed_deadlines}"
             f", overruns {self.overruns}; read retries {self.retries}, failures "
             f"{self.read_failures}",
-            f"{'joint':<14}{'rms err':>10}{'max err':>10}{'margin':>10}{'final':>10}  (rad)",
+            f"{'joint':<14}{'rms err':>10}{'max err':>10}{'margin':>10}{'goal err':>10}  (rad)",
         ]
         for k, name in enumerate(self.joint_names):
             margin = "-" if self.path_margin is None else f"{self.path_margin[k]:10.4f}"

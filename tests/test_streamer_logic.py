@@ -143,6 +143,19 @@ def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
     assert np.allclose(q_w, traj.position(t_w - t0 + 0.01), atol=1e-9)
 
 
+def test_summary_names_the_goal_error_column() -> None:
+    clock = Clock()
+    traj = move([[0, 0], [0.8, -1.5]])
+    result = Streamer(FakeBus(clock, LIMITS), clock, rate=100).run(traj)
+    lines = result.summary().splitlines()
+    header = next(line for line in lines if line.startswith("joint"))
+    assert header.split()[-3:] == ["goal", "err", "(rad)"]
+    assert "final" not in header  # read as a position: the column is |goal - final|
+    for k, name in enumerate(NAMES):
+        row = next(line for line in lines if line.startswith(name)).split()
+        assert float(row[-1]) == pytest.approx(result.final_error[k], abs=1e-4)
+
+
 def test_refuses_a_trajectory_that_violates_the_limits() -> None:
     clock = Clock()
     fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
