@@ -210,30 +210,37 @@ def read_run_log(source: str | os.PathLike[str] | IO[str]) -> RunTrace:
     return _parse(source, getattr(source, "name", "<log>"))
 
 
+def _skipped(row: list[str]) -> bool:
+    """A blank line or a ``#`` comment line (no cell of a run log starts with ``#``)."""
+    return not row or row[0].lstrip().startswith("#")
+
+
 def _parse(f: IO[str], where: str) -> RunTrace:
     reader = csv.reader(f)
-    header = next(reader, None)
+    header = next((row for row in reader if not _skipped(row)), None)
     if not header:
         raise RunLogError(f"{where}: empty file; expected the streamer's CSV log header")
+    at = f"{where}: line {reader.line_num}"  # the header's line, comment lines counted
     index = {name: i for i, name in enumerate(header)}
     for key in ("time", "flags", "stop"):
         if key not in index:
-            raise RunLogError(f"{where}: line 1: no {key!r} column; is this a run log?")
+            raise RunLogError(f"{at}: no {key!r} column; is this a run log?")
     names = tuple(h[: -len(":cmd")] for h in header if h.endswith(":cmd"))
     if not names:
-        raise RunLogError(f"{where}: line 1: no '<joint>:cmd' columns; is this a run log?")
+        raise RunLogError(f"{at}: no '<joint>:cmd' columns; is this a run log?")
     cols: dict[str, list[int]] = {}
     for kind in _COLUMNS:
         missing = [f"{n}:{kind}" for n in names if f"{n}:{kind}" not in index]
         if missing:
-            raise RunLogError(f"{where}: line 1: missing column(s) {', '.join(missing)}")
+            raise RunLogError(f"{at}: missing column(s) {', '.join(missing)}")
         cols[kind] = [index[f"{n}:{kind}"] for n in names]
     times: list[float] = []
     data: dict[str, list[list[float]]] = {k: [] for k in _COLUMNS}
     flags: list[str] = []
     stop = ""
-    for lineno, row in enumerate(reader, start=2):
-        if not row:
+    for row in reader:
+        lineno = reader.line_num
+        if _skipped(row):
             continue
         if len(row) != len(header):
             raise RunLogError(
