@@ -56,6 +56,8 @@ class ProgressBar:
         self.every = max(int(every), 1)
         self._n = 0
         self._drawn = False
+        self._last: tuple[float, float] | None = None  # the latest update, drawn or not
+        self._shown: tuple[float, float] | None = None  # what the line shows now
 
     def render(self, elapsed: float, worst_error: float) -> str:
         """The bar text for ``elapsed`` seconds and ``worst_error`` rad."""
@@ -68,16 +70,25 @@ class ProgressBar:
         """Redraw (throttled) when enabled."""
         if not self.enabled:
             return
+        self._last = (elapsed, worst_error)
         self._n += 1
         if self._n % self.every:
             return
+        self._draw(elapsed, worst_error)
+
+    def _draw(self, elapsed: float, worst_error: float) -> None:
         self.stream.write("\r" + self.render(elapsed, worst_error))
         self.stream.flush()
         self._drawn = True
+        self._shown = (elapsed, worst_error)
 
     def close(self) -> None:
-        """End the line."""
-        if self.enabled and self._drawn:
+        """Draw the latest state (the finished one, even if throttled), then end the line."""
+        if not self.enabled:
+            return
+        if self._last is not None and self._last != self._shown:
+            self._draw(*self._last)
+        if self._drawn:
             self.stream.write("\n")
             self.stream.flush()
             self._drawn = False

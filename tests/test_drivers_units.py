@@ -177,3 +177,38 @@ def test_paced_clock_wall_now_is_real_time_on_the_inner_timeline() -> None:
     assert wall.waits[-1] == pytest.approx(100.31)
     wall.t = 100.3125  # woke 2.5 ms late
     assert paced.wall_timeline.now() - 5.21 == pytest.approx(0.0025)
+
+
+def test_progress_bar_close_draws_the_latest_state_then_ends_the_line() -> None:
+    import io
+
+    from drivers.progress import ProgressBar
+
+    out = io.StringIO()
+    bar = ProgressBar(0.5, stream=out, enabled=True, width=10, every=10)
+    for k in range(1, 15):  # drawn at update 10 (0.10 s); the last update is throttled
+        bar.update(k * 0.01 if k < 14 else 0.5, 0.002)
+    bar.close()
+    text = out.getvalue()
+    assert text.endswith("\n")
+    assert text.rstrip("\n").rsplit("\r", 1)[-1] == bar.render(0.5, 0.002)
+    assert "0.5/0.5 s" in bar.render(0.5, 0.002)
+    bar.close()  # closing twice adds nothing
+    assert out.getvalue() == text
+
+
+def test_progress_bar_draws_short_runs_and_stays_silent_when_disabled() -> None:
+    import io
+
+    from drivers.progress import ProgressBar
+
+    out = io.StringIO()
+    bar = ProgressBar(1.0, stream=out, enabled=True, every=10)
+    bar.update(0.01, 0.0)  # fewer updates than one redraw
+    bar.close()
+    assert out.getvalue() == "\r" + bar.render(0.01, 0.0) + "\n"
+    quiet = io.StringIO()
+    off = ProgressBar(1.0, stream=quiet, enabled=False)
+    off.update(1.0, 0.0)
+    off.close()
+    assert quiet.getvalue() == ""

@@ -156,6 +156,19 @@ def test_summary_names_the_goal_error_column() -> None:
         assert float(row[-1]) == pytest.approx(result.final_error[k], abs=1e-4)
 
 
+def test_progress_bar_shows_the_finished_state_last(capsys: pytest.CaptureFixture[str]) -> None:
+    clock = Clock()
+    traj = move([[0, 0], [0.3, -0.2]])  # 0.67 s: 69 cycles, the last throttled redraw 0.59 s
+    result = Streamer(FakeBus(clock, LIMITS), clock, rate=100, progress=True).run(traj)
+    assert result.ok
+    err = capsys.readouterr().err
+    assert err.endswith("\n")
+    last = err.rstrip("\n").rsplit("\r", 1)[-1]
+    # the last cycle is at (or, with the goal-time tolerance, just after) the end
+    assert f"{result.duration:5.1f}/{traj.duration:.1f} s" in last
+    assert result.duration >= traj.duration - 0.011
+
+
 def test_refuses_a_trajectory_that_violates_the_limits() -> None:
     clock = Clock()
     fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
