@@ -50,6 +50,24 @@ def test_stream_to_the_simulated_chain(
     assert f"log: {log} ({len(rows)} rows)" in out
 
 
+def test_stream_prints_the_read_method_before_the_first_cycle(
+    traj_file: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    seen: list[str] = []
+    run = Streamer.run
+
+    def spy(self: Streamer, *args: object, **kwargs: object) -> object:
+        seen.append(capsys.readouterr().out)  # printed before the run started
+        return run(self, *args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Streamer, "run", spy)
+    code = main(["stream", str(traj_file), "-c", str(CONFIG_PATH), "--virtual"])
+    rest = capsys.readouterr().out
+    assert code == 0
+    assert seen[0].rstrip().endswith("read method: fast sync read")
+    assert "read method" not in rest  # no fallback: said once
+
+
 def test_stream_plot_without_a_log(
     traj_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

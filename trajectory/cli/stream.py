@@ -227,8 +227,11 @@ def run(args: argparse.Namespace) -> int:
             log=log_path,
             progress=False if args.no_progress else None,
         )
+        read_method = bus.read_method
+        print(f"read method: {read_method}", flush=True)  # known once connected
         result = streamer.run(traj)
-        print(f"read method: {bus.read_method}")
+        if bus.read_method != read_method:  # fast sync read fell back during the run
+            print(f"read method: fell back to {bus.read_method}")
     for problem in bus.close_errors:
         print(f"hermite stream: warning: while making the servos safe: {problem}", file=sys.stderr)
     print(result.summary())
