@@ -753,7 +753,7 @@ class Streamer:
             text = (
                 "stop requested"
                 if requested is StopReason.STOP_REQUESTED
-                else "interrupted (Ctrl-C)"
+                else "Ctrl-C"  # the reason says 'interrupted': 'stop: interrupted (Ctrl-C)'
             )
             run.begin_stop(requested, text)
         if pending is not None and not run.stopping:

@@ -425,7 +425,9 @@ def test_ctrl_c_becomes_a_controlled_stop() -> None:
     previous = signal.getsignal(signal.SIGINT)
     result = Streamer(bus, clock).run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
     assert result.reason is StopReason.INTERRUPTED
-    assert "Ctrl-C" in result.message
+    assert result.message == "Ctrl-C"
+    # the reason carries the word 'interrupted' once: not 'interrupted (interrupted (Ctrl-C))'
+    assert result.summary().splitlines()[0] == "stop: interrupted (Ctrl-C)"
     assert signal.getsignal(signal.SIGINT) is previous  # handler restored
     _decel_ok(bus, 0.8, LIMITS, 0.01)
 
