@@ -14,6 +14,7 @@ and also from the built-in that fits, so callers can catch either::
     │   ├── HardwareFault                   servo hardware error (overload, ...)
     │   └── WatchdogTripped                 the servo's Bus Watchdog stopped it
     └── StreamRefused (ValueError)          a trajectory the streamer will not play
+        └── StartMismatch                   its first point is too far from the arm
         SetpointOutOfRange (ValueError)     a goal outside the joint limits reached the bus
 
 Messages name the servo IDs and joints and say what to check next.
@@ -45,6 +46,7 @@ __all__ = [
     "HardwareFault",
     "PortError",
     "SetpointOutOfRange",
+    "StartMismatch",
     "StatusError",
     "StreamRefused",
     "UnexpectedStatus",
@@ -294,6 +296,44 @@ class StreamRefused(DriverError, ValueError):
     def __init__(self, message: str, *, report: object | None = None) -> None:
         super().__init__(message)
         self.report = report
+
+
+class StartMismatch(StreamRefused):
+    """The trajectory starts too far from the measured position (and no approach move).
+
+    Parameters
+    ----------
+    joint : str
+        The joint farthest from the trajectory's first point.
+    deviation : float
+        Its distance from the first point, rad.
+    tolerance : float
+        The start tolerance, rad.
+    remedy : str
+        What to do, the end of the message (a command line says its option instead).
+
+    Examples
+    --------
+    >>> print(StartMismatch("elbow", 0.31, 0.05))
+    the trajectory starts 0.310 rad away from the measured position of joint 'elbow' \
+(tolerance 0.05 rad); move there first or pass approach=True
+    """
+
+    def __init__(
+        self,
+        joint: str,
+        deviation: float,
+        tolerance: float,
+        *,
+        remedy: str = "move there first or pass approach=True",
+    ) -> None:
+        super().__init__(
+            f"the trajectory starts {deviation:.3f} rad away from the measured position of "
+            f"joint {joint!r} (tolerance {tolerance:g} rad); {remedy}"
+        )
+        self.joint = joint
+        self.deviation = deviation
+        self.tolerance = tolerance
 
 
 class SetpointOutOfRange(DriverError, ValueError):

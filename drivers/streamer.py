@@ -76,6 +76,7 @@ from drivers.clock import Clock, MonotonicClock, PacedClock
 from drivers.errors import (
     BusError,
     PortError,
+    StartMismatch,
     StreamRefused,
     WatchdogTripped,
     decode_hardware_error,
@@ -609,8 +610,8 @@ class Streamer:
         Raises
         ------
         StreamRefused
-            Before moving: limits violated, joints mismatched, start too far (without
-            ``approach``).
+            Before moving: limits violated, joints mismatched, or (:class:`StartMismatch`)
+            start too far without ``approach``.
         BusError
             When the initial read fails (nothing moved).
         """
@@ -628,11 +629,8 @@ class Streamer:
         if np.any(dev > self.start_tolerance):
             worst = int(np.argmax(dev))
             if not self.approach:
-                raise StreamRefused(
-                    f"the trajectory starts {dev[worst]:.3f} rad away from the measured "
-                    f"position of joint {self.joint_names[worst]!r} (tolerance "
-                    f"{self.start_tolerance} rad); move there first or pass approach=True "
-                    "(`hermite stream --approach`)"
+                raise StartMismatch(
+                    self.joint_names[worst], float(dev[worst]), float(self.start_tolerance)
                 )
             from trajectory import plan
 

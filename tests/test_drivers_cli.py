@@ -163,6 +163,37 @@ def test_stream_bad_outputs_fail_before_the_bus_is_opened(
     assert str(out) in captured.err
 
 
+def test_stream_start_mismatch_names_the_option(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import importlib
+
+    sim_replay = importlib.import_module("sim.replay")  # the module, not sim.replay()
+    path = tmp_path / "away.json"
+    away = short_move()
+    write_trajectory(
+        path,
+        CubicHermite(
+            away.times, away.positions[::-1], -away.velocities[::-1], joint_names=away.joint_names
+        ),
+    )
+    real_arm = sim_replay.SimulatedArm
+
+    def arm_at_zero(config: object, **kwargs: object) -> object:  # not at the first point
+        kwargs["initial_positions"] = np.zeros(6)
+        return real_arm(config, **kwargs)
+
+    monkeypatch.setattr(sim_replay, "SimulatedArm", arm_at_zero)
+    code = main(["stream", str(path), "-c", str(CONFIG_PATH), "--virtual"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("hermite stream: error: the trajectory starts ")
+    assert err.rstrip().endswith("pass --approach (plans a move to it)")
+    assert "approach=True" not in err
+    code = main(["stream", str(path), "-c", str(CONFIG_PATH), "--virtual", "--approach"])
+    assert code == 0, capsys.readouterr().out
+
+
 def test_stream_bad_port_is_one_line_exit_2(
     traj_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -23,6 +23,7 @@ from drivers import (
     JointState,
     PacedClock,
     ServoInfo,
+    StartMismatch,
     StopReason,
     Streamer,
     StreamRefused,
@@ -190,8 +191,12 @@ def test_refuses_a_trajectory_that_violates_the_limits() -> None:
 def test_refuses_a_far_start_unless_approach_is_asked() -> None:
     clock = Clock()
     traj = move([[0.5, 0], [0.6, 0]])
-    with pytest.raises(StreamRefused, match="approach"):
+    with pytest.raises(StartMismatch, match=r"pass approach=True$") as info:
         Streamer(FakeBus(clock, LIMITS), clock).run(traj)
+    assert isinstance(info.value, StreamRefused)
+    assert info.value.joint == NAMES[0]
+    assert info.value.deviation == pytest.approx(0.5, abs=1e-6)
+    assert "hermite" not in str(info.value)  # the library names its argument, not a CLI
     bus = FakeBus(clock, LIMITS)
     result = Streamer(bus, clock, approach=True).run(traj)
     assert result.ok

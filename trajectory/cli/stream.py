@@ -149,7 +149,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 def run(args: argparse.Namespace) -> int:
     """Stream; 0 completed, 1 aborted."""
-    from drivers import DynamixelBus, Streamer, tolerances_from_config
+    from drivers import DynamixelBus, StartMismatch, Streamer, tolerances_from_config
     from drivers.clock import MonotonicClock, PacedClock
     from drivers.dynamixel import wire_cycle_time
     from trajectory.cli._common import limit_refusal
@@ -229,7 +229,15 @@ def run(args: argparse.Namespace) -> int:
         )
         read_method = bus.read_method
         print(f"read method: {read_method}", flush=True)  # known once connected
-        result = streamer.run(traj)
+        try:
+            result = streamer.run(traj)
+        except StartMismatch as exc:  # say the option, not the Streamer's argument
+            raise StartMismatch(
+                exc.joint,
+                exc.deviation,
+                exc.tolerance,
+                remedy="move the arm there first or pass --approach (plans a move to it)",
+            ) from None
         if bus.read_method != read_method:  # fast sync read fell back during the run
             print(f"read method: fell back to {bus.read_method}")
     for problem in bus.close_errors:
