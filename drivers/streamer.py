@@ -748,11 +748,9 @@ class Streamer:
             pending, self._pending = self._pending, None
             requested = self._stop_requested
         if requested is not None and not run.stopping:
-            text = (
-                "stop requested"
-                if requested is StopReason.STOP_REQUESTED
-                else "Ctrl-C"  # the reason says 'interrupted': 'stop: interrupted (Ctrl-C)'
-            )
+            # the message names the source, the reason says what happened:
+            # 'stop: stop_requested (Streamer.stop())', 'stop: interrupted (Ctrl-C)'
+            text = "Streamer.stop()" if requested is StopReason.STOP_REQUESTED else "Ctrl-C"
             run.begin_stop(requested, text)
         if pending is not None and not run.stopping:
             blend = self._splice(run.timeline, pending, t, run.last_cmd, run.prev_cmd)

@@ -376,6 +376,9 @@ def test_stop_request_decelerates() -> None:
 
     result = streamer.run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
     assert result.reason is StopReason.STOP_REQUESTED
+    assert result.message == "Streamer.stop()"
+    # the reason says 'stop requested' once: not 'stop_requested (stop requested)'
+    assert result.summary().splitlines()[0] == "stop: stop_requested (Streamer.stop())"
     _decel_ok(bus, 0.8, LIMITS, 0.01)
 
 
