@@ -52,6 +52,7 @@ if TYPE_CHECKING:
 __all__ = [
     "MAX_MARKED_KNOTS",
     "PlotUnavailable",
+    "check_image_path",
     "plot_tracking",
     "plot_trajectory",
     "save_figure",
@@ -582,6 +583,54 @@ def _legend_tracking(fig: Figure, labels: list[str], with_band: bool) -> None:
     fig.legend(handles=handles, loc="outside lower center", ncols=len(handles), fontsize=9)
 
 
+def check_image_path(path: str | os.PathLike[str], fig: Figure | None = None) -> str:
+    """The image format :func:`save_figure` would write ``path`` in, or the error it would raise.
+
+    The format is the suffix (lower case, without the dot; ``png`` without a suffix); it must
+    be one matplotlib writes. Nothing is drawn or written, so a command can check an output
+    path before doing any work.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination image path.
+    fig : matplotlib.figure.Figure, optional
+        The figure to be saved: its canvas decides the formats. Default: a figure as
+        :func:`plot_trajectory` and :func:`plot_tracking` make.
+
+    Returns
+    -------
+    str
+        The format, e.g. ``"png"``.
+
+    Raises
+    ------
+    InvalidInput
+        A suffix matplotlib cannot write.
+    PlotUnavailable
+        matplotlib is not installed.
+
+    Examples
+    --------
+    >>> check_image_path("run.PNG")
+    'png'
+    >>> check_image_path("run.jpgg")  # doctest: +ELLIPSIS
+    Traceback (most recent call last):
+    ...
+    trajectory.errors.InvalidInput: run.jpgg: cannot write a 'jpgg' image; use a suffix among ...
+    """
+    target = Path(path)
+    suffix = target.suffix.lstrip(".").lower() or "png"
+    canvas = (_figure_class()() if fig is None else fig).canvas
+    formats = canvas.get_supported_filetypes()
+    if suffix not in formats:
+        raise InvalidInput(
+            f"{target}: cannot write a {suffix!r} image; use a suffix among "
+            f"{', '.join(sorted(formats))}"
+        )
+    return suffix
+
+
 def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 100) -> Path:
     """Write ``fig`` to ``path`` (format from the suffix, usually ``.png``) atomically.
 
@@ -612,13 +661,7 @@ def save_figure(fig: Figure, path: str | os.PathLike[str], *, dpi: int = 100) ->
     if isinstance(dpi, bool) or not isinstance(dpi, int) or dpi <= 0:
         raise InvalidInput(f"dpi must be a positive integer (dots per inch), got {dpi!r}")
     target = Path(path)
-    suffix = target.suffix.lstrip(".").lower() or "png"
-    formats = fig.canvas.get_supported_filetypes()
-    if suffix not in formats:
-        raise InvalidInput(
-            f"{target}: cannot write a {suffix!r} image; use a suffix among "
-            f"{', '.join(sorted(formats))}"
-        )
+    suffix = check_image_path(target, fig)
     with atomic_open(target, "wb", encoding=None, newline=None) as fh:
         fig.savefig(fh, format=suffix, dpi=dpi)
     return target

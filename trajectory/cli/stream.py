@@ -265,7 +265,8 @@ def _check_outputs(args: argparse.Namespace) -> None:
     """Raise the error writing ``--log`` or ``--plot`` would meet at the end of the run.
 
     Their directories must exist and be writable, and the ``--plot`` suffix must be an
-    image format matplotlib writes (the rule :func:`trajectory.plot.save_figure` applies).
+    image format matplotlib writes (:func:`trajectory.plot.check_image_path`, as
+    :func:`trajectory.plot.save_figure` applies it).
 
     Raises
     ------
@@ -283,13 +284,6 @@ def _check_outputs(args: argparse.Namespace) -> None:
     if args.plot is None:
         return
     check_writable(args.plot)
-    from trajectory.errors import InvalidInput
-    from trajectory.plot import _figure_class
+    from trajectory.plot import check_image_path
 
-    suffix = args.plot.suffix.lstrip(".").lower() or "png"
-    formats = _figure_class()().canvas.get_supported_filetypes()
-    if suffix not in formats:
-        raise InvalidInput(
-            f"{args.plot}: cannot write a {suffix!r} image; use a suffix among "
-            f"{', '.join(sorted(formats))}"
-        )
+    check_image_path(args.plot)
