@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 import os
-import select
 import signal
 import subprocess
 import sys
@@ -27,7 +26,8 @@ from pathlib import Path
 
 import dynamixel_sdk as sdk
 
-from sim import InProcessPort, SimServo, SimulatedChain
+from sim import InProcessPort, SimServo, SimulatedChain, spawn_server
+from sim.errors import PtyError
 from sim.protocol import build_status
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -124,29 +124,12 @@ def _proc_cpu(pid: int) -> float:
 
 
 def bench_pty() -> tuple[float, float, float] | None:
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "trajectory.cli",
-            "sim",
-            "serve",
-            "--config",
-            str(ROOT / "configs" / "arm6.toml"),
-            "--return-delay",
-            "0",
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-        cwd=ROOT,
-    )
     try:
-        assert proc.stdout is not None
-        ready, _, _ = select.select([proc.stdout], [], [], 20.0)
-        if not ready:
-            return None
-        path = proc.stdout.readline().split()[-1]
+        served = spawn_server(ROOT / "configs" / "arm6.toml", "--return-delay", "0")
+    except PtyError:
+        return None
+    proc, path = served.process, served.path
+    try:
         port = sdk.PortHandler(path)
         port.openPort()
         ph, sw, sr = cycle_objects(port, N)

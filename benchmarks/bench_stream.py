@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import os
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -43,6 +42,8 @@ from dynamixel_sdk import (
 from drivers import DynamixelBus, MonotonicClock, Streamer
 from drivers.dynamixel import wire_cycle_time
 from drivers.port import SerialPortHandler
+from sim import spawn_server
+from sim.errors import PtyError
 from trajectory import plan
 from trajectory.config import load_config
 
@@ -58,26 +59,11 @@ def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD) -> float
 
 
 def start_server() -> tuple[subprocess.Popen[str], str]:
-    cmd = [
-        sys.executable,
-        "-m",
-        "trajectory.cli",
-        "sim",
-        "serve",
-        "--config",
-        str(CONFIG_PATH),
-        "--return-delay",
-        "0",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert proc.stdout is not None
-    line = proc.stdout.readline()
-    if "serving" not in line:
-        proc.kill()
-        raise SystemExit(
-            f"pty server did not start: {line!r} {proc.stderr.read() if proc.stderr else ''}"
-        )
-    return proc, line.split()[-1]
+    try:
+        served = spawn_server(CONFIG_PATH, "--return-delay", "0")
+    except PtyError as exc:
+        raise SystemExit(f"pty server did not start: {exc}") from None
+    return served.process, served.path
 
 
 def open_port(kind: str, path: str, latency_ms: float = 1.0) -> Any:

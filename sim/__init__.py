@@ -31,7 +31,7 @@ from sim.dynamics import MotorParams
 from sim.errors import SimError
 from sim.faults import Faults
 from sim.inprocess import InProcessPort
-from sim.pty import PtyServer, serve_pty
+from sim.pty import PtyServer, ServeProcess, serve_pty, spawn_server
 from sim.replay import (
     SimulatedArm,
     assert_completed,
@@ -47,6 +47,7 @@ __all__ = [
     "InProcessPort",
     "MotorParams",
     "PtyServer",
+    "ServeProcess",
     "SimError",
     "SimServo",
     "SimulatedArm",
@@ -57,4 +58,5 @@ __all__ = [
     "assert_tracking",
     "replay",
     "serve_pty",
+    "spawn_server",
 ]

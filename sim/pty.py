@@ -39,6 +39,7 @@ import array
 import contextlib
 import os
 import select
+import subprocess
 import sys
 import termios
 import threading
@@ -46,6 +47,7 @@ import time
 import tty
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from sim.errors import PtyError
@@ -53,7 +55,7 @@ from sim.errors import PtyError
 if TYPE_CHECKING:
     from sim.chain import SimulatedChain
 
-__all__ = ["PtyServer", "PtyStats", "serve_pty"]
+__all__ = ["PtyServer", "PtyStats", "ServeProcess", "serve_pty", "spawn_server"]
 
 _POLL = 0.05  # s: longest sleep, so stop requests are seen promptly
 
@@ -236,3 +238,71 @@ def serve_pty(
     if on_ready is not None:
         on_ready(srv.path)
     return srv.serve_forever()
+
+
+@dataclass(frozen=True)
+class ServeProcess:
+    """A ``hermite sim serve`` subprocess started by :func:`spawn_server`.
+
+    Attributes
+    ----------
+    process : subprocess.Popen
+        The server (text ``stdout`` and ``stderr`` pipes). Stop it with SIGINT or SIGTERM
+        (exit status 0, summary on ``stderr``) after closing the client's port.
+    path : str
+        The pty slave path to open, e.g. ``/dev/pts/3``.
+    banner : str
+        The first line it printed, e.g. ``serving 6 servos on /dev/pts/3``.
+    """
+
+    process: subprocess.Popen[str]
+    path: str
+    banner: str
+
+
+def spawn_server(config: str | os.PathLike[str], *args: str, timeout: float = 20.0) -> ServeProcess:
+    """Start ``hermite sim serve --config CONFIG ARGS...`` and wait for its first line.
+
+    Parameters
+    ----------
+    config : path-like
+        Robot config (TOML) the server simulates.
+    *args : str
+        More ``hermite sim serve`` arguments, e.g. ``"--return-delay", "0"``.
+    timeout : float
+        Wall-clock seconds to wait for the ``serving N servos on PATH`` line.
+
+    Returns
+    -------
+    ServeProcess
+        The running process, its pty path and that line.
+
+    Raises
+    ------
+    PtyError
+        The server printed nothing within ``timeout`` or something else first (it is killed;
+        the message quotes its first line and the end of its stderr).
+    """
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    cmd = [sys.executable, "-m", "trajectory.cli", "sim", "serve", "--config", str(config)]
+    proc = subprocess.Popen(
+        [*cmd, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+    )
+    if proc.stdout is None:  # pragma: no cover - stdout=PIPE always gives one
+        raise PtyError("hermite sim serve: no stdout pipe")
+    ready, _, _ = select.select([proc.stdout], [], [], timeout)
+    line = proc.stdout.readline().strip() if ready else ""
+    if not line.startswith("serving ") or " servos on " not in line:
+        proc.kill()
+        _, err = proc.communicate()
+        tail = err.strip().splitlines()[-1] if err.strip() else "(nothing)"
+        if not ready:
+            said = f"printed nothing in {timeout:g} s"
+        elif line:
+            said = f"printed {line!r} first"
+        else:
+            said = f"exited with status {proc.returncode} before printing"
+        raise PtyError(
+            f"hermite sim serve --config {Path(config)} did not start: it {said}; stderr: {tail}"
+        )
+    return ServeProcess(proc, line.split()[-1], line)

@@ -6,16 +6,17 @@ wall-clock deadline.
 
 from __future__ import annotations
 
-import os
-import select
 import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import dynamixel_sdk as sdk
 import pytest
+
+from sim import ServeProcess, spawn_server
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "arm6.toml"
@@ -23,34 +24,8 @@ CONFIG = ROOT / "configs" / "arm6.toml"
 pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
 
 
-def read_first_line(proc: subprocess.Popen[str], timeout: float) -> str:
-    assert proc.stdout is not None
-    ready, _, _ = select.select([proc.stdout], [], [], timeout)
-    assert ready, "server printed nothing"
-    return proc.stdout.readline().strip()
-
-
-def start_server(*extra: str) -> subprocess.Popen[str]:
-    env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "trajectory.cli",
-            "sim",
-            "serve",
-            "--config",
-            str(CONFIG),
-            "--return-delay",
-            "0",
-            *extra,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env=env,
-        cwd=ROOT,
-    )
+def start_server(*extra: str) -> ServeProcess:
+    return spawn_server(CONFIG, "--return-delay", "0", *extra, timeout=20.0)
 
 
 def stop(proc: subprocess.Popen[str]) -> None:
@@ -60,19 +35,20 @@ def stop(proc: subprocess.Popen[str]) -> None:
 
 
 @pytest.fixture
-def server():
-    proc = start_server()
+def server() -> Iterator[ServeProcess]:
+    served = start_server()
     try:
-        yield proc
+        yield served
     finally:
-        stop(proc)
+        stop(served.process)
 
 
-def test_sim_serve_answers_the_sdk_in_real_time(server: subprocess.Popen[str]) -> None:
-    line = read_first_line(server, timeout=20.0)
+def test_sim_serve_answers_the_sdk_in_real_time(server: ServeProcess) -> None:
+    line = server.banner
     prefix = "serving 6 servos on "
     assert line.startswith(prefix), line
     path = line[len(prefix) :]
+    assert path == server.path
     assert path.startswith("/dev/pts/")
 
     port = sdk.PortHandler(path)
@@ -117,27 +93,25 @@ def test_sim_serve_answers_the_sdk_in_real_time(server: subprocess.Popen[str]) -
     finally:
         port.closePort()  # the SDK port first, then the server (reference §7, gotcha 9)
 
-    server.send_signal(signal.SIGINT)
-    assert server.wait(10) == 0
-    assert server.stderr is not None
-    err = server.stderr.read()
+    server.process.send_signal(signal.SIGINT)
+    assert server.process.wait(10) == 0
+    assert server.process.stderr is not None
+    err = server.process.stderr.read()
     assert "Traceback" not in err
     assert "stopped:" in err
 
 
-def test_sim_serve_stops_cleanly_on_sigterm(server: subprocess.Popen[str]) -> None:
-    line = read_first_line(server, timeout=20.0)
-    assert line.startswith("serving 6 servos on /dev/")
-    server.send_signal(signal.SIGTERM)
-    assert server.wait(10) == 0
+def test_sim_serve_stops_cleanly_on_sigterm(server: ServeProcess) -> None:
+    assert server.banner.startswith("serving 6 servos on /dev/")
+    server.process.send_signal(signal.SIGTERM)
+    assert server.process.wait(10) == 0
 
 
 def test_sim_serve_applies_faults_from_its_start() -> None:
-    proc = start_server("--faults", "silent=3@0-600", "--baud", "57600")
+    served = start_server("--faults", "silent=3@0-600", "--baud", "57600")
+    proc = served.process
     try:
-        line = read_first_line(proc, timeout=20.0)
-        path = line.split()[-1]
-        port = sdk.PortHandler(path)
+        port = sdk.PortHandler(served.path)
         assert port.openPort()
         assert port.setBaudRate(57_600)
         ph = sdk.PacketHandler(2.0)
@@ -153,13 +127,13 @@ def test_sim_serve_applies_faults_from_its_start() -> None:
 
 
 def test_sim_serve_is_silent_at_a_non_standard_host_baud(
-    server: subprocess.Popen[str], capsys: pytest.CaptureFixture[str]
+    server: ServeProcess, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # pyserial sets 12345 baud with BOTHER (termios reports no standard speed): the server
     # reads the real rate, so the servos at 1 Mbps do not answer, as on a real bus.
     from trajectory.cli import main
 
-    path = read_first_line(server, timeout=20.0).split()[-1]
+    path = server.path
     assert main(["scan", "--port", path, "--baud", "12345"]) == 1
     assert f"no servo answered on {path} at 12345 baud" in capsys.readouterr().out
     assert main(["scan", "--port", path, "--baud", "1000000"]) == 0
