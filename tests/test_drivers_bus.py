@@ -28,22 +28,12 @@ from drivers.errors import (
     UnexpectedStatus,
     WatchdogTripped,
 )
+from sim import VirtualClock
 from sim.protocol import build_fast_frame, build_status
 from trajectory.config import RobotConfig, load_config
 
 CONFIG = load_config(Path(__file__).resolve().parents[1] / "configs" / "arm6.toml")
 XM = MODELS["XM430-W350"]
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep_until(self, deadline: float) -> None:
-        self.t = max(self.t, deadline)
 
 
 class Bank:
@@ -174,10 +164,10 @@ class ScriptedPort(PortHandler):
 
 def make(
     ids: tuple[int, ...] = CONFIG.ids, config: RobotConfig = CONFIG, **kw: object
-) -> tuple[DynamixelBus, Bank, ScriptedPort, Clock]:
+) -> tuple[DynamixelBus, Bank, ScriptedPort, VirtualClock]:
     bank = Bank(ids)
     port = ScriptedPort(bank)
-    clock = Clock()
+    clock = VirtualClock()
     bus = DynamixelBus(config, port=port, clock=clock, **kw)  # type: ignore[arg-type]
     return bus, bank, port, clock
 
@@ -362,7 +352,7 @@ def test_watchdog_trip_is_detected_after_a_host_stall() -> None:
     bus, bank, _, clock = make()
     with bus:
         bus.write_positions(np.zeros(6))
-        clock.t += 0.5  # the host stalled for 500 ms
+        clock.advance(0.5)  # the host stalled for 500 ms
         for sid in (1, 2):
             bank.mem[sid][98] = 0xFF  # the servo's watchdog expired (reads -1)
         with pytest.raises(WatchdogTripped, match=r"ID 1 \(base\), ID 2 \(shoulder\)"):

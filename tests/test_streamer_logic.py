@@ -30,21 +30,11 @@ from drivers import (
     tolerances_from_config,
 )
 from drivers.errors import BusError, BusTimeout, PortError, WatchdogTripped
+from sim import VirtualClock
 from trajectory import CubicHermite, JointLimits, LimitReport, plan
 from trajectory.config import BusConfig, JointConfig, RobotConfig
 
 NAMES = ("a", "b")
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.t = 0.0
-
-    def now(self) -> float:
-        return self.t
-
-    def sleep_until(self, deadline: float) -> None:
-        self.t = max(self.t, deadline)
 
 
 class FakeBus:
@@ -52,7 +42,7 @@ class FakeBus:
 
     def __init__(
         self,
-        clock: Clock,
+        clock: VirtualClock,
         limits: JointLimits,
         start: ArrayLike | None = None,
         *,
@@ -76,23 +66,23 @@ class FakeBus:
 
     def write_positions(self, positions: ArrayLike) -> None:
         if self.write_fault is not None:
-            exc = self.write_fault(self.clock.t)
+            exc = self.write_fault(self.clock.now())
             if exc is not None:
                 raise exc
         q = np.array(positions, dtype=float)
-        self.writes.append((self.clock.t, q))
+        self.writes.append((self.clock.now(), q))
         self.q = q
 
     def read_state(self) -> JointState:
-        self.clock.t += self.read_cost
+        self.clock.advance(self.read_cost)
         if self.read_fault is not None:
-            exc = self.read_fault(self.clock.t)
+            exc = self.read_fault(self.clock.now())
             if exc is not None:
-                self.clock.t += 0.004  # a timeout costs time
+                self.clock.advance(0.004)  # a timeout costs time
                 raise exc
         n = len(self.q)
-        bits = self.hw(self.clock.t) if self.hw is not None else (0,) * n
-        return JointState(self.clock.t, self.q.copy(), np.zeros(n), np.zeros(n), bits)
+        bits = self.hw(self.clock.now()) if self.hw is not None else (0,) * n
+        return JointState(self.clock.now(), self.q.copy(), np.zeros(n), np.zeros(n), bits)
 
     def set_torque(self, enable: bool, joints: ArrayLike | None = None) -> None:
         if not enable and joints is not None:
@@ -124,7 +114,7 @@ def read_log(path: Path) -> list[dict[str, str]]:
 
 
 def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
-    clock = Clock()
+    clock = VirtualClock()
     bus = FakeBus(clock, LIMITS)
     traj = move([[0, 0], [0.8, -1.5], [0.2, 0.3]])
     log = tmp_path / "run.csv"
@@ -145,7 +135,7 @@ def test_completes_and_logs_every_cycle(tmp_path: Path) -> None:
 
 
 def test_summary_names_the_goal_error_column() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     traj = move([[0, 0], [0.8, -1.5]])
     result = Streamer(FakeBus(clock, LIMITS), clock, rate=100).run(traj)
     lines = result.summary().splitlines()
@@ -158,7 +148,7 @@ def test_summary_names_the_goal_error_column() -> None:
 
 
 def test_progress_bar_shows_the_finished_state_last(capsys: pytest.CaptureFixture[str]) -> None:
-    clock = Clock()
+    clock = VirtualClock()
     traj = move([[0, 0], [0.3, -0.2]])  # 0.67 s: 69 cycles, the last throttled redraw 0.59 s
     result = Streamer(FakeBus(clock, LIMITS), clock, rate=100, progress=True).run(traj)
     assert result.ok
@@ -171,7 +161,7 @@ def test_progress_bar_shows_the_finished_state_last(capsys: pytest.CaptureFixtur
 
 
 def test_refuses_a_trajectory_that_violates_the_limits() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
     bus = FakeBus(clock, LIMITS)
     with pytest.raises(StreamRefused, match="violates") as info:
@@ -189,7 +179,7 @@ def test_refuses_a_trajectory_that_violates_the_limits() -> None:
 
 
 def test_refuses_a_far_start_unless_approach_is_asked() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     traj = move([[0.5, 0], [0.6, 0]])
     with pytest.raises(StartMismatch, match=r"pass approach=True$") as info:
         Streamer(FakeBus(clock, LIMITS), clock).run(traj)
@@ -204,7 +194,7 @@ def test_refuses_a_far_start_unless_approach_is_asked() -> None:
 
 
 def test_refuses_mismatched_joints() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     other = CubicHermite([0, 1], [[0.0, 0.0], [0.1, 0.0]], np.zeros((2, 2)), joint_names=("b", "a"))
     with pytest.raises(StreamRefused, match="order"):
         Streamer(FakeBus(clock, LIMITS), clock).run(other)
@@ -228,7 +218,7 @@ def test_property_no_setpoint_leaves_the_limits(
     data: list[list[float]], dt: float, rate: float
 ) -> None:
     """Arbitrary (limit-violating) trajectories with the precheck off: the clamp holds."""
-    clock = Clock()
+    clock = VirtualClock()
     pts = np.array(data)
     times = np.arange(len(pts)) * dt
     vel = np.gradient(pts, times, axis=0)
@@ -250,7 +240,7 @@ def _decel_ok(bus: FakeBus, since: float, limits: JointLimits, period: float) ->
 
 
 def test_communication_loss_triggers_a_controlled_stop(tmp_path: Path) -> None:
-    clock = Clock()
+    clock = VirtualClock()
     traj = move([[0, 0], [0.9, -1.8]])
 
     def fault(t: float) -> BaseException | None:
@@ -273,7 +263,7 @@ def test_communication_loss_triggers_a_controlled_stop(tmp_path: Path) -> None:
 
 
 def test_single_failures_are_retried_and_the_run_completes() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     count = {"n": 0}
 
     def flaky(t: float) -> BaseException | None:
@@ -289,7 +279,7 @@ def test_single_failures_are_retried_and_the_run_completes() -> None:
 
 
 def test_hardware_error_stops_and_switches_the_faulted_servo_off() -> None:
-    clock = Clock()
+    clock = VirtualClock()
 
     def hw(t: float) -> tuple[int, ...]:
         return (0, 0x20) if t > 0.5 else (0, 0)
@@ -304,12 +294,12 @@ def test_hardware_error_stops_and_switches_the_faulted_servo_off() -> None:
 
 
 def test_path_tolerance_violation_aborts() -> None:
-    clock = Clock()
+    clock = VirtualClock()
 
     class Lagging(FakeBus):
         def read_state(self) -> JointState:
             s = super().read_state()
-            lag = np.array([0.0, 0.3 if self.clock.t > 0.4 else 0.0])
+            lag = np.array([0.0, 0.3 if self.clock.now() > 0.4 else 0.0])
             return JointState(s.time, s.position - lag, s.velocity, s.current, s.hardware_error)
 
     result = Streamer(Lagging(clock, LIMITS), clock, path_tolerance=0.1).run(
@@ -322,12 +312,12 @@ def test_path_tolerance_violation_aborts() -> None:
 
 
 def test_goal_tolerance_after_goal_time() -> None:
-    clock = Clock()
+    clock = VirtualClock()
 
     class Short(FakeBus):
         def read_state(self) -> JointState:
             s = super().read_state()
-            off = [0.2, 0.0] if self.clock.t > 0.5 else [0.0, 0.0]
+            off = [0.2, 0.0] if self.clock.now() > 0.5 else [0.0, 0.0]
             return JointState(s.time, s.position - off, s.velocity, s.current, s.hardware_error)
 
     result = Streamer(Short(clock, LIMITS, start=[0.2, 0]), clock, goal_time_tolerance=0.3).run(
@@ -338,7 +328,7 @@ def test_goal_tolerance_after_goal_time() -> None:
 
 
 def test_port_lost_ends_at_once_with_a_complete_log(tmp_path: Path) -> None:
-    clock = Clock()
+    clock = VirtualClock()
 
     def lost(t: float) -> BaseException | None:
         return PortError("/dev/ttyUSB0", "lost") if t > 0.3 else None
@@ -354,7 +344,7 @@ def test_port_lost_ends_at_once_with_a_complete_log(tmp_path: Path) -> None:
 
 
 def test_watchdog_trip_holds() -> None:
-    clock = Clock()
+    clock = VirtualClock()
 
     def tripped(t: float) -> BaseException | None:
         return WatchdogTripped([1, 2]) if t > 0.3 else None
@@ -366,12 +356,12 @@ def test_watchdog_trip_holds() -> None:
 
 
 def test_stop_request_decelerates() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     bus = FakeBus(clock, LIMITS)
     streamer = Streamer(bus, clock)
 
     def on_cycle(info: object) -> None:
-        if clock.t > 0.8:
+        if clock.now() > 0.8:
             streamer.stop()
 
     result = streamer.run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
@@ -383,14 +373,14 @@ def test_stop_request_decelerates() -> None:
 
 
 def test_replace_is_continuous_in_position_and_velocity() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     bus = FakeBus(clock, LIMITS)
     streamer = Streamer(bus, clock, rate=100)
     first = move([[0, 0], [0.9, -1.8]])
     state = {"done": False}
 
     def on_cycle(info: object) -> None:
-        if not state["done"] and clock.t >= 0.9:
+        if not state["done"] and clock.now() >= 0.9:
             state["done"] = True
             # a new move that starts elsewhere and at rest: the blend must absorb both jumps
             streamer.replace(move([[0.3, -1.0], [-0.5, 0.2]]))
@@ -407,7 +397,7 @@ def test_replace_is_continuous_in_position_and_velocity() -> None:
 
 
 def test_bus_write_error_is_counted_not_fatal() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     n = {"k": 0}
 
     def once(t: float) -> BaseException | None:
@@ -421,12 +411,12 @@ def test_bus_write_error_is_counted_not_fatal() -> None:
 
 
 def test_ctrl_c_becomes_a_controlled_stop() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     bus = FakeBus(clock, LIMITS)
     sent = {"done": False}
 
     def on_cycle(info: object) -> None:
-        if not sent["done"] and clock.t > 0.8:
+        if not sent["done"] and clock.now() > 0.8:
             sent["done"] = True
             signal.raise_signal(signal.SIGINT)
 
@@ -502,14 +492,14 @@ class Wall:
 
 def test_paced_run_reports_wall_clock_lateness_and_plays_the_same() -> None:
     traj = move([[0, 0], [0.5, -0.5]])
-    virtual = Clock()
+    virtual = VirtualClock()
     bus_v = FakeBus(virtual, LIMITS)
     plain = Streamer(bus_v, virtual).run(traj)
     # on the virtual clock alone every wake-up is exactly on time, deterministically
     assert plain.period_max < 1e-12
     assert np.all(np.abs(plain.lateness) < 1e-12)
 
-    inner = Clock()
+    inner = VirtualClock()
     bus_p = FakeBus(inner, LIMITS)
     wall = Wall([0.0001, 0.0005])
     stall_at = 40
@@ -545,7 +535,7 @@ def test_paced_run_reports_wall_clock_lateness_and_plays_the_same() -> None:
 
 
 def test_timing_clock_can_be_given() -> None:
-    clock = Clock()
+    clock = VirtualClock()
     wall = Wall([0.0002])
     paced = PacedClock(clock, wall=wall)
     streamer = Streamer(FakeBus(clock, LIMITS), paced, timing_clock=paced)
