@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import make_case, no_jerk
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -21,38 +22,6 @@ def _limits(n_j: int, rng: np.random.Generator, jerk: bool = False) -> tj.JointL
         rng.uniform(1.0, 10.0, n_j),
         jerk=rng.uniform(5.0, 80.0, n_j) if jerk else None,
     )
-
-
-def _no_jerk(limits: tj.JointLimits) -> tj.JointLimits:
-    return tj.JointLimits(limits.position, limits.velocity, limits.acceleration)
-
-
-def make_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
-    """Seeded random waypoints: plain, near-duplicate, U-turn, straight stretch, still joint."""
-    rng = np.random.default_rng(seed)
-    kind = seed % 5
-    n_j = int(rng.integers(1, 4))
-    n_k = int(rng.integers(3, 7))
-    wp = rng.uniform(-1.5, 1.5, (n_k, n_j))
-    if kind == 1:  # near-duplicate waypoints
-        k = int(rng.integers(0, n_k - 1))
-        wp[k + 1] = wp[k] + rng.normal(0.0, 1e-7, n_j)
-    elif kind == 2:  # U-turn: back to the start
-        wp[-1] = wp[0]
-        wp[n_k // 2] = np.clip(wp[0] + np.sign(rng.normal(size=n_j)), -1.9, 1.9)
-    elif kind == 3:  # long straight stretch
-        a, b = rng.uniform(-1.5, 1.5, (2, n_j))
-        wp = a + np.linspace(0.0, 1.0, n_k)[:, None] * (b - a)
-        wp[1:-1] += rng.normal(0.0, 1e-3, (n_k - 2, n_j))
-    elif kind == 4:  # one joint still
-        wp[:, 0] = wp[0, 0]
-    limits = tj.JointLimits(
-        np.tile([-2.0, 2.0], (n_j, 1)),
-        rng.uniform(0.5, 3.0, n_j),
-        rng.uniform(1.0, 10.0, n_j),
-        jerk=rng.uniform(5.0, 80.0, n_j),
-    )
-    return wp, limits
 
 
 @settings(max_examples=25, deadline=None)
@@ -81,7 +50,7 @@ def test_exactly_within_limits_and_never_slower_than_plan(
             return
     else:
         result = tj.retime(planned, limits, "knots", continuity=continuity, jerk=with_jerk)
-    report = tj.check(result.trajectory, limits if with_jerk else _no_jerk(limits))
+    report = tj.check(result.trajectory, limits if with_jerk else no_jerk(limits))
     assert report.ok, report.table()
     assert result.duration <= planned.duration
     assert result.duration == pytest.approx(result.trajectory.duration)
@@ -236,7 +205,7 @@ def test_robustness_200_seeded_cases() -> None:
         method = ("monotone", "catmull-rom", "c2")[seed % 3]
         continuity = "c2" if method == "c2" else "c1"
         with_jerk = seed % 4 == 0
-        used = limits if with_jerk else _no_jerk(limits)
+        used = limits if with_jerk else no_jerk(limits)
         planned = tj.plan(wp, used, tangents=method)
         failure: Infeasible | None = None
         try:

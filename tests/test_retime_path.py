@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _helpers import dense_ratios, make_case, no_jerk
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -13,49 +14,6 @@ from trajectory.errors import Infeasible, InvalidInput
 from trajectory.time_scaling import SolverCache
 
 DENSE_TOL = 1e-3  # the issue's standard: dense samples within 0.1% of every limit
-
-
-def _no_jerk(limits: tj.JointLimits) -> tj.JointLimits:
-    return tj.JointLimits(limits.position, limits.velocity, limits.acceleration)
-
-
-def dense_ratios(motion: tj.Motion, limits: tj.JointLimits, n: int = 20001) -> dict[str, float]:
-    t = np.linspace(motion.start_time, motion.end_time, n)
-    out = {
-        "velocity": float(np.max(np.abs(motion.velocity(t)) / limits.velocity)),
-        "acceleration": float(np.max(np.abs(motion.acceleration(t)) / limits.acceleration)),
-    }
-    if limits.jerk is not None:
-        out["jerk"] = float(np.max(np.abs(motion.jerk(t)) / limits.jerk))
-    return out
-
-
-def make_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
-    """Seeded random waypoints: plain, near-duplicate, U-turn, straight stretch, still joint."""
-    rng = np.random.default_rng(seed)
-    kind = seed % 5
-    n_j = int(rng.integers(1, 4))
-    n_k = int(rng.integers(3, 7))
-    wp = rng.uniform(-1.5, 1.5, (n_k, n_j))
-    if kind == 1:
-        k = int(rng.integers(0, n_k - 1))
-        wp[k + 1] = wp[k] + rng.normal(0.0, 1e-7, n_j)
-    elif kind == 2:
-        wp[-1] = wp[0]
-        wp[n_k // 2] = np.clip(wp[0] + np.sign(rng.normal(size=n_j)), -1.9, 1.9)
-    elif kind == 3:
-        a, b = rng.uniform(-1.5, 1.5, (2, n_j))
-        wp = a + np.linspace(0.0, 1.0, n_k)[:, None] * (b - a)
-        wp[1:-1] += rng.normal(0.0, 1e-3, (n_k - 2, n_j))
-    elif kind == 4:
-        wp[:, 0] = wp[0, 0]
-    limits = tj.JointLimits(
-        np.tile([-2.0, 2.0], (n_j, 1)),
-        rng.uniform(0.5, 3.0, n_j),
-        rng.uniform(1.0, 10.0, n_j),
-        jerk=rng.uniform(5.0, 80.0, n_j),
-    )
-    return wp, limits
 
 
 @settings(max_examples=25, deadline=None)
@@ -142,7 +100,7 @@ def test_to_hermite_passes_check_exactly() -> None:
 def test_jerk_limit_on_c2_path() -> None:
     rng = np.random.default_rng(2024)
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0, jerk=20.0)
-    planned = tj.plan(rng.uniform(-2, 2, (10, 6)), _no_jerk(limits), tangents="c2")
+    planned = tj.plan(rng.uniform(-2, 2, (10, 6)), no_jerk(limits), tangents="c2")
     free = tj.retime(planned, limits, "path", gridpoints=200)
     limited = tj.retime(planned, limits, "path", gridpoints=200, jerk=True)
     ratios = dense_ratios(limited.trajectory, limits)
@@ -160,7 +118,7 @@ def test_jerk_limit_on_c2_path() -> None:
 
 def test_jerk_on_c1_path_is_refused_with_advice() -> None:
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 2.0, 5.0, jerk=20.0)
-    planned = tj.plan([[0, 0], [1, -1], [2, 0.5], [0, 0]], _no_jerk(limits))
+    planned = tj.plan([[0, 0], [1, -1], [2, 0.5], [0, 0]], no_jerk(limits))
     with pytest.raises(InvalidInput, match="tangents='c2'"):
         tj.retime(planned, limits, "path", jerk=True)
 
@@ -239,7 +197,7 @@ def test_robustness_200_seeded_cases() -> None:
     for seed in range(200):
         wp, limits = make_case(seed)
         method = ("monotone", "catmull-rom", "c2")[seed % 3]
-        planned = tj.plan(wp, _no_jerk(limits), tangents=method)
+        planned = tj.plan(wp, no_jerk(limits), tangents=method)
         with_jerk = method == "c2" and seed % 4 == 0
         failure: InvalidInput | None = None
         try:
@@ -251,7 +209,7 @@ def test_robustness_200_seeded_cases() -> None:
             assert with_jerk, (seed, str(failure))
             assert "tangents='c2'" in str(failure)
             continue
-        used = limits if with_jerk else _no_jerk(limits)
+        used = limits if with_jerk else no_jerk(limits)
         ratios = dense_ratios(result.trajectory, used, n=4001)
         assert max(ratios.values()) <= 1.0 + DENSE_TOL, (seed, ratios)
         if not with_jerk:
@@ -263,7 +221,7 @@ def test_jerk_slots_give_the_all_joint_answer(monkeypatch: pytest.MonkeyPatch) -
     the one with rows for every joint, and the limits hold densely."""
     rng = np.random.default_rng(31)
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (4, 1)), 2.0, 5.0, jerk=15.0)
-    planned = tj.plan(rng.uniform(-2, 2, (6, 4)), _no_jerk(limits), tangents="c2")
+    planned = tj.plan(rng.uniform(-2, 2, (6, 4)), no_jerk(limits), tangents="c2")
     slots = tj.retime(planned, limits, "path", gridpoints=120, jerk=True, cache=SolverCache())
     monkeypatch.setattr(_retime_path, "_JERK_SLOTS", 4)
     full = tj.retime(planned, limits, "path", gridpoints=120, jerk=True, cache=SolverCache())
@@ -309,7 +267,7 @@ def test_adaptive_grid_robustness_200_seeded_cases() -> None:
     for seed in range(200):
         wp, limits = make_case(seed)
         method = ("monotone", "catmull-rom", "c2")[seed % 3]
-        plain = _no_jerk(limits)
+        plain = no_jerk(limits)
         planned = tj.plan(wp, plain, tangents=method)
         result = tj.retime(planned, plain, "path", gridpoints=60, grid="adaptive")
         ratios = dense_ratios(result.trajectory, plain, n=4001)

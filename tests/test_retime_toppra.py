@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from _helpers import dense_ratios
 
 import trajectory as tj
 from trajectory import _retime_path
@@ -32,11 +33,8 @@ def _toppra(path: object, grid: np.ndarray, vmax: np.ndarray, amax: np.ndarray) 
 
 
 def _dense_max(motion: tj.Motion, limits: tj.JointLimits) -> float:
-    t = np.linspace(motion.start_time, motion.end_time, 20001)
-    return max(
-        float(np.max(np.abs(motion.velocity(t)) / limits.velocity)),
-        float(np.max(np.abs(motion.acceleration(t)) / limits.acceleration)),
-    )
+    ratios = dense_ratios(motion, limits)
+    return max(ratios["velocity"], ratios["acceleration"])
 
 
 def _case(seed: int, method: str) -> tuple[tj.CubicHermite, tj.JointLimits]:
@@ -53,6 +51,16 @@ def _case(seed: int, method: str) -> tuple[tj.CubicHermite, tj.JointLimits]:
     return planned, limits
 
 
+def _ours_and_toppra(
+    planned: tj.CubicHermite, limits: tj.JointLimits, gridpoints: int
+) -> tuple[tj.RetimeResult, object]:
+    """retime(mode="path") and toppra on the same cubic path and the same (uniform) grid."""
+    ours = tj.retime(planned, limits, "path", gridpoints=gridpoints)
+    grid, _segment = _retime_path.make_grid(planned.times, gridpoints)
+    path = ta.SimplePath(planned.times, planned.positions, planned.velocities)
+    return ours, _toppra(path, grid, limits.velocity, limits.acceleration)
+
+
 def _toppra_dense(traj: object, limits: tj.JointLimits) -> float:
     """toppra output's worst dense ratio as a time stretch: max(r_v, sqrt(r_a))."""
     t = np.linspace(0.0, traj.duration, 20001)  # type: ignore[attr-defined]
@@ -65,11 +73,7 @@ def _toppra_dense(traj: object, limits: tj.JointLimits) -> float:
 def test_same_c2_path_same_grid(seed: int) -> None:
     """Same C2 cubic path (toppra's SimplePath of our knots), same grid (contains the knots)."""
     planned, limits = _case(seed, "c2")
-    gridpoints = 500
-    ours = tj.retime(planned, limits, "path", gridpoints=gridpoints)
-    grid, _segment = _retime_path.make_grid(planned.times, gridpoints)
-    path = ta.SimplePath(planned.times, planned.positions, planned.velocities)
-    theirs = _toppra(path, grid, limits.velocity, limits.acceleration)
+    ours, theirs = _ours_and_toppra(planned, limits, gridpoints=500)
     assert ours.duration <= theirs.duration * (1 + 1e-3), (ours.duration, theirs.duration)
     assert _dense_max(ours.trajectory, limits) <= 1.0 + DENSE_TOL
 
@@ -81,11 +85,7 @@ def test_c1_path_we_hold_the_limits_toppra_does_not(seed: int) -> None:
     Fair comparison: toppra's duration stretched until its own output respects the limits.
     """
     planned, limits = _case(seed, "monotone")
-    gridpoints = 500
-    ours = tj.retime(planned, limits, "path", gridpoints=gridpoints)
-    grid, _segment = _retime_path.make_grid(planned.times, gridpoints)
-    path = ta.SimplePath(planned.times, planned.positions, planned.velocities)
-    theirs = _toppra(path, grid, limits.velocity, limits.acceleration)
+    ours, theirs = _ours_and_toppra(planned, limits, gridpoints=500)
     assert _dense_max(ours.trajectory, limits) <= 1.0 + DENSE_TOL
     stretch = _toppra_dense(theirs, limits)
     assert ours.duration <= theirs.duration * max(stretch, 1.0) * (1 + 1e-3)
