@@ -23,18 +23,25 @@ def expected_cycle(baud: int, n: int, *, fast: bool, rdt: float) -> float:
     return total * 10.0 / baud + (1 if fast else n) * rdt
 
 
-def measure_cycle(baud: int, n: int, *, fast: bool, rdt_raw: int, latency_ms: float) -> float:
-    chain = SimulatedChain(
-        [SimServo(i, return_delay_time=rdt_raw) for i in range(1, n + 1)], baudrate=baud
-    )
-    port = InProcessPort(chain, latency_ms=latency_ms)
-    assert port.openPort()
+def sync_groups(port: InProcessPort, n: int) -> tuple[sdk.GroupSyncWrite, sdk.GroupSyncRead]:
+    """One cycle's Sync Write of Goal Position (tick 2048) and Sync Read of Present Position
+    for IDs 1..n."""
     ph = sdk.PacketHandler(2.0)
     sw = sdk.GroupSyncWrite(port, ph, GOAL, 4)
     sr = sdk.GroupSyncRead(port, ph, PRESENT, 4)
     for i in range(1, n + 1):
         sw.addParam(i, [0, 8, 0, 0])
         sr.addParam(i)
+    return sw, sr
+
+
+def measure_cycle(baud: int, n: int, *, fast: bool, rdt_raw: int, latency_ms: float) -> float:
+    chain = SimulatedChain(
+        [SimServo(i, return_delay_time=rdt_raw) for i in range(1, n + 1)], baudrate=baud
+    )
+    port = InProcessPort(chain, latency_ms=latency_ms)
+    assert port.openPort()
+    sw, sr = sync_groups(port, n)
     durations = []
     for _ in range(3):
         chain.clock.advance(0.01)  # idle gap between cycles
@@ -77,12 +84,7 @@ def test_57600_with_1ms_latency_times_out_like_hardware() -> None:
     chain = SimulatedChain([SimServo(i, return_delay_time=0) for i in range(1, 7)], baudrate=57_600)
     port = InProcessPort(chain, latency_ms=1.0)
     port.openPort()
-    ph = sdk.PacketHandler(2.0)
-    sw = sdk.GroupSyncWrite(port, ph, GOAL, 4)
-    sr = sdk.GroupSyncRead(port, ph, PRESENT, 4)
-    for i in range(1, 7):
-        sw.addParam(i, [0, 8, 0, 0])
-        sr.addParam(i)
+    sw, sr = sync_groups(port, 6)
     assert sw.txPacket() == sdk.COMM_SUCCESS
     # the timeout fires while the first status packet is still arriving
     assert sr.txRxPacket() == sdk.COMM_RX_CORRUPT
@@ -135,12 +137,7 @@ def test_timing_holds_at_large_clock_values(start: float) -> None:
     chain = SimulatedChain([SimServo(i, return_delay_time=0) for i in range(1, 7)], clock=clock)
     port = InProcessPort(chain)
     assert port.openPort()
-    ph = sdk.PacketHandler(2.0)
-    sw = sdk.GroupSyncWrite(port, ph, GOAL, 4)
-    sr = sdk.GroupSyncRead(port, ph, PRESENT, 4)
-    for i in range(1, 7):
-        sw.addParam(i, [0, 8, 0, 0])
-        sr.addParam(i)
+    sw, sr = sync_groups(port, 6)
     t0 = clock.now()
     assert sw.txPacket() == sdk.COMM_SUCCESS
     assert sr.txRxPacket() == sdk.COMM_SUCCESS
