@@ -91,14 +91,21 @@ def test_c1_path_we_hold_the_limits_toppra_does_not(seed: int) -> None:
     assert ours.duration <= theirs.duration * max(stretch, 1.0) * (1 + 1e-3)
 
 
-def test_anchor_problem_spline_path() -> None:
-    """anchors.md: 6 joints, 10 waypoints (rng 2024), v <= 2, a <= 5, toppra's spline path."""
+def _anchor_problem() -> tuple[np.ndarray, np.ndarray, tj.CubicHermite, tj.JointLimits]:
+    """anchors.md: 6 joints, 10 waypoints (rng 2024) at path parameters ss, v <= 2, a <= 5;
+    toppra's spline path (a scipy CubicSpline through them) as a CubicHermite."""
     rng = np.random.default_rng(2024)
     wp = rng.uniform(-2, 2, (10, 6))
     ss = np.linspace(0.0, 1.0, 10)
     spline = interpolate.CubicSpline(ss, wp)
     planned = tj.CubicHermite(ss, wp, spline(ss, 1))
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0)
+    return ss, wp, planned, limits
+
+
+def test_anchor_problem_spline_path() -> None:
+    """anchors.md: 6 joints, 10 waypoints (rng 2024), v <= 2, a <= 5, toppra's spline path."""
+    ss, wp, planned, limits = _anchor_problem()
     theirs = _toppra(
         ta.SplineInterpolator(ss, wp), np.linspace(0, 1, 500), limits.velocity, limits.acceleration
     )
@@ -111,12 +118,7 @@ def test_anchor_problem_spline_path() -> None:
 def test_anchor_problem_adaptive_grid_meets_toppra_within_a_hundredth_percent() -> None:
     """grid="adaptive" (denser where the path bends): the issue's target, 500 points, toppra's
     duration + 0.01% at most, every limit held densely."""
-    rng = np.random.default_rng(2024)
-    wp = rng.uniform(-2, 2, (10, 6))
-    ss = np.linspace(0.0, 1.0, 10)
-    spline = interpolate.CubicSpline(ss, wp)
-    planned = tj.CubicHermite(ss, wp, spline(ss, 1))
-    limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0)
+    ss, wp, planned, limits = _anchor_problem()
     theirs = algorithm.TOPPRA(
         [
             constraint.JointVelocityConstraint(np.c_[-limits.velocity, limits.velocity]),
