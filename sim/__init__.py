@@ -9,8 +9,8 @@ generator and closed-loop motor), ``servo`` (:class:`SimServo`: control-table me
 access rules, instruction semantics, watchdog, hardware errors), ``faults``
 (:class:`Faults`), ``chain`` (:class:`SimulatedChain`: the bus, wire time, return delays,
 replies on the clock), ``inprocess`` and ``pty`` (transports), ``errors``
-(:class:`SimError` and its subclasses); ``replay`` and ``pytest_plugin`` compose the
-simulator with the real driver for users' tests.
+(:class:`SimError` and its subclasses); ``arm`` (:class:`SimulatedArm`, :func:`replay`)
+and ``pytest_plugin`` compose the simulator with the real driver for users' tests.
 
 Examples
 --------
@@ -25,6 +25,13 @@ True
 
 from __future__ import annotations
 
+from sim.arm import (
+    SimulatedArm,
+    assert_completed,
+    assert_stop_reason,
+    assert_tracking,
+    replay,
+)
 from sim.chain import ChainStats, SimulatedChain
 from sim.clock import VirtualClock
 from sim.dynamics import MotorParams
@@ -32,13 +39,6 @@ from sim.errors import SimError
 from sim.faults import Faults
 from sim.inprocess import InProcessPort
 from sim.pty import PtyServer, ServeProcess, serve_pty, spawn_server
-from sim.replay import (
-    SimulatedArm,
-    assert_completed,
-    assert_stop_reason,
-    assert_tracking,
-    replay,
-)
 from sim.servo import SimServo
 
 __all__ = [

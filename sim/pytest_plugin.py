@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any
 import pytest
 
 if TYPE_CHECKING:
-    from sim.replay import ReplayResult, SimulatedArm
+    from sim.arm import ReplayResult, SimulatedArm
     from trajectory import Motion
     from trajectory.config import RobotConfig
 
@@ -137,7 +137,7 @@ def robot_config(request: pytest.FixtureRequest) -> RobotConfig:
 @pytest.fixture
 def sim_arm(robot_config: RobotConfig) -> SimulatedArm:
     """A fresh simulated arm of ``robot_config`` (joints at 0 rad, virtual time 0 s)."""
-    from sim.replay import SimulatedArm
+    from sim.arm import SimulatedArm
 
     return SimulatedArm(robot_config)
 
@@ -145,7 +145,7 @@ def sim_arm(robot_config: RobotConfig) -> SimulatedArm:
 @pytest.fixture
 def replay(robot_config: RobotConfig) -> ReplayFunction:
     """``replay(traj, **options)``: :func:`sim.replay` on a new arm of ``robot_config``."""
-    from sim.replay import replay as replay_on
+    from sim.arm import replay as replay_on
 
     def run(traj: Motion, **options: Any) -> ReplayResult:
         return replay_on(traj, robot_config, **options)

@@ -168,7 +168,7 @@ def test_stream_start_mismatch_names_the_option(
 ) -> None:
     import importlib
 
-    sim_replay = importlib.import_module("sim.replay")  # the module, not sim.replay()
+    sim_replay = importlib.import_module("sim.arm")  # the module of sim.replay()
     path = tmp_path / "away.json"
     away = short_move()
     write_trajectory(

@@ -94,7 +94,7 @@ def test_fixtures_work_and_the_failure_names_joint_time_and_amount(
     # only the joint that was bounded is named
     assert "joint 'base'" not in result.stdout.str()
     # the failure points at the user's line, not into the helper's source
-    assert "sim/replay.py" not in result.stdout.str()
+    assert "sim/arm.py" not in result.stdout.str()
     assert "raise AssertionError" not in result.stdout.str()
 
 

@@ -142,7 +142,7 @@ def test_assert_tracking_names_joint_time_and_amount(clean_run: StreamResult) ->
 
 
 def test_replay_result_is_a_stream_result_with_the_trace(clean_run: StreamResult) -> None:
-    from sim.replay import ReplayResult  # built on first use (the drivers import lazily)
+    from sim.arm import ReplayResult  # built on first use (the drivers import lazily)
 
     assert isinstance(clean_run, ReplayResult)
     assert isinstance(clean_run, StreamResult)
@@ -374,7 +374,7 @@ def test_hermite_replay_failing_mid_run_removes_the_empty_directories(
         raise ConnectionError("port vanished")
 
     # the module, not the function sim/__init__ re-exports under the same name
-    monkeypatch.setattr(importlib.import_module("sim.replay"), "replay", broken)
+    monkeypatch.setattr(importlib.import_module("sim.arm"), "replay", broken)
     traj = tmp_path / "pnp.json"
     write_trajectory(traj, pick_and_place)
     out = tmp_path / "a" / "report"

@@ -173,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
     """Plan, scale, stream, report; 0 when the run completed within tolerances."""
     import trajectory as tj
     from drivers.report import plot_run
-    from sim.replay import SimulatedArm
+    from sim.arm import SimulatedArm
     from trajectory._atomic import check_directory
     from trajectory.config import load_config
     from trajectory.trajectory_json import read_trajectory, write_trajectory

@@ -250,7 +250,7 @@ def run(args: argparse.Namespace) -> int:
             )
             label = "recorded"
         else:
-            from sim.replay import replay
+            from sim.arm import replay
 
             result = replay(traj, config, rate=args.rate or 100.0, **options)
             summary = result.summary()
@@ -345,7 +345,7 @@ def _replay_run_log(
 ) -> tuple[StreamResult, str, RunTrace, dict[str, RunTrace], str]:
     import numpy as np
 
-    from sim.replay import replay
+    from sim.arm import replay
 
     rate = args.rate
     if rate is None:

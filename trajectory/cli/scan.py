@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
             raise ValueError("--sim needs --config CONFIG (the chain to simulate)")
         if args.port:
             raise ValueError("give either --port or --sim, not both")
-        from sim.replay import SimulatedArm
+        from sim.arm import SimulatedArm
 
         port: Any = SimulatedArm(config).port
         label = f"simulated chain of {args.config}"

@@ -174,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
         "latency_ms": args.latency_ms,
     }
     if port_name is None:
-        from sim.replay import SimulatedArm
+        from sim.arm import SimulatedArm
 
         # the simulated arm starts at the trajectory's first point (a real one is wherever
         # it is: there --approach plans the way to the start)

@@ -121,7 +121,7 @@ def _replay_result_class() -> type[StreamResult]:
 
 
 def __getattr__(name: str) -> Any:
-    """``sim.replay.ReplayResult``: the class, built (and the drivers imported) on first use."""
+    """``sim.arm.ReplayResult``: the class, built (and the drivers imported) on first use."""
     if name == "ReplayResult":
         return _replay_result_class()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
