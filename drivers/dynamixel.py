@@ -369,6 +369,12 @@ class DynamixelBus:
                 f"lost during {op} ({exc})",
                 hint="check the USB cable, the adapter and the servo power, then reconnect",
             ) from exc
+        except BaseException:
+            # interrupted mid-transaction (Ctrl-C): the SDK marked the port in use and would
+            # refuse every later packet ("Port is in use!"), including close()'s torque off
+            if self._port is not None:
+                self._port.is_using = False
+            raise
         self._last_traffic = self.clock.now()
         return out
 
@@ -539,11 +545,14 @@ class DynamixelBus:
         Every servo is attempted even when another fails; the errors are kept in
         :attr:`close_errors` and the first one is raised afterwards when ``raise_errors``
         (leaving a ``with`` block never raises from here: it would hide the body's outcome).
+        A ``KeyboardInterrupt`` (Ctrl-C) arriving meanwhile is raised only after every
+        servo was made safe.
         """
         if not self._open:
             return
         self._open = False
         errors: list[BaseException] = []
+        interrupted: KeyboardInterrupt | None = None
         touched, self._configured = self._configured, False
         try:
             hold_goal: NDArray[np.int64] | None = None
@@ -552,22 +561,23 @@ class DynamixelBus:
                     hold_goal = self.units.ticks(self.read_state().position)
                 except BusError as exc:
                     errors.append(exc)
+                except KeyboardInterrupt as exc:  # Ctrl-C again: the servos come first
+                    interrupted = exc
             # servos that failed the connect check were never written to: leave them alone
             for k in range(len(self._ids) if touched else 0):
-                if self._lost:
+                # a Ctrl-C while closing is raised once every servo is safe; the servo it
+                # interrupted gets a second attempt
+                for _attempt in range(2):
+                    if self._lost:
+                        break
+                    try:
+                        self._make_safe(k, hold_goal)
+                    except BusError as exc:
+                        errors.append(exc)
+                    except KeyboardInterrupt as exc:
+                        interrupted = exc
+                        continue
                     break
-                try:
-                    if any(self._watchdog_armed) or self._watchdog_restore[k]:
-                        self._write_item(k, "bus_watchdog", 0)
-                    if self.on_close == "torque_off":
-                        self._write_item(k, "torque_enable", 0)
-                    elif hold_goal is not None:
-                        goal = int(np.clip(hold_goal[k], self._tick_lo[k], self._tick_hi[k]))
-                        self._write_item(k, "goal_position", goal)
-                    if self._watchdog_restore[k]:
-                        self._write_item(k, "bus_watchdog", self._watchdog_restore[k])
-                except BusError as exc:
-                    errors.append(exc)
             self._watchdog_armed = (False,) * len(self._ids)
         finally:
             if self._owns_port and self._port is not None:
@@ -576,8 +586,22 @@ class DynamixelBus:
                 except (OSError, serial.SerialException) as exc:
                     errors.append(exc)
         self.close_errors = tuple(errors)
+        if interrupted is not None:
+            raise interrupted
         if errors and raise_errors:
             raise errors[0]
+
+    def _make_safe(self, k: int, hold_goal: NDArray[np.int64] | None) -> None:
+        """Close one servo: watchdog off, torque off (or hold), watchdog restored."""
+        if any(self._watchdog_armed) or self._watchdog_restore[k]:
+            self._write_item(k, "bus_watchdog", 0)
+        if self.on_close == "torque_off":
+            self._write_item(k, "torque_enable", 0)
+        elif hold_goal is not None:
+            goal = int(np.clip(hold_goal[k], self._tick_lo[k], self._tick_hi[k]))
+            self._write_item(k, "goal_position", goal)
+        if self._watchdog_restore[k]:
+            self._write_item(k, "bus_watchdog", self._watchdog_restore[k])
 
     # ---------------------------------------------------------------- torque
     def set_torque(self, enable: bool, joints: ArrayLike | None = None) -> None:

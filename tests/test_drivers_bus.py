@@ -378,3 +378,47 @@ def test_unknown_model_and_protocol_one_are_refused() -> None:
     bus1 = dataclasses.replace(CONFIG.bus, protocol=1)
     with pytest.raises(ValueError, match=r"Protocol 2\.0 only"):
         DynamixelBus(dataclasses.replace(CONFIG, bus=bus1), port="x")
+
+
+class InterruptingPort(ScriptedPort):
+    """A ScriptedPort whose ``when(packet)`` decides to raise KeyboardInterrupt (a Ctrl-C)."""
+
+    def __init__(self, bank: Bank) -> None:
+        super().__init__(bank)
+        self.when: Callable[[bytes], bool] = lambda pkt: False
+
+    def writePort(self, packet: list[int]) -> int:
+        if self.when(bytes(packet)):
+            self.when = lambda pkt: False
+            raise KeyboardInterrupt
+        return super().writePort(packet)
+
+
+def test_ctrl_c_inside_a_transaction_does_not_leave_the_port_busy_for_close() -> None:
+    bank = Bank(CONFIG.ids)
+    port = InterruptingPort(bank)
+    bus = DynamixelBus(CONFIG, port=port, clock=VirtualClock())
+    bus.open()
+    port.when = lambda pkt: pkt[7] == Instruction.FAST_SYNC_READ
+    with pytest.raises(KeyboardInterrupt):
+        bus.read_state()  # interrupted after the SDK marked the port in use
+    bus.close()
+    assert bus.close_errors == ()
+    for sid in CONFIG.ids:
+        assert reg(bank, sid, "torque_enable") == 0
+        assert reg(bank, sid, "bus_watchdog") == 0
+
+
+def test_ctrl_c_during_close_still_makes_every_servo_safe() -> None:
+    bank = Bank(CONFIG.ids)
+    port = InterruptingPort(bank)
+    bus = DynamixelBus(CONFIG, port=port, clock=VirtualClock())
+    bus.open()
+    # the user presses Ctrl-C again while the torque of servo 2 is being switched off
+    port.when = lambda pkt: pkt[4] == 2 and pkt[7] == Instruction.WRITE and pkt[8] == 64
+    with pytest.raises(KeyboardInterrupt):
+        bus.close()
+    for sid in (1, 3, 4, 5, 6):
+        assert reg(bank, sid, "torque_enable") == 0, sid
+        assert reg(bank, sid, "bus_watchdog") == 0, sid
+    assert reg(bank, 2, "torque_enable") == 0  # the interrupted servo got a second attempt
