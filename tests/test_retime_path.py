@@ -88,6 +88,18 @@ def test_velocity_continuous_and_derivatives_consistent() -> None:
     np.testing.assert_allclose(motion.velocity(tg - 1e-9), motion.velocity(tg), atol=1e-6)
 
 
+@pytest.mark.parametrize("tangents", ["monotone", "c2"])
+def test_velocity_between_sub_samples_is_within_the_limit(tangents: str) -> None:
+    # A slow velocity limit with a fast acceleration limit and a coarse grid: the velocity
+    # q'(s)^2 b(s) peaks between the 8 sub-samples of an interval (it used to exceed the limit
+    # by 0.22% there, more than the issue's 0.1%); the check now finds each interval's maximum.
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (2, 1)), 0.1, 10.0)
+    waypoints = np.random.default_rng(4).uniform(-2, 2, (4, 2))
+    planned = tj.plan(waypoints, limits, tangents=tangents)
+    motion = tj.retime(planned, limits, "path", gridpoints=50).trajectory
+    assert dense_ratios(motion, limits, n=200001)["velocity"] <= 1.0 + 1e-9
+
+
 def test_to_hermite_passes_check_exactly() -> None:
     rng = np.random.default_rng(9)
     limits = tj.JointLimits(np.tile([-3.0, 3.0], (3, 1)), 2.0, 5.0)

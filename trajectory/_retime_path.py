@@ -24,7 +24,8 @@ element (the pointwise-largest profile), so maximizing ``Σ b_i`` gives the time
 profile. Each ``b_i`` also gets the bound its acceleration rows imply on it alone
 (:func:`acceleration_bound`): the same LP, but HiGHS's dual simplex, which starts from the upper
 bounds, needs fewer iterations. The result is checked exactly (acceleration: each interval's
-quadratic at its vertex; velocity: 8 sub-samples per interval). One LP is solved; only where
+quadratic at its vertex; velocity: ``q'(s)² b(s)``, a quartic, at the roots of its
+derivative). One LP is solved; only where
 that check finds more than 0.1% is it solved again, with one more acceleration row per interval
 at the vertex and one velocity row where the velocity peaked. What is left (``O(Δs²)``,
 typically below 0.06%) is removed by slowing the whole profile uniformly by the factor needed
@@ -726,7 +727,8 @@ def _lp_worst_factor(
 
     Acceleration inside interval i: ``q̈(λ) = q'(s) a_i + q''(s) b(s)`` with ``b`` linear in λ —
     a quadratic in λ ∈ [0, 1] (q' quadratic, q'' linear in s): checked at both ends and at the
-    vertex. Velocity ``q'(s)² b(s)``: checked on a dense sub-grid.
+    vertex. Velocity ``q'(s)² b(s)``, a quartic in λ: checked at the roots of its derivative
+    and both ends (and on a sub-grid).
     """
     # Quadratic in λ: coefficients from the segment's power basis.
     c = coef[segment]  # (N, 4, J)
@@ -757,16 +759,31 @@ def _lp_worst_factor(
     worst_j = np.argmax(np.where(inside, vert / amax, 0.0), axis=1)
     rows = np.arange(worst_j.size)
     worst_lam = np.where(inside[rows, worst_j], lam[rows, worst_j], 0.5)
-    # Velocity on a dense sub-grid (the endpoints are LP bounds).
-    # b is the same for every joint: take the largest (q'/v)² over the joints first.
-    lam_v = np.linspace(0.0, 1.0, _VEL_SUBSAMPLES + 1)[None, :, None]
-    inv_v = 1.0 / vmax
-    qd = (e0 * inv_v)[:, None] + lam_v * ((e1 * inv_v)[:, None] + lam_v * (e2 * inv_v)[:, None])
-    bl = bi + lam_v[:, :, 0] * db  # (N, L)
-    vel_all = np.max(qd * qd, axis=2) * np.maximum(bl, 0.0)  # (N, L), squared ratios
-    vel_ratio = float(np.sqrt(np.max(vel_all)))
-    worst_v = np.argmax(vel_all, axis=1)  # sub-sample index per interval
-    vel_lam = lam_v[0, worst_v, 0]
+    # Velocity: the squared ratio g(λ) = (q'(λ)/v)² b(λ) is a quartic in λ; its interior
+    # extrema are where q' = 0 (a minimum) or 2 q'_λ b + q' b_λ = 0, a quadratic in λ:
+    # 5 e2 db λ² + (3 e1 db + 4 e2 bi) λ + (2 e1 bi + e0 db) = 0. g is evaluated at those roots
+    # (in [0, 1]), at both ends and on a sub-grid (a guard should a root be lost to rounding).
+    lam_v = np.linspace(0.0, 1.0, _VEL_SUBSAMPLES + 1)[None, :]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        qa = 5.0 * e2 * db
+        qb = 3.0 * e1 * db + 4.0 * e2 * bi
+        qc = 2.0 * e1 * bi + e0 * db
+        disc = np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))
+        qq = -0.5 * (qb + np.where(qb >= 0.0, disc, -disc))
+        roots = np.stack((qq / qa, qc / qq, -qc / qb), axis=-1)  # (N, J, 3); the last if qa = 0
+    roots = np.where(np.isfinite(roots) & (roots > 0.0) & (roots < 1.0), roots, 0.0)
+    n_int, n_j = e0.shape
+    lam_all = np.concatenate(
+        (np.broadcast_to(lam_v[:, None, :], (n_int, n_j, lam_v.shape[1])), roots), axis=-1
+    )  # (N, J, L)
+    qd = (e0[..., None] + lam_all * (e1[..., None] + lam_all * e2[..., None])) / vmax[:, None]
+    bl = np.maximum(bi[..., None] + lam_all * db[..., None], 0.0)
+    vel_jl = qd * qd * bl  # (N, J, L), squared ratios
+    vel_j = np.max(vel_jl, axis=2)  # (N, J)
+    vel_ratio = float(np.sqrt(np.max(vel_j)))
+    rows_v = np.arange(n_int)
+    jv = np.argmax(vel_j, axis=1)
+    vel_lam = lam_all[rows_v, jv, np.argmax(vel_jl[rows_v, jv], axis=1)]
     return (
         max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0)))),
         worst_j,
