@@ -246,6 +246,7 @@ class DynamixelBus:
         self._port: Any = None
         self._owns_port = False
         self._open = False
+        self._closing = False
         self._configured = False
         self._lost = False
         self._watchdog_value = 0 if watchdog is None else math.ceil(watchdog / 0.02 - 1e-9)
@@ -356,6 +357,14 @@ class DynamixelBus:
     # ---------------------------------------------------------------- low level
     def _sdk(self, fn: Callable[..., Any], *args: Any, op: str = "transaction") -> Any:
         """Run one SDK call; a serial/OS failure means the port is gone."""
+        if not (self._open or self._closing):
+            # before open(), or after close() on a port the caller still holds open: a
+            # closed bus must not move (or re-enable) anything
+            raise PortError(
+                self._port_label(),
+                f"the bus is not open ({op})",
+                hint="use 'with DynamixelBus(...) as bus:' or call open() first",
+            )
         if self._lost:
             raise PortError(self._port_label(), "the port was lost earlier in this session")
         try:
@@ -554,6 +563,7 @@ class DynamixelBus:
         errors: list[BaseException] = []
         interrupted: KeyboardInterrupt | None = None
         touched, self._configured = self._configured, False
+        self._closing = True
         try:
             hold_goal: NDArray[np.int64] | None = None
             if self.on_close == "hold" and touched and not self._lost:
@@ -580,6 +590,7 @@ class DynamixelBus:
                     break
             self._watchdog_armed = (False,) * len(self._ids)
         finally:
+            self._closing = False
             if self._owns_port and self._port is not None:
                 try:
                     self._port.closePort()
@@ -686,8 +697,8 @@ class DynamixelBus:
         if bad.any():
             k = int(np.flatnonzero(bad)[0])
             raise SetpointOutOfRange(
-                f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {q[k]!r} rad is outside "
-                f"[{self._lower[k]}, {self._upper[k]}]; nothing was sent"
+                f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {float(q[k])!r} rad is "
+                f"outside [{self._lower[k]}, {self._upper[k]}]; nothing was sent"
             )
         self._check_gap()
         ticks = np.clip(self.units.ticks(q), self._tick_lo, self._tick_hi)
@@ -698,12 +709,10 @@ class DynamixelBus:
         pv = self._profile[0] or (0,) * n
         pa = self._profile[1] or (0,) * n
         if profile_velocity is not None:
-            pv = tuple(
-                int(x) for x in self.units.velocity_raw(np.broadcast_to(profile_velocity, (n,)))
-            )
+            pv = self._profile_raw(profile_velocity, "profile_velocity", self.units.velocity_raw)
         if profile_acceleration is not None:
-            pa = tuple(
-                int(x) for x in self.units.accel_raw(np.broadcast_to(profile_acceleration, (n,)))
+            pa = self._profile_raw(
+                profile_acceleration, "profile_acceleration", self.units.accel_raw
             )
         if (pv, pa) == self._profile:
             self._sync_write_goal(ticks)
@@ -721,6 +730,31 @@ class DynamixelBus:
         self._profile = (pv, pa)
         self.last_goal_ticks = ticks
         self.stats["writes"] += 1
+
+    def _profile_raw(
+        self,
+        values: ArrayLike,
+        name: str,
+        convert: Callable[[ArrayLike], NDArray[np.int64]],
+    ) -> tuple[int, ...]:
+        """Profile values (SI, one or ``(J,)``) as register values, checked against the range."""
+        n = len(self._ids)
+        try:
+            v = np.broadcast_to(np.asarray(values, dtype=float), (n,))
+        except ValueError:
+            raise SetpointOutOfRange(
+                f"{name} must be one number or shape ({n},), got {np.shape(values)}"
+            ) from None
+        raw = convert(np.where(np.isfinite(v), v, 0.0))
+        for k, item in enumerate(m.items[name] for m in self._models):
+            if not math.isfinite(v[k]) or raw[k] > item.max:
+                top = item.max * item.unit
+                raise SetpointOutOfRange(
+                    f"joint {self._names[k]!r} (ID {self._ids[k]}): {name} {float(v[k])!r} is "
+                    f"not a number in [0, {top:.4g}] {item.unit_name} (0 = no profile); nothing "
+                    "was sent"
+                )
+        return tuple(int(x) for x in raw)
 
     def _sync_write_goal(self, ticks: NDArray[np.int64]) -> None:
         param: list[int] = []

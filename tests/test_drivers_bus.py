@@ -422,3 +422,42 @@ def test_ctrl_c_during_close_still_makes_every_servo_safe() -> None:
         assert reg(bank, sid, "torque_enable") == 0, sid
         assert reg(bank, sid, "bus_watchdog") == 0, sid
     assert reg(bank, 2, "torque_enable") == 0  # the interrupted servo got a second attempt
+
+
+def test_a_bus_that_is_not_open_refuses_io_and_sends_nothing() -> None:
+    bus, bank, _, _ = make()
+    with pytest.raises(PortError, match="not open"):
+        bus.read_state()  # before open (was an AttributeError from inside the SDK)
+    with bus:
+        pass
+    # after close, a caller-owned port is still open: nothing must reach the servos any more
+    before = list(bank.writes)
+    for call in (
+        bus.read_state,
+        lambda: bus.write_positions(np.zeros(6)),
+        lambda: bus.set_torque(True),
+        bus.hold,
+        bus.ping,
+    ):
+        with pytest.raises(PortError, match="not open"):
+            call()
+    assert bank.writes == before
+    assert all(reg(bank, sid, "torque_enable") == 0 for sid in CONFIG.ids)
+    bus.close()  # closing twice is fine
+
+
+def test_a_profile_that_is_nan_too_large_or_misshaped_is_refused_and_nothing_sent() -> None:
+    bus, bank, _, _ = make()
+    with bus:
+        before = list(bank.writes)
+        for kw in (
+            {"profile_velocity": np.nan},  # was cast to -2**63 and written
+            {"profile_acceleration": [1.0, 2.0, np.inf, 1.0, 1.0, 1.0]},
+            {"profile_velocity": 1e4},  # beyond the 32767-unit register
+            {"profile_velocity": [1.0, 2.0]},  # was numpy's broadcast error
+        ):
+            with pytest.raises(SetpointOutOfRange, match="profile_"):
+                bus.write_positions(np.zeros(6), **kw)  # type: ignore[arg-type]
+        assert bank.writes == before
+        bus.write_positions(np.zeros(6), profile_velocity=-1.0)  # a magnitude, as documented
+        assert reg(bank, 1, "profile_velocity") == int(np.ceil(1.0 / (0.229 * 2 * np.pi / 60)))
