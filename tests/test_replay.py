@@ -277,6 +277,45 @@ def test_hermite_replay_of_a_recorded_run_compares_the_traces(
     assert png_size(out / "tracking.png") == (1200, 1200)
 
 
+def comparison_rows(printed: str) -> dict[str, tuple[float, float]]:
+    """The 'measured: replay (sim) vs recorded' table of ``hermite replay RUN.csv``."""
+    lines = printed.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("measured: replay"))
+    rows = {}
+    for line in lines[start + 2 :]:
+        if line.startswith("report:"):
+            break
+        name, rms, mx = line.split()
+        rows[name] = (float(rms), float(mx))
+    return rows
+
+
+@pytest.mark.parametrize("lookahead", [0.0, 0.03, 0.05])
+def test_hermite_replay_of_a_run_recorded_with_lookahead_replays_it_the_same_way(
+    tmp_path: Path,
+    pick_and_place: tj.CubicHermite,
+    arm6: RobotConfig,
+    capsys: pytest.CaptureFixture[str],
+    lookahead: float,
+) -> None:
+    # A run streamed with --lookahead (as 'hermite demo' does) sent commands that lead the
+    # logged reference; the re-play must lead it as much, or the model seems not to match.
+    recorded = tmp_path / "run.csv"
+    replay(pick_and_place, arm6, lookahead=lookahead, log=recorded)
+    assert main(["replay", str(recorded), "-c", str(CONFIG)]) == 0
+    printed = capsys.readouterr().out
+    assert f"lookahead {lookahead:.3f} s (from the recorded commands" in printed
+    rows = comparison_rows(printed)
+    assert set(rows) == set(arm6.joint_names)
+    assert all(mx < 0.003 for _, mx in rows.values()), rows
+    # an explicit --lookahead is used as given (here a wrong one: the traces then differ)
+    wrong = f"{lookahead + 0.03:g}"
+    assert main(["replay", str(recorded), "-c", str(CONFIG), "--lookahead", wrong]) == 0
+    printed = capsys.readouterr().out
+    assert f"lookahead {lookahead + 0.03:.3f} s (--lookahead)" in printed
+    assert max(mx for _, mx in comparison_rows(printed).values()) > 0.03
+
+
 def test_hermite_replay_bad_log_is_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

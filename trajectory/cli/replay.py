@@ -15,7 +15,14 @@ if TYPE_CHECKING:
     from trajectory.config import RobotConfig
     from trajectory.hermite import CubicHermite
 
-__all__ = ["compare_runs", "reference_trajectory", "register", "run", "write_report"]
+__all__ = [
+    "compare_runs",
+    "recorded_lookahead",
+    "reference_trajectory",
+    "register",
+    "run",
+    "write_report",
+]
 
 _DESCRIPTION = """\
 Replay on the simulated arm of CONFIG, through the real driver and dynamixel-sdk, on
@@ -26,6 +33,8 @@ virtual time (seconds of motion take milliseconds), and report the tracking.
   RUN.csv    a recorded run ('hermite stream --log'): its reference is re-played on the
              simulator and the simulator's measured trace is compared with the recorded one
              (per joint RMS and max difference) — is the real arm behaving like the model?
+             The re-play samples as far ahead as the recorded commands did (a run streamed
+             with --lookahead); --lookahead overrides that.
 
 With -o REPORT_DIR the report is written there: summary.txt, the simulator's log
 (replay.csv) and a plot (tracking.png: reference vs measured per joint and the tracking
@@ -76,10 +85,11 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.add_argument(
         "--lookahead",
         type=float,
-        default=0.0,
+        default=None,
         metavar="S",
         help="sample this much further ahead to cancel the servos' lag, as 'hermite stream "
-        "--lookahead' (e.g. 0.03; default %(default)g: one period)",
+        "--lookahead' (e.g. 0.03; default 0: one period; for RUN.csv the recorded run's, "
+        "read from its commands)",
     )
     parser.add_argument(
         "--path-tolerance",
@@ -114,6 +124,60 @@ def reference_trajectory(trace: RunTrace) -> CubicHermite:
         raise InvalidInput("the run log has fewer than two cycles with a reference to replay")
     v = tangents(times, q, "catmull-rom")
     return CubicHermite(times, q, v, joint_names=trace.joint_names)
+
+
+def recorded_lookahead(trace: RunTrace, period: float) -> float:
+    """How much further than one period ahead of its reference a recorded run sampled its
+    commands (the ``lookahead`` it was streamed with), s.
+
+    The streamer sends, each cycle at time ``t``, the reference at ``t + period +
+    lookahead`` (clamped to the limits); the lead that best maps the logged reference onto
+    the logged commands (least squares over the cycles that were neither clamped nor part
+    of a stop, searched up to 0.5 s) minus the period is the lookahead. A run at rest
+    throughout gives 0.
+
+    Parameters
+    ----------
+    trace : RunTrace
+        The recorded run.
+    period : float
+        Its cycle period, s.
+
+    Returns
+    -------
+    float
+        The lookahead, s (>= 0, to 0.1 ms).
+    """
+    import numpy as np
+
+    ref = reference_trajectory(trace)
+    flags = np.array(["clamped" in f for f in trace.flags], dtype=bool)
+    live = ~trace.stopping & np.all(np.isfinite(trace.command), axis=1)
+    if flags.shape == live.shape:
+        live &= ~flags
+    max_lead = min(0.5, 0.5 * ref.duration)
+    live &= trace.time + max_lead <= ref.end_time
+    t, cmd = trace.time[live], trace.command[live]
+    if t.size < 2 or max_lead <= 0.0:
+        return 0.0
+
+    def cost(leads: Any) -> Any:
+        leads = np.atleast_1d(np.asarray(leads, dtype=float))
+        q = ref.position((t[None, :] + leads[:, None]).ravel()).reshape(leads.size, t.size, -1)
+        return np.mean((q - cmd[None]) ** 2, axis=(1, 2))
+
+    step = 5e-4
+    grid = np.arange(0.0, max_lead + 0.5 * step, step)
+    costs = np.concatenate([cost(chunk) for chunk in np.array_split(grid, max(1, grid.size // 50))])
+    best = float(grid[int(np.argmin(costs))])
+    lo, hi = max(0.0, best - step), min(max_lead, best + step)
+    golden = (math.sqrt(5.0) - 1.0) / 2.0
+    for _ in range(40):  # golden-section search on the bracketing grid cells
+        a, b = hi - golden * (hi - lo), lo + golden * (hi - lo)
+        ca, cb = cost([a, b])
+        lo, hi = (lo, b) if ca <= cb else (a, hi)
+    lead = 0.5 * (lo + hi)
+    return max(0.0, round(lead - period, 4))
 
 
 def compare_runs(recorded: RunTrace, replayed: RunTrace) -> str:
@@ -233,13 +297,13 @@ def run(args: argparse.Namespace) -> int:
             return 1
 
     log = None if out is None else out / "replay.csv"
-    if not (math.isfinite(args.lookahead) and args.lookahead >= 0.0):
+    if args.lookahead is not None and not (math.isfinite(args.lookahead) and args.lookahead >= 0.0):
         raise ValueError(f"--lookahead must be >= 0 s, got {args.lookahead}")
     options: dict[str, Any] = {
         "faults": faults,
         "seed": args.seed,
         "log": log,
-        "lookahead": args.lookahead,
+        "lookahead": args.lookahead or 0.0,
         **tolerances,
     }
     created = _make_directory(out)
@@ -350,6 +414,13 @@ def _replay_run_log(
     rate = args.rate
     if rate is None:
         rate = float(1.0 / np.median(np.diff(traj.times)))
+    if args.lookahead is None:
+        # sample as far ahead as the recorded run did, or the traces differ by its lead
+        options = {**options, "lookahead": recorded_lookahead(recorded, 1.0 / rate)}
+        lookahead = f"lookahead {options['lookahead']:.3f} s (from the recorded commands; "
+        lookahead += "--lookahead overrides)"
+    else:
+        lookahead = f"lookahead {options['lookahead']:.3f} s (--lookahead)"
     # The recorded reference passed the limit check when it was streamed; the spline
     # re-fitted through its samples is not bit-identical, so it is not re-checked (the
     # streamer's per-cycle clamp to the position and velocity limits still applies).
@@ -359,6 +430,7 @@ def _replay_run_log(
         [
             f"recorded run {args.source.name}: {recorded.n_cycles} cycles, stop "
             f"{recorded.stop_reason or 'unknown (log cut short)'}",
+            lookahead,
             "replay on the simulator: " + result.summary(),
             compare_runs(recorded, replayed),
         ]
