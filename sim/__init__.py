@@ -12,9 +12,15 @@ replies on the clock), ``inprocess`` and ``pty`` (transports), ``errors``
 (:class:`SimError` and its subclasses); ``arm`` (:class:`SimulatedArm`, :func:`replay`)
 and ``pytest_plugin`` compose the simulator with the real driver for users' tests.
 
+The names below load their modules on first use, so that ``import sim`` (which the
+``pytest11`` entry point of :mod:`sim.pytest_plugin` does in every pytest run of the
+environment) costs nothing: numpy, dynamixel-sdk and the drivers load with the first
+simulator class a program touches.
+
 Examples
 --------
 >>> import dynamixel_sdk as sdk
+>>> from sim import InProcessPort, SimServo, SimulatedChain
 >>> chain = SimulatedChain([SimServo(i) for i in (1, 2, 3)])
 >>> port = InProcessPort(chain)
 >>> port.openPort()
@@ -25,21 +31,25 @@ True
 
 from __future__ import annotations
 
-from sim.arm import (
-    SimulatedArm,
-    assert_completed,
-    assert_stop_reason,
-    assert_tracking,
-    replay,
-)
-from sim.chain import ChainStats, SimulatedChain
-from sim.clock import VirtualClock
-from sim.dynamics import MotorParams
-from sim.errors import SimError
-from sim.faults import Faults
-from sim.inprocess import InProcessPort
-from sim.pty import PtyServer, ServeProcess, serve_pty, spawn_server
-from sim.servo import SimServo
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from sim.arm import (
+        SimulatedArm,
+        assert_completed,
+        assert_stop_reason,
+        assert_tracking,
+        replay,
+    )
+    from sim.chain import ChainStats, SimulatedChain
+    from sim.clock import VirtualClock
+    from sim.dynamics import MotorParams
+    from sim.errors import SimError
+    from sim.faults import Faults
+    from sim.inprocess import InProcessPort
+    from sim.pty import PtyServer, ServeProcess, serve_pty, spawn_server
+    from sim.servo import SimServo
 
 __all__ = [
     "ChainStats",
@@ -60,3 +70,38 @@ __all__ = [
     "serve_pty",
     "spawn_server",
 ]
+
+#: Module of each public name (loaded by :func:`__getattr__` on first access).
+_MODULES = {
+    "ChainStats": "sim.chain",
+    "Faults": "sim.faults",
+    "InProcessPort": "sim.inprocess",
+    "MotorParams": "sim.dynamics",
+    "PtyServer": "sim.pty",
+    "ServeProcess": "sim.pty",
+    "SimError": "sim.errors",
+    "SimServo": "sim.servo",
+    "SimulatedArm": "sim.arm",
+    "SimulatedChain": "sim.chain",
+    "VirtualClock": "sim.clock",
+    "assert_completed": "sim.arm",
+    "assert_stop_reason": "sim.arm",
+    "assert_tracking": "sim.arm",
+    "replay": "sim.arm",
+    "serve_pty": "sim.pty",
+    "spawn_server": "sim.pty",
+}
+
+
+def __getattr__(name: str) -> Any:
+    """Import the module of public ``name`` on first use (PEP 562)."""
+    module = _MODULES.get(name)
+    if module is None:
+        raise AttributeError(f"module 'sim' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

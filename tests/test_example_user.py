@@ -2,8 +2,8 @@
 
 With hermite-motion installed, pytest provides the ``robot_config``, ``sim_arm`` and
 ``replay`` fixtures (see ``sim/pytest_plugin.py``); point them at your robot with
-``--robot-config my_robot.toml`` or ``robot_config = my_robot.toml`` in your pytest ini
-file. Everything below runs on the simulator's virtual clock, through the real driver and
+``--hermite-robot-config my_robot.toml`` or ``robot_config = my_robot.toml`` in your pytest
+ini file. Everything below runs on the simulator's virtual clock, through the real driver and
 dynamixel-sdk: a ten-second move replays in well under a second.
 """
 

@@ -6,6 +6,8 @@ in-process (``pytester``), then checks the outcomes and what the failure message
 
 from __future__ import annotations
 
+import subprocess
+import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
@@ -81,7 +83,7 @@ def test_fixtures_work_and_the_failure_names_joint_time_and_amount(
     pytester: pytest.Pytester,
 ) -> None:
     pytester.makepyfile(test_user=SUITE)
-    result = run(pytester, f"--robot-config={ARM6}", "-q")
+    result = run(pytester, f"--hermite-robot-config={ARM6}", "-q")
     result.assert_outcomes(passed=4, failed=1)
     result.stdout.fnmatch_lines(
         [
@@ -155,5 +157,79 @@ def test_a_missing_config_is_one_clear_failure(pytester: pytest.Pytester) -> Non
     result = run(pytester, "-q")
     result.assert_outcomes(errors=1)
     result.stdout.fnmatch_lines(
-        ["*robot config */configs/arm6.toml does not exist: pass --robot-config PATH*"]
+        [
+            "*robot config */configs/arm6.toml (the default, configs/arm6.toml under the "
+            "rootdir) does not exist: pass --hermite-robot-config PATH*"
+        ]
     )
+
+
+def test_the_option_path_is_relative_to_where_pytest_runs(
+    pytester: pytest.Pytester, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # rootdir is pytester.path (the ini file's directory); pytest runs from tests/
+    pytester.makeini("[pytest]\n")
+    pytester.makefile(".toml", pan_tilt=TWO_JOINTS)
+    sub = pytester.mkdir("tests")
+    (sub / "test_it.py").write_text(
+        "def test_it(robot_config):\n    assert robot_config.name == 'pan_tilt'\n"
+    )
+    monkeypatch.chdir(sub)
+    result = run(pytester, "--hermite-robot-config", "../pan_tilt.toml", "-q")
+    result.assert_outcomes(passed=1)
+    # a path that is not there names the option it came from
+    result = run(pytester, "--hermite-robot-config", "nowhere.toml", "-q")
+    result.assert_outcomes(errors=1)
+    result.stdout.fnmatch_lines(
+        [f"*robot config {sub / 'nowhere.toml'} (--hermite-robot-config) does not exist*"]
+    )
+
+
+def test_an_invalid_config_is_one_line_naming_the_file_and_the_key(
+    pytester: pytest.Pytester,
+) -> None:
+    pytester.makefile(".toml", bad=TWO_JOINTS.replace("max_velocity = 2.0", "max_velocity = -2.0"))
+    pytester.makeini("[pytest]\nrobot_config = bad.toml\n")
+    pytester.makepyfile(test_bad="def test_it(robot_config):\n    pass\n")
+    result = run(pytester, "-q")
+    result.assert_outcomes(errors=1)
+    result.stdout.fnmatch_lines(
+        [
+            "*robot config (robot_config in tox.ini): */bad.toml: joints[[]0[]] ('pan'): "
+            "*max_velocity*"
+        ]
+    )
+    assert "trajectory/config.py" not in result.stdout.str()  # no traceback into the library
+
+
+def test_a_project_with_its_own_robot_config_option_still_runs(
+    pytester: pytest.Pytester,
+) -> None:
+    # a project that does not use the plugin and has an option of the same short name
+    pytester.makeconftest(
+        "def pytest_addoption(parser):\n"
+        "    parser.addoption('--robot-config', default='arm.yaml')\n"
+        "\n"
+        "import pytest\n"
+        "@pytest.fixture\n"
+        "def replay(request):\n"
+        "    return request.config.getoption('--robot-config')\n"
+    )
+    pytester.makepyfile(test_own="def test_it(replay):\n    assert replay == 'mine.yaml'\n")
+    result = run(pytester, "--robot-config", "mine.yaml", "-q")
+    result.assert_outcomes(passed=1)
+
+
+def test_loading_the_plugin_imports_nothing_heavy() -> None:
+    # every pytest run in the environment loads the plugin (pytest11 entry point)
+    code = (
+        "import sys\n"
+        "import sim.pytest_plugin\n"
+        "heavy = ('numpy', 'drivers', 'trajectory', 'dynamixel_sdk', 'serial', 'casadi')\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]"
