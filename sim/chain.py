@@ -79,7 +79,7 @@ from typing import TYPE_CHECKING
 
 from drivers.control_table import EEPROM_END, Instruction, StatusError
 from sim.clock import VirtualClock
-from sim.errors import SimConfigError, UnknownServoError
+from sim.errors import FaultSpecError, SimConfigError, UnknownServoError
 from sim.faults import Faults, fault_rng
 from sim.protocol import (
     BROADCAST_ID,
@@ -158,6 +158,18 @@ def _srl_allows(servo: SimServo, instruction: int) -> bool:
     return level >= 2
 
 
+def _check_fault_ids(faults: Faults, ids: Sequence[int]) -> None:
+    """Refuse a fault naming a servo that is not on the chain (it would never happen)."""
+    named = [(str(r), r.ids) for r in faults.rates] + [(str(e), e.ids) for e in faults.events]
+    for item, fault_ids in named:
+        missing = sorted(set(fault_ids or ()) - set(ids))
+        if missing:
+            raise FaultSpecError(
+                f"fault {item!r}: servo ID {missing[0]} is not on the chain; "
+                f"IDs on the chain: {', '.join(str(i) for i in sorted(ids))}"
+            )
+
+
 class SimulatedChain:
     """A chain of simulated servos on one bus, driven by a clock.
 
@@ -172,7 +184,8 @@ class SimulatedChain:
         Time source (default a new :class:`~sim.clock.VirtualClock`).
     faults : Faults or str, optional
         Faults to inject (a ``Faults`` or a spec string for ``Faults.parse``); their
-        times count from the moment the chain is built (``clock.now()`` then).
+        times count from the moment the chain is built (``clock.now()`` then). A fault
+        naming a servo ID that is not on the chain is a :class:`FaultSpecError`.
     seed : int, optional
         Seed of the fault random streams (default 0).
     processing_delay : float, optional
@@ -201,6 +214,8 @@ class SimulatedChain:
             raise SimConfigError(f"baudrate must be positive bits per second, got {baudrate!r}")
         if isinstance(faults, str):
             faults = Faults.parse(faults)
+        if faults:
+            _check_fault_ids(faults, [s.uid for s in self._servos])
         self.clock: Clock = clock if clock is not None else VirtualClock()
         self.faults = faults if faults is not None else Faults()
         self.seed = int(seed)

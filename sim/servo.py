@@ -236,6 +236,12 @@ class SimServo:
         if baudrate is not None:
             self.set_baudrate(baudrate)
         if return_delay_time is not None:
+            rdt = model["return_delay_time"]
+            if not rdt.min <= return_delay_time <= rdt.max:
+                raise SimConfigError(
+                    f"servo {servo_id}: return_delay_time {return_delay_time!r} is outside the "
+                    f"register's range {rdt.min}-{rdt.max} (2 µs units)"
+                )
             self.set("return_delay_time", return_delay_time)
         self.motor = Motor(self.params, position=(initial_position - 2048.0) * self._tick)
         self._t = 0.0

@@ -94,3 +94,11 @@ def test_stats_count_the_traffic() -> None:
     assert chain.stats.status_packets == 1
     assert chain.stats.host_bytes == 10
     assert chain.stats.servo_bytes == 14
+
+
+@pytest.mark.parametrize("raw", [-1, 255, 300])
+def test_return_delay_time_outside_the_register_range_is_refused(raw: int) -> None:
+    # the register is one byte, 0-254 (x 2 us): 300 used to be stored as 44
+    with pytest.raises(SimConfigError, match=rf"servo 1: return_delay_time {raw} .*0-254"):
+        SimServo(1, return_delay_time=raw)
+    assert SimServo(1, return_delay_time=254).get("return_delay_time") == 254

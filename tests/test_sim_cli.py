@@ -40,3 +40,28 @@ def test_missing_config_is_a_one_line_error(capsys: pytest.CaptureFixture[str]) 
 def test_sim_without_action_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["sim"]) == 2
     assert "serve" in capsys.readouterr().err
+
+
+def test_a_fault_on_an_id_not_in_the_config_is_a_one_line_error(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["sim", "serve", "--config", CONFIG, "--faults", "overload=9@1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert "fault 'overload=9@1.0': servo ID 9 is not on the chain" in err[0]
+
+
+@pytest.mark.parametrize("raw", ["-1", "255", "300"])
+def test_return_delay_outside_0_254_is_a_one_line_error(
+    capsys: pytest.CaptureFixture[str], raw: str
+) -> None:
+    assert main(["sim", "serve", "--config", CONFIG, "--return-delay", raw]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1
+    assert f"--return-delay {raw}: " in err[0]
+    assert "0-254" in err[0]
+
+
+def test_unsupported_baud_names_the_option(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["sim", "serve", "--config", CONFIG, "--baud", "12345"]) == 2
+    assert "--baud 12345: " in capsys.readouterr().err

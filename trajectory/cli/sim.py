@@ -75,11 +75,17 @@ def run(args: Any) -> int:
     """Serve until SIGINT/SIGTERM; return 0."""
     from drivers.clock import MonotonicClock
     from sim import Faults, SimulatedChain
+    from sim.errors import SimConfigError
     from sim.pty import PtyServer, serve_pty
     from trajectory.config import load_config
 
     config = load_config(args.config)
     faults = Faults.parse(args.faults)
+    if args.return_delay is not None and not 0 <= args.return_delay <= 254:
+        raise ValueError(
+            f"--return-delay {args.return_delay}: the Return Delay Time register holds "
+            "0-254 (2 µs units)"
+        )
     chain = SimulatedChain.from_config(
         config,
         faults=faults,
@@ -88,8 +94,11 @@ def run(args: Any) -> int:
         return_delay_time=args.return_delay,
     )
     if args.baud is not None:
-        for servo in chain.servos:
-            servo.set_baudrate(args.baud)
+        try:
+            for servo in chain.servos:
+                servo.set_baudrate(args.baud)
+        except SimConfigError as exc:
+            raise SimConfigError(f"--baud {args.baud}: {exc}") from None
         chain.set_host_baudrate(args.baud)
     server = PtyServer(chain)
 
