@@ -72,6 +72,13 @@ _IDS = r"\*|[0-9]+(?:\+[0-9]+)*"
 _WINDOW = rf"@(?P<start>{_NUM})(?:-(?P<end>{_NUM}))?"
 _RATE_RE = re.compile(rf"(?P<kind>[a-z]+)=(?P<value>{_NUM})(?::(?P<ids>{_IDS}))?(?:{_WINDOW})?$")
 _EVENT_RE = re.compile(rf"(?P<kind>[a-z]+)=(?P<ids>{_IDS}){_WINDOW}$")
+_NEGATIVE_RE = re.compile(rf"[a-z]+=-{_NUM}(?:[:@]|$)")
+_RATE_RULE = {
+    "drop": "drop is a probability in [0, 1]",
+    "corrupt": "corrupt is a probability in [0, 1]",
+    "latency": "latency is a delay in seconds, >= 0",
+    "jitter": "jitter is a delay in seconds, >= 0",
+}
 
 
 def _fmt(x: float) -> str:
@@ -161,13 +168,16 @@ class Faults:
             if kind in RATE_KINDS:
                 m = _RATE_RE.match(raw)
                 if m is None:
+                    if _NEGATIVE_RE.match(raw):
+                        raise FaultSpecError(f"fault {raw!r}: {_RATE_RULE[kind]}")
+                    a, b = ("0.02", "0.1") if kind in ("drop", "corrupt") else ("0.001", "0.002")
                     raise FaultSpecError(
                         f"fault {raw!r}: expected {kind}=NUMBER[:IDS][@START[-END]], "
-                        "e.g. drop=0.02 or drop=0.1:3+4@1.0-2.0"
+                        f"e.g. {kind}={a} or {kind}={b}:3+4@1.0-2.0"
                     )
                 value = float(m["value"])
                 if kind in ("drop", "corrupt") and not 0.0 <= value <= 1.0:
-                    raise FaultSpecError(f"fault {raw!r}: {kind} is a probability in [0, 1]")
+                    raise FaultSpecError(f"fault {raw!r}: {_RATE_RULE[kind]}")
                 rates.append(RateFault(kind, value, _parse_ids(m["ids"], raw), *_window(m, raw)))
             elif kind in EVENT_KINDS:
                 m = _EVENT_RE.match(raw)

@@ -57,11 +57,17 @@ def test_scoped_rates_and_windows() -> None:
         ("silent=3@2-1", "after start"),
         ("overload=300@1", "out of range"),
         ("drop=abc", "NUMBER"),
+        ("latency=abc", r"expected latency=NUMBER.*, e\.g\. latency=0\.001 or latency="),
+        ("jitter=0.1:", r"e\.g\. jitter=0\.001 or jitter="),
+        ("corrupt=x", r"e\.g\. corrupt=0\.02 or corrupt="),
+        ("drop=-0.1", r"drop is a probability in \[0, 1\]"),
+        ("latency=-0.001:3", r"latency is a delay in seconds, >= 0"),
     ],
 )
 def test_bad_specs_name_the_item(spec: str, match: str) -> None:
     with pytest.raises(FaultSpecError, match=match) as info:
-        Faults.parse(spec)
+        Faults.parse(f"drop=0.01, {spec}")
+    assert f"fault {spec!r}: " in str(info.value)
     assert isinstance(info.value, ValueError)
     assert isinstance(info.value, SimError)
 
@@ -180,3 +186,16 @@ def test_fault_times_count_from_when_the_chain_is_built() -> None:
     assert ph.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT
     clock.sleep_until(1001.0)
     assert ph.ping(port, 1)[1] == OK
+
+
+@pytest.mark.parametrize(
+    "spec", ["overload=9@1.0", "drop=0.5:2+9", "silent=1+9@1.0-2.0", "latency=0.001:9@1"]
+)
+def test_a_fault_on_a_servo_not_on_the_chain_is_refused(spec: str) -> None:
+    # e.g. a typo'd ID: the run would pass without the fault ever happening
+    item = str(Faults.parse(spec))
+    with pytest.raises(FaultSpecError, match=r"fault '.*': servo ID 9 is not on the chain") as e:
+        rig(spec)
+    assert repr(item) in str(e.value)
+    assert "IDs on the chain: 1, 2, 3" in str(e.value)
+    rig(spec.replace("9", "3"))  # the same fault on a servo that is there
