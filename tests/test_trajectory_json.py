@@ -261,8 +261,9 @@ def test_atomic_write_failure_at_rename_leaves_old_file_and_no_temp(
 
     monkeypatch.setattr(atomic.os, "replace", failing_replace)
     traj = CubicHermite([0, 1], [[0.0], [1.0]], [[0.0], [0.0]])
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(OSError, match="No space left") as info:
         write_trajectory(path, traj)
+    assert info.value.filename == str(path)  # the CLI's one line names the file
     assert path.read_text() == "old"
     assert [p.name for p in tmp_path.iterdir()] == ["t.json"]
 
@@ -279,6 +280,38 @@ def test_atomic_write_keeps_mode_of_replaced_file(tmp_path: Path) -> None:
 def test_atomic_write_refuses_a_directory(tmp_path: Path) -> None:
     with pytest.raises(IsADirectoryError):
         write_trajectory(tmp_path, CubicHermite([0, 1], [[0.0], [1.0]], [[0.0], [0.0]]))
+
+
+def test_atomic_write_through_a_symlink_updates_its_target_and_keeps_the_link(
+    tmp_path: Path,
+) -> None:
+    target = tmp_path / "real.json"
+    target.write_text("old")
+    link = tmp_path / "link.json"
+    link.symlink_to(target)
+    write_trajectory(link, CubicHermite([0, 1], [[0.0], [1.0]], [[0.0], [0.0]]))
+    assert link.is_symlink()  # was replaced by a regular file, the target left stale
+    assert read_trajectory(target).n_joints == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["link.json", "real.json"]
+
+
+def test_atomic_write_to_a_fifo_writes_into_it_and_keeps_it(tmp_path: Path) -> None:
+    # A FIFO (like /dev/stdout, /dev/null or a pipe) is not a file to replace: writing used to
+    # rename a regular file over it (as root, -o /dev/full replaced the device node).
+    import os
+    import stat
+
+    fifo = tmp_path / "pipe"
+    os.mkfifo(fifo)
+    fd = os.open(fifo, os.O_RDWR | os.O_NONBLOCK)  # a reader, so the write does not block
+    try:
+        write_trajectory(fifo, CubicHermite([0, 1], [[0.0], [1.0]], [[0.0], [0.0]]))
+        text = os.read(fd, 1 << 16).decode()
+    finally:
+        os.close(fd)
+    assert stat.S_ISFIFO(fifo.stat().st_mode)
+    assert json.loads(text)["joint_names"] == ["j0"]
+    assert [p.name for p in tmp_path.iterdir()] == ["pipe"]
 
 
 def test_a_csv_given_as_a_trajectory_says_what_a_trajectory_file_is(tmp_path: Path) -> None:

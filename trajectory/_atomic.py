@@ -5,6 +5,11 @@ is flushed and ``fsync``-ed, then ``os.replace`` puts it in place in one step an
 directory is ``fsync``-ed so the rename survives a power cut. If anything fails before the
 rename, the temporary file is removed and the destination is untouched.
 
+A symlink is followed: the file it points to is replaced and the link stays. A destination
+that exists and is neither a regular file nor a directory (a device such as ``/dev/null`` or
+``/dev/stdout``, a FIFO, a socket) is not replaced: it is opened and written in place, as
+there is no file to swap in.
+
 Examples
 --------
 >>> import pathlib, tempfile
@@ -23,6 +28,7 @@ import contextlib
 import errno
 import os
 import secrets
+import stat
 from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
@@ -34,6 +40,20 @@ __all__ = [
     "check_directory",
     "check_writable",
 ]
+
+
+def _is_special(path: Path) -> bool:
+    """True when *path* exists (following symlinks) and is no regular file or directory."""
+    try:
+        mode = os.stat(path).st_mode
+    except (OSError, ValueError):
+        return False
+    return not (stat.S_ISREG(mode) or stat.S_ISDIR(mode))
+
+
+def _resolved(path: Path) -> Path:
+    """The file a symlink points to (so it is replaced and the link kept), else *path*."""
+    return Path(os.path.realpath(path)) if path.is_symlink() else path
 
 
 def check_writable(target: str | os.PathLike[str]) -> Path:
@@ -63,7 +83,11 @@ def check_writable(target: str | os.PathLike[str]) -> Path:
     FileNotFoundError: [Errno 2] directory 'no/such/dir' does not exist: 'no/such/dir/x.json'
     """
     path = Path(target)
-    parent = path.parent
+    if _is_special(path):  # a device or FIFO (/dev/null, /dev/stdout): written in place
+        if not os.access(path, os.W_OK):
+            raise PermissionError(errno.EACCES, "is not writable", str(path))
+        return path
+    parent = _resolved(path).parent
     if path.is_dir():
         raise IsADirectoryError(errno.EISDIR, "is a directory, not a file", str(path))
     if not parent.exists():
@@ -139,6 +163,13 @@ def _create_temp(target: Path) -> tuple[int, Path]:
     raise FileExistsError(errno.EEXIST, "could not create a temporary file", str(target))
 
 
+def _named(exc: OSError, target: Path) -> OSError:
+    """*exc* naming *target* when it names no file (a failed write: 'No space left ...')."""
+    if exc.filename is None and exc.errno is not None and exc.strerror:
+        return type(exc)(exc.errno, exc.strerror, str(target))
+    return exc
+
+
 def _fsync_directory(directory: Path) -> None:
     """Make a rename in *directory* durable (best effort; not all platforms allow it)."""
     try:
@@ -201,6 +232,18 @@ def atomic_open(
     if mode not in ("w", "wb"):
         raise ValueError(f"atomic_open: mode must be 'w' or 'wb', got {mode!r}")
     target = Path(path)
+    if _is_special(target):  # a device or FIFO: no file to replace, write into it
+        try:
+            if mode == "wb":
+                with open(target, "wb") as raw:
+                    yield raw
+            else:
+                with open(target, "w", encoding=encoding, newline=newline) as text:
+                    yield text
+        except OSError as exc:
+            raise _named(exc, target) from exc
+        return
+    target = _resolved(target)
     fd, tmp = _create_temp(target)
     try:
         if mode == "wb":
@@ -212,9 +255,11 @@ def atomic_open(
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, target)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
+        if isinstance(exc, OSError):
+            raise _named(exc, target) from exc
         raise
     _fsync_directory(target.parent)
 
