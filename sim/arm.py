@@ -307,6 +307,14 @@ def replay(
         The trajectory violates the limits or does not match the config's joints.
     """
     if initial_positions is None:
+        config = _load(config)
+        if traj.n_joints != config.n_joints:  # the streamer would say so, but after the arm
+            from drivers import StreamRefused
+
+            raise StreamRefused(
+                f"trajectory joints {tuple(traj.joint_names)} do not match the config's "
+                f"{tuple(config.joint_names)}"
+            )
         initial_positions = np.asarray(traj.position(traj.start_time), dtype=np.float64)
     arm = SimulatedArm(config, faults=faults, seed=seed, initial_positions=initial_positions)
     return arm.replay(traj, rate=rate, log=log, bus_options=bus_options, **streamer_options)
@@ -346,9 +354,17 @@ def assert_stop_reason(result: StreamResult, expected: object) -> None:
     ------
     AssertionError
         Naming both reasons and the streamer's message.
+    sim.errors.SimConfigError
+        When ``expected`` is not a stop reason (the message lists them).
     """
     __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
+    from drivers import StopReason
+    from sim.errors import SimConfigError
+
     want = getattr(expected, "value", expected)
+    known = [r.value for r in StopReason]
+    if want not in known:
+        raise SimConfigError(f"{want!r} is not a stop reason; one of {', '.join(known)}")
     if result.reason.value != want:
         detail = f" ({result.message})" if result.message else ""
         raise AssertionError(
@@ -381,6 +397,13 @@ def _per_joint(
             f"{what}: expected one number (rad), {len(names)} numbers (one per joint: "
             f"{', '.join(names)}) or a mapping joint name -> rad, got {value!r}"
         ) from None
+    negative = np.flatnonzero(arr < 0.0)
+    if negative.size:
+        k = int(negative[0])
+        raise SimConfigError(
+            f"{what}: joint {names[k]!r} has {arr[k]:g} rad; a bound must be >= 0 "
+            "(NaN: that joint is not checked)"
+        )
     return np.array(arr, dtype=np.float64)
 
 
@@ -407,10 +430,21 @@ def assert_tracking(
     AssertionError
         Listing, for each joint that broke its bound, when it first left the tolerance,
         the worst error, when that happened and by how much it exceeded the bound.
+    sim.errors.SimConfigError
+        A bound that is negative, not a number, for an unknown joint or of the wrong
+        length, or bounds that check nothing (NaN or infinite for every joint).
     """
     __tracebackhide__ = True  # pytest shows the caller's line, not this helper's
+    from sim.errors import SimConfigError
+
     names = tuple(result.joint_names)
     tol = _per_joint(tolerance, names, "tolerance")
+    bound = None if rms is None else _per_joint(rms, names, "rms")
+    if not np.isfinite(tol).any() and (bound is None or not np.isfinite(bound).any()):
+        raise SimConfigError(
+            "assert_tracking checks nothing: no joint has a finite tolerance or rms bound "
+            f"(tolerance {tolerance!r}, rms {rms!r})"
+        )
     trace = _trace_of(result)
     problems: list[str] = []
     if trace is not None:
@@ -437,8 +471,7 @@ def assert_tracking(
                     f"joint {name!r} exceeded its tolerance of {tol[k]:.4f} rad: max |error| "
                     f"{result.max_error[k]:.4f} rad, {result.max_error[k] - tol[k]:.4f} rad over"
                 )
-    if rms is not None:
-        bound = _per_joint(rms, names, "rms")
+    if bound is not None:
         for k, name in enumerate(names):
             if math.isfinite(bound[k]) and result.rms_error[k] > bound[k]:
                 problems.append(

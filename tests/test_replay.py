@@ -161,9 +161,42 @@ def test_assert_tracking_refuses_malformed_tolerances(clean_run: StreamResult) -
         assert_tracking(clean_run, 0.1, rms="small")  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize(
+    ("tolerance", "rms", "match"),
+    [
+        (-0.1, None, r"tolerance: joint 'base' has -0\.1 rad; a bound must be >= 0"),
+        ({"elbow": -0.01}, None, r"tolerance: joint 'elbow' has -0\.01 rad"),
+        (0.1, {"gripper": -1.0}, r"rms: joint 'gripper' has -1(\.0)? rad"),
+        # a bound that is NaN everywhere would make an assertion that cannot fail
+        (float("nan"), None, r"checks nothing: no joint has a finite tolerance or rms bound"),
+        ({}, None, r"checks nothing"),
+        (np.inf, float("nan"), r"checks nothing"),
+    ],
+)
+def test_assert_tracking_refuses_bounds_that_cannot_be_met_or_cannot_fail(
+    clean_run: StreamResult, tolerance: object, rms: object, match: str
+) -> None:
+    from sim.errors import SimConfigError
+
+    with pytest.raises(SimConfigError, match=match):
+        assert_tracking(clean_run, tolerance, rms=rms)  # type: ignore[arg-type]
+
+
 def test_assert_stop_reason_says_what_happened(clean_run: StreamResult) -> None:
     with pytest.raises(AssertionError, match="expected the run to stop with 'watchdog', but"):
         assert_stop_reason(clean_run, StopReason.WATCHDOG)
+
+
+def test_assert_stop_reason_refuses_a_reason_that_does_not_exist(
+    clean_run: StreamResult,
+) -> None:
+    from sim.errors import SimConfigError
+
+    # a typo would otherwise read as "the run stopped for another reason"
+    with pytest.raises(SimConfigError, match=r"'hardware-fault' is not a stop reason; one of "):
+        assert_stop_reason(clean_run, "hardware-fault")
+    with pytest.raises(SimConfigError, match=r"hardware_fault, watchdog"):
+        assert_stop_reason(clean_run, "overload")
 
 
 def test_simulated_arm_positions_and_bus(arm6: RobotConfig) -> None:
@@ -182,6 +215,19 @@ def test_refused_trajectories_raise_before_moving(arm6: RobotConfig) -> None:
     )
     with pytest.raises(StreamRefused, match="violates the joint limits"):
         replay(fast, arm6)
+
+
+@pytest.mark.parametrize("n", [2, 7])
+def test_a_trajectory_with_another_number_of_joints_is_refused_naming_them(
+    arm6: RobotConfig, n: int
+) -> None:
+    from drivers import StreamRefused
+
+    names = [f"axis{k}" for k in range(n)]
+    traj = tj.CubicHermite([0.0, 1.0], np.zeros((2, n)), np.zeros((2, n)), joint_names=names)
+    # (was "initial_positions has 2 values for 6 joints": an argument the caller never gave)
+    with pytest.raises(StreamRefused, match=r"trajectory joints \('axis0', .*do not match"):
+        replay(traj, arm6)
 
 
 # ------------------------------------------------------------------ the CSV log
