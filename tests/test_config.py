@@ -213,6 +213,19 @@ def test_invalid_toml_names_file_and_line(tmp_path: Path) -> None:
         _load_text(tmp_path, '[robot]\nname = "x\n')
 
 
+def test_a_leading_bom_is_accepted(tmp_path: Path) -> None:
+    # Windows editors write one; it used to read 'invalid TOML: Invalid statement (line 1)'.
+    path = tmp_path / "arm.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + ARM6.read_bytes())
+    assert load_config(path).joint_names == load_config(ARM6).joint_names
+
+
+def test_deeply_nested_toml_is_invalid_input(tmp_path: Path) -> None:
+    # Was a RecursionError traceback from the TOML parser.
+    with pytest.raises(InvalidInput, match=r"bad\.toml: invalid TOML: nested too deeply"):
+        _load_text(tmp_path, "a = " + "[" * 100_000 + "]" * 100_000 + "\n")
+
+
 def test_not_utf8(tmp_path: Path) -> None:
     path = tmp_path / "bad.toml"
     path.write_bytes(b'[robot]\nname = "\xff"\n')

@@ -270,6 +270,14 @@ def test_repeated_time_needs_repeated_waypoint_only_at_planning(tmp_path: Path) 
             '{"joint_names": ["a"], "positions": [[0], [1e999]]}',
             r"m\.json: positions must be finite",
         ),
+        (  # was silently the last one
+            '{"joint_names": ["a"], "positions": [[0], [1]], "positions": [[1], [0]]}',
+            r"m\.json: key 'positions' appears twice in the same object",
+        ),
+        (  # was a RecursionError traceback
+            "[" * 100_000 + "]" * 100_000,
+            r"m\.json: invalid JSON: nested too deeply",
+        ),
     ],
 )
 def test_malformed_json_names_file_and_key(tmp_path: Path, text: str, pattern: str) -> None:

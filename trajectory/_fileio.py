@@ -52,12 +52,27 @@ def _reject_constant(name: str) -> float:
     raise InvalidInput(f"{name} is not allowed (values must be finite numbers)")
 
 
+def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in pairs:
+        if key in out:
+            raise InvalidInput(f"key {key!r} appears twice in the same object")
+        out[key] = value
+    return out
+
+
 def load_json_object(text: str, path: Path) -> Mapping[str, Any]:
-    """Parse JSON text that must be an object; NaN/Infinity are refused (internal helper)."""
+    """Parse JSON text that must be an object (internal helper).
+
+    NaN/Infinity and a key repeated within one object (which ``json`` would silently resolve
+    to its last value) are refused.
+    """
     try:
-        data = json.loads(text, parse_constant=_reject_constant)
+        data = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise InvalidInput(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
+    except RecursionError:
+        raise InvalidInput(f"{path}: invalid JSON: nested too deeply") from None
     except InvalidInput as exc:
         raise InvalidInput(f"{path}: {exc}") from None
     if not isinstance(data, dict):

@@ -551,11 +551,13 @@ def load_config(path: str | os.PathLike[str]) -> RobotConfig:
     with open(path, "rb") as f:
         raw = f.read()
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(raw.decode("utf-8-sig"))  # tolerate the BOM Windows editors write
     except UnicodeDecodeError as exc:
         raise InvalidInput(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except tomllib.TOMLDecodeError as exc:
         raise InvalidInput(f"{path}: invalid TOML: {exc}") from None
+    except RecursionError:
+        raise InvalidInput(f"{path}: invalid TOML: nested too deeply") from None
     return parse_config(data, source=path)
 
 
