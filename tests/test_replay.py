@@ -514,6 +514,20 @@ def test_hermite_demo_without_matplotlib_still_runs(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.csv", "trajectory.json"]
 
 
+def test_hermite_demo_keeps_the_path_tolerance_a_config_gives(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the demo's own 0.01 rad is for joints without one: a config's tolerance is the robot's
+    monkeypatch.chdir(ROOT)
+    text = CONFIG.read_text().replace("[[joints]]\n", "[[joints]]\npath_tolerance = 0.001\n")
+    strict = tmp_path / "strict.toml"
+    strict.write_text(text)
+    assert main(["demo", "--virtual", "-o", str(tmp_path / "demo"), "-c", str(strict)]) == 1
+    out = capsys.readouterr().out
+    assert "(path tolerance 0.001 rad)" in out
+    assert "STOPPED: path_tolerance: " in out
+
+
 def test_trace_reorder_puts_columns_in_config_order() -> None:
     from trajectory.errors import InvalidInput
 

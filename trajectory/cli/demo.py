@@ -29,7 +29,8 @@ __all__ = [
 
 DEFAULT_CONFIG = "configs/arm6.toml"
 DEFAULT_MOVE = "configs/moves/wave.csv"
-#: Path tolerance of the demo run (rad), so that the plot has a band to stay inside.
+#: Path tolerance of the demo run (rad) for joints without one in the config, so that the
+#: plot has a band to stay inside.
 DEMO_PATH_TOLERANCE = 0.01
 #: How far ahead of the period the streamer samples (s): cancels the servos' position-loop
 #: lag (see ``drivers.Streamer(lookahead=...)``).
@@ -172,6 +173,7 @@ def largest_acceleration_step(traj: CubicHermite) -> tuple[float, str, float]:
 def run(args: argparse.Namespace) -> int:
     """Plan, scale, stream, report; 0 when the run completed within tolerances."""
     import trajectory as tj
+    from drivers import tolerances_from_config
     from drivers.report import plot_run
     from sim.arm import SimulatedArm
     from trajectory._atomic import check_directory
@@ -214,8 +216,10 @@ def run(args: argparse.Namespace) -> int:
         f"at 100 Hz, sampling {DEMO_LOOKAHEAD * 1e3:.0f} ms ahead ({pace}) ..."
     )
     arm = SimulatedArm(config, initial_positions=traj.position(traj.start_time))
+    # the config's tolerances where it has them, the demo's band elsewhere
+    tolerances = tolerances_from_config(config, path_tolerance=DEMO_PATH_TOLERANCE)
     options: dict[str, Any] = {
-        "path_tolerance": DEMO_PATH_TOLERANCE,
+        **tolerances,
         "lookahead": DEMO_LOOKAHEAD,
         "progress": None,
     }
@@ -239,7 +243,7 @@ def run(args: argparse.Namespace) -> int:
         trace = result.trace
         fig = plot_run(
             trace,
-            tolerance=DEMO_PATH_TOLERANCE,
+            tolerance=tolerances["path_tolerance"],
             title=f"demo: {move_path.stem} on the simulated {config.name}",
             label="measured (sim)",
         )
