@@ -175,6 +175,26 @@ def test_plan_summary_after_a_path_retime_tells_waypoints_from_refit_segments(
     assert lines[2].endswith(", then minimum time by --retime path (below)")
 
 
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--jerk"], "--jerk applies only with --retime knots|path"),
+        (["--continuity", "c2"], "--continuity applies only with --retime knots"),
+        (["--gridpoints", "50"], "--gridpoints applies only with --retime path"),
+        # were silently ignored:
+        (["--retime", "path", "--continuity", "c2"], "--continuity applies only with --retime k"),
+        (["--retime", "knots", "--gridpoints", "50"], "--gridpoints applies only with --retime p"),
+    ],
+)
+def test_plan_refuses_a_time_scaling_option_that_would_not_apply(
+    tmp_path: Path, options: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = tmp_path / "m.csv"
+    src.write_text(f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0.5,0.1,0.2,0.3,0.4,0.6\n")
+    assert main(["plan", str(src), "-c", str(ARM6), "--tangents", "c2", *options]) == 2
+    assert message in _one_error_line(capsys.readouterr().err, "plan")
+
+
 def test_plan_without_output_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -150,7 +150,7 @@ def add_retime_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument(
         "--gridpoints",
         type=int,
-        default=500,
+        default=None,
         metavar="N",
         help="with --retime path: grid points along the path (default 500)",
     )
@@ -293,9 +293,15 @@ def retime_stage(
     """``--retime``: :func:`trajectory.retime` on the planned trajectory (else unchanged)."""
     from trajectory.errors import InvalidInput
 
+    # An option of one mode is refused with the other or without --retime (not ignored).
+    for option, given, modes in (
+        ("--jerk", args.jerk, ("knots", "path")),
+        ("--continuity", args.continuity is not None, ("knots",)),
+        ("--gridpoints", args.gridpoints is not None, ("path",)),
+    ):
+        if given and args.retime not in modes:
+            raise InvalidInput(f"{option} applies only with --retime {'|'.join(modes)}")
     if args.retime is None:
-        if args.jerk or args.continuity is not None:
-            raise InvalidInput("--jerk and --continuity apply only with --retime knots|path")
         return traj, ()
     from trajectory.hermite import CubicHermite
     from trajectory.time_scaling import retime
@@ -308,9 +314,10 @@ def retime_stage(
     # The config's limits are the contract: a jerk limit there is always honoured.
     jerk = limits.jerk is not None
     continuity = args.continuity or ("c2" if args.tangents == "c2" else "c1")
+    gridpoints = 500 if args.gridpoints is None else args.gridpoints
     try:
         result = retime(
-            traj, limits, args.retime, jerk=jerk, continuity=continuity, gridpoints=args.gridpoints
+            traj, limits, args.retime, jerk=jerk, continuity=continuity, gridpoints=gridpoints
         )
     except InvalidInput as exc:
         if "C2 path" not in str(exc):
@@ -322,7 +329,7 @@ def retime_stage(
     out = result.trajectory
     how = f"{args.retime}" + (f" ({continuity})" if args.retime == "knots" else "")
     if not isinstance(out, CubicHermite):
-        how += f", {args.gridpoints} grid points, refit as cubic Hermite"
+        how += f", {gridpoints} grid points, refit as cubic Hermite"
         out = out.to_hermite(limits)
     st = result.stats
     note = (
