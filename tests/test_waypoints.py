@@ -189,6 +189,11 @@ def test_match_joints_permutation() -> None:
         ("a,b\n0,0\n1,1,1\n", r"m\.csv:3: expected 2 columns \(a, b\), got 3"),
         ("a,b\n0,0\n\n1\n", r"m\.csv:4: expected 2 columns \(a, b\), got 1"),
         ("a,b\n0,0\n1,abc\n", r"m\.csv:3: column 'b': not a number: 'abc'"),
+        # Python's float() reads '1_5' as 15: a typo must not become a waypoint
+        ("a,b\n0,0\n1_5,1\n", r"m\.csv:3: column 'a': not a number: '1_5'"),
+        # a spreadsheet's ';' or tab export: say so (was "column 'a;b': not a number: '0;0'")
+        ("a;b\n0;0\n1;1\n", r"m\.csv:1: the header 'a;b' is separated by ';'; separate .*','"),
+        ("a\tb\n0\t0\n1\t1\n", r"m\.csv:1: the header 'a\\tb' is separated by tabs; "),
         ("a,b\n0,0\n1,nan\n", r"m\.csv:3: column 'b': value must be finite, got 'nan'"),
         ("a,b\n0,-inf\n1,1\n", r"m\.csv:2: column 'b': value must be finite, got '-inf'"),
         ("a,b\n0,\n1,1\n", r"m\.csv:2: column 'b': empty cell"),

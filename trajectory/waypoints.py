@@ -333,6 +333,13 @@ def _parse_header(cells: list[str], lineno: int, path: Path) -> tuple[list[str],
             f"columns (joint names, optional '{TIME_COLUMN}' and '<joint>{VELOCITY_SUFFIX}'), "
             "e.g. 'time,base,elbow'"
         )
+    for name in cells:
+        for sep, what in ((";", "';'"), ("\t", "tabs")):
+            if sep in name:  # a spreadsheet export with another separator
+                raise InvalidInput(
+                    f"{where}: the header {name!r} is separated by {what}; separate the "
+                    "columns with ',' (and write decimals with '.')"
+                )
     columns: dict[str, int] = {}
     for i, name in enumerate(cells):
         if not name:
@@ -365,6 +372,8 @@ def _cell_value(cell: str, column: str, lineno: int, path: Path) -> float:
     if not cell:
         raise InvalidInput(f"{where}: empty cell (every waypoint needs every column)")
     try:
+        if "_" in cell:  # float() reads '1_5' as 15
+            raise ValueError(cell)
         value = float(cell)
     except ValueError:
         raise InvalidInput(f"{where}: not a number: {cell!r}") from None
