@@ -362,6 +362,20 @@ def test_hermite_replay_of_a_run_recorded_with_lookahead_replays_it_the_same_way
     assert max(mx for _, mx in comparison_rows(printed).values()) > 0.03
 
 
+@pytest.mark.parametrize("lookahead", [0.0, 0.025, 0.2])
+def test_recorded_lookahead_of_a_long_synthetic_log(lookahead: float) -> None:
+    from trajectory.cli.replay import recorded_lookahead
+
+    # 30 s at 100 Hz (more cycles than the estimate samples), commands = reference
+    # sampled one period plus the lookahead ahead, held at the end
+    t = np.arange(3000) * 0.01
+    ref = np.column_stack([np.sin(0.7 * t), 0.5 * np.cos(1.3 * t)])
+    ahead = np.minimum(t + 0.01 + lookahead, t[-1])
+    cmd = np.column_stack([np.sin(0.7 * ahead), 0.5 * np.cos(1.3 * ahead)])
+    trace = RunTrace(("a", "b"), t, cmd, ref, ref.copy(), np.zeros(t.size, dtype=bool))
+    assert recorded_lookahead(trace, 0.01) == pytest.approx(lookahead, abs=2e-4)
+
+
 def test_hermite_replay_bad_log_is_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

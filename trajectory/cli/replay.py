@@ -160,6 +160,9 @@ def recorded_lookahead(trace: RunTrace, period: float) -> float:
     t, cmd = trace.time[live], trace.command[live]
     if t.size < 2 or max_lead <= 0.0:
         return 0.0
+    if t.size > 2000:  # a long run: 2000 cycles spread over it are plenty for one number
+        pick = np.linspace(0, t.size - 1, 2000).round().astype(int)
+        t, cmd = t[pick], cmd[pick]
 
     def cost(leads: Any) -> Any:
         leads = np.atleast_1d(np.asarray(leads, dtype=float))
