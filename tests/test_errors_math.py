@@ -89,6 +89,15 @@ def test_overflowing_segments_are_rejected_not_nan() -> None:
         tangents([0.0, 5e-324, 1.0], [[0.0], [1.0], [2.0]], "c2")
 
 
+def test_derivatives_that_overflow_are_rejected_not_inf() -> None:
+    # Finite coefficients whose acceleration overflows (6 c3 = inf): check() used to print
+    # numpy overflow warnings and an 'inf of its limit' row, plot a matplotlib error.
+    with pytest.raises(InvalidInput, match=r"segment 0 .*: its \w+ overflows floating point"):
+        CubicHermite([0.0, 2.0], [[0.0], [1.0]], [[0.0], [1e308]])
+    with pytest.raises(InvalidInput, match=r"segment 1 .*: its position overflows"):
+        CubicHermite([0.0, 1.0, 1e300], [[0.0], [1.0], [0.0]], [[0.0], [1e10], [0.0]])
+
+
 def test_cubic_hermite_repeated_time_needs_same_velocity_too() -> None:
     with pytest.raises(InvalidInput, match=r"velocities\[1\] == velocities\[2\]"):
         CubicHermite([0.0, 1.0, 1.0], [[0.0], [1.0], [1.0]], [[0.0], [0.0], [1.0]])

@@ -214,6 +214,32 @@ def hermite_coefficients(
     return np.stack([p0, v0, c2, c3], axis=1)
 
 
+def _require_finite_derivatives(times: FloatArray, coef: FloatArray) -> None:
+    """Raise InvalidInput if a segment's position or a derivative can overflow inside it.
+
+    Bounds ``|d^n p / dt^n|`` on ``[0, T]`` by the sum of the absolute terms (conservative:
+    finite for anything but absurd values, e.g. a velocity of 1e308 rad/s).
+    """
+    h = np.diff(times)[:, None]
+    a = np.abs(coef)
+    with np.errstate(over="ignore", invalid="ignore"):
+        bounds = (
+            a[:, 0] + h * (a[:, 1] + h * (a[:, 2] + h * a[:, 3])),
+            a[:, 1] + h * (2.0 * a[:, 2] + 3.0 * h * a[:, 3]),
+            2.0 * a[:, 2] + 6.0 * h * a[:, 3],
+            6.0 * a[:, 3],
+        )
+    for name, bound in zip(("position", "velocity", "acceleration", "jerk"), bounds, strict=True):
+        bad = ~np.isfinite(bound).all(axis=1)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise InvalidInput(
+                f"segment {k} (times[{k}] = {float(times[k])} to times[{k + 1}] = "
+                f"{float(times[k + 1])}): its {name} overflows floating point; the times, "
+                "positions or velocities are far too large (check their units)"
+            )
+
+
 def _derivative_table(coefficients: FloatArray, order: int) -> FloatArray:
     """Coefficients ``(S, 4 - order, J)`` of the ``order``-th derivative in the power basis."""
     factors = np.asarray(_DERIV_FACTORS[order])[None, :, None]
@@ -327,6 +353,7 @@ class CubicHermite(_DerivativeMethods):
                 "is too short for its change of position and velocity: its coefficients "
                 "overflow; spread the times or merge the waypoints"
             )
+        _require_finite_derivatives(t, coef)
         self._coef = readonly(coef)
         # Evaluation uses only the segments of positive length (a zero-length segment's state
         # equals its neighbours' at that instant). If there is none, the single first segment.
