@@ -271,6 +271,24 @@ def test_sync_read_fails_as_a_whole_when_one_id_is_missing(port, ph) -> None:
     assert not sr.isAvailable(1, PRESENT_POSITION, 4)
 
 
+def test_sync_read_past_a_missing_id_still_gets_the_others_status(port, ph) -> None:
+    # On the wire the present servos answer, in list order, around the missing one; only
+    # the SDK's group read gives up on the whole (above).
+    for i in (1, 3):
+        assert ph.write4ByteTxRx(port, i, 112, 10 * i) == (OK, 0)
+    port.clearPort()
+    port.writePort(build_instruction(0xFE, 0x82, bytes([112, 0, 4, 0, 1, 9, 3])))
+    port.setPacketTimeout(20)
+    replies = []
+    for _ in range(2):
+        packet, result = ph.rxPacket(port, False)
+        assert result == OK
+        replies.append((packet[4], packet[9:13]))
+    assert replies == [(1, le(10)), (3, le(30))]
+    packet, result = ph.rxPacket(port, False)
+    assert result == TIMEOUT  # and nothing for ID 9
+
+
 def test_fast_sync_read_frame_parses_in_the_sdk(port, ph) -> None:
     for i in (1, 2, 3, 4):
         assert ph.write4ByteTxRx(port, i, 112, 10 * i) == (OK, 0)
