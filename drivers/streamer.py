@@ -82,6 +82,7 @@ from drivers.errors import (
     decode_hardware_error,
 )
 from drivers.progress import ProgressBar
+from trajectory.errors import TrajectoryError
 
 if TYPE_CHECKING:
     from trajectory import JointLimits, Motion, Sampler
@@ -445,6 +446,7 @@ class Streamer:
         self.lookahead = float(lookahead)
         self._lock = threading.Lock()
         self._pending: Motion | None = None
+        self._run: _Run | None = None  # the run in progress, under _lock
         self._stop_requested: StopReason | None = None
         self.splices: list[tuple[float, float]] = []  # (time, blend duration)
         self._read_cost = 0.0
@@ -455,15 +457,31 @@ class Streamer:
 
         The new trajectory is played from the next cycle on, its local time starting at
         its ``start_time``; a cubic blend joins the commanded position and velocity to it
-        so neither jumps. It is checked against the limits first.
+        so neither jumps. It is checked against the limits first. A run that has reached its
+        goal when the replacement arrives plays it before it ends. A controlled stop wins
+        over a replacement still pending when the stop begins.
 
         Raises
         ------
         StreamRefused
-            Joint names differ or it violates the limits.
+            Joint names differ or it violates the limits; no run is in progress (before
+            :meth:`run`, or after it ended: the replacement would be lost); the run is
+            already in a controlled stop.
         """
         self._validate(motion)
         with self._lock:
+            run = self._run
+            if run is None:
+                raise StreamRefused(
+                    "replace(): no run in progress (it has ended or not started); pass the "
+                    "trajectory to run() instead"
+                )
+            if run.stopping:
+                why = run.reason.value if run.reason is not None else "stopping"
+                raise StreamRefused(
+                    f"replace(): the run is in a controlled stop ({why}: {run.message}); "
+                    "nothing was replaced"
+                )
             self._pending = motion
 
     def stop(self) -> None:
@@ -552,17 +570,13 @@ class Streamer:
             self._read_cost = 0.8 * self._read_cost + 0.2 * (self.clock.now() - start)
             return state, ""
 
-    def _stop_profile(
-        self, t_now: float, p: FloatArray, v: FloatArray
-    ) -> tuple[Callable[[float], FloatArray], float]:
-        """Deceleration from (p, v) at t_now along v, within the acceleration limits."""
+    def _braking(self, p: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray, float]:
+        """Per joint braking time and deceleration from (p, v), and the common stop time."""
         a_max = np.asarray(self.limits.acceleration, dtype=float)
         lower = np.asarray(self.limits.lower, dtype=float)
         upper = np.asarray(self.limits.upper, dtype=float)
         t_joint = np.abs(v) / a_max
         t_stop = float(t_joint.max()) if t_joint.size else 0.0
-        if t_stop <= 0.0:
-            return (lambda t: p.copy()), t_now
         # common stop time: every joint slows proportionally, the direction is kept
         decel_t = np.full_like(v, t_stop)
         stop_at = p + 0.5 * v * decel_t
@@ -570,6 +584,32 @@ class Streamer:
         over = (stop_at > upper) | (stop_at < lower)
         decel_t[over] = t_joint[over]
         decel = np.where(decel_t > 0, v / np.where(decel_t > 0, decel_t, 1.0), 0.0)
+        return decel_t, decel, t_stop
+
+    def _braking_motion(self, t_now: float, p: FloatArray, v: FloatArray) -> Motion | None:
+        """The braking of :meth:`_stop_profile` as a CubicHermite on ``[t_now, rest]``.
+
+        Each joint decelerates uniformly and then holds, so it is exact on segments between
+        the joints' braking times. None when already at rest.
+        """
+        from trajectory import CubicHermite
+
+        decel_t, decel, t_stop = self._braking(p, v)
+        if t_stop <= 0.0:
+            return None
+        knots = np.unique(np.concatenate([[0.0, t_stop], decel_t[decel_t > 0]]))
+        tau = np.minimum(knots[:, None], decel_t[None, :])
+        pos = p + v * tau - 0.5 * decel * tau * tau
+        vel = v - decel * tau
+        return CubicHermite(t_now + knots, pos, vel)
+
+    def _stop_profile(
+        self, t_now: float, p: FloatArray, v: FloatArray
+    ) -> tuple[Callable[[float], FloatArray], float]:
+        """Deceleration from (p, v) at t_now along v, within the acceleration limits."""
+        decel_t, decel, t_stop = self._braking(p, v)
+        if t_stop <= 0.0:
+            return (lambda t: p.copy()), t_now
 
         def profile(t: float) -> FloatArray:
             tau = np.minimum(max(t - t_now, 0.0), decel_t)
@@ -674,6 +714,8 @@ class Streamer:
         timing = self.timing_clock
         separate_timing = timing is not self.clock
         run = _Run(self, timeline, goal, state0)
+        with self._lock:
+            self._run = run
         log = _CsvLog(self.log_path, self.joint_names, self.clock)
         bar = ProgressBar(timeline.end, enabled=self.progress)
         cpu0 = time.process_time()
@@ -724,7 +766,7 @@ class Streamer:
                     except BusError as exc:  # a write failed (rare): counted like a read
                         state, err_text = None, str(exc)
                     ref = run.observe(t, state, err_text, flags)
-                    done = run.finished(t, state)
+                    done = run.finished(t, state) and self._ends(run)
                     if done:
                         flags.append("done")
                     log.row(run.cycles, t, cmd, ref, state, flags, run.reason if done else None)
@@ -738,9 +780,24 @@ class Streamer:
                         run.overruns += 1
                     deadline += period
         finally:
+            with self._lock:
+                self._run = None
             bar.close()
             log.close()
         return run.result(time.process_time() - cpu0, self.log_path)
+
+    def _ends(self, run: _Run) -> bool:
+        """Whether a run that :meth:`_Run.finished` ends now; from then on replace() refuses.
+
+        A replacement that arrived since the cycle began keeps a run that reached (or
+        missed) its goal going: the next cycle splices it in.
+        """
+        with self._lock:
+            if self._pending is not None and not run.stopping:
+                run.reason, run.message = None, ""
+                return False
+            self._run = None
+            return True
 
     def _take_requests(self, run: _Run, t: float, flags: list[str]) -> None:
         """Apply a stop request or a pending replacement (from other threads / callbacks)."""
@@ -753,7 +810,14 @@ class Streamer:
             text = "Streamer.stop()" if requested is StopReason.STOP_REQUESTED else "Ctrl-C"
             run.begin_stop(requested, text)
         if pending is not None and not run.stopping:
-            blend = self._splice(run.timeline, pending, t, run.last_cmd, run.prev_cmd)
+            try:
+                blend = self._splice(run.timeline, pending, t, run.last_cmd, run.prev_cmd)
+            except TrajectoryError as exc:  # no way onto it within the limits: stop instead
+                run.begin_stop(
+                    StopReason.STOP_REQUESTED,
+                    f"replace(): cannot reach the new trajectory within the limits ({exc})",
+                )
+                return
             self.splices.append((t, blend))
             run.goal = np.asarray(pending.position(pending.end_time), dtype=float)
             flags.append("splice")
@@ -767,8 +831,14 @@ class Streamer:
         last_cmd: FloatArray,
         prev_cmd: FloatArray,
     ) -> float:
-        """Cut the timeline at ``t`` and continue with a blend onto ``new``; blend length."""
-        from trajectory import CubicHermite, JointLimits, check
+        """Cut the timeline at ``t`` and continue with a blend onto ``new``; blend length.
+
+        When no single cubic joins the commanded state to ``new`` within the limits (it
+        would have to reverse close to a position limit, say), the commanded motion first
+        brakes to rest within the acceleration limits and a planned move takes it from
+        there to the start of ``new``.
+        """
+        from trajectory import CubicHermite, JointLimits, check, plan
 
         p_c = last_cmd.copy()
         v_c = (last_cmd - prev_cmd) / self.period
@@ -781,11 +851,24 @@ class Streamer:
             p_n = np.asarray(new.position(new.start_time + tau), dtype=float)
             v_n = np.asarray(new.velocity(new.start_time + tau), dtype=float)
             candidate = CubicHermite([t, t + tb], np.vstack([p_c, p_n]), np.vstack([v_c, v_n]))
-            hermite, blend = candidate, tb
             if check(candidate, lim).ok:
+                hermite, blend = candidate, tb
                 break
-        assert hermite is not None
         timeline.splice(t)
+        if hermite is None:  # brake, then a planned move onto the start of ``new``
+            braking = self._braking_motion(t, p_c, v_c)
+            t_rest, rest = t, p_c
+            if braking is not None:
+                t_rest = float(braking.end_time)
+                rest = np.clip(braking.position(t_rest), lim.lower, lim.upper)
+                timeline.pieces.append(_Piece(braking, t, t_rest, 0.0))
+            p_n = np.asarray(new.position(new.start_time), dtype=float)
+            v_n = np.asarray(new.velocity(new.start_time), dtype=float)
+            move = plan(np.vstack([rest, p_n]), lim, end_velocity=v_n)
+            timeline.pieces.append(_Piece(move, t_rest, t_rest + move.duration, t_rest))
+            begin = t_rest + float(move.duration)
+            timeline.pieces.append(_Piece(new, begin, begin + duration, begin - new.start_time))
+            return begin - t
         timeline.pieces.append(_Piece(hermite, t, t + blend, 0.0))
         tau = min(blend, duration)
         if tau < duration:
