@@ -286,3 +286,17 @@ def test_margin_of_derivatives_and_ok_semantics_unchanged() -> None:
     report = check(edge, limits)
     assert report.worst(Quantity.POSITION).ratio == pytest.approx(1.0)
     assert report.ok == all(e.ratio <= 1.0 + report.tol for e in report.entries)
+
+
+def test_check_with_huge_position_limits_has_no_overflow() -> None:
+    # upper - lower = 2e308 overflowed (a numpy RuntimeWarning on hermite plan's stderr).
+    import warnings
+
+    limits = JointLimits([[-1e308, 1e308]], velocity=2.0, acceleration=5.0)
+    traj = CubicHermite([0.0, 2.0], [[0.0], [1.0]], [[0.0], [0.0]])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        report = check(traj, limits)
+    assert report.ok
+    entry = next(e for e in report.entries if e.quantity is Quantity.POSITION)
+    assert entry.ratio == pytest.approx(1e-308)

@@ -447,8 +447,8 @@ def segment_extrema(traj: CubicHermite, limits: JointLimits) -> SegmentExtrema:
     r1, r2 = _quadratic_roots(3.0 * c3, 2.0 * c2, c1)
     taus = np.stack([zeros, hh, _candidates(r1, hh), _candidates(r2, hh)], axis=-1)
     pos = c0[..., None] + taus * (c1[..., None] + taus * (c2[..., None] + taus * c3[..., None]))
-    centre = 0.5 * (limits.lower + limits.upper)
-    half = 0.5 * (limits.upper - limits.lower)
+    centre = 0.5 * limits.lower + 0.5 * limits.upper  # halves first: no overflow at ±1e308
+    half = 0.5 * limits.upper - 0.5 * limits.lower
     pos_ratio_all = np.abs(pos - centre[None, :, None]) / half[None, :, None]
     ip = np.argmax(pos_ratio_all, axis=-1)[..., None]
     pos_ratio = np.take_along_axis(pos_ratio_all, ip, -1)[..., 0]
