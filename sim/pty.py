@@ -55,9 +55,12 @@ from sim.errors import PtyError
 if TYPE_CHECKING:
     from sim.chain import SimulatedChain
 
-__all__ = ["PtyServer", "PtyStats", "ServeProcess", "serve_pty", "spawn_server"]
+__all__ = ["OUTPUT_LIMIT", "PtyServer", "PtyStats", "ServeProcess", "serve_pty", "spawn_server"]
 
 _POLL = 0.05  # s: longest sleep, so stop requests are seen promptly
+#: Status bytes the server keeps for a client that is not reading (the pty itself holds only
+#: a few kB); beyond this, new bytes are dropped, as a USB adapter's full receive FIFO does.
+OUTPUT_LIMIT = 65536
 
 
 def _termios_bauds() -> dict[int, int]:
@@ -110,12 +113,17 @@ def _custom_speed(fd: int) -> int | None:
 
 @dataclass
 class PtyStats:
-    """What the server did: chunks read, packets written, CPU seconds of its thread."""
+    """What the server did: chunks read, packets written, CPU seconds of its thread.
+
+    ``bytes_dropped`` counts status bytes lost because the client left more than
+    :data:`OUTPUT_LIMIT` unread.
+    """
 
     reads: int = 0
     writes: int = 0
     bytes_in: int = 0
     bytes_out: int = 0
+    bytes_dropped: int = 0
     cpu_time: float = 0.0
     wall_time: float = 0.0
 
@@ -137,6 +145,7 @@ class PtyServer:
         self.stats = PtyStats()
         self._stop = threading.Event()
         self.closed = False
+        self._pending = bytearray()  # status bytes the pty has not taken yet
         try:
             self._master, self._slave = os.openpty()
             tty.setraw(self._slave)
@@ -148,6 +157,31 @@ class PtyServer:
     def stop(self) -> None:
         """Ask :meth:`serve_forever` to return (thread-safe, also from a signal handler)."""
         self._stop.set()
+
+    def _write(self, data: bytes) -> None:
+        """Queue ``data`` for the client and write as much as the pty takes now.
+
+        A client that does not read fills the pty (a few kB): what it cannot take waits,
+        up to :data:`OUTPUT_LIMIT` bytes; beyond that new bytes are dropped (counted in
+        ``stats.bytes_dropped``), as a USB adapter whose receive FIFO is full drops them.
+        """
+        room = OUTPUT_LIMIT - len(self._pending)
+        if len(data) > room:
+            self.stats.bytes_dropped += len(data) - max(room, 0)
+            data = data[: max(room, 0)]
+        self._pending += data
+        while self._pending:
+            try:
+                n = os.write(self._master, self._pending)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # the pty is gone: nobody can read these any more
+                self.stats.bytes_dropped += len(self._pending)
+                self._pending.clear()
+                return
+            if n <= 0:
+                return
+            del self._pending[:n]
 
     def _host_baud(self) -> int | None:
         """The baud rate the client set on the slave; a non-standard one (pyserial sets
@@ -173,7 +207,10 @@ class PtyServer:
                 due = chain.next_packet_arrival()
                 now = clock.now()
                 timeout = _POLL if due is None else min(_POLL, max(0.0, due - now))
-                readable, _, _ = select.select([master], [], [], timeout)
+                waiting = [master] if self._pending else []
+                readable, writable, _ = select.select([master], waiting, [], timeout)
+                if writable:
+                    self._write(b"")  # the client read some: send what was waiting
                 now = clock.now()
                 chain.advance(now)  # keep the dynamics current while the line is idle
                 if readable:
@@ -194,7 +231,7 @@ class PtyServer:
                 n = chain.available(now)
                 if n:
                     out = chain.receive(n, now)
-                    os.write(master, out)
+                    self._write(out)
                     stats.writes += 1
                     stats.bytes_out += len(out)
         finally:

@@ -155,3 +155,38 @@ def test_host_baud_reads_non_standard_rates() -> None:
             assert server._host_baud() == 57_600
     finally:
         server.close()
+
+
+def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
+    # The pty's buffer is a few kB: a client that sends instructions but leaves the
+    # replies unread used to kill 'hermite sim serve' with EAGAIN on the next write. Now
+    # the server keeps what the pty cannot take yet, up to a bound (beyond it new bytes are
+    # dropped, as an adapter's full receive FIFO drops them), and delivers it in order.
+    import os
+
+    from sim import PtyServer, SimulatedChain
+    from sim.pty import OUTPUT_LIMIT
+    from trajectory.config import load_config
+
+    server = PtyServer(SimulatedChain.from_config(load_config(CONFIG)))
+    try:
+        sent = bytes(range(256)) * (4 * OUTPUT_LIMIT // 256)
+        for k in range(0, len(sent), 1000):
+            server._write(sent[k : k + 1000])  # nobody reads the slave meanwhile
+        assert 0 < len(server._pending) <= OUTPUT_LIMIT
+        assert server.stats.bytes_dropped > 0
+        os.set_blocking(server._slave, False)
+        got = bytearray()
+        while True:  # the client reads what is there; the server writes the rest as it goes
+            try:
+                chunk = os.read(server._slave, 65536)
+            except BlockingIOError:
+                chunk = b""
+            if not chunk and not server._pending:
+                break
+            got += chunk
+            server._write(b"")
+        assert len(got) + server.stats.bytes_dropped == len(sent)
+        assert bytes(got) == sent[: len(got)]  # in order; what was dropped was the newest
+    finally:
+        server.close()

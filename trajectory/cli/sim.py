@@ -115,9 +115,14 @@ def run(args: Any) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+    dropped = (
+        f", {stats.bytes_dropped} status bytes dropped (the client left them unread)"
+        if stats.bytes_dropped
+        else ""
+    )
     print(
         f"stopped: {stats.reads} instruction chunks in, {stats.writes} status writes out, "
-        f"{stats.cpu_time:.3f} s CPU in {stats.wall_time:.1f} s",
+        f"{stats.cpu_time:.3f} s CPU in {stats.wall_time:.1f} s{dropped}",
         file=sys.stderr,
     )
     return 0
