@@ -432,8 +432,21 @@ class Streamer:
             raise StreamRefused(f"limits have {self.limits.n_joints} joints, the bus has {n}")
         self.path_tolerance = _as_joint_array(path_tolerance, n, "path_tolerance")
         self.goal_tolerance = _as_joint_array(goal_tolerance, n, "goal_tolerance")
+        for key, value in (
+            ("goal_time_tolerance", goal_time_tolerance),
+            ("start_tolerance", start_tolerance),
+        ):  # NaN compares false: a NaN start tolerance used to accept any start
+            if not (math.isfinite(value) and value >= 0.0):
+                raise StreamRefused(f"{key} must be a number >= 0, got {value!r}")
         self.goal_time_tolerance = float(goal_time_tolerance)
         self.start_tolerance = float(start_tolerance)
+        watchdog = getattr(bus, "watchdog", None)  # DynamixelBus: the servos' Bus Watchdog, s
+        if isinstance(watchdog, (int, float)) and watchdog > 0 and self.period > 0.5 * watchdog:
+            raise StreamRefused(
+                f"rate {rate:g} Hz: a period of {self.period * 1e3:.0f} ms would trip the "
+                f"servos' Bus Watchdog ({watchdog * 1e3:.0f} ms) between cycles; stream at "
+                f"{2.0 / watchdog:g} Hz or more, or open the bus with a longer watchdog"
+            )
         self.approach = approach
         self.failure_window = float(failure_window)
         self.on_fault = on_fault

@@ -163,6 +163,53 @@ def test_stream_bad_outputs_fail_before_the_bus_is_opened(
     assert str(out) in captured.err
 
 
+@pytest.mark.parametrize(
+    ("option", "value", "message"),
+    [
+        ("--watchdog", "-1", "--watchdog must be 0 (off) or a period"),  # was: silently off
+        ("--watchdog", "nan", "--watchdog must be 0 (off) or a period"),
+        ("--baud", "0", "--baud must be a positive bit rate"),  # was: ignored
+        ("--baud", "-1", "--baud must be a positive bit rate"),
+        ("--latency-ms", "-1", "--latency-ms must be a number of ms >= 0"),
+        ("--start-tolerance", "nan", "--start-tolerance must be an angle >= 0"),  # any start
+        ("--start-tolerance", "-1", "--start-tolerance must be an angle >= 0"),
+        ("--goal-time", "nan", "--goal-time must be a number of s >= 0"),
+        ("--goal-time", "-1", "--goal-time must be a number of s >= 0"),
+        ("--failure-window", "nan", "--failure-window must be a number of s > 0"),
+        ("--lookahead", "nan", "--lookahead must be a number of s >= 0"),
+        ("--rate", "5", "--rate 5 Hz is too slow for the servos' Bus Watchdog of 0.1 s"),
+    ],
+)
+def test_stream_bad_numbers_fail_before_the_bus_is_opened(
+    traj_file: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    option: str,
+    value: str,
+    message: str,
+) -> None:
+    import drivers
+
+    def no_bus(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"the bus was opened with {option} {value}")
+
+    monkeypatch.setattr(drivers, "DynamixelBus", no_bus)
+    code = main(["stream", str(traj_file), "-c", str(CONFIG_PATH), "--virtual", option, value])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert captured.out == ""
+    assert captured.err.startswith(f"hermite stream: error: {message}")
+    assert len(captured.err.splitlines()) == 1
+
+
+def test_stream_at_a_low_rate_with_the_watchdog_off_runs(
+    traj_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    args = ["stream", str(traj_file), "-c", str(CONFIG_PATH), "--virtual", "--rate", "5"]
+    code = main([*args, "--watchdog", "0", "--goal-time", "2"])
+    assert code == 0, capsys.readouterr().out
+
+
 def test_stream_start_mismatch_names_the_option(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:

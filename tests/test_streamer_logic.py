@@ -194,6 +194,25 @@ def test_refuses_a_far_start_unless_approach_is_asked() -> None:
     assert np.allclose(bus.q, [0.6, 0], atol=1e-6)
 
 
+@pytest.mark.parametrize(
+    ("option", "value"),
+    [("start_tolerance", np.nan), ("start_tolerance", -0.1), ("goal_time_tolerance", np.nan)],
+)
+def test_refuses_a_tolerance_that_is_nan_or_negative(option: str, value: float) -> None:
+    clock = VirtualClock()
+    with pytest.raises(StreamRefused, match=rf"{option} must be a number >= 0"):
+        Streamer(FakeBus(clock, LIMITS), clock, **{option: value})  # type: ignore[arg-type]
+
+
+def test_refuses_a_rate_whose_period_would_trip_the_bus_watchdog() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    bus.watchdog = 0.1  # type: ignore[attr-defined]  # as DynamixelBus has
+    with pytest.raises(StreamRefused, match=r"rate 5 Hz: .*Bus Watchdog \(100 ms\)"):
+        Streamer(bus, clock, rate=5)
+    assert Streamer(bus, clock, rate=20).period == pytest.approx(0.05)
+
+
 def test_refuses_mismatched_joints() -> None:
     clock = VirtualClock()
     other = CubicHermite([0, 1], [[0.0, 0.0], [0.1, 0.0]], np.zeros((2, 2)), joint_names=("b", "a"))

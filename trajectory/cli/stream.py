@@ -166,6 +166,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--faults and --virtual apply to the simulated chain only (drop --port)")
     if not (args.rate > 0 and math.isfinite(args.rate)):
         raise ValueError(f"--rate must be a positive number of Hz, got {args.rate}")
+    _check_numbers(args)  # before the bus is opened, as --rate
     _check_outputs(args)  # before anything moves: a bad --log/--plot fails a finished run
     bus_kwargs: dict[str, Any] = {
         "return_delay_zero": not args.keep_return_delay,
@@ -190,9 +191,9 @@ def run(args: argparse.Namespace) -> int:
         port = port_name
         bus_clock = stream_clock = MonotonicClock()
         where = str(port_name)
-        if args.baud:
+        if args.baud is not None:
             bus_kwargs["baudrate"] = args.baud
-    baud = args.baud or config.bus.baudrate
+    baud = args.baud if args.baud is not None else config.bus.baudrate
     wire = wire_cycle_time(
         config.n_joints, baud, return_delay=0.0 if not args.keep_return_delay else 500e-6
     )
@@ -259,6 +260,43 @@ def run(args: argparse.Namespace) -> int:
         return 0
     print(f"ABORTED: {result.reason.value}: {result.message}")
     return 1
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """Raise ValueError naming the first option whose number cannot work.
+
+    A NaN passes every ``<``/``>`` test the run makes later, and a negative ``--watchdog``
+    would silently mean "off"; a period longer than half the Bus Watchdog trips it between
+    cycles.
+    """
+    checks = (
+        ("--baud", args.baud, args.baud is None or args.baud > 0, "a positive bit rate"),
+        (
+            "--watchdog",
+            args.watchdog,
+            args.watchdog == 0 or 0 < args.watchdog <= 2.54,
+            "0 (off) or a period in (0, 2.54] s",
+        ),
+        (
+            "--latency-ms",
+            args.latency_ms,
+            args.latency_ms is None or args.latency_ms >= 0,
+            "a number of ms >= 0",
+        ),
+        ("--start-tolerance", args.start_tolerance, args.start_tolerance >= 0, "an angle >= 0"),
+        ("--goal-time", args.goal_time, 0 <= args.goal_time < math.inf, "a number of s >= 0"),
+        ("--failure-window", args.failure_window, args.failure_window > 0, "a number of s > 0"),
+        ("--lookahead", args.lookahead, 0 <= args.lookahead < math.inf, "a number of s >= 0"),
+    )
+    for option, value, ok, wanted in checks:
+        if not ok:
+            raise ValueError(f"{option} must be {wanted}, got {value}")
+    if args.watchdog > 0 and 1.0 / args.rate > 0.5 * args.watchdog:
+        raise ValueError(
+            f"--rate {args.rate:g} Hz is too slow for the servos' Bus Watchdog of "
+            f"{args.watchdog:g} s: it would trip between cycles; use --rate "
+            f"{2.0 / args.watchdog:g} or more, a longer --watchdog, or --watchdog 0"
+        )
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
