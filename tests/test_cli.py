@@ -195,6 +195,19 @@ def test_plan_refuses_a_time_scaling_option_that_would_not_apply(
     assert message in _one_error_line(capsys.readouterr().err, "plan")
 
 
+def test_plan_retime_path_on_file_velocities_does_not_advise_the_given_tangents(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    # The file's velocities (not --tangents) make the path: 'add --tangents c2' was the advice
+    # even with --tangents c2 given.
+    argv = ["plan", str(MOVES / "reach_timed.json"), "-c", str(ARM6), "--tangents", "c2"]
+    assert main([*argv, "--retime", "path"]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    assert "add --tangents c2" not in line
+    assert "velocities of " in line
+    assert "--ignore-times --tangents c2" in line
+
+
 def test_plan_without_output_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

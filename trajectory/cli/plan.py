@@ -322,6 +322,12 @@ def retime_stage(
     except InvalidInput as exc:
         if "C2 path" not in str(exc):
             raise
+        if inputs.waypoints.velocities is not None:  # the file's velocities make the path
+            raise InvalidInput(
+                f"--retime path with the jerk limits of {args.config} needs a C2 path, but the "
+                f"velocities of {args.waypoints} make its acceleration jump at the waypoints: "
+                "pass --ignore-times --tangents c2 (or use --retime knots --continuity c2)"
+            ) from None
         raise InvalidInput(
             f"--retime path with the jerk limits of {args.config} needs a C2 path: add "
             "--tangents c2 (or use --retime knots --continuity c2)"
