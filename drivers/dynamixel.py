@@ -966,8 +966,12 @@ def scan_bus(
     baudrates: Iterable[int] = (1_000_000,),
     *,
     latency_ms: float | None = None,
+    on_skip: Callable[[int, str], object] | None = None,
 ) -> list[ServoInfo]:
     """Find every servo answering a broadcast ping, at each baud rate in turn.
+
+    A rate the adapter refuses (after the first, at which the port opens) is skipped, not
+    fatal: ``--baud all`` includes rates such as 4.5 Mbps that many adapters cannot do.
 
     Parameters
     ----------
@@ -977,33 +981,50 @@ def scan_bus(
         Rates to try, bit/s.
     latency_ms : float, optional
         Latency allowance when ``port`` is a path.
+    on_skip : callable, optional
+        Called as ``on_skip(rate, reason)`` for each rate the adapter refused.
 
     Returns
     -------
     list of ServoInfo
         Sorted by baud rate, then ID.
+
+    Raises
+    ------
+    PortError
+        The port cannot be opened, is lost, or refused every rate.
     """
     ph = PacketHandler(2.0)
     owns = isinstance(port, (str, os.PathLike))
     handler: Any = SerialPortHandler(os.fspath(port), latency_ms=latency_ms) if owns else port
     label = os.fspath(port) if owns else str(getattr(port, "port_name", "port"))
     found: list[ServoInfo] = []
+    refused: list[int] = []
+    rates = list(baudrates)
     try:
-        for k, rate in enumerate(baudrates):
-            try:
-                if owns and k == 0:
-                    handler.open(rate)
-                elif not handler.setBaudRate(rate):
-                    raise PortError(label, f"cannot set {rate} baud")
-                data, _result = _handler_call(ph.broadcastPing, handler, label)
-            except PortError:
-                raise
+        for k, rate in enumerate(rates):
+            if owns and k == 0:
+                handler.open(rate)
+            else:
+                try:
+                    ok = handler.setBaudRate(rate)
+                    reason = "the adapter refused it"
+                except (ValueError, OSError, serial.SerialException) as exc:
+                    ok, reason = False, f"the adapter refused it ({exc})"
+                if not ok:
+                    refused.append(rate)
+                    if on_skip is not None:
+                        on_skip(rate, reason)
+                    continue
+            data, _result = _handler_call(ph.broadcastPing, handler, label)
             for sid, (number, firmware) in sorted(data.items()):
                 try:
                     name = model_by_number(int(number)).name
                 except KeyError:
                     name = f"unknown ({number})"
                 found.append(ServoInfo(int(sid), int(number), name, int(firmware), int(rate)))
+        if rates and len(refused) == len(rates):
+            raise PortError(label, f"cannot set {', '.join(map(str, refused))} baud")
     finally:
         if owns and getattr(handler, "is_open", False):
             handler.closePort()

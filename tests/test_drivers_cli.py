@@ -260,6 +260,21 @@ def test_scan_the_simulated_chain(capsys: pytest.CaptureFixture[str]) -> None:
     assert all(line[1] == "XM430-W350" and line[-1] == "1000000" for line in lines)
 
 
+def test_scan_skips_a_rate_the_adapter_refuses(capsys: pytest.CaptureFixture[str]) -> None:
+    # the simulated adapter, like many USB ones, cannot do 4.5 Mbps: '--baud all' (which the
+    # 'no servo answered' hint suggests) used to end the scan there with an error, exit 2
+    code = main(["scan", "--sim", "-c", str(CONFIG_PATH), "--baud", "all"])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    assert "4500000 baud skipped: the adapter refused it" in out
+    assert "tried 9600, 57600, 115200, 1000000, 2000000, 3000000, 4000000 baud" in out
+    ids = [int(line.split()[0]) for line in out.splitlines() if line.endswith(" 1000000")]
+    assert ids == list(CONFIG.ids)
+    # a rate the adapter refuses alone is still an error
+    assert main(["scan", "--sim", "-c", str(CONFIG_PATH), "--baud", "4500000"]) == 2
+    assert "cannot set 4500000 baud" in capsys.readouterr().err
+
+
 def test_scan_needs_a_port(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["scan"]) == 2
     assert "no port" in capsys.readouterr().err

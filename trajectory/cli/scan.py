@@ -115,8 +115,13 @@ def run(args: argparse.Namespace) -> int:
                 "no port: pass --port /dev/ttyUSB0 (or --config with a [bus] port, or --sim)"
             )
         label = str(port)
-    found = scan_bus(port, bauds, latency_ms=args.latency_ms)
-    tried = ", ".join(str(b) for b in bauds)
+    skipped: dict[int, str] = {}
+    found = scan_bus(
+        port, bauds, latency_ms=args.latency_ms, on_skip=lambda b, why: skipped.setdefault(b, why)
+    )
+    tried = ", ".join(str(b) for b in bauds if b not in skipped)
+    for rate, reason in skipped.items():  # a rate the adapter cannot do does not end the scan
+        print(f"{rate} baud skipped: {reason}")
     if not found:
         print(f"no servo answered on {label} at {tried} baud")
         print("check power, cabling, the protocol (2.0) and try --baud all")
