@@ -208,6 +208,18 @@ def test_plan_retime_path_on_file_velocities_does_not_advise_the_given_tangents(
     assert "--ignore-times --tangents c2" in line
 
 
+def test_check_heading_counts_in_the_singular(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    src = tmp_path / "m.csv"
+    src.write_text(f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0.5,0.1,0.2,0.3,0.4,0.6\n")
+    out_path = tmp_path / "m.json"
+    assert main(["plan", str(src), "-c", str(ARM6), "-o", str(out_path)]) == 0
+    capsys.readouterr()
+    assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
+    assert ": 6 joints, 1 segment, " in capsys.readouterr().out  # was '1 segments'
+
+
 def test_plan_without_output_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

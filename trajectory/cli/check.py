@@ -49,6 +49,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.set_defaults(func=run)
 
 
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}{'' if n == 1 else 's'}"
+
+
 def run(args: argparse.Namespace) -> int:
     """Print the limit report; 0 when every limit holds, 1 when one is violated."""
     from trajectory.limits import check
@@ -57,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     report = check(traj, config.limits)
     if not args.quiet:
         print(
-            f"{args.trajectory}: {traj.n_joints} joints, {traj.n_segments} segments, "
+            f"{args.trajectory}: {_count(traj.n_joints, 'joint')}, "
+            f"{_count(traj.n_segments, 'segment')}, "
             f"{traj.duration:.3f} s, against {args.config} ({config.name})"
         )
         # the table without its own status line: the verdict below says it once
