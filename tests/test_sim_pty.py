@@ -162,7 +162,9 @@ def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
     # replies unread used to kill 'hermite sim serve' with EAGAIN on the next write. Now
     # the server keeps what the pty cannot take yet, up to a bound (beyond it new bytes are
     # dropped, as an adapter's full receive FIFO drops them), and delivers it in order.
+    import contextlib
     import os
+    import select
 
     from sim import PtyServer, SimulatedChain
     from sim.pty import OUTPUT_LIMIT
@@ -177,16 +179,15 @@ def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
         assert server.stats.bytes_dropped > 0
         os.set_blocking(server._slave, False)
         got = bytearray()
-        while True:  # the client reads what is there; the server writes the rest as it goes
-            try:
-                chunk = os.read(server._slave, 65536)
-            except BlockingIOError:
-                chunk = b""
-            if not chunk and not server._pending:
-                break
-            got += chunk
+        expected = len(sent) - server.stats.bytes_dropped
+        # the client reads what is there, the server writes the rest as room appears (the
+        # pty hands bytes to the slave asynchronously: wait for them, bounded, with select)
+        while len(got) < expected and select.select([server._slave], [], [], 10.0)[0]:
+            with contextlib.suppress(BlockingIOError):
+                got += os.read(server._slave, 65536)
             server._write(b"")
-        assert len(got) + server.stats.bytes_dropped == len(sent)
+        assert not server._pending
+        assert len(got) == expected
         assert bytes(got) == sent[: len(got)]  # in order; what was dropped was the newest
     finally:
         server.close()
