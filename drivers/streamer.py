@@ -824,14 +824,16 @@ class Streamer:
             run.begin_stop(requested, text)
         if pending is not None and not run.stopping:
             try:
-                blend = self._splice(run.timeline, pending, t, run.last_cmd, run.prev_cmd)
+                # the last command was meant for timeline time t + lookahead: join there
+                at = t + self.lookahead
+                blend = self._splice(run.timeline, pending, at, run.last_cmd, run.prev_cmd)
             except TrajectoryError as exc:  # no way onto it within the limits: stop instead
                 run.begin_stop(
                     StopReason.STOP_REQUESTED,
                     f"replace(): cannot reach the new trajectory within the limits ({exc})",
                 )
                 return
-            self.splices.append((t, blend))
+            self.splices.append((at, blend))
             run.goal = np.asarray(pending.position(pending.end_time), dtype=float)
             flags.append("splice")
 

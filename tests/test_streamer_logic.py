@@ -527,6 +527,20 @@ def test_replace_arriving_in_the_last_cycle_is_played_not_lost() -> None:
     assert np.allclose(bus.q, second.position(second.end_time), atol=1e-6)
 
 
+@pytest.mark.parametrize("lookahead", [0.03, 0.05])
+def test_a_splice_with_lookahead_joins_where_the_commands_are(lookahead: float) -> None:
+    # the commands run `lookahead` ahead of the timeline: the blend used to start at the
+    # cycle's time, `lookahead` behind the last command (10x the acceleration limit at 0.03)
+    first = move([[0.0, 0.0], [0.9, -1.8]])
+    second = move([[0.5, -1.0], [0.0, 0.0]])
+    streamer, bus, result = _replace_at(first, second, 0.8, lookahead=lookahead)
+    assert result.ok, result.summary()
+    assert len(streamer.splices) == 1
+    assert streamer.splices[0][0] == pytest.approx(0.81 + lookahead)  # timeline time
+    _assert_smooth(bus)
+    assert np.allclose(bus.q, [0.0, 0.0], atol=1e-6)
+
+
 def test_bus_write_error_is_counted_not_fatal() -> None:
     clock = VirtualClock()
     n = {"k": 0}
