@@ -220,6 +220,39 @@ def test_check_heading_counts_in_the_singular(
     assert ": 6 joints, 1 segment, " in capsys.readouterr().out  # was '1 segments'
 
 
+def test_plan_names_the_file_line_or_key_of_a_waypoint_outside_the_limits(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # Columns in another order than the config's, comment and blank lines: the message used
+    # to give the index in the config's order ('positions[1][0]'), not the file's place.
+    names = ARM6_JOINTS.split(",")
+    order = names[::-1]  # gripper first ... base last
+    row = dict.fromkeys(names, 0.0)
+    far = {**row, "elbow": 9.0}
+    csv_path = tmp_path / "m.csv"
+    csv_path.write_text(
+        "# a move\n"
+        + ",".join(order)
+        + "\n"
+        + ",".join(str(row[n]) for n in order)
+        + "\n\n# far\n"
+        + ",".join(str(far[n]) for n in order)
+        + "\n"
+    )
+    assert main(["plan", str(csv_path), "-c", str(ARM6)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    assert f"{csv_path}:6: column 'elbow' = 9.0 is outside its position limits" in line
+    json_path = tmp_path / "m.json"
+    json_path.write_text(
+        json.dumps(
+            {"joint_names": order, "positions": [[row[n] for n in order], [far[n] for n in order]]}
+        )
+    )
+    assert main(["plan", str(json_path), "-c", str(ARM6)]) == 2
+    line = _one_error_line(capsys.readouterr().err, "plan")
+    assert f"{json_path}: positions[1][{order.index('elbow')}] (joint 'elbow') = 9.0 " in line
+
+
 def test_plan_without_output_writes_nothing(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -316,6 +316,16 @@ def _csv_rows(text: str, path: Path) -> Iterator[tuple[int, list[str]]]:
         yield lineno, [cell.strip() for cell in cells]
 
 
+def _csv_waypoint_lines(path: str | os.PathLike[str]) -> list[int]:
+    """Line numbers (from 1) of the waypoint rows of a waypoint CSV file, in order.
+
+    Comment and blank lines are skipped, as :func:`read_waypoints` skips them, so
+    ``_csv_waypoint_lines(path)[k]`` is the line of waypoint ``k`` (for messages).
+    """
+    path = Path(path)
+    return [lineno for lineno, _ in _csv_rows(read_text(path), path)][1:]
+
+
 def _is_number(cell: str) -> bool:
     try:
         float(cell)

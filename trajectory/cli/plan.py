@@ -178,7 +178,9 @@ def load_inputs(args: argparse.Namespace) -> PlanInputs:
     if args.output is not None:  # fail now, not after planning and printing the summary
         check_writable(args.output)
     config = load_config(args.config)
-    waypoints = read_waypoints(args.waypoints).reorder(config.joint_names, against=str(args.config))
+    in_file = read_waypoints(args.waypoints)
+    waypoints = in_file.reorder(config.joint_names, against=str(args.config))
+    _within_position_limits(args.waypoints, in_file, config)
     if args.ignore_times:
         waypoints = waypoints.positions_only()
     elif waypoints.velocities is not None and waypoints.times is None:
@@ -188,6 +190,35 @@ def load_inputs(args: argparse.Namespace) -> PlanInputs:
             "positions only"
         )
     return PlanInputs(config, waypoints)
+
+
+def _within_position_limits(path: Path, in_file: Waypoints, config: RobotConfig) -> None:
+    """Refuse a waypoint outside the limits, naming its line (CSV) or key (JSON) in the file.
+
+    *in_file* has the file's column order (the planner's own message would give indices in
+    the config's order).
+    """
+    import numpy as np
+
+    from trajectory.errors import InvalidInput
+    from trajectory.waypoints import _csv_waypoint_lines
+
+    column = [config.joint_names.index(name) for name in in_file.joint_names]
+    lower = config.limits.lower[column]
+    upper = config.limits.upper[column]
+    outside = (in_file.positions < lower) | (in_file.positions > upper)
+    if not outside.any():
+        return
+    k, j = (int(x) for x in np.argwhere(outside)[0])
+    name = in_file.joint_names[j]
+    if path.suffix.lower() == ".csv":
+        where = f"{path}:{_csv_waypoint_lines(path)[k]}: column {name!r}"
+    else:
+        where = f"{path}: positions[{k}][{j}] (joint {name!r})"
+    raise InvalidInput(
+        f"{where} = {float(in_file.positions[k, j])} is outside its position limits "
+        f"[{float(lower[j])}, {float(upper[j])}] of {config.source or 'the config'}"
+    )
 
 
 def _velocities_need_times(path: Path) -> str:
