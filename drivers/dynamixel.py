@@ -617,7 +617,14 @@ class DynamixelBus:
     # ---------------------------------------------------------------- torque
     def set_torque(self, enable: bool, joints: ArrayLike | None = None) -> None:
         """Torque on/off for all joints or the given joint indices (each one attempted)."""
-        ks = range(len(self._ids)) if joints is None else [int(k) for k in np.atleast_1d(joints)]
+        n = len(self._ids)
+        ks = range(n) if joints is None else [int(k) for k in np.atleast_1d(joints)]
+        bad = [k for k in ks if not 0 <= k < n]
+        if bad:  # -1 used to switch the last joint, 7 raised an IndexError after some writes
+            raise InvalidInput(
+                f"set_torque: joint index {bad[0]} is not one of 0..{n - 1} "
+                f"({', '.join(self._names)}); nothing was written"
+            )
         errors: list[BusError] = []
         for k in ks:
             try:

@@ -461,3 +461,14 @@ def test_a_profile_that_is_nan_too_large_or_misshaped_is_refused_and_nothing_sen
         assert bank.writes == before
         bus.write_positions(np.zeros(6), profile_velocity=-1.0)  # a magnitude, as documented
         assert reg(bank, 1, "profile_velocity") == int(np.ceil(1.0 / (0.229 * 2 * np.pi / 60)))
+
+
+@pytest.mark.parametrize("joints", [[7], [-1], [0, 6]])
+def test_set_torque_refuses_a_joint_index_outside_the_chain(joints: list[int]) -> None:
+    bus, bank, _, _ = make()
+    with bus:
+        before = list(bank.writes)
+        with pytest.raises(ValueError, match=r"joint index -?\d+ is not one of 0\.\.5"):
+            bus.set_torque(False, joints)
+        assert bank.writes == before
+        assert all(reg(bank, sid, "torque_enable") == 1 for sid in CONFIG.ids)
