@@ -792,6 +792,12 @@ class Streamer:
                     if timing.now() > deadline + period:
                         run.overruns += 1
                     deadline += period
+        except KeyboardInterrupt:
+            # a second Ctrl-C (or one no handler turned into a stop) abandons the run at once;
+            # the log still ends with a row that says so
+            flags = ["interrupted"]
+            log.row(run.cycles, run.t, run.last_cmd, None, None, flags, StopReason.INTERRUPTED)
+            raise
         finally:
             with self._lock:
                 self._run = None

@@ -575,6 +575,34 @@ def test_ctrl_c_becomes_a_controlled_stop() -> None:
     _decel_ok(bus, 0.8, LIMITS, 0.01)
 
 
+class InterruptingClock(VirtualClock):
+    """A virtual clock whose sleep raises KeyboardInterrupt once it reaches ``at``."""
+
+    def __init__(self, at: float) -> None:
+        super().__init__()
+        self.at = at
+
+    def sleep_until(self, deadline: float) -> None:
+        super().sleep_until(deadline)
+        if self.now() >= self.at:
+            raise KeyboardInterrupt
+
+
+def test_a_hard_interrupt_still_ends_the_log_with_the_reason(tmp_path: Path) -> None:
+    # a second Ctrl-C raises out of the loop: the log's last row used to carry no reason
+    clock = InterruptingClock(at=0.5)
+    log = tmp_path / "run.csv"
+    streamer = Streamer(FakeBus(clock, LIMITS), clock, handle_sigint=False, log=log)
+    with pytest.raises(KeyboardInterrupt):
+        streamer.run(move([[0, 0], [0.9, -1.8]]))
+    rows = read_log(log)
+    assert [int(r["cycle"]) for r in rows] == list(range(len(rows)))
+    assert rows[-1]["stop"] == "interrupted"
+    assert rows[-1]["flags"] == "interrupted"
+    assert all(r["stop"] == "" for r in rows[:-1])
+    assert len(rows) > 40
+
+
 # ----------------------------------------------------------------------------- tolerances
 def _config(path: list[float | None], goal: list[float | None]) -> RobotConfig:
     joints = tuple(
