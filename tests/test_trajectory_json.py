@@ -211,6 +211,11 @@ def test_bad_trajectory_names_file_and_key(mutate: Any, pattern: str) -> None:
         ('{"joint_names": ["a"],\n"points": [', r"t\.json:2:\d+: invalid JSON"),
         ('{"joint_names": ["a"], "points": [NaN]}', r"t\.json: NaN is not allowed"),
         ('"just a string"', r"t\.json: the top level must be a JSON object"),
+        (  # was an OverflowError traceback
+            '{"joint_names": ["a"], "points": [{"positions": [0], "velocities": [0], '
+            '"time_from_start": {"sec": 1' + "0" * 400 + ', "nanosec": 0}}]}',
+            r"t\.json: the integer 1000000000\.\.\. \(401 digits\) is too large",
+        ),
     ],
 )
 def test_bad_json_text(tmp_path: Path, text: str, pattern: str) -> None:

@@ -189,15 +189,6 @@ def test_match_joints_permutation() -> None:
         ("a,b\n0,0\n1,1,1\n", r"m\.csv:3: expected 2 columns \(a, b\), got 3"),
         ("a,b\n0,0\n\n1\n", r"m\.csv:4: expected 2 columns \(a, b\), got 1"),
         ("a,b\n0,0\n1,abc\n", r"m\.csv:3: column 'b': not a number: 'abc'"),
-        # a repeated time with another waypoint: the lines (was 'times[1] == times[2]')
-        (
-            "time,a\n0,0\n# c\n2,1\n2,1.5\n",
-            r"m\.csv:5: time 2 repeats the time of line 4 with another waypoint; a repeated ",
-        ),
-        (
-            "time,a,a.vel\n0,0,0\n2,1,0\n2,1,1\n",
-            r"m\.csv:4: time 2 repeats the time of line 3 with another waypoint",
-        ),
         # Python's float() reads '1_5' as 15: a typo must not become a waypoint
         ("a,b\n0,0\n1_5,1\n", r"m\.csv:3: column 'a': not a number: '1_5'"),
         # a spreadsheet's ';' or tab export: say so (was "column 'a;b': not a number: '0;0'")
@@ -283,6 +274,10 @@ def test_repeated_time_needs_repeated_waypoint_only_at_planning(tmp_path: Path) 
         (
             '{"joint_names": ["a"], "positions": [[0], [1e999]]}',
             r"m\.json: positions must be finite",
+        ),
+        (  # was an OverflowError traceback
+            '{"joint_names": ["a"], "positions": [[0], [1' + "0" * 400 + "]]}",
+            r"m\.json: the integer 1000000000\.\.\. \(401 digits\) is too large for a ",
         ),
         (  # was silently the last one
             '{"joint_names": ["a"], "positions": [[0], [1]], "positions": [[1], [0]]}',

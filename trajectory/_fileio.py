@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import difflib
 import json
+import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -61,6 +62,18 @@ def _unique_keys(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def _finite_int(digits: str) -> int:
+    n_digits = len(digits.lstrip("-"))
+    # (more than 309 digits always overflows; int() of over 4300 digits would raise itself)
+    if n_digits > 309 or abs(value := int(digits)) > _FLOAT_MAX:
+        shown = digits if len(digits) <= 12 else f"{digits[:10]}... ({n_digits} digits)"
+        raise InvalidInput(f"the integer {shown} is too large for a floating-point number")
+    return value
+
+
+_FLOAT_MAX = int(sys.float_info.max)
+
+
 def load_json_object(text: str, path: Path) -> Mapping[str, Any]:
     """Parse JSON text that must be an object (internal helper).
 
@@ -68,7 +81,12 @@ def load_json_object(text: str, path: Path) -> Mapping[str, Any]:
     to its last value) are refused.
     """
     try:
-        data = json.loads(text, parse_constant=_reject_constant, object_pairs_hook=_unique_keys)
+        data = json.loads(
+            text,
+            parse_constant=_reject_constant,
+            parse_int=_finite_int,
+            object_pairs_hook=_unique_keys,
+        )
     except json.JSONDecodeError as exc:
         raise InvalidInput(f"{path}:{exc.lineno}:{exc.colno}: invalid JSON: {exc.msg}") from None
     except RecursionError:

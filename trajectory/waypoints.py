@@ -422,20 +422,6 @@ def _parse_csv(text: str, path: Path) -> Waypoints:
                     f"{path}:{lineno}: time {cells[columns[TIME_COLUMN]]} is earlier than "
                     f"{times[-1]!r} on line {lines[-1]}; times must be non-decreasing"
                 )
-            if (
-                times
-                and t == times[-1]
-                and (
-                    [values[i] for i in pos_idx] != positions[-1]
-                    or (has_vel and [values[i] for i in vel_idx] != velocities[-1])
-                )
-            ):
-                raise InvalidInput(
-                    f"{path}:{lineno}: time {cells[columns[TIME_COLUMN]]} repeats the time of "
-                    f"line {lines[-1]} with another waypoint; a repeated time needs the same "
-                    "waypoint (positions and velocities), otherwise give the later one a later "
-                    "time"
-                )
             times.append(t)
         positions.append([values[i] for i in pos_idx])
         if has_vel:
