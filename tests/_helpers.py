@@ -1,7 +1,13 @@
-"""Helpers shared by the retime test files (imported as ``_helpers``; pytest puts tests/ on
-sys.path): the seeded hard cases, the limits without jerk, and dense-sample limit ratios."""
+"""Helpers shared by test files (imported as ``_helpers``; pytest puts tests/ on sys.path): for
+the retime tests the seeded hard cases, the limits without jerk and dense-sample limit ratios;
+for the import-cost tests, which top-level packages a statement loads in a fresh interpreter."""
 
 from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -51,3 +57,21 @@ def make_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
         jerk=rng.uniform(5.0, 80.0, n_j),
     )
     return wp, limits
+
+
+def packages_loaded_by(statements: str, packages: tuple[str, ...]) -> list[str]:
+    """Modules of ``packages`` that ``statements`` import, run in a fresh interpreter.
+
+    Run from the repository root; sorted module names (``[]``: none of them was loaded).
+    """
+    code = (
+        "import sys\n"
+        f"{statements}\n"
+        f"print(sorted(m for m in sys.modules if m.split('.')[0] in {packages!r}))\n"
+    )
+    root = Path(__file__).resolve().parent.parent
+    proc = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stderr
+    return list(ast.literal_eval(proc.stdout.strip()))

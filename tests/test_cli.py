@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _helpers import packages_loaded_by
 
 import trajectory.cli.check as check_cmd
 import trajectory.cli.plan as plan_cmd
@@ -659,15 +660,6 @@ def test_python_dash_m_runs_the_cli() -> None:
 
 
 def test_building_the_parser_imports_no_hardware_sim_or_plotting_modules() -> None:
-    code = (
-        "import sys\n"
-        "from trajectory.cli import build_parser\n"
-        "build_parser()\n"
-        "heavy = ('drivers', 'sim', 'matplotlib', 'casadi', 'scipy', 'dynamixel_sdk', 'serial')\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
-    )
-    proc = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "[]"
+    heavy = ("drivers", "sim", "matplotlib", "casadi", "scipy", "dynamixel_sdk", "serial")
+    statements = "from trajectory.cli import build_parser\nbuild_parser()"
+    assert packages_loaded_by(statements, heavy) == []

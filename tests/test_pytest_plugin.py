@@ -6,12 +6,11 @@ in-process (``pytester``), then checks the outcomes and what the failure message
 
 from __future__ import annotations
 
-import subprocess
-import sys
 from importlib.metadata import entry_points
 from pathlib import Path
 
 import pytest
+from _helpers import packages_loaded_by
 
 # Import what the inner runs use up front: pytester restores sys.modules after each
 # in-process run, and numpy cannot be imported twice in one process.
@@ -222,14 +221,5 @@ def test_a_project_with_its_own_robot_config_option_still_runs(
 
 def test_loading_the_plugin_imports_nothing_heavy() -> None:
     # every pytest run in the environment loads the plugin (pytest11 entry point)
-    code = (
-        "import sys\n"
-        "import sim.pytest_plugin\n"
-        "heavy = ('numpy', 'drivers', 'trajectory', 'dynamixel_sdk', 'serial', 'casadi')\n"
-        "print(sorted(m for m in sys.modules if m.split('.')[0] in heavy))\n"
-    )
-    proc = subprocess.run(
-        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120
-    )
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.strip() == "[]"
+    heavy = ("numpy", "drivers", "trajectory", "dynamixel_sdk", "serial", "casadi")
+    assert packages_loaded_by("import sim.pytest_plugin", heavy) == []
