@@ -35,7 +35,7 @@ from __future__ import annotations
 import csv
 import math
 import os
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import IO, TYPE_CHECKING
@@ -82,6 +82,9 @@ class RunTrace:
     stop_reason : str
         Why the run ended (a :class:`drivers.StopReason` value), or ``""`` if unknown (a
         log cut short).
+    truncated : bool
+        The file's last line had no newline after it: cut off mid-row (a process killed while
+        writing it), so it is left out; :func:`read_run_log` sets it.
     """
 
     joint_names: tuple[str, ...]
@@ -92,6 +95,7 @@ class RunTrace:
     stopping: NDArray[np.bool_]
     flags: tuple[str, ...] = ()
     stop_reason: str = ""
+    truncated: bool = False
 
     @property
     def error(self) -> FloatArray:
@@ -201,7 +205,17 @@ def read_run_log(source: str | os.PathLike[str] | IO[str]) -> RunTrace:
     ------
     RunLogError
         Missing columns, a non-numeric cell or a ragged row; the message names the file,
-        the line and the column.
+        the line and the column. A last line with no newline after it is not read (the
+        writer was stopped mid-row, and a number in it may be cut short): that row is left
+        out and ``truncated`` is set.
+
+    Examples
+    --------
+    >>> import io
+    >>> log = "time,flags,stop,a:cmd,a:ref,a:meas,a:vel,a:err\\n0,,,0,0,0,0,0\\n0.01,,,0.1,0"
+    >>> trace = read_run_log(io.StringIO(log))
+    >>> trace.time.size, trace.truncated
+    (1, True)
     """
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
@@ -215,8 +229,22 @@ def _skipped(row: list[str]) -> bool:
     return not row or row[0].lstrip().startswith("#")
 
 
+class _Lines:
+    """A text file's lines, remembering whether the last one read ended with a newline."""
+
+    def __init__(self, f: IO[str]) -> None:
+        self._f = f
+        self.ended = True
+
+    def __iter__(self) -> Iterator[str]:
+        for line in self._f:
+            self.ended = line.endswith(("\n", "\r"))
+            yield line
+
+
 def _parse(f: IO[str], where: str) -> RunTrace:
-    reader = csv.reader(f)
+    lines = _Lines(f)
+    reader = csv.reader(lines)
     header = next((row for row in reader if not _skipped(row)), None)
     if not header:
         raise RunLogError(f"{where}: empty file; expected the streamer's CSV log header")
@@ -238,8 +266,14 @@ def _parse(f: IO[str], where: str) -> RunTrace:
     data: dict[str, list[list[float]]] = {k: [] for k in _COLUMNS}
     flags: list[str] = []
     stop = ""
+    truncated = False
     for row in reader:
         lineno = reader.line_num
+        if not lines.ended:
+            # The streamer ends every row with a newline: a line without one is the file's
+            # last, cut off mid-row (its last number may be cut short too), so it is left out.
+            truncated = True
+            break
         if _skipped(row):
             continue
         if len(row) != len(header):
@@ -261,6 +295,7 @@ def _parse(f: IO[str], where: str) -> RunTrace:
         stopping=np.asarray(["stopping" in fl.split(";") for fl in flags], dtype=bool),
         flags=tuple(flags),
         stop_reason=stop,
+        truncated=truncated,
     )
 
 

@@ -246,6 +246,41 @@ def test_csv_log_reads_back_as_the_in_memory_trace(
         np.testing.assert_allclose(getattr(disk, name), getattr(memory, name), atol=1e-6)
 
 
+@pytest.mark.parametrize("cut", [1, 9, 40, -2])
+def test_a_log_cut_off_mid_row_reads_its_complete_rows(
+    tmp_path: Path, pick_and_place: tj.CubicHermite, arm6: RobotConfig, cut: int
+) -> None:
+    # a writer killed mid-row (no newline after the last line): the complete rows are read
+    # and the cut-off one is left out, wherever the cut fell (mid-number, mid-row)
+    full = tmp_path / "run.csv"
+    replay(pick_and_place, arm6, log=full)
+    text = full.read_text()
+    whole = read_run_log(full)
+    assert not whole.truncated
+    last_start = text.rstrip("\n").rfind("\n") + 1
+    cut_path = tmp_path / "cut.csv"
+    cut_path.write_text(text[: last_start + cut] if cut > 0 else text[: cut - 1])
+    trace = read_run_log(cut_path)
+    assert trace.truncated
+    n = whole.time.size - 1
+    assert trace.time.size == n
+    np.testing.assert_array_equal(trace.measured, whole.measured[:n])
+    assert trace.stop_reason == ""  # the stop row was the one cut off
+
+
+def test_a_ragged_or_bad_last_row_with_its_newline_is_still_an_error(tmp_path: Path) -> None:
+    head = "cycle,time,clock,flags,stop,a:cmd,a:ref,a:meas\n0,0,0,,,0,0,0\n"
+    for last, match in (("1,0.01,0\n", "line 3: 3 cells"), ("1,0.0x,0,,,0,0,0\n", "line 3")):
+        path = tmp_path / "bad.csv"
+        path.write_text(head + last)
+        with pytest.raises(RunLogError, match=match):
+            read_run_log(path)
+    # and a bad row that is not the last one, whatever follows it
+    path.write_text(head + "1,0.0x,0,,,0,0,0\n2,0.02,0,,,0,0,0")
+    with pytest.raises(RunLogError, match="line 3, column 'time'"):
+        read_run_log(path)
+
+
 @pytest.mark.parametrize(
     ("text", "match"),
     [
@@ -374,6 +409,22 @@ def test_recorded_lookahead_of_a_long_synthetic_log(lookahead: float) -> None:
     cmd = np.column_stack([np.sin(0.7 * ahead), 0.5 * np.cos(1.3 * ahead)])
     trace = RunTrace(("a", "b"), t, cmd, ref, ref.copy(), np.zeros(t.size, dtype=bool))
     assert recorded_lookahead(trace, 0.01) == pytest.approx(lookahead, abs=2e-4)
+
+
+def test_hermite_replay_of_a_cut_off_run_log_says_so_and_replays_it(
+    tmp_path: Path,
+    pick_and_place: tj.CubicHermite,
+    arm6: RobotConfig,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    recorded = tmp_path / "run.csv"
+    replay(pick_and_place, arm6, log=recorded)
+    text = recorded.read_text()
+    recorded.write_text(text[: len(text) - 25])  # killed while writing the last row
+    assert main(["replay", str(recorded), "-c", str(CONFIG)]) == 0
+    printed = capsys.readouterr().out
+    assert f"note: the last line of {recorded} was cut off mid-row; it is left out" in printed
+    assert "measured: replay (sim) vs recorded" in printed
 
 
 def test_hermite_replay_bad_log_is_one_line(

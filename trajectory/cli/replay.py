@@ -372,6 +372,8 @@ def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTra
                 f"and replay traj.json"
             ) from exc
         raise
+    if recorded.truncated:
+        print(f"note: the last line of {args.source} was cut off mid-row; it is left out")
     recorded = recorded.reorder(config.joint_names, what=str(args.source))
     return recorded, reference_trajectory(recorded)
 
