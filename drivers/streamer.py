@@ -92,6 +92,11 @@ __all__ = ["CycleInfo", "StopReason", "StreamResult", "Streamer", "tolerances_fr
 
 FloatArray = NDArray[np.float64]
 
+#: Read attempts per cycle at most (the budget usually ends them first: a real read costs at
+#: least its wire time). The bound holds where failures cost no time, e.g. a bus that raises
+#: at once on a virtual clock, which would otherwise retry forever inside one cycle.
+_MAX_READ_ATTEMPTS = 8
+
 
 class StopReason(str, enum.Enum):
     """Why a run ended."""
@@ -564,7 +569,7 @@ class Streamer:
     def _read(self, budget_end: float, stats: dict[str, int]) -> tuple[JointState | None, str]:
         """Read with retries while the cycle budget allows; (state, last error text)."""
         last = ""
-        while True:
+        for attempt in range(1, _MAX_READ_ATTEMPTS + 1):
             start = self.clock.now()
             try:
                 state = self.bus.read_state()
@@ -576,12 +581,14 @@ class Streamer:
                 stats["read_failures"] += 1
                 last = str(exc)
                 # retry when a good read (not another timeout) still fits before the budget ends
-                if self.clock.now() + 1.5 * self._read_cost < budget_end:
-                    stats["retries"] += 1
-                    continue
-                return None, last
+                fits = self.clock.now() + 1.5 * self._read_cost < budget_end
+                if not (fits and attempt < _MAX_READ_ATTEMPTS):
+                    break
+                stats["retries"] += 1
+                continue
             self._read_cost = 0.8 * self._read_cost + 0.2 * (self.clock.now() - start)
             return state, ""
+        return None, last
 
     def _braking(self, p: FloatArray, v: FloatArray) -> tuple[FloatArray, FloatArray, float]:
         """Per joint braking time and deceleration from (p, v), and the common stop time."""

@@ -282,6 +282,38 @@ def test_communication_loss_triggers_a_controlled_stop(tmp_path: Path) -> None:
     _decel_ok(bus, stop_start, LIMITS, 0.01)
 
 
+def test_reads_failing_at_no_cost_are_retried_a_bounded_number_of_times(tmp_path: Path) -> None:
+    # A bus that raises at once on a virtual clock: no time passes between attempts, so the
+    # cycle budget never ends them (this retried forever inside the first cycle).
+    from drivers.streamer import _MAX_READ_ATTEMPTS
+
+    clock = VirtualClock()
+
+    class Instant(FakeBus):
+        attempts = 0
+
+        def read_state(self) -> JointState:
+            if self.clock.now() < 0.3:
+                return super().read_state()
+            self.attempts += 1
+            raise BusTimeout([1], joints=["a"], operation="sync read")
+
+    bus = Instant(clock, LIMITS, read_cost=0.0)
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, rate=100, log=log).run(move([[0, 0], [0.9, -1.8]]))
+    assert result.reason is StopReason.COMMUNICATION
+    assert bus.attempts == result.read_failures
+    rows = read_log(log)
+    failed_cycles = sum("read_failed" in r["flags"] for r in rows)
+    assert bus.attempts == failed_cycles * _MAX_READ_ATTEMPTS  # every failed cycle: one burst
+    assert result.retries == bus.attempts - failed_cycles
+    # the 50 ms window still starts the controlled stop, which brakes within the limits
+    first_fail = next(float(r["time"]) for r in rows if "read_failed" in r["flags"])
+    stop_start = next(float(r["time"]) for r in rows if "stopping" in r["flags"])
+    assert stop_start - first_fail <= 0.05 + 0.011
+    _decel_ok(bus, stop_start, LIMITS, 0.01)
+
+
 def test_single_failures_are_retried_and_the_run_completes() -> None:
     clock = VirtualClock()
     count = {"n": 0}
