@@ -273,6 +273,27 @@ def test_atomic_write_failure_at_rename_leaves_old_file_and_no_temp(
     assert [p.name for p in tmp_path.iterdir()] == ["t.json"]
 
 
+def test_atomic_open_leaves_an_error_of_its_body_as_raised(tmp_path: Path) -> None:
+    # Only an error of the write itself gets the file's name; an OSError that the caller's
+    # own code raised inside the block keeps its cause (it used to become its own cause).
+    import errno
+
+    from trajectory._atomic import atomic_open
+
+    root = ValueError("root cause")
+
+    def write() -> None:
+        with atomic_open(tmp_path / "t.json") as f:
+            f.write("partial")
+            raise FileNotFoundError(errno.ENOENT, "No such file", "other.csv") from root
+
+    with pytest.raises(FileNotFoundError) as info:
+        write()
+    assert info.value.__cause__ is root
+    assert info.value.filename == "other.csv"
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_atomic_write_keeps_mode_of_replaced_file(tmp_path: Path) -> None:
     path = tmp_path / "t.json"
     path.write_text("old")

@@ -241,7 +241,9 @@ def atomic_open(
                 with open(target, "w", encoding=encoding, newline=newline) as text:
                     yield text
         except OSError as exc:
-            raise _named(exc, target) from exc
+            if (named := _named(exc, target)) is not exc:
+                raise named from exc
+            raise
         return
     target = _resolved(target)
     fd, tmp = _create_temp(target)
@@ -258,8 +260,8 @@ def atomic_open(
     except BaseException as exc:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        if isinstance(exc, OSError):
-            raise _named(exc, target) from exc
+        if isinstance(exc, OSError) and (named := _named(exc, target)) is not exc:
+            raise named from exc
         raise
     _fsync_directory(target.parent)
 
