@@ -126,7 +126,9 @@ def reference_trajectory(trace: RunTrace) -> CubicHermite:
     return CubicHermite(times, q, v, joint_names=trace.joint_names)
 
 
-def recorded_lookahead(trace: RunTrace, period: float) -> float:
+def recorded_lookahead(
+    trace: RunTrace, period: float, reference: CubicHermite | None = None
+) -> float:
     """How much further than one period ahead of its reference a recorded run sampled its
     commands (the ``lookahead`` it was streamed with), s.
 
@@ -142,6 +144,8 @@ def recorded_lookahead(trace: RunTrace, period: float) -> float:
         The recorded run.
     period : float
         Its cycle period, s.
+    reference : CubicHermite, optional
+        ``reference_trajectory(trace)``, when the caller has it already.
 
     Returns
     -------
@@ -150,7 +154,7 @@ def recorded_lookahead(trace: RunTrace, period: float) -> float:
     """
     import numpy as np
 
-    ref = reference_trajectory(trace)
+    ref = reference_trajectory(trace) if reference is None else reference
     flags = np.array(["clamped" in f for f in trace.flags], dtype=bool)
     live = ~trace.stopping & np.all(np.isfinite(trace.command), axis=1)
     if flags.shape == live.shape:
@@ -421,7 +425,7 @@ def _replay_run_log(
         rate = float(1.0 / np.median(np.diff(traj.times)))
     if args.lookahead is None:
         # sample as far ahead as the recorded run did, or the traces differ by its lead
-        options = {**options, "lookahead": recorded_lookahead(recorded, 1.0 / rate)}
+        options = {**options, "lookahead": recorded_lookahead(recorded, 1.0 / rate, traj)}
         lookahead = f"lookahead {options['lookahead']:.3f} s (from the recorded commands; "
         lookahead += "--lookahead overrides)"
     else:
