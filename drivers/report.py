@@ -269,13 +269,13 @@ def _parse(f: IO[str], where: str) -> RunTrace:
     truncated = False
     for row in reader:
         lineno = reader.line_num
+        if _skipped(row):
+            continue
         if not lines.ended:
             # The streamer ends every row with a newline: a line without one is the file's
             # last, cut off mid-row (its last number may be cut short too), so it is left out.
             truncated = True
             break
-        if _skipped(row):
-            continue
         if len(row) != len(header):
             raise RunLogError(
                 f"{where}: line {lineno}: {len(row)} cells, the header has {len(header)}"

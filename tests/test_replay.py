@@ -266,6 +266,9 @@ def test_a_log_cut_off_mid_row_reads_its_complete_rows(
     assert trace.time.size == n
     np.testing.assert_array_equal(trace.measured, whole.measured[:n])
     assert trace.stop_reason == ""  # the stop row was the one cut off
+    # a last line that is a comment loses nothing, newline or not
+    cut_path.write_text(text + "# end of run")
+    assert not read_run_log(cut_path).truncated
 
 
 def test_a_ragged_or_bad_last_row_with_its_newline_is_still_an_error(tmp_path: Path) -> None:
