@@ -9,7 +9,12 @@ if TYPE_CHECKING:
     from trajectory.config import RobotConfig
     from trajectory.hermite import CubicHermite
 
-__all__ = ["limit_refusal"]
+__all__ = ["count", "limit_refusal"]
+
+
+def count(n: int, noun: str) -> str:
+    """``n`` and ``noun``, plural unless ``n`` is 1: ``count(1, "segment")`` is ``'1 segment'``."""
+    return f"{n} {noun}{'' if n == 1 else 's'}"
 
 
 def limit_refusal(

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from trajectory.cli import HelpFormatter, add_config_argument, load_config_and_trajectory
+from trajectory.cli._common import count
 
 __all__ = ["register", "run"]
 
@@ -49,10 +50,6 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     parser.set_defaults(func=run)
 
 
-def _count(n: int, noun: str) -> str:
-    return f"{n} {noun}{'' if n == 1 else 's'}"
-
-
 def run(args: argparse.Namespace) -> int:
     """Print the limit report; 0 when every limit holds, 1 when one is violated."""
     from trajectory.limits import check
@@ -61,8 +58,8 @@ def run(args: argparse.Namespace) -> int:
     report = check(traj, config.limits)
     if not args.quiet:
         print(
-            f"{args.trajectory}: {_count(traj.n_joints, 'joint')}, "
-            f"{_count(traj.n_segments, 'segment')}, "
+            f"{args.trajectory}: {count(traj.n_joints, 'joint')}, "
+            f"{count(traj.n_segments, 'segment')}, "
             f"{traj.duration:.3f} s, against {args.config} ({config.name})"
         )
         # the table without its own status line: the verdict below says it once

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, TextIO
 
 from trajectory.cli import HelpFormatter, add_config_argument
+from trajectory.cli._common import count
 
 if TYPE_CHECKING:
     from trajectory.config import RobotConfig
@@ -273,10 +274,6 @@ def _timing(args: argparse.Namespace, inputs: PlanInputs) -> str:
     return f"  timing      {timing}\n  velocities  {tangents}"
 
 
-def _segments(n: int) -> str:
-    return f"{n} segment{'' if n == 1 else 's'}"
-
-
 def print_summary(
     args: argparse.Namespace,
     inputs: PlanInputs,
@@ -294,9 +291,9 @@ def print_summary(
     lines = [
         f"{args.waypoints} for {config.name} ({config.n_joints} joints: "
         f"{', '.join(config.joint_names)})",
-        f"  waypoints   {wp.n_waypoints} ({_segments(wp.n_waypoints - 1)}"
+        f"  waypoints   {wp.n_waypoints} ({count(wp.n_waypoints - 1, 'segment')}"
         + (
-            f"; the trajectory has {_segments(traj.n_segments)} after the refit)"
+            f"; the trajectory has {count(traj.n_segments, 'segment')} after the refit)"
             if traj.n_segments != wp.n_waypoints - 1
             else ")"
         ),
