@@ -21,9 +21,13 @@ from drivers.bus import JointState
 if TYPE_CHECKING:
     from drivers.run_log import RunTrace
 
-__all__ = ["CycleInfo", "StopReason", "StreamResult"]
+__all__ = ["MISSED_DEADLINES_ALLOWED", "CycleInfo", "StopReason", "StreamResult"]
 
 FloatArray = NDArray[np.float64]
+
+#: Fraction of a run's cycles that may miss their deadline (one at least) for the run to
+#: have kept its rate (:attr:`StreamResult.kept_rate`).
+MISSED_DEADLINES_ALLOWED = 0.01
 
 
 class StopReason(str, enum.Enum):
@@ -168,6 +172,46 @@ class StreamResult:
         """True when the run completed within every tolerance."""
         return self.reason is StopReason.COMPLETED
 
+    @property
+    def kept_rate(self) -> bool:
+        """True when at most :data:`MISSED_DEADLINES_ALLOWED` of the cycles (one at least)
+        missed their deadline.
+
+        A missed deadline is played late (the timeline waits, and after a gap the servos
+        start again from rest), so a run that did not keep its rate can complete within its
+        tolerances and still not be the motion that was planned, in time.
+        """
+        return self.missed_deadlines <= max(1.0, MISSED_DEADLINES_ALLOWED * self.cycles)
+
+    @property
+    def succeeded(self) -> bool:
+        """:attr:`ok` and :attr:`kept_rate`: the run is the planned motion, on time (what
+        ``hermite stream`` and ``hermite demo`` exit with status 0 for)."""
+        return self.ok and self.kept_rate
+
+    def verdict(self) -> str | None:
+        """One line saying why the run did not succeed, None when it did.
+
+        ``"<reason>: <message>"`` for a run that stopped early; for a completed run that
+        did not keep its rate, how many deadlines it missed.
+        """
+        if not self.ok:
+            return f"{self.reason.value}: {self.message}"
+        if not self.kept_rate:
+            return (
+                f"{self._lateness()}: the motion was played late; use a lower --rate or a "
+                "less loaded machine"
+            )
+        return None
+
+    def _lateness(self) -> str:
+        share = self.missed_deadlines / max(self.cycles, 1)
+        return (
+            f"rate not kept: {self.missed_deadlines} of {self.cycles} cycles missed their "
+            f"deadline at {self.rate:g} Hz ({share:.0%}; at most {MISSED_DEADLINES_ALLOWED:.0%}"
+            " may)"
+        )
+
     def summary(self) -> str:
         """A short table: stop reason, timing, and per-joint tracking errors.
 
@@ -175,6 +219,11 @@ class StreamResult:
         tolerance left, ``-`` without one) and ``goal err`` (:attr:`final_error`,
         |goal − last measured position|, not a position).
         """
+        names = [
+            f"{name} (holding)" if self.holding and self.holding[k] else name
+            for k, name in enumerate(self.joint_names)
+        ]
+        width = max(14, *(len(n) + 2 for n in names))
         lines = [
             f"stop: {self.reason.value}" + (f" ({self.message})" if self.message else ""),
             f"cycles {self.cycles} at {self.rate:g} Hz over {self.duration:.3f} s; "
@@ -182,14 +231,16 @@ class StreamResult:
             f" ms, max {self.period_max * 1e3:.3f} ms; missed deadlines {self.missed_deadlines}"
             f", overruns {self.overruns}; read retries {self.retries}, failures "
             f"{self.read_failures}",
-            f"{'joint':<14}{'rms err':>10}{'max err':>10}{'margin':>10}{'goal err':>10}  (rad)",
         ]
-        for k, name in enumerate(self.joint_names):
+        if not self.kept_rate:
+            lines.append(self._lateness())
+        lines.append(
+            f"{'joint':<{width}}{'rms err':>10}{'max err':>10}{'margin':>10}{'goal err':>10}  (rad)"
+        )
+        for k, name in enumerate(names):
             margin = "-" if self.path_margin is None else f"{self.path_margin[k]:10.4f}"
-            if self.holding and self.holding[k]:
-                name = f"{name} (holding)"
             lines.append(
-                f"{name:<14}{self.rms_error[k]:10.4f}{self.max_error[k]:10.4f}"
+                f"{name:<{width}}{self.rms_error[k]:10.4f}{self.max_error[k]:10.4f}"
                 f"{margin:>10}{self.final_error[k]:10.4f}"
             )
         return "\n".join(lines)

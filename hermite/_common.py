@@ -34,6 +34,7 @@ __all__ = [
     "add_faults_arguments",
     "add_output_argument",
     "add_port_argument",
+    "add_rate_argument",
     "add_subcommand",
     "add_traceback_argument",
     "add_trajectory_argument",
@@ -45,7 +46,11 @@ __all__ = [
     "load_config_and_trajectory",
     "load_robot_config",
     "option_for",
+    "stream_rate",
 ]
+
+#: Stream rate (Hz) of a command whose config has no ``[robot] rate`` and no ``--rate``.
+DEFAULT_RATE = 100.0
 
 Subparsers = argparse._SubParsersAction  # the type ``add_subparsers`` returns
 
@@ -145,6 +150,25 @@ def add_output_argument(
 def add_port_argument(container: Any, *, help: str) -> None:
     """Add the shared ``-p/--port PORT`` option (a serial device) to a parser or group."""
     container.add_argument("--port", "-p", metavar="PORT", help=help)
+
+
+def add_rate_argument(parser: argparse.ArgumentParser) -> None:
+    """Add the shared ``--rate HZ`` option (default: the config's rate, see :func:`stream_rate`)."""
+    parser.add_argument(
+        "--rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help=f"cycle rate (default: the config's [robot] rate, else {DEFAULT_RATE:g})",
+    )
+
+
+def stream_rate(option: float | None, config: RobotConfig) -> float:
+    """The rate to stream at, Hz: ``--rate``, else the config's ``[robot] rate``, else
+    :data:`DEFAULT_RATE`."""
+    if option is not None:
+        return option
+    return config.rate if config.rate is not None else DEFAULT_RATE
 
 
 def add_faults_arguments(

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 from hermite._common import (
     add_config_argument,
     add_output_argument,
+    add_rate_argument,
     add_subcommand,
     interruptible,
 )
@@ -73,7 +74,11 @@ examples:
   hermite demo -c configs/aloha.toml   # its own move, configs/moves/aloha.csv
   hermite stream hermite-demo/trajectory.json -c configs/arm6.toml --sim   # again
 
-exit status: 0 the run completed within tolerances, 1 it stopped early, 2 bad input.
+The stream runs at the config's [robot] rate (ALOHA: 50 Hz), else 100 Hz; --rate overrides.
+
+exit status: 0 the run completed within tolerances and kept its rate; 1 it stopped early,
+or more than 1% of its cycles missed their deadline (LATE: this machine could not keep
+the rate); 2 bad input.
 """
 
 
@@ -96,6 +101,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         help=f"default {DEFAULT_MOVE}, or the config's own move: configs/moves/<config name>.csv",
     )
     add_config_argument(parser, default=DEFAULT_CONFIG)
+    add_rate_argument(parser)
     # For tests: the simulator's virtual clock instead of real time (same run, no waiting).
     parser.add_argument("--virtual", action="store_true", help=argparse.SUPPRESS)
 
@@ -194,10 +200,10 @@ def _move_of(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Plan, scale, stream, report; 0 when the run completed within tolerances."""
+    """Plan, scale, stream, report; 0 when the run completed within tolerances, on time."""
     import trajectory as tj
     from drivers import tolerances_from_config
-    from hermite._common import load_robot_config
+    from hermite._common import load_robot_config, stream_rate
     from sim.arm import SimulatedArm
     from trajectory._atomic import check_directory
     from trajectory.trajectory_json import read_trajectory, write_trajectory
@@ -232,6 +238,7 @@ def run(args: argparse.Namespace) -> int:
     write_trajectory(traj_path, traj)
     traj = read_trajectory(traj_path)  # stream what the file says, as 'hermite stream' would
 
+    rate = stream_rate(args.rate, config)
     pace = "virtual time" if args.virtual else "real time"
     feetech = config.bus.family == "feetech"
     lookahead = FEETECH_DEMO_LOOKAHEAD if feetech else DEMO_LOOKAHEAD
@@ -239,7 +246,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"stream  {traj.duration:.2f} s to the simulated {config.name} through the "
         f"{'Feetech driver' if feetech else 'dynamixel-sdk'} "
-        f"at 100 Hz, sampling {lookahead * 1e3:.0f} ms ahead ({pace}) ..."
+        f"at {rate:g} Hz, sampling {lookahead * 1e3:.0f} ms ahead ({pace}) ..."
     )
     arm = SimulatedArm(config, initial_positions=traj.position(traj.start_time))
     # the config's tolerances where it has them, the demo's band elsewhere
@@ -249,17 +256,17 @@ def run(args: argparse.Namespace) -> int:
         "lookahead": lookahead,
         "progress": False if args.virtual else None,
     }
-    result = arm.replay(traj, log=log_path, realtime=not args.virtual, **options)
+    result = arm.replay(traj, rate=rate, log=log_path, realtime=not args.virtual, **options)
     print(result.summary())
 
     written = [traj_path, log_path]
     written += _plots(out, traj, config, planned, waypoint_times, result, move_path.stem)
     print("wrote   " + "\n        ".join(str(p) for p in written))
-    if result.ok:
+    if result.succeeded:
         if len(written) > 2:
             print(f"look at {written[-1]} (tracking) and {written[-2]} (trajectory vs limits)")
         return 0
-    print(f"STOPPED: {result.reason.value}: {result.message}")
+    print(f"{'LATE' if result.ok else 'STOPPED'}: {result.verdict()}")
     return 1
 
 

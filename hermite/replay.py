@@ -77,7 +77,8 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
         "--rate",
         type=float,
         metavar="HZ",
-        help="streaming rate (default 100 Hz; for RUN.csv the recorded run's rate)",
+        help="streaming rate (default: the config's [robot] rate, else 100 Hz; for RUN.csv "
+        "the recorded run's rate)",
     )
     parser.add_argument(
         "--lookahead",
@@ -168,7 +169,7 @@ def run(args: argparse.Namespace) -> int:
     """
     from drivers import tolerances_from_config
     from drivers.streamer import check_rate
-    from hermite._common import load_robot_config
+    from hermite._common import load_robot_config, stream_rate
     from sim import Faults
     from trajectory._atomic import check_directory
 
@@ -208,7 +209,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             from sim.arm import replay
 
-            rate = 100.0 if args.rate is None else args.rate
+            rate = stream_rate(args.rate, config)
             result = replay(traj, config, rate=rate, **options)
             summary = result.summary()
             trace, compare, label = result.trace, None, "measured (sim)"

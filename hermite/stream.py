@@ -11,6 +11,7 @@ from hermite._common import (
     add_config_argument,
     add_faults_arguments,
     add_port_argument,
+    add_rate_argument,
     add_subcommand,
     add_trajectory_argument,
     limit_refusal,
@@ -58,8 +59,9 @@ examples:
   hermite stream wave.json -c configs/arm6.toml --port /dev/ttyUSB0 --rate 200 --log run.csv
   hermite stream wave.json -c configs/arm6.toml --sim --faults drop=0.02 --log run.csv
 
-exit status: 0 completed within tolerances; 1 aborted with a controlled stop (the reason
-is printed: a fault, a signal, log_failed...) or the trajectory exceeds the config's limits
+exit status: 0 completed within tolerances, on time; 1 aborted with a controlled stop (the
+reason is printed: a fault, a signal, log_failed...), completed but late (more than 1% of
+the cycles missed their deadline: LATE is printed), or the trajectory exceeds the config's limits
 (the report is printed, nothing is streamed); 2 bad input (file, config, start too far,
 port cannot be opened; nothing moved); 128+N only when signal N came again before the
 controlled stop was over (the servos hold where they were, torque on), 130 when the
@@ -80,9 +82,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     where = parser.add_mutually_exclusive_group()
     add_port_argument(where, help="serial device or pty")
     where.add_argument("--sim", action="store_true", help="stream to the simulated chain of CONFIG")
-    parser.add_argument(
-        "--rate", type=float, default=100.0, metavar="HZ", help="cycle rate (default %(default)g)"
-    )
+    add_rate_argument(parser)
     parser.add_argument("--log", type=Path, metavar="RUN.csv", help="per-cycle CSV log")
     parser.add_argument(
         "--plot",
@@ -181,8 +181,10 @@ def run(args: argparse.Namespace) -> int:
     """Stream; 0 completed, 1 aborted, 128+N forced by signal N (see the epilog)."""
     from drivers._signals import SignalRequests
     from drivers.streamer import STOP_SIGNALS
+    from hermite._common import stream_rate
 
     config, traj = load_config_and_trajectory(args.config, args.trajectory)
+    args.rate = stream_rate(args.rate, config)  # every use below sees the rate it runs at
     refusal = limit_refusal(
         traj, config, source=args.trajectory, config_path=args.config, verb="streamed"
     )
@@ -264,9 +266,12 @@ def _report(args: argparse.Namespace, result: StreamResult) -> int:
 
         fig = plot_run(result.trace, tolerance=result.path_tolerance, title=str(args.trajectory))
         print(f"plot: {save_figure(fig, args.plot)}")
-    if result.ok:
+    if result.succeeded:
         return 0
-    print(f"ABORTED: {result.reason.value}: {result.message}")
+    if result.ok:  # completed, but late
+        print(f"LATE: {result.verdict()}")
+        return 1
+    print(f"ABORTED: {result.verdict()}")
     if result.forced and result.signal is not None:
         print("torque left ON: the servos hold where they were when the signal came again")
         return 128 + result.signal

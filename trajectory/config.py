@@ -4,6 +4,7 @@ A config file describes the robot once, in SI units (radians, seconds)::
 
     [robot]
     name = "arm6"
+    # rate = 50                # optional, Hz: the stream rate (default: the command's, 100)
 
     [bus]                      # optional table; every key optional
     family = "dynamixel"       # servo family: "dynamixel" (default) or "feetech"
@@ -124,7 +125,7 @@ __all__ = [
 _JOINT_REQUIRED = ("name", "id", "model", "min", "max", "max_velocity", "max_acceleration")
 _JOINT_KEYS = (*(f.name for f in fields(JointConfig) if f.name != "shadow_ids"), "ids")
 _BUS_KEYS = tuple(f.name for f in fields(BusConfig))
-_ROBOT_KEYS = ("name",)
+_ROBOT_KEYS = ("name", "rate")
 _TOP_KEYS = ("robot", "bus", "buses", "joints")
 
 
@@ -178,7 +179,7 @@ def parse_config(
     _check_keys(f"{prefix}top level: ", data, _TOP_KEYS, ("robot", "joints"))
 
     robot = _table(f"{prefix}[robot] ", data["robot"])
-    _check_keys(f"{prefix}[robot]: ", robot, _ROBOT_KEYS, _ROBOT_KEYS)
+    _check_keys(f"{prefix}[robot]: ", robot, _ROBOT_KEYS, ("name",))
 
     bus_table = _table(f"{prefix}[bus] ", data.get("bus", {}))
     _check_keys(f"{prefix}[bus]: ", bus_table, _BUS_KEYS, ())
@@ -219,9 +220,13 @@ def parse_config(
             joints=tuple(joints),
             source=_as_path(source),
             buses=buses,
+            rate=robot.get("rate"),
         )
     except InvalidInput as exc:
-        raise InvalidInput(f"{prefix}{exc}") from None
+        message = str(exc)
+        if message.startswith("robot: "):  # a [robot] key: name the table as the file does
+            message = f"[robot]: {message.removeprefix('robot: ')}"
+        raise InvalidInput(f"{prefix}{message}") from None
 
 
 def _parse_buses(prefix: str, data: Mapping[str, Any]) -> tuple[tuple[str, BusConfig], ...]:
@@ -360,6 +365,8 @@ def config_to_toml(config: RobotConfig) -> str:
     True
     """
     lines = ["[robot]", f"name = {_toml_value(config.name)}"]
+    if config.rate is not None:
+        lines.append(f"rate = {_toml_value(config.rate)}")
     named = config.buses or ((None, config.bus),)
     for bus_name, bus in named:
         lines += ["", "[bus]" if bus_name is None else "[[buses]]"]

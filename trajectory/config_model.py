@@ -340,6 +340,9 @@ class RobotConfig:
         Named buses of a robot on several adapters (``[[buses]]``), in file order; empty
         for a single-bus robot, whose one bus is ``bus``. Each joint names its bus; servo
         IDs are unique per bus.
+    rate : float or None
+        The stream rate the robot is driven at, Hz, positive (ALOHA: 50); ``None`` leaves
+        it to the command (``hermite stream`` and ``hermite demo``: 100 Hz).
 
     Raises
     ------
@@ -353,9 +356,12 @@ class RobotConfig:
     joints: tuple[JointConfig, ...]
     source: Path | None = field(default=None, compare=False)
     buses: tuple[tuple[str, BusConfig], ...] = ()
+    rate: float | None = None
 
     def __post_init__(self) -> None:
         _text("robot: ", "name", self.name)
+        if self.rate is not None:
+            object.__setattr__(self, "rate", _positive("robot: ", "rate", self.rate, "Hz"))
         if not isinstance(self.bus, BusConfig):
             raise InvalidInput(f"bus must be a BusConfig, got {_show(self.bus)}")
         joints = tuple(self.joints)
@@ -438,7 +444,7 @@ class RobotConfig:
         for bus_name, bus in self.buses:
             if bus_name == name:
                 joints = tuple(replace(j, bus=None) for j in self.joints if j.bus == name)
-                return RobotConfig(f"{self.name}/{name}", bus, joints, self.source)
+                return RobotConfig(f"{self.name}/{name}", bus, joints, self.source, rate=self.rate)
         raise NotFound(f"robot {self.name!r} has no bus {name!r} (buses: {self.bus_names})")
 
     @property
