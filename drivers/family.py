@@ -22,9 +22,18 @@ from typing import TYPE_CHECKING, Any, Literal
 if TYPE_CHECKING:
     from drivers.bus import ServoBus, ServoInfo
     from drivers.clock import Clock
-    from trajectory.config import RobotConfig
+    from trajectory.config import JointConfig, RobotConfig
 
-__all__ = ["check_models", "known_models", "make_bus", "scan", "wire_cycle_time"]
+__all__ = [
+    "check_models",
+    "check_one_turn",
+    "check_operating_mode",
+    "known_models",
+    "make_bus",
+    "operating_modes",
+    "scan",
+    "wire_cycle_time",
+]
 
 
 def make_bus(
@@ -105,26 +114,116 @@ def known_models(family: str) -> tuple[str, ...]:
 
 
 def check_models(config: RobotConfig) -> None:
-    """Refuse a joint whose servo model its bus's family does not know.
+    """Refuse a joint its servo cannot serve: a model its bus's family does not know, an
+    operating mode the model lacks (:func:`check_operating_mode`), or position-mode limits
+    beyond one servo turn (:func:`check_one_turn`).
 
-    A joint without a servo (model :data:`trajectory.config_sources.UNKNOWN_MODEL`, from a
-    URDF) passes: it can be planned and checked, and the driver refuses it when streaming.
+    Every command reads its config through this check (``hermite plan`` and ``check`` as
+    well as ``stream`` and ``sim serve``), so a config one command accepts no other refuses
+    for its servos. A joint without a servo (model
+    :data:`trajectory.config_sources.UNKNOWN_MODEL`, from a URDF) passes: it can be planned
+    and checked, and the driver refuses it when streaming.
 
     Raises
     ------
     InvalidInput
-        Naming the joint, the model, the config and the family's known models.
+        Naming the config, the joint and the rule (the known models, the model's modes, the
+        ticks the limits map to).
     """
     from trajectory.config_sources import UNKNOWN_MODEL
     from trajectory.errors import InvalidInput
 
     families = dict(config.buses)
+    where = f"{config.source}: " if config.source else ""
     for joint in config.joints:
         bus = families[joint.bus] if joint.bus is not None else config.bus
         known = known_models(bus.family)
-        if joint.model != UNKNOWN_MODEL and joint.model not in known:
-            where = f"{config.source}: " if config.source else ""
+        if joint.model == UNKNOWN_MODEL:
+            continue
+        if joint.model not in known:
             raise InvalidInput(
                 f"{where}joint {joint.name!r}: unknown {bus.family} servo model "
                 f"{joint.model!r}; known: {', '.join(known)}"
             )
+        try:
+            check_operating_mode(joint, bus.family)
+            check_one_turn(joint, bus.family)
+        except InvalidInput as exc:
+            raise InvalidInput(f"{where}{exc}", argument=exc.argument) from None
+
+
+def operating_modes(family: str, model: str) -> tuple[str, ...]:
+    """The ``operating_mode`` values a config may give servo ``model`` of ``family``.
+
+    Feetech STS servos are driven in position mode only; a Dynamixel model has the modes of
+    its table (no ``current_based_position`` without current sensing, e.g. XC430-W150).
+    """
+    if family == "feetech":
+        return ("position",)
+    from drivers.dynamixel.models import MODELS
+    from trajectory.config_model import OPERATING_MODES
+
+    has = {int(m) for m in MODELS[model].operating_modes}
+    return tuple(name for name, value in OPERATING_MODES.items() if value in has)
+
+
+def check_operating_mode(joint: JointConfig, family: str) -> None:
+    """Refuse ``joint`` when its servo model (of ``family``) lacks its operating mode.
+
+    Raises
+    ------
+    InvalidInput
+        ``argument="operating_mode"``, naming the joint, the model and its modes.
+    """
+    from trajectory.errors import InvalidInput
+
+    modes = operating_modes(family, joint.model)
+    if joint.operating_mode not in modes:
+        raise InvalidInput(
+            f"joint {joint.name!r}: {joint.model} has no {joint.operating_mode} mode "
+            f"(its modes: {', '.join(modes)})",
+            argument="operating_mode",
+        )
+
+
+def check_one_turn(joint: JointConfig, family: str) -> None:
+    """Refuse a position-mode ``joint`` whose limits leave one servo turn.
+
+    In position mode (operating mode 3, and always on Feetech STS) the Goal Position is a
+    tick of one turn, 0..4095 (tick 2048 is servo angle 0, ``servo angle = direction *
+    joint angle + offset``): the limits must map inside it, i.e. within ±π of the joint angle
+    whose servo angle is 0. The same rule the bus applies when it writes the limits.
+
+    Raises
+    ------
+    InvalidInput
+        Naming the joint, its limits and the ticks they map to.
+    """
+    import numpy as np
+
+    from drivers.units import JointUnits, UnitConverter
+    from trajectory.errors import InvalidInput
+
+    if joint.operating_mode != "position":
+        return
+    if family == "feetech":
+        from drivers.feetech.control_table import MODELS as FEETECH
+
+        sts = FEETECH[joint.model]["max_angle_limit"]
+        first, last = int(sts.min), int(sts.max)
+        extended = "the STS servos have no multi-turn mode"
+    else:
+        from drivers.dynamixel.models import MODELS as DYNAMIXEL
+
+        x = DYNAMIXEL[joint.model].items["max_position_limit"]
+        first, last = int(x.min), int(x.max)
+        extended = "or, for a multi-turn joint, operating_mode = 'extended_position'"
+    units = UnitConverter([JointUnits(offset=joint.offset, direction=joint.direction)])
+    lo, hi = units.tick_limits(np.array([joint.min]), np.array([joint.max]))
+    if lo[0] < first or hi[0] > last:
+        raise InvalidInput(
+            f"joint {joint.name!r}: in position mode the servo turns once (ticks "
+            f"{first}..{last}, ±π rad around the offset), but limits "
+            f"[{joint.min}, {joint.max}] rad with offset {joint.offset} map to ticks "
+            f"{lo[0]}..{hi[0]}; narrow min/max or move the offset ({extended})"
+        )

@@ -352,7 +352,7 @@ class SimulatedChain:
             # config says it is mounted reversed
             mirrored = -servo_angle if getattr(joint, "shadow_reverse", False) else servo_angle
             for sid in getattr(joint, "shadow_ids", ()):
-                shadow = replace(joint, id=sid, shadow_ids=())
+                shadow = replace(joint, id=sid, shadow_ids=(), shadow_reverse=False)
                 servos.append(family.device(shadow, mirrored, return_delay_time=return_delay_time))
         return cls(
             servos,

@@ -29,7 +29,7 @@ A config file describes the robot once, in SI units (radians, seconds)::
                                # (multi-turn), "current_based_position" (grippers)
     current_limit = 0.5        # optional, A: torque cap in current-based position mode
     torque_limit = 0.5         # optional, fraction of full torque (Feetech STS)
-    # ids = [2, 3]             # instead of id: a primary and its shadow servo(s)
+    # ids = [2, 3]             # instead of id: a primary and its shadow servo
     # shadow_reverse = true    # the shadow turns the other way (reverse drive mode)
 
 Several buses in one robot (one USB adapter each): name them in ``[[buses]]`` tables
@@ -257,7 +257,7 @@ def _joint_ids(where: str, table: Mapping[str, Any]) -> Mapping[str, Any]:
     if "id" in table:
         raise InvalidInput(f"{where}give either id or ids, not both")
     if not isinstance(ids, list) or not ids:
-        raise InvalidInput(f"{where}ids must be a list [primary, shadow, ...], got {_show(ids)}")
+        raise InvalidInput(f"{where}ids must be a list [primary, shadow], got {_show(ids)}")
     out = {k: v for k, v in table.items() if k != "ids"}
     out["id"] = ids[0]
     out["shadow_ids"] = tuple(ids[1:])

@@ -9,6 +9,7 @@ to the same rules as one read from a file.
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -122,10 +123,10 @@ class JointConfig:
         A, positive: the torque cap in current-based position mode (default: the servo's
         own Current Limit).
     shadow_ids : tuple of int
-        Servos that follow this joint's servo through Secondary ID (a joint driven by two
-        servos); written in TOML as ``ids = [primary, shadow, ...]``.
+        The servo that follows this joint's servo through Secondary ID (a joint driven by
+        two servos), at most one; written in TOML as ``ids = [primary, shadow]``.
     shadow_reverse : bool
-        The shadow servos turn the other way (reverse drive mode).
+        The shadow servo turns the other way (reverse drive mode); only with a shadow.
     torque_limit : float or None
         Fraction of full torque the servo may use, in (0, 1] (a gripper; Feetech STS:
         Max Torque and Torque Limit); ``None`` leaves the servo's setting alone.
@@ -244,6 +245,11 @@ class JointConfig:
                 f"{owner}shadow_ids must be a list of servo IDs, got {_show(shadows)}"
             )
         checked = tuple(_integer(owner, "ids", sid) for sid in shadows)
+        if len(checked) > 1:
+            raise InvalidInput(
+                f"{owner}ids {[self.id, *checked]} name {len(checked) + 1} servos; a joint has "
+                "one servo (id = N) or a primary and one shadow (ids = [primary, shadow])"
+            )
         for sid in checked:
             if not 0 <= sid <= MAX_SERVO_ID or sid == self.id:
                 raise InvalidInput(
@@ -255,6 +261,11 @@ class JointConfig:
         set_(self, "shadow_ids", checked)
         if not isinstance(self.shadow_reverse, bool):
             raise InvalidInput(f"{owner}shadow_reverse must be true or false")
+        if self.shadow_reverse and not checked:
+            raise InvalidInput(
+                f"{owner}shadow_reverse applies to a joint with a shadow servo "
+                f"(ids = [primary, shadow]); this joint has one servo (id = {self.id})"
+            )
 
     @property
     def servo_ids(self) -> tuple[int, ...]:
@@ -415,6 +426,15 @@ class RobotConfig:
                     f"buses[{k}]: name {name!r} is already used; bus names must be unique"
                 )
             names.append(name)
+            port = pair[1].port
+            ports = [(o, n, b.port) for o, (n, b) in enumerate(self.buses[:k])]
+            for other, other_name, other_port in ports:
+                if port and other_port and os.path.normpath(port) == os.path.normpath(other_port):
+                    raise InvalidInput(
+                        f"buses[{k}] ({name!r}): port {port!r} is already the port of "
+                        f"buses[{other}] ({other_name!r}); each bus is its own adapter: give "
+                        "each its own port, or put the joints on one bus"
+                    )
         object.__setattr__(self, "buses", buses)
         for i, joint in enumerate(self.joints):
             if names and joint.bus not in names:

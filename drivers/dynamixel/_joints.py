@@ -92,13 +92,10 @@ def joint_servos(joint: JointConfig, model: ServoModel) -> JointServos:
     InvalidInput
         The model lacks the mode, or the current limit exceeds the model's range.
     """
+    from drivers.family import check_operating_mode
+
+    check_operating_mode(joint, "dynamixel")  # the rule every command's config load applies
     mode = OperatingMode(OPERATING_MODES[getattr(joint, "operating_mode", "position")])
-    if mode not in model.operating_modes:
-        raise InvalidInput(
-            f"joint {joint.name!r}: {model.name} has no {joint.operating_mode} mode "
-            f"(its modes: {', '.join(m.name.lower() for m in model.operating_modes)})",
-            argument="operating_mode",
-        )
     current_raw: int | None = None
     hold = math.nan
     limit = getattr(joint, "current_limit", None)
