@@ -171,6 +171,10 @@ def stream_rate(option: float | None, config: RobotConfig) -> float:
     return config.rate if config.rate is not None else DEFAULT_RATE
 
 
+#: What ``--faults`` says of the ``BUS:`` prefix (``sim.Faults`` grammar), on every command.
+FAULTS_BUS_HELP = "; with [[buses]], BUS:ITEM for one bus only, e.g. left:silent=3@1-2"
+
+
 def add_faults_arguments(
     parser: argparse.ArgumentParser,
     *,
@@ -178,8 +182,9 @@ def add_faults_arguments(
     default: str | None = None,
     seed: bool = True,
 ) -> None:
-    """Add the shared ``--faults SPEC`` option (``sim.Faults`` grammar) and ``--seed N``."""
-    parser.add_argument("--faults", default=default, metavar="SPEC", help=help)
+    """Add the shared ``--faults SPEC`` option (``sim.Faults`` grammar, its ``BUS:`` prefix
+    told in the help) and ``--seed N``."""
+    parser.add_argument("--faults", default=default, metavar="SPEC", help=help + FAULTS_BUS_HELP)
     if seed:
         parser.add_argument(
             "--seed", type=int, default=0, help="seed of the fault random streams (default 0)"

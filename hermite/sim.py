@@ -16,9 +16,9 @@ Serve the servo chain described by --config on a new pseudo-terminal, in real ti
 byte-exact Dynamixel Protocol 2.0 device (X-series control tables, wire time, return
 delay, motor dynamics). Any program using dynamixel-sdk can open the printed path as if it
 were a USB adapter. The first line printed is 'serving N servos on /dev/pts/K'. A config
-with [[buses]] gets one pty per bus (one such line each, in [[buses]] order), all served at
-once. Runs until interrupted (Ctrl-C or SIGTERM), then closes the ptys and exits with
-status 0.
+with [[buses]] gets one pty per bus, all served at once, one line each in [[buses]] order:
+'serving N servos on bus NAME: /dev/pts/K'. Runs until interrupted (Ctrl-C or SIGTERM),
+then closes the ptys and exits with status 0.
 """
 
 _EPILOG = """\
@@ -26,11 +26,14 @@ fault spec (--faults), comma-separated, times in seconds since start:
   drop=P  corrupt=P  latency=S  jitter=S     optional ':IDS' and '@START[-END]'
   silent=IDS@A-B  overload=IDS@A  overheat=IDS@A[-B]  voltage=IDS@A[-B]  stall=IDS@A[-B]
   IDS is 3, 3+4 or *
+  BUS:ITEM (a config with [[buses]]): that bus only, e.g. left_follower:silent=3@2-3;
+  an item without BUS: applies to every bus
 
 examples:
   hermite sim serve --config configs/arm6.toml
   hermite sim serve --config configs/arm6.toml --baud 57600 --return-delay 0
   hermite sim serve --config configs/arm6.toml --faults "drop=0.01,silent=3@5-6" --seed 7
+  hermite sim serve --config configs/aloha.toml --faults "right_leader:overload=4@10"
 """
 
 
@@ -76,17 +79,25 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
 
 
-def _serve_all(chains: list[Any], servers: list[Any], serve_pty: Any) -> Any:
+def _serve_all(chains: list[Any], servers: list[Any], serve_pty: Any, buses: list[str]) -> Any:
     """Serve every chain on its pty at once (the last in this thread, the others in their
-    own threads) until the servers stop; the statistics summed over the servers."""
+    own threads) until the servers stop; the statistics summed over the servers.
+
+    One line per pty, in ``buses`` order: ``serving N servos on PATH``, or for a named bus
+    ``serving N servos on bus NAME: PATH`` (the path stays the last word).
+    """
     import threading
+
+    def line(chain: Any, bus: str, path: str) -> str:
+        on = f"bus {bus}: " if bus else ""
+        return f"serving {len(chain.servos)} servos on {on}{path}"
 
     if len(servers) > 1:
         # every server thread waits on its pty and must answer within the client's packet
         # timeout (a few ms): hand the interpreter lock over every 0.5 ms, not every 5 ms
         sys.setswitchinterval(5e-4)
-    for chain, server in zip(chains[:-1], servers[:-1], strict=True):
-        print(f"serving {len(chain.servos)} servos on {server.path}", flush=True)
+    for chain, server, bus in zip(chains[:-1], servers[:-1], buses[:-1], strict=True):
+        print(line(chain, bus, server.path), flush=True)
     results: list[Any] = []
     threads = [
         threading.Thread(target=lambda srv=srv: results.append(srv.serve_forever()), daemon=True)
@@ -97,7 +108,7 @@ def _serve_all(chains: list[Any], servers: list[Any], serve_pty: Any) -> Any:
     last = chains[-1]
     stats = serve_pty(
         last,
-        on_ready=lambda path: print(f"serving {len(last.servos)} servos on {path}", flush=True),
+        on_ready=lambda path: print(line(last, buses[-1], path), flush=True),
         server=servers[-1],
     )
     for server in servers:
@@ -115,16 +126,17 @@ def run(args: Any) -> int:
     from drivers.clock import MonotonicClock
     from hermite._common import load_robot_config
     from sim import Faults, SimulatedChain
+    from sim.multi import faults_by_bus
     from sim.pty import PtyServer, serve_pty
 
     config = load_robot_config(args.config)
-    faults = Faults.parse(args.faults)
-    parts = [config.for_bus(name) for name in config.bus_names] or [config]
+    faults = faults_by_bus(config, Faults.parse(args.faults))  # each bus's own
+    parts = {name: config.for_bus(name) for name in config.bus_names} or {"": config}
     chains = []
-    for k, part in enumerate(parts):
+    for k, (name, part) in enumerate(parts.items()):
         chain = SimulatedChain.from_config(
             part,
-            faults=faults,
+            faults=faults[name],
             seed=args.seed + k,
             clock=MonotonicClock(),
             return_delay_time=args.return_delay,
@@ -146,7 +158,7 @@ def run(args: Any) -> int:
 
     previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        stats = _serve_all(chains, servers, serve_pty)
+        stats = _serve_all(chains, servers, serve_pty, list(parts))
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)

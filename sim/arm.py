@@ -119,9 +119,8 @@ class SimulatedArm:
     ) -> None:
         from sim.chain import SimulatedChain
         from sim.clock import VirtualClock
-        from sim.errors import SimConfigError
         from sim.inprocess import InProcessPort
-        from sim.multi import ParallelClock, bus_arms
+        from sim.multi import ParallelClock, bus_arms, faults_by_bus
 
         self.config = _load(config)
         q0 = None
@@ -139,11 +138,13 @@ class SimulatedArm:
             self.clock = ParallelClock([cast("VirtualClock", a.clock) for a in self.arms.values()])
             self.chain, self.port = first.chain, first.port
             return
-        if isinstance(faults, Mapping):
-            raise SimConfigError("faults by bus name need a config with [[buses]]")
         self.clock = clock if clock is not None else VirtualClock()
         self.chain = SimulatedChain.from_config(
-            self.config, faults=faults, seed=seed, clock=self.clock, initial_positions=q0
+            self.config,
+            faults=faults_by_bus(self.config, faults)[""],
+            seed=seed,
+            clock=self.clock,
+            initial_positions=q0,
         )
         self.port = InProcessPort(self.chain, latency_ms=latency_ms)
 

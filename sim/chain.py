@@ -216,6 +216,11 @@ class _Segment:
 
 def _check_fault_ids(faults: Faults, ids: Sequence[int]) -> None:
     """Refuse a fault naming a servo that is not on the chain (it would never happen)."""
+    if faults.buses:  # a chain is one bus: sim.multi.faults_by_bus splits a robot's faults
+        raise FaultSpecError(
+            f"faults {str(faults)!r} are addressed to bus {faults.buses[0]!r}; one chain is "
+            "one bus: give them to a robot with [[buses]], or drop the 'BUS:' prefix"
+        )
     named = [(str(r), r.ids) for r in faults.rates] + [(str(e), e.ids) for e in faults.events]
     for item, fault_ids in named:
         missing = sorted(set(fault_ids or ()) - set(ids))

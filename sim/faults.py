@@ -7,7 +7,7 @@ instructions give the same run, byte for byte.
 Grammar of ``Faults.parse(spec)`` (the ``--faults SPEC`` string)::
 
     SPEC   := ITEM ("," ITEM)*            whitespace is ignored; "" means no faults
-    ITEM   := RATE | EVENT
+    ITEM   := [BUS ":"] (RATE | EVENT)    BUS: a [[buses]] name; none = every bus
     RATE   := RKIND "=" NUMBER [":" IDS] [WINDOW]
     RKIND  := "drop" | "corrupt" | "latency" | "jitter"
     EVENT  := EKIND "=" IDS WINDOW
@@ -15,7 +15,8 @@ Grammar of ``Faults.parse(spec)`` (the ``--faults SPEC`` string)::
     IDS    := ID ("+" ID)* | "*"             servo IDs (0-252); "*" = every servo
     WINDOW := "@" START ["-" END]            seconds since the chain was built; no END = forever
 
-Meaning (a RATE without IDS applies to every servo; without WINDOW, all the time):
+Meaning (a RATE without IDS applies to every servo; without WINDOW, all the time; an ITEM
+without BUS to every bus of the robot):
 
 ``drop=P``
     Each status packet (or each servo's part of a fast-read frame) is lost with
@@ -51,6 +52,13 @@ Examples
 (0.001, 0.0, 0.0)
 >>> str(Faults.parse(str(f))) == str(f)
 True
+
+On a robot with ``[[buses]]``, ``BUS:`` sends an item to one bus only (IDS are that bus's
+servo IDs); :meth:`Faults.for_bus` is what that bus's chain gets:
+
+>>> g = Faults.parse("left_follower:silent=3@1.0-2.0,drop=0.01")
+>>> str(g.for_bus("left_follower")), str(g.for_bus("right_follower")), g.buses
+('drop=0.01,silent=3@1.0-2.0', 'drop=0.01', ('left_follower',))
 """
 
 from __future__ import annotations
@@ -58,9 +66,10 @@ from __future__ import annotations
 import math
 import random
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from sim.errors import FaultSpecError
+from trajectory.config_model import BUS_NAME_RE
 
 __all__ = ["EVENT_KINDS", "RATE_KINDS", "EventFault", "Faults", "RateFault", "fault_rng"]
 
@@ -97,13 +106,15 @@ def _fmt_window(start: float, end: float) -> str:
 
 @dataclass(frozen=True)
 class RateFault:
-    """A probability or a delay applied to each reply (or byte) of some servos."""
+    """A probability or a delay applied to each reply (or byte) of some servos (of one
+    bus, ``bus``, or of every bus when None)."""
 
     kind: str
     value: float
     ids: frozenset[int] | None = None
     start: float = 0.0
     end: float = math.inf
+    bus: str | None = None
 
     def applies(self, servo_id: int, t: float) -> bool:
         """Whether it applies to ``servo_id`` at time ``t`` (s)."""
@@ -111,26 +122,30 @@ class RateFault:
 
     def __str__(self) -> str:
         ids = "" if self.ids is None else ":" + _fmt_ids(self.ids)
-        return f"{self.kind}={self.value!r}{ids}{_fmt_window(self.start, self.end)}"
+        body = f"{self.kind}={self.value!r}{ids}{_fmt_window(self.start, self.end)}"
+        return body if self.bus is None else f"{self.bus}:{body}"
 
 
 @dataclass(frozen=True)
 class EventFault:
-    """A condition imposed on some servos during a time window."""
+    """A condition imposed on some servos (of one bus, ``bus``, or of every bus when None)
+    during a time window."""
 
     kind: str
     ids: frozenset[int] | None
     start: float
     end: float = math.inf
+    bus: str | None = None
 
     def applies(self, servo_id: int, t: float) -> bool:
         """Whether it holds for ``servo_id`` at time ``t`` (s)."""
         return (self.ids is None or servo_id in self.ids) and self.start <= t < self.end
 
     def __str__(self) -> str:
-        return f"{self.kind}={_fmt_ids(self.ids)}@{_fmt(self.start)}" + (
+        body = f"{self.kind}={_fmt_ids(self.ids)}@{_fmt(self.start)}" + (
             "" if math.isinf(self.end) else f"-{_fmt(self.end)}"
         )
+        return body if self.bus is None else f"{self.bus}:{body}"
 
 
 def _parse_ids(text: str | None, item: str) -> frozenset[int] | None:
@@ -161,38 +176,55 @@ class Faults:
         """Parse a ``--faults`` string; raise :class:`FaultSpecError` naming the bad item."""
         rates: list[RateFault] = []
         events: list[EventFault] = []
-        for raw in "".join(spec.split()).split(","):
-            if not raw:
+        for item in "".join(spec.split()).split(","):
+            if not item:
                 continue
+            bus, raw = _bus_of(item)
             kind = raw.split("=", 1)[0]
             if kind in RATE_KINDS:
                 m = _RATE_RE.match(raw)
                 if m is None:
                     if _NEGATIVE_RE.match(raw):
-                        raise FaultSpecError(f"fault {raw!r}: {_RATE_RULE[kind]}")
+                        raise FaultSpecError(f"fault {item!r}: {_RATE_RULE[kind]}")
                     a, b = ("0.02", "0.1") if kind in ("drop", "corrupt") else ("0.001", "0.002")
                     raise FaultSpecError(
-                        f"fault {raw!r}: expected {kind}=NUMBER[:IDS][@START[-END]], "
+                        f"fault {item!r}: expected {kind}=NUMBER[:IDS][@START[-END]], "
                         f"e.g. {kind}={a} or {kind}={b}:3+4@1.0-2.0"
                     )
                 value = float(m["value"])
                 if kind in ("drop", "corrupt") and not 0.0 <= value <= 1.0:
-                    raise FaultSpecError(f"fault {raw!r}: {_RATE_RULE[kind]}")
-                rates.append(RateFault(kind, value, _parse_ids(m["ids"], raw), *_window(m, raw)))
+                    raise FaultSpecError(f"fault {item!r}: {_RATE_RULE[kind]}")
+                ids, window = _parse_ids(m["ids"], item), _window(m, item)
+                rates.append(RateFault(kind, value, ids, *window, bus=bus))
             elif kind in EVENT_KINDS:
                 m = _EVENT_RE.match(raw)
                 if m is None:
                     raise FaultSpecError(
-                        f"fault {raw!r}: expected {kind}=IDS@START[-END], e.g. {kind}=3@1.0-2.0"
+                        f"fault {item!r}: expected {kind}=IDS@START[-END], e.g. {kind}=3@1.0-2.0"
                     )
-                events.append(EventFault(kind, _parse_ids(m["ids"], raw), *_window(m, raw)))
+                ids, window = _parse_ids(m["ids"], item), _window(m, item)
+                events.append(EventFault(kind, ids, *window, bus=bus))
             else:
                 known = ", ".join(RATE_KINDS + EVENT_KINDS)
-                raise FaultSpecError(f"fault {raw!r}: unknown kind {kind!r}; known kinds: {known}")
+                raise FaultSpecError(f"fault {item!r}: unknown kind {kind!r}; known kinds: {known}")
         return cls(tuple(rates), tuple(events))
 
     def __bool__(self) -> bool:
         return bool(self.rates or self.events)
+
+    @property
+    def buses(self) -> tuple[str, ...]:
+        """The bus names items are addressed to (``BUS:``), sorted; empty when none is."""
+        named = [r.bus for r in self.rates] + [e.bus for e in self.events]
+        return tuple(sorted({bus for bus in named if bus is not None}))
+
+    def for_bus(self, name: str) -> Faults:
+        """The faults of bus ``name``'s chain: the items without ``BUS:`` and those
+        addressed to ``name`` (no longer addressed: the chain is that bus)."""
+        return Faults(
+            tuple(replace(r, bus=None) for r in self.rates if r.bus in (None, name)),
+            tuple(replace(e, bus=None) for e in self.events if e.bus in (None, name)),
+        )
 
     def __str__(self) -> str:
         return ",".join([str(r) for r in self.rates] + [str(e) for e in self.events])
@@ -237,6 +269,20 @@ class Faults:
                 if e.kind == kind and (e.ids is None or servo_id in e.ids)
             )
         )
+
+
+def _bus_of(item: str) -> tuple[str | None, str]:
+    """``(bus, rest)`` of an ITEM: its ``BUS:`` prefix (None without one) and the fault."""
+    head = item.split("=", 1)[0]
+    if ":" not in head:
+        return None, item
+    bus, rest = item.split(":", 1)
+    if not BUS_NAME_RE.fullmatch(bus):  # the config's rule for [[buses]] names
+        raise FaultSpecError(
+            f"fault {item!r}: {bus!r} is not a bus name (BUS:ITEM, e.g. left:drop=0.02; a bus "
+            "name is a letter or '_', then letters, digits, '_' or '-')"
+        )
+    return bus, rest
 
 
 def _window(m: re.Match[str], raw: str) -> tuple[float, float]:

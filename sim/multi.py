@@ -33,7 +33,7 @@ if TYPE_CHECKING:
     from sim.faults import Faults
     from trajectory.config import RobotConfig
 
-__all__ = ["ParallelClock", "bus_arms"]
+__all__ = ["ParallelClock", "bus_arms", "faults_by_bus"]
 
 
 class ParallelClock:
@@ -71,6 +71,62 @@ class ParallelClock:
         return f"ParallelClock(now={self.now()!r}, buses={len(self.clocks)})"
 
 
+def faults_by_bus(
+    config: RobotConfig, faults: Faults | str | Mapping[str, Faults | str] | None
+) -> dict[str, Faults]:
+    """The faults each bus's chain gets, by bus name (``""`` for a single-bus robot).
+
+    ``faults`` is one spec for the whole robot (its ``BUS:`` items go to that bus only, the
+    others to every bus: :meth:`sim.faults.Faults.for_bus`) or a mapping from bus name to
+    spec.
+
+    Raises
+    ------
+    SimConfigError
+        A bus name the config does not have (or any, on a single-bus robot), or a spec in
+        the mapping addressed to another bus than its key.
+    """
+    from sim.faults import Faults
+
+    def parsed(spec: Faults | str | None) -> Faults:
+        return Faults.parse(spec) if isinstance(spec, str) else (spec or Faults())
+
+    names = config.bus_names
+    where = f" ({config.source})" if config.source else ""
+    if not names:
+        if isinstance(faults, Mapping):
+            raise SimConfigError("faults by bus name need a config with [[buses]]")
+        one = parsed(faults)
+        if one.buses:
+            raise SimConfigError(
+                f"faults {str(one)!r} name bus {one.buses[0]!r}, but the robot{where} has no "
+                "[[buses]]: drop the 'BUS:' prefix"
+            )
+        return {"": one}
+    if isinstance(faults, Mapping):
+        unknown = sorted(set(faults) - set(names))
+        if unknown:
+            raise SimConfigError(f"faults name unknown buses {unknown}; buses: {names}")
+        out = {}
+        for name in names:
+            spec = parsed(faults.get(name))
+            stray = [b for b in spec.buses if b != name]
+            if stray:
+                raise SimConfigError(
+                    f"the faults of bus {name!r} ({str(spec)!r}) are addressed to bus {stray[0]!r}"
+                )
+            out[name] = spec.for_bus(name)
+        return out
+    whole = parsed(faults)
+    unknown = [b for b in whole.buses if b not in names]
+    if unknown:
+        raise SimConfigError(
+            f"faults {str(whole)!r} name bus {unknown[0]!r}, which the robot{where} does not "
+            f"have; its buses: {', '.join(names)}"
+        )
+    return {name: whole.for_bus(name) for name in names}
+
+
 def bus_arms(
     config: RobotConfig,
     *,
@@ -80,23 +136,19 @@ def bus_arms(
     latency_ms: float,
 ) -> dict[str, SimulatedArm]:
     """One single-bus :class:`~sim.arm.SimulatedArm` per ``[[buses]]`` entry, each on its
-    own clock. ``faults`` is one spec for every bus or a mapping from bus name to spec;
-    ``initial_positions`` are in the whole robot's joint order."""
+    own clock, with its faults (:func:`faults_by_bus`); ``initial_positions`` are in the
+    whole robot's joint order."""
     from sim.arm import SimulatedArm
 
     names = config.joint_names
-    if isinstance(faults, Mapping):
-        unknown = sorted(set(faults) - set(config.bus_names))
-        if unknown:
-            raise SimConfigError(f"faults name unknown buses {unknown}; buses: {config.bus_names}")
+    each = faults_by_bus(config, faults)
     arms: dict[str, SimulatedArm] = {}
     for k, bus_name in enumerate(config.bus_names):
         sub = config.for_bus(bus_name)
         q0 = None
         if initial_positions is not None:
             q0 = [float(initial_positions[names.index(n)]) for n in sub.joint_names]
-        spec = faults.get(bus_name) if isinstance(faults, Mapping) else faults
         arms[bus_name] = SimulatedArm(
-            sub, faults=spec, seed=seed + k, initial_positions=q0, latency_ms=latency_ms
+            sub, faults=each[bus_name], seed=seed + k, initial_positions=q0, latency_ms=latency_ms
         )
     return arms

@@ -1,7 +1,7 @@
 """Helpers shared by test files (``from tests._helpers import ...``; the test folders are
 packages): for the retime tests the seeded hard cases, the limits without jerk and dense-sample
 limit ratios; for the import-cost tests, which top-level packages a statement loads in a fresh
-interpreter; for the pty tests, stopping a served simulator."""
+interpreter; for the pty tests, stopping a served simulator; for config tests, a joint table."""
 
 from __future__ import annotations
 
@@ -87,3 +87,18 @@ def stop_served(process: subprocess.Popen[bytes] | subprocess.Popen[str]) -> Non
             process.wait(10)
         except subprocess.TimeoutExpired:
             process.kill()
+
+
+def joint_table(name: str = "a", **keys: object) -> dict[str, object]:
+    """A ``[[joints]]`` table (XM430-W350, ID 1, ±1 rad, 2 rad/s, 5 rad/s²) with ``keys``
+    added or replaced, for configs built with ``trajectory.config.parse_config``."""
+    table: dict[str, object] = {
+        "name": name,
+        "id": 1,
+        "model": "XM430-W350",
+        "min": -1.0,
+        "max": 1.0,
+        "max_velocity": 2.0,
+        "max_acceleration": 5.0,
+    }
+    return {**table, **keys}

@@ -31,6 +31,8 @@ MAX_SERVO_ID = 252
 FAMILIES = ("dynamixel", "feetech")
 
 _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_/\-]*")
+#: A ``[[buses]]`` name: as a joint name, without ``/`` (``--faults BUS:ITEM`` names a bus).
+BUS_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*")
 
 #: Operating modes a joint may use (the Dynamixel Operating Mode register values).
 OPERATING_MODES = {"position": 3, "extended_position": 4, "current_based_position": 5}
@@ -421,6 +423,11 @@ class RobotConfig:
             if len(pair) != 2 or not isinstance(pair[1], BusConfig):
                 raise InvalidInput(f"buses[{k}] must be a (name, BusConfig) pair, got {pair!r}")
             name = _text(f"buses[{k}]: ", "name", pair[0])
+            if not BUS_NAME_RE.fullmatch(name):
+                raise InvalidInput(
+                    f"buses[{k}]: name {name!r} is not allowed: a letter or '_', then letters, "
+                    "digits, '_' or '-' (commands address a bus by it: --faults left:drop=0.02)"
+                )
             if name in names:
                 raise InvalidInput(
                     f"buses[{k}]: name {name!r} is already used; bus names must be unique"

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from drivers.dynamixel.models import MODELS
 from drivers.family import check_models
 from drivers.units import JointUnits, UnitConverter
+from tests._helpers import joint_table
 from trajectory.config import parse_config
 from trajectory.errors import InvalidInput
 
@@ -22,17 +23,7 @@ STEP = 2 * math.pi / 4096  # one tick
 
 
 def _joint(**keys: Any) -> dict[str, Any]:
-    joint = {
-        "name": "wrist",
-        "id": 1,
-        "model": "XM430-W350",
-        "min": -1.0,
-        "max": 1.0,
-        "max_velocity": 2.0,
-        "max_acceleration": 5.0,
-    }
-    joint.update(keys)
-    return joint
+    return joint_table(**{"name": "wrist", **keys})
 
 
 def _config(*joints: dict[str, Any], family: str = "dynamixel", **top: Any) -> Any:

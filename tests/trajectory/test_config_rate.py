@@ -7,23 +7,15 @@ from pathlib import Path
 
 import pytest
 
+from tests._helpers import joint_table
 from trajectory.config import config_to_toml, load_config, parse_config
 from trajectory.errors import InvalidInput
 
 ROOT = Path(__file__).resolve().parents[2]
-JOINT = {
-    "name": "a",
-    "id": 1,
-    "model": "XM430-W350",
-    "min": -1.0,
-    "max": 1.0,
-    "max_velocity": 2.0,
-    "max_acceleration": 5.0,
-}
 
 
 def _robot(**robot: object) -> dict[str, object]:
-    return {"robot": {"name": "r", **robot}, "joints": [dict(JOINT)]}
+    return {"robot": {"name": "r", **robot}, "joints": [joint_table()]}
 
 
 def test_aloha_states_its_50_hz() -> None:
