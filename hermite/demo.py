@@ -49,7 +49,7 @@ FEETECH_DEMO_PATH_TOLERANCE = 0.25
 FEETECH_DEMO_LOOKAHEAD = 0.05
 
 _DESCRIPTION = f"""\
-Run the whole pipeline once, on the simulated arm, in about fifteen seconds:
+Run the whole pipeline once, on the simulated arm, in about twenty seconds:
 
   1. plan    the wave waypoints of {DEFAULT_MOVE} on {DEFAULT_CONFIG}
              (c2 tangents: continuous acceleration; times chosen within every limit,

@@ -142,3 +142,26 @@ def test_the_demo_says_late_and_exits_1(
     assert code == 1, out
     assert "LATE: rate not kept: " in out
     assert "look at" not in out  # the success line
+
+
+def test_aloha_streams_at_its_50_hz_with_an_aligned_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    aloha_path = Path(__file__).resolve().parents[2] / "configs" / "aloha.toml"
+    aloha = load_config(aloha_path)
+    n = aloha.n_joints
+    points = np.vstack([np.zeros(n), np.full(n, 0.2), np.zeros(n)])
+    traj = tmp_path / "aloha.json"
+    write_trajectory(traj, plan(points, aloha.limits, joint_names=aloha.joint_names))
+    assert main(["stream", str(traj), "-c", str(aloha_path), "--virtual"]) == 0
+    out = capsys.readouterr().out
+    assert " at 50 Hz over " in out
+    lines = out.splitlines()
+    header = next(k for k, line in enumerate(lines) if line.startswith("joint "))
+    rows = lines[header + 1 : header + 1 + n]
+    assert [row.split()[0] for row in rows] == list(aloha.joint_names)
+    # one column per number: each row's numbers end where the header's titles end
+    ends = [lines[header].index(t) + len(t) for t in ("rms err", "max err", "margin", "goal err")]
+    for row in rows:
+        assert [row[e - 1] != " " for e in ends] == [True] * 4, row
+        assert len(row) == ends[-1], row
