@@ -53,9 +53,11 @@ examples:
   hermite stream pnp.json -c configs/arm6.toml --log run.csv
   hermite replay run.csv -c configs/arm6.toml -o report/
 
-exit status: 0 the replay completed within tolerances, 1 it stopped early (the reason is
-printed) or the trajectory exceeds the config's limits (the report is printed, nothing is
-replayed), 2 bad input (nothing is written).
+exit status: 0 the replay completed within tolerances and kept its rate, 1 it stopped
+early (the reason is printed), more than 1% of its cycles missed their deadline on the
+simulator's clock (LATE: the simulated bus is slower than the rate), or the trajectory
+exceeds the config's limits (the report is printed, nothing is replayed), 2 bad input
+(nothing is written).
 """
 
 
@@ -224,9 +226,9 @@ def run(args: argparse.Namespace) -> int:
     except BaseException:
         _remove_if_empty(created)
         raise
-    if result.ok:
+    if result.succeeded:  # the same rule as hermite stream and demo
         return 0
-    print(f"STOPPED: {result.reason.value}: {result.message}")
+    print(f"{'LATE' if result.ok else 'STOPPED'}: {result.verdict()}")
     return 1
 
 
