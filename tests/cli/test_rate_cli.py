@@ -115,11 +115,13 @@ def host_stall(monkeypatch: pytest.MonkeyPatch) -> None:
 
 
 @pytest.mark.usefixtures("host_stall")
+@pytest.mark.parametrize("command", ["stream", "replay"])
 def test_a_completed_run_that_missed_deadlines_is_late_not_a_success(
-    files: tuple[Path, Path, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    files: tuple[Path, Path, Path], capsys: pytest.CaptureFixture[str], command: str
 ) -> None:
     config, traj, _ = files
-    code = main(["stream", str(traj), "-c", str(config), "--virtual"])
+    argv = [command, str(traj), "-c", str(config)]
+    code = main([*argv, "--virtual"] if command == "stream" else argv)
     out = capsys.readouterr().out
     assert code == 1, out
     assert "stop: completed" in out
@@ -129,6 +131,7 @@ def test_a_completed_run_that_missed_deadlines_is_late_not_a_success(
     assert missed > 0.01 * cycles
     assert f"LATE: rate not kept: {missed} of {cycles} cycles missed their deadline" in out
     assert "ABORTED" not in out
+    assert "STOPPED" not in out
 
 
 @pytest.mark.usefixtures("host_stall")
