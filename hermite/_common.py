@@ -49,8 +49,6 @@ __all__ = [
     "stream_rate",
 ]
 
-#: Stream rate (Hz) of a command whose config has no ``[robot] rate`` and no ``--rate``.
-DEFAULT_RATE = 100.0
 
 Subparsers = argparse._SubParsersAction  # the type ``add_subparsers`` returns
 
@@ -154,6 +152,8 @@ def add_port_argument(container: Any, *, help: str) -> None:
 
 def add_rate_argument(parser: argparse.ArgumentParser) -> None:
     """Add the shared ``--rate HZ`` option (default: the config's rate, see :func:`stream_rate`)."""
+    from trajectory.config_model import DEFAULT_RATE
+
     parser.add_argument(
         "--rate",
         type=float,
@@ -165,10 +165,8 @@ def add_rate_argument(parser: argparse.ArgumentParser) -> None:
 
 def stream_rate(option: float | None, config: RobotConfig) -> float:
     """The rate to stream at, Hz: ``--rate``, else the config's ``[robot] rate``, else
-    :data:`DEFAULT_RATE`."""
-    if option is not None:
-        return option
-    return config.rate if config.rate is not None else DEFAULT_RATE
+    :data:`trajectory.config_model.DEFAULT_RATE`."""
+    return config.stream_rate(option)
 
 
 #: What ``--faults`` says of the ``BUS:`` prefix (``sim.Faults`` grammar), on every command.

@@ -185,7 +185,7 @@ class SimulatedArm:
         self,
         traj: Motion,
         *,
-        rate: float = 100.0,
+        rate: float | None = None,
         log: str | os.PathLike[str] | None = None,
         bus_options: Mapping[str, Any] | None = None,
         realtime: bool = False,
@@ -211,6 +211,7 @@ class SimulatedArm:
 
             clock = PacedClock(self.clock)
         with self.bus(**dict(bus_options or {})) as bus:
+            rate = self.config.stream_rate(rate)
             streamer = Streamer(bus, clock, rate=rate, log=log, record=True, **options)
             return streamer.run(traj)
 
@@ -220,7 +221,7 @@ def replay(
     config: RobotConfig | str | os.PathLike[str],
     *,
     faults: Faults | str | Mapping[str, Faults | str] | None = None,
-    rate: float = 100.0,
+    rate: float | None = None,
     seed: int = 0,
     log: str | os.PathLike[str] | None = None,
     initial_positions: ArrayLike | None = None,
@@ -238,8 +239,8 @@ def replay(
         The robot config (or a path to its TOML file).
     faults : Faults or str, optional
         Faults to inject, e.g. ``"drop=0.02"`` or ``"overload=2@1.5"`` (chain time, s).
-    rate : float
-        Streaming rate, Hz (default 100).
+    rate : float, optional
+        Streaming rate, Hz (default: the config's ``[robot] rate``, else 100).
     seed : int
         Seed of the fault streams.
     log : path, optional

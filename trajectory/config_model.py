@@ -35,6 +35,9 @@ _NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_/\-]*")
 BUS_NAME_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_\-]*")
 
 #: Operating modes a joint may use (the Dynamixel Operating Mode register values).
+#: The stream rate, Hz, of a robot whose config names none (``[robot] rate``).
+DEFAULT_RATE = 100.0
+
 OPERATING_MODES = {"position": 3, "extended_position": 4, "current_based_position": 5}
 
 
@@ -473,6 +476,14 @@ class RobotConfig:
                 joints = tuple(replace(j, bus=None) for j in self.joints if j.bus == name)
                 return RobotConfig(f"{self.name}/{name}", bus, joints, self.source, rate=self.rate)
         raise NotFound(f"robot {self.name!r} has no bus {name!r} (buses: {self.bus_names})")
+
+    def stream_rate(self, rate: float | None = None) -> float:
+        """The rate to stream at, Hz: ``rate`` when given, else ``[robot] rate``, else
+        :data:`DEFAULT_RATE`.
+        """
+        if rate is not None:
+            return rate
+        return self.rate if self.rate is not None else DEFAULT_RATE
 
     @property
     def joint_names(self) -> tuple[str, ...]:
