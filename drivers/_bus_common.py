@@ -4,12 +4,16 @@
 attributes both set from the config and the port arguments, the read-only properties of
 :class:`~drivers.bus.ServoBus` that only return them, and the context-manager lifecycle
 (``with bus:`` opens; leaving closes with ``raise_errors=False``, so that a problem making
-the servos safe never masks the body's outcome; it is kept in ``close_errors``). Opening,
-closing and every byte on the wire are each family's own.
+the servos safe never masks the body's outcome; it is kept in ``close_errors``). Also the
+family-independent steps: opening or adopting a port (:func:`open_or_adopt`), the connect
+check of the pinged servos against the config (:func:`check_chain`) and closing an owned
+port. Every byte on the wire is each family's own.
 """
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import numpy as np
@@ -17,16 +21,16 @@ from numpy.typing import ArrayLike, NDArray
 
 from drivers.bus import ServoInfo
 from drivers.clock import Clock, MonotonicClock
-from drivers.errors import BusError, PortError
+from drivers.errors import BusError, ChainMismatch, PortError
+from drivers.port import TRANSPORT_ERRORS
+from drivers.registers import identified_model
 from trajectory.errors import InvalidInput
 
 if TYPE_CHECKING:
-    import os
-
     from trajectory import JointLimits
     from trajectory.config import RobotConfig
 
-__all__ = ["FamilyBus"]
+__all__ = ["FamilyBus", "check_chain", "open_or_adopt", "port_label"]
 
 _B = TypeVar("_B", bound="FamilyBus")
 
@@ -105,6 +109,30 @@ class FamilyBus:
     def port(self) -> Any:
         """The port object in use (the SDK's ``PortHandler`` or a ready port; None before open)."""
         return self._port
+
+    def _port_label(self) -> str:
+        """The name of the port for messages."""
+        return port_label(self._port_arg, self._port)
+
+    def _port_baud(self) -> int:
+        """The port's baud rate (bit/s) as it reports it, else the one asked for."""
+        try:
+            return int(self._port.getBaudRate())
+        except (AttributeError, TypeError, ValueError):
+            return self._baudrate
+
+    def _close_owned_port(self) -> BaseException | None:
+        """End the close: not closing any more; close the port if the bus opened it.
+
+        Returns the transport error closing raised (each family reports it its own way).
+        """
+        self._closing = False
+        if self._owns_port and self._port is not None:
+            try:
+                self._port.closePort()
+            except TRANSPORT_ERRORS as exc:
+                return exc
+        return None
 
     # ---------------------------------------------------------------- transactions
     def _check_usable(self, label: str, op: str) -> None:
@@ -215,3 +243,107 @@ class FamilyBus:
     def __exit__(self, *exc_info: object) -> None:
         # never mask the body's outcome: problems making servos safe go to close_errors
         self.close(raise_errors=False)
+
+
+def port_label(arg: Any, port: Any) -> str:
+    """The name of a port for messages: the path given, else the port object's name."""
+    if isinstance(arg, (str, os.PathLike)):
+        return os.fspath(arg)
+    return str(getattr(port, "port_name", None) or type(port).__name__)
+
+
+def open_or_adopt(
+    arg: Any,
+    make: Callable[[str], Any],
+    baudrate: int,
+    *,
+    example: str,
+) -> tuple[Any, bool]:
+    """Open a device path (owned: True) or check a ready port object (owned: False).
+
+    Parameters
+    ----------
+    arg : str, os.PathLike, port object or None
+        What the caller gave (or the config's ``[bus] port``).
+    make : callable
+        The family's port class for a path, ``make(path)``; opened with ``open(baudrate)``.
+    baudrate : int
+        bit/s.
+    example : str
+        A device path for the hint when there is no port, e.g. ``"/dev/ttyUSB0"``.
+
+    Raises
+    ------
+    drivers.errors.PortError
+        No port given, or it cannot be opened.
+    """
+    if arg is None:
+        raise PortError(
+            "(none)",
+            "no serial port given and the config's [bus] has no port",
+            hint=f"pass --port {example} (or --sim for the simulated chain)",
+        )
+    if isinstance(arg, (str, os.PathLike)):
+        port = make(os.fspath(arg))
+        port.open(baudrate)
+        return port, True
+    try:
+        opened = getattr(arg, "is_open", True) or arg.openPort()
+    except TRANSPORT_ERRORS as exc:
+        raise PortError(port_label(arg, arg), f"cannot open it ({exc})") from exc
+    if not opened:
+        raise PortError(port_label(arg, arg), "openPort() failed")
+    return arg, False
+
+
+def check_chain(
+    ids: Sequence[int],
+    expected: Sequence[str],
+    *,
+    probe: Callable[[int, int], int | None],
+    lookup: Callable[[int], Any],
+    firmware: Callable[[int], int | None],
+    baudrate: int,
+    joints: Sequence[str],
+    port: str,
+) -> tuple[ServoInfo, ...]:
+    """Check every pinged servo against the config; one error for all that differ.
+
+    Parameters
+    ----------
+    ids, expected : sequence
+        Servo IDs and the model names the config expects, in the same order.
+    probe : callable
+        ``probe(k, id)``: the Model Number servo ``k`` reported, or None when it is missing.
+    lookup : callable
+        The family's ``model_by_number``.
+    firmware : callable
+        ``firmware(k)``: the firmware number of servo ``k`` (read once its model matches).
+    baudrate : int
+        The rate the servos answered at, bit/s.
+    joints : sequence of str
+        Joint name per ID, for the message.
+    port : str
+        Port label, for the message.
+
+    Raises
+    ------
+    drivers.errors.ChainMismatch
+        One message listing every missing ID and every wrong model.
+    """
+    missing: list[int] = []
+    wrong: list[tuple[int, str, str]] = []
+    infos: list[ServoInfo] = []
+    for k, (sid, name) in enumerate(zip(ids, expected, strict=True)):
+        number = probe(k, sid)
+        if number is None:
+            missing.append(sid)
+            continue
+        found = identified_model(lookup, number)
+        if found != name:
+            wrong.append((sid, name, found))
+            continue
+        infos.append(ServoInfo(sid, number, found, firmware(k), baudrate))
+    if missing or wrong:
+        raise ChainMismatch(missing, wrong, joints=dict(zip(ids, joints, strict=True)), port=port)
+    return tuple(infos)

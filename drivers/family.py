@@ -15,50 +15,31 @@ Examples
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterable
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
     from drivers.bus import ServoBus, ServoInfo
-    from drivers.clock import Clock
     from trajectory.config import RobotConfig
 
 __all__ = ["check_models", "known_models", "make_bus", "scan", "wire_cycle_time"]
 
 
-def make_bus(
-    config: RobotConfig,
-    *,
-    port: str | os.PathLike[str] | Any | None = None,
-    clock: Clock | None = None,
-    baudrate: int | None = None,
-    latency_ms: float | None = None,
-    return_delay_zero: bool = True,
-    on_close: Literal["torque_off", "hold"] = "torque_off",
-    watchdog: float | None = 0.1,
-    **options: Any,
-) -> ServoBus:
+def make_bus(config: RobotConfig, *, watchdog: float | None = 0.1, **options: Any) -> ServoBus:
     """The (unopened) bus of ``config``'s family; ``options`` go to that family's class.
 
-    ``watchdog`` (s) arms the Dynamixel Bus Watchdog; STS servos have none, so it is not
-    used there (their acceleration and speed registers carry the safety instead).
+    The options both classes take: ``port``, ``clock``, ``baudrate``, ``latency_ms``,
+    ``return_delay_zero`` and ``on_close``, with the same defaults. ``watchdog`` (s) arms
+    the Dynamixel Bus Watchdog; STS servos have none, so it is not used there (their
+    acceleration and speed registers carry the safety instead).
     """
-    common: dict[str, Any] = {
-        "port": port,
-        "clock": clock,
-        "baudrate": baudrate,
-        "latency_ms": latency_ms,
-        "return_delay_zero": return_delay_zero,
-        "on_close": on_close,
-    }
     if config.bus.family == "feetech":
         from drivers.feetech.bus import FeetechBus
 
-        return FeetechBus(config, **common, **options)
+        return FeetechBus(config, **options)
     from drivers.dynamixel import DynamixelBus
 
-    return DynamixelBus(config, **common, watchdog=watchdog, **options)
+    return DynamixelBus(config, watchdog=watchdog, **options)
 
 
 def wire_cycle_time(
@@ -83,7 +64,28 @@ def scan(
     latency_ms: float | None = None,
     on_skip: Callable[[int, str], object] | None = None,
 ) -> list[ServoInfo]:
-    """Every servo of ``family`` answering a broadcast ping on ``port``, rate by rate."""
+    """Every servo of ``family`` answering a broadcast ping on ``port``, rate by rate.
+
+    A rate the adapter refuses (after the first, at which the port opens) is skipped, not
+    fatal: ``--baud all`` includes rates such as 4.5 Mbps that many adapters cannot do.
+
+    Parameters
+    ----------
+    family : {"dynamixel", "feetech"}
+    port : str or port object
+        Device path, or a ready port object (e.g. the simulator's in-process port).
+    baudrates : iterable of int
+        Rates to try, bit/s.
+    latency_ms : float, optional
+        Latency allowance when ``port`` is a path.
+    on_skip : callable, optional
+        Called as ``on_skip(rate, reason)`` for each rate the adapter refused.
+
+    Returns
+    -------
+    list of ServoInfo
+        Sorted by baud rate, then ID.
+    """
     if family == "feetech":
         from drivers.feetech.link import scan_feetech
 

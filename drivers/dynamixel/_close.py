@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from drivers.dynamixel.protocol import StatusErrorCode
 from drivers.errors import BusError, BusTimeout, CorruptPacket, PortError, StatusError
-from drivers.port import TRANSPORT_ERRORS, Deadline
+from drivers.port import Deadline
 
 if TYPE_CHECKING:
     from drivers.dynamixel.bus import DynamixelBus
@@ -67,12 +67,9 @@ def close_bus(bus: DynamixelBus, *, raise_errors: bool) -> None:
         _restore_watchdogs(bus, safe, errors, interrupted)
         bus._watchdog_armed = tuple(k in unsafe and a for k, a in enumerate(bus._watchdog_armed))
     finally:
-        bus._closing = False
-        if bus._owns_port and bus._port is not None:
-            try:
-                bus._port.closePort()
-            except TRANSPORT_ERRORS as exc:
-                errors.append(PortError(bus._port_label(), f"closing it failed ({exc})"))
+        failed = bus._close_owned_port()
+        if failed is not None:
+            errors.append(PortError(bus._port_label(), f"closing it failed ({failed})"))
     bus.still_powered = tuple(bus.ids[k] for k in unsafe) if bus.on_close == "torque_off" else ()
     if unsafe:
         errors.insert(0, _unsafe_error(bus, unsafe))

@@ -19,14 +19,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from dynamixel_sdk import COMM_SUCCESS
 
-from drivers.bus import ServoInfo
+from drivers._bus_common import check_chain
 from drivers.dynamixel._joints import configure_joint, configure_shadow, goal_current
 from drivers.dynamixel.control_table import WATCHDOG_TRIPPED
 from drivers.dynamixel.models import model_by_number
-from drivers.errors import ChainMismatch, HardwareFault
-from drivers.registers import identified_model
+from drivers.errors import HardwareFault
 
 if TYPE_CHECKING:
+    from drivers.bus import ServoInfo
     from drivers.dynamixel.bus import DynamixelBus
 
 __all__ = ["WATCHDOG_FIRMWARE", "configure", "ensure", "ping_chain"]
@@ -43,41 +43,25 @@ def ping_chain(bus: DynamixelBus) -> tuple[ServoInfo, ...]:
     ChainMismatch
         One message listing every missing ID and every wrong model.
     """
-    missing: list[int] = []
-    wrong: list[tuple[int, str, str]] = []
-    infos: list[ServoInfo] = []
-    for k, (sid, model) in enumerate(zip(bus._all_ids, bus._all_models, strict=True)):
-        number: int | None = None
+
+    def probe(_k: int, sid: int) -> int | None:
         for _ in range(bus.retries + 1):
             n, result, _err = bus._sdk(bus._ph.ping, sid, op="ping")
             if result == COMM_SUCCESS:
-                number = int(n)
-                break
-        if number is None:
-            missing.append(sid)
-            continue
-        found = identified_model(model_by_number, number)
-        if found != model.name:
-            wrong.append((sid, model.name, found))
-            continue
-        firmware = bus._read_item(k, "firmware_version")
-        infos.append(ServoInfo(sid, number, found, firmware, port_baud(bus)))
-    if missing or wrong:
-        raise ChainMismatch(
-            missing,
-            wrong,
-            joints=dict(zip(bus._all_ids, bus._read_names, strict=True)),
-            port=bus._port_label(),
-        )
-    bus._info = tuple(infos)
+                return int(n)
+        return None
+
+    bus._info = check_chain(
+        bus._all_ids,
+        [model.name for model in bus._all_models],
+        probe=probe,
+        lookup=model_by_number,
+        firmware=lambda k: bus._read_item(k, "firmware_version"),
+        baudrate=bus._port_baud(),
+        joints=bus._read_names,
+        port=bus._port_label(),
+    )
     return bus._info
-
-
-def port_baud(bus: DynamixelBus) -> int:
-    try:
-        return int(bus._port.getBaudRate())
-    except (AttributeError, TypeError, ValueError):
-        return bus._baudrate
 
 
 def configure(bus: DynamixelBus) -> None:

@@ -50,7 +50,7 @@ from dynamixel_sdk import (
 )
 from numpy.typing import ArrayLike, NDArray
 
-from drivers._bus_common import FamilyBus
+from drivers._bus_common import FamilyBus, open_or_adopt
 from drivers.bus import JointState, ServoInfo
 from drivers.clock import Clock
 from drivers.dynamixel._close import CLOSE_PASSES, CLOSE_TIMEOUT, close_bus
@@ -75,7 +75,6 @@ from drivers.errors import (
     BusError,
     BusTimeout,
     CorruptPacket,
-    PortError,
     SetpointOutOfRange,
     StatusError,
     UnexpectedStatus,
@@ -253,33 +252,13 @@ class DynamixelBus(FamilyBus):
         return self._watchdog_armed
 
     # ---------------------------------------------------------------- context
-    def _port_label(self) -> str:
-        if isinstance(self._port_arg, (str, os.PathLike)):
-            return os.fspath(self._port_arg)
-        return str(getattr(self._port, "port_name", None) or type(self._port).__name__)
-
     def _open_port(self) -> None:
-        arg = self._port_arg
-        if arg is None:
-            raise PortError(
-                "(none)",
-                "no serial port given and the config's [bus] has no port",
-                hint="pass --port /dev/ttyUSB0 (or --sim for the simulated chain)",
-            )
-        if isinstance(arg, (str, os.PathLike)):
-            port = SerialPortHandler(os.fspath(arg), latency_ms=self._latency_ms)
-            port.open(self._baudrate)
-            self._port = port
-            self._owns_port = True
-        else:
-            self._port = arg
-            self._owns_port = False
-            try:
-                opened = getattr(arg, "is_open", True) or arg.openPort()
-            except TRANSPORT_ERRORS as exc:
-                raise PortError(self._port_label(), f"cannot open it ({exc})") from exc
-            if not opened:
-                raise PortError(self._port_label(), "openPort() failed")
+        self._port, self._owns_port = open_or_adopt(
+            self._port_arg,
+            lambda path: SerialPortHandler(path, latency_ms=self._latency_ms),
+            self._baudrate,
+            example="/dev/ttyUSB0",
+        )
         self._lost = False
 
     # ---------------------------------------------------------------- low level

@@ -13,6 +13,7 @@ from typing import Any
 
 from dynamixel_sdk import PacketHandler
 
+from drivers._scan_common import scanned_model, switch_rate
 from drivers.bus import ServoInfo
 from drivers.dynamixel.models import model_by_number
 from drivers.dynamixel.port import SerialPortHandler
@@ -20,9 +21,6 @@ from drivers.errors import PortError
 from drivers.port import TRANSPORT_ERRORS
 
 __all__ = ["scan_bus", "wire_cycle_time"]
-
-#: What setBaudRate raises for a rate the adapter refuses.
-_REFUSED: tuple[type[BaseException], ...] = (ValueError, *TRANSPORT_ERRORS)
 
 
 def wire_cycle_time(
@@ -74,24 +72,8 @@ def scan_bus(
 ) -> list[ServoInfo]:
     """Find every servo answering a broadcast ping, at each baud rate in turn.
 
-    A rate the adapter refuses (after the first, at which the port opens) is skipped, not
-    fatal: ``--baud all`` includes rates such as 4.5 Mbps that many adapters cannot do.
-
-    Parameters
-    ----------
-    port : str or dynamixel_sdk.PortHandler
-        Device path, or a ready ``PortHandler`` (e.g. the simulator's in-process port).
-    baudrates : iterable of int
-        Rates to try, bit/s.
-    latency_ms : float, optional
-        Latency allowance when ``port`` is a path.
-    on_skip : callable, optional
-        Called as ``on_skip(rate, reason)`` for each rate the adapter refused.
-
-    Returns
-    -------
-    list of ServoInfo
-        Sorted by baud rate, then ID.
+    The arguments and the result are those of :func:`drivers.family.scan`; ``port`` may
+    be a ready ``dynamixel_sdk.PortHandler``.
 
     Raises
     ------
@@ -110,22 +92,12 @@ def scan_bus(
             if owns and k == 0:
                 handler.open(rate)
             else:
-                try:
-                    ok = handler.setBaudRate(rate)
-                    reason = "the adapter refused it"
-                except _REFUSED as exc:
-                    ok, reason = False, f"the adapter refused it ({exc})"
-                if not ok:
+                if not switch_rate(handler, rate, on_skip):
                     refused.append(rate)
-                    if on_skip is not None:
-                        on_skip(rate, reason)
                     continue
             data, _result = _handler_call(ph.broadcastPing, handler, label)
             for sid, (number, firmware) in sorted(data.items()):
-                try:
-                    name = model_by_number(int(number)).name
-                except KeyError:
-                    name = f"unknown ({number})"
+                name = scanned_model(model_by_number, int(number))
                 found.append(ServoInfo(int(sid), int(number), name, int(firmware), int(rate)))
         if rates and len(refused) == len(rates):
             raise PortError(label, f"cannot set {', '.join(map(str, refused))} baud")

@@ -47,13 +47,12 @@ from typing import TYPE_CHECKING, Any, Literal, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from drivers._bus_common import FamilyBus
+from drivers._bus_common import FamilyBus, check_chain, open_or_adopt
 from drivers.bus import JointState, ServoInfo
 from drivers.clock import Clock
 from drivers.errors import (
     BusError,
     BusTimeout,
-    ChainMismatch,
     CorruptPacket,
     HardwareFault,
     MixedFirmware,
@@ -70,10 +69,10 @@ from drivers.feetech.control_table import (
     ServoModel,
     model_by_number,
 )
-from drivers.feetech.link import exchange, firmware_number, open_port, port_label, send
+from drivers.feetech.link import exchange, firmware_number, send
+from drivers.feetech.port import FeetechPort
 from drivers.feetech.units import FeetechUnits
 from drivers.port import TRANSPORT_ERRORS
-from drivers.registers import identified_model
 from trajectory.errors import InvalidInput
 
 if TYPE_CHECKING:
@@ -219,21 +218,23 @@ class FeetechBus(FamilyBus):
 
     # ---------------------------------------------------------------- context
     def _open_port(self) -> None:
-        self._port, self._owns_port = open_port(self._port_arg, self._baudrate, self._latency_ms)
+        self._port, self._owns_port = open_or_adopt(
+            self._port_arg,
+            lambda path: FeetechPort(path, latency_ms=self._latency_ms),
+            self._baudrate,
+            example="/dev/ttyACM0",
+        )
         self._lost = False
-
-    def _label(self) -> str:
-        return port_label(self._port_arg, self._port)
 
     # ---------------------------------------------------------------- transactions
     def _io(self, fn: Callable[[], _T], op: str) -> _T:
-        self._check_usable(self._label(), op)
+        self._check_usable(self._port_label(), op)
         try:
             return fn()
         except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
             raise
         except TRANSPORT_ERRORS as exc:
-            raise self._port_lost(self._label(), op, exc) from exc
+            raise self._port_lost(self._port_label(), op, exc) from exc
 
     def _transact(self, packet: bytes, ids: Sequence[int], length: int, op: str) -> list[p.Frame]:
         """Send ``packet``; collect one status per ID (in order) carrying ``length`` bytes."""
@@ -292,40 +293,33 @@ class FeetechBus(FamilyBus):
         MixedFirmware
             The servos' firmware differs (unless ``allow_mixed_firmware``).
         """
-        missing: list[int] = []
-        wrong: list[tuple[int, str, str]] = []
-        infos: list[ServoInfo] = []
-        for k, (sid, model) in enumerate(zip(self._ids, self._models, strict=True)):
+
+        def probe(k: int, sid: int) -> int | None:
             try:
                 self._retry(partial(self._transact, p.ping(sid), [sid], 0, "ping"))
-                number = self._read_item(k, "model_number")
+                return self._read_item(k, "model_number")
             except (BusTimeout, CorruptPacket, UnexpectedStatus):
-                missing.append(sid)
-                continue
-            found = identified_model(model_by_number, number)
-            if found != model.name:
-                wrong.append((sid, model.name, found))
-                continue
+                return None
+
+        def firmware(k: int) -> int:
             major, minor = self._read_raw(k, 0, 2, "read firmware")
-            infos.append(ServoInfo(sid, number, found, firmware_number(major, minor), self._baud()))
-        if missing or wrong:
-            raise ChainMismatch(
-                missing,
-                wrong,
-                joints=dict(zip(self._ids, self._names, strict=True)),
-                port=self._label(),
-            )
+            return firmware_number(major, minor)
+
+        infos = check_chain(
+            self._ids,
+            [model.name for model in self._models],
+            probe=probe,
+            lookup=model_by_number,
+            firmware=firmware,
+            baudrate=self._port_baud(),
+            joints=self._names,
+            port=self._port_label(),
+        )
         versions = {i.id: f"{i.firmware // 100}.{i.firmware % 100}" for i in infos if i.firmware}
         if len(set(versions.values())) > 1 and not self.allow_mixed_firmware:
-            raise MixedFirmware(versions, port=self._label())
-        self._info = tuple(infos)
+            raise MixedFirmware(versions, port=self._port_label())
+        self._info = infos
         return self._info
-
-    def _baud(self) -> int:
-        try:
-            return int(self._port.getBaudRate())
-        except (AttributeError, TypeError, ValueError):
-            return self._baudrate
 
     def configure(self) -> None:
         """EEPROM through the lock, then RAM: torque limit, goal = present, torque on."""
@@ -419,12 +413,9 @@ class FeetechBus(FamilyBus):
                 except BusError as exc:
                     errors.append(exc)
         finally:
-            self._closing = False
-            if self._owns_port and self._port is not None:
-                try:
-                    self._port.closePort()
-                except TRANSPORT_ERRORS as exc:
-                    errors.append(exc)
+            failed = self._close_owned_port()
+            if failed is not None:
+                errors.append(failed)
         self.close_errors = tuple(errors)
         if errors and raise_errors:
             raise errors[0]

@@ -10,10 +10,11 @@ allowance; ``readPort`` waits on the descriptor (no busy-wait).
 
 from __future__ import annotations
 
-import os
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
+from drivers._bus_common import open_or_adopt, port_label
+from drivers._scan_common import scanned_model, switch_rate
 from drivers.bus import ServoInfo
 from drivers.errors import BusError, BusTimeout, CorruptPacket, PortError, UnexpectedStatus
 from drivers.feetech import protocol as p
@@ -21,14 +22,9 @@ from drivers.feetech.control_table import model_by_number
 from drivers.feetech.port import FeetechPort
 from drivers.port import TRANSPORT_ERRORS
 
-#: What switching an adapter to a baud rate it cannot do raises.
-_BAUD_ERRORS: tuple[type[BaseException], ...] = (ValueError, *TRANSPORT_ERRORS)
-
 __all__ = [
     "exchange",
     "firmware_number",
-    "open_port",
-    "port_label",
     "scan_feetech",
     "send",
     "wire_cycle_time",
@@ -131,30 +127,6 @@ def exchange(
     return out
 
 
-def open_port(arg: Any, baudrate: int, latency_ms: float | None) -> tuple[Any, bool]:
-    """Open a device path (owned: True) or check a ready port object (owned: False)."""
-    if arg is None:
-        raise PortError(
-            "(none)",
-            "no serial port given and the config's [bus] has no port",
-            hint="pass --port /dev/ttyACM0 (or --sim for the simulated chain)",
-        )
-    if isinstance(arg, (str, os.PathLike)):
-        port = FeetechPort(os.fspath(arg), latency_ms=latency_ms)
-        port.open(baudrate)
-        return port, True
-    if not getattr(arg, "is_open", True) and not arg.openPort():
-        raise PortError(port_label(arg, arg), "openPort() failed")
-    return arg, False
-
-
-def port_label(arg: Any, port: Any) -> str:
-    """The name of a port for messages."""
-    if isinstance(arg, (str, os.PathLike)):
-        return os.fspath(arg)
-    return str(getattr(port, "port_name", None) or type(port).__name__)
-
-
 def scan_feetech(
     port: str | Any,
     baudrates: Iterable[int] = (1_000_000,),
@@ -165,37 +137,22 @@ def scan_feetech(
 ) -> list[ServoInfo]:
     """Find every STS servo answering a broadcast PING, at each baud rate in turn.
 
-    Parameters
-    ----------
-    port : str or port object
-    baudrates : iterable of int
-        Rates to try, bit/s.
-    latency_ms : float, optional
-        Latency allowance when ``port`` is a path.
-    on_skip : callable, optional
-        Called as ``on_skip(rate, reason)`` for each rate the adapter refused.
-    window : float
-        Seconds to collect ping replies at each rate (254 ID slots fit in 20 ms at 1 Mbps).
-
-    Returns
-    -------
-    list of ServoInfo
-        Sorted by baud rate, then ID; model and firmware read from each servo.
+    The arguments and the result are those of :func:`drivers.family.scan` (model and
+    firmware read from each servo), and ``window``: seconds to collect ping replies at
+    each rate (254 ID slots fit in 20 ms at 1 Mbps).
     """
     rates = list(baudrates)
-    handler, owns = open_port(port, rates[0] if rates else 1_000_000, latency_ms)
+    handler, owns = open_or_adopt(
+        port,
+        lambda path: FeetechPort(path, latency_ms=latency_ms),
+        rates[0] if rates else 1_000_000,
+        example="/dev/ttyACM0",
+    )
     label = port_label(port, handler)
     found: list[ServoInfo] = []
     try:
         for rate in rates:
-            try:
-                ok = bool(handler.setBaudRate(rate))
-                reason = "the adapter refused it"
-            except _BAUD_ERRORS as exc:
-                ok, reason = False, f"the adapter refused it ({exc})"
-            if not ok:
-                if on_skip is not None:
-                    on_skip(rate, reason)
+            if not switch_rate(handler, rate, on_skip):
                 continue
             for sid in _broadcast_ping(handler, window):
                 try:
@@ -204,10 +161,7 @@ def scan_feetech(
                 except BusError:
                     continue
                 number = int.from_bytes(model.params, "little")
-                try:
-                    name = model_by_number(number).name
-                except KeyError:
-                    name = f"unknown ({number})"
+                name = scanned_model(model_by_number, number)
                 found.append(ServoInfo(sid, number, name, firmware_number(*fw.params), rate))
     except TRANSPORT_ERRORS as exc:
         raise PortError(label, f"lost during scan ({exc})") from exc
