@@ -90,9 +90,7 @@ def step(servo: SimServo, t: float, dt: float) -> None:
     m = servo.motor
     kinds = servo._fault_kinds
     if kinds:
-        m.blocked = "stall" in kinds and servo._faults.active(
-            "stall", servo.uid, t - servo.fault_epoch
-        )
+        m.blocked = servo._fault("stall", t)
     # watchdog
     wd = watchdog_deadline(servo)
     if wd is not None and t >= wd:
@@ -137,17 +135,13 @@ def current_unit(servo: SimServo) -> float:
 
 
 def supply_voltage(servo: SimServo, t: float) -> float:
-    if "voltage" in servo._fault_kinds and servo._faults.active(
-        "voltage", servo.uid, t - servo.fault_epoch
-    ):
+    if servo._fault("voltage", t):
         return 0.9 * servo._u("min_voltage_limit") * 0.1
     return servo.params.supply_voltage
 
 
 def temperature(servo: SimServo, t: float) -> float:
-    if "overheat" in servo._fault_kinds and servo._faults.active(
-        "overheat", servo.uid, t - servo.fault_epoch
-    ):
+    if servo._fault("overheat", t):
         return servo._u("temperature_limit") + 5.0
     return servo.motor.temperature
 

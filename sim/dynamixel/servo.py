@@ -109,13 +109,14 @@ from drivers.dynamixel.control_table import (
     ServoModel,
 )
 from drivers.dynamixel.models import MODELS
-from drivers.dynamixel.protocol import ALERT_BIT
+from drivers.dynamixel.protocol import ALERT_BIT, MAX_ID
 from drivers.dynamixel.units import (
     POSITION_CENTER,
     PROFILE_ACCEL_TICKS,
     TICKS_PER_REV,
     VELOCITY_TICKS,
 )
+from sim._servo_base import FaultSubject, servo_model
 from sim.dynamics import (
     Motor,
     MotorParams,
@@ -162,7 +163,7 @@ _CONTROL_ITEMS = frozenset(
 )
 
 
-class SimServo:
+class SimServo(FaultSubject):
     """A simulated Dynamixel X-series servo.
 
     Parameters
@@ -201,14 +202,7 @@ class SimServo:
         overload_threshold: float = 0.3,
         overload_capacity: float = 0.55,
     ) -> None:
-        if isinstance(model, str):
-            if model not in MODELS:
-                raise SimConfigError(
-                    f"servo {servo_id}: unknown model {model!r}; known: {', '.join(MODELS)}"
-                )
-            model = MODELS[model]
-        if not 0 <= servo_id <= 252:
-            raise SimConfigError(f"servo ID must be in 0-252, got {servo_id!r}")
+        model = servo_model(MODELS, model, servo_id, max_id=MAX_ID)
         if not math.isfinite(initial_position):
             raise SimConfigError(f"servo {servo_id}: initial_position must be finite ticks")
         self.model = model
@@ -217,10 +211,7 @@ class SimServo:
         self.boot_time = float(boot_time)
         self.overload_threshold = float(overload_threshold)
         self.overload_capacity = float(overload_capacity)
-        self._faults = Faults()
-        #: Chain time at which fault windows start counting (set by the chain), s.
-        self.fault_epoch = 0.0
-        self._fault_kinds: frozenset[str] = frozenset()
+        self._init_faults()
         self._ctl: Controls | None = None
         self._items = model.items
         self._tick = model.position_unit
@@ -251,18 +242,6 @@ class SimServo:
         self._onsets_done: set[float] = set()
 
     # ------------------------------------------------------------------ registers
-    @property
-    def faults(self) -> Faults:
-        """The faults this servo is subject to (set by the chain)."""
-        return self._faults
-
-    @faults.setter
-    def faults(self, faults: Faults) -> None:
-        self._faults = faults
-        self._fault_kinds = frozenset(
-            e.kind for e in faults.events if e.ids is None or self.uid in e.ids
-        )
-
     def start(self, t0: float, faults: Faults) -> None:
         """Join a chain at time ``t0`` (s): its clock, boot and watchdog start then."""
         self._t = t0
@@ -399,9 +378,7 @@ class SimServo:
         """Whether the servo hears the bus at ``t`` (not rebooting, not silenced by a fault)."""
         if t < self.booting_until:
             return False
-        return "silent" not in self._fault_kinds or not self._faults.active(
-            "silent", self.uid, t - self.fault_epoch
-        )
+        return not self._fault("silent", t)
 
     def advance(self, t: float) -> None:
         """Integrate the servo up to time ``t`` (s); earlier times are ignored."""

@@ -45,8 +45,8 @@ Examples
 >>> _ = servo.write(40, b"\\x01", 0.0)                       # torque on
 >>> _ = servo.write(42, (2048).to_bytes(2, "little"), 0.0)    # goal, no speed limit
 >>> servo.advance(2.0)
->>> abs(servo.get("present_position") - 2048) <= 2
-True
+>>> abs(servo.get("present_position") - 2048) <= 2, servo.get("moving")
+(True, 0)
 """
 
 from __future__ import annotations
@@ -65,6 +65,7 @@ from drivers.feetech.control_table import (
     Phase,
     ServoModel,
 )
+from sim._servo_base import FaultSubject, servo_model
 from sim.dynamics import Motor, MotorParams, Profile, hold_profile, velocity_based_profile
 from sim.errors import SimConfigError
 from sim.faults import Faults
@@ -119,7 +120,7 @@ def sts_motor_params(model: ServoModel, **overrides: float) -> MotorParams:
     return MotorParams(**values)
 
 
-class StsServo:
+class StsServo(FaultSubject):
     """One simulated STS servo.
 
     Parameters
@@ -163,18 +164,7 @@ class StsServo:
         motor: MotorParams | None = None,
         baud_rates: Mapping[int, int] = BAUD_RATES,
     ) -> None:
-        if isinstance(model, str):
-            if model not in MODELS:
-                raise SimConfigError(
-                    f"servo {servo_id}: unknown Feetech model {model!r}; "
-                    f"known: {', '.join(MODELS)}",
-                    argument="model",
-                )
-            model = MODELS[model]
-        if not 0 <= servo_id <= 253:
-            raise SimConfigError(
-                f"servo ID must be in 0-253, got {servo_id!r}", argument="servo_id"
-            )
+        model = servo_model(MODELS, model, servo_id, max_id=_STS["id"].max, family="Feetech ")
         if not (math.isfinite(initial_position) and speed_unit > 0.0):
             raise SimConfigError(
                 f"servo {servo_id}: initial_position and speed_unit must be finite"
@@ -210,10 +200,7 @@ class StsServo:
             self.set_baudrate(baudrate)
         self._eeprom = bytes(self.memory[:EEPROM_END])  # what survives a power cycle
         self.motor = Motor(self.params, position=(initial_position - 2048.0) * model.position_unit)
-        self._faults = Faults()
-        self._fault_kinds: frozenset[str] = frozenset()
-        #: Chain time at which fault windows start counting (set by the chain), s.
-        self.fault_epoch = 0.0
+        self._init_faults()
         self._t = 0.0
         self._boot_t = 0.0
         self._last_heard = 0.0
@@ -284,23 +271,6 @@ class StsServo:
         return self.memory[_STATUS]
 
     # ------------------------------------------------------------------ faults and time
-    @property
-    def faults(self) -> Faults:
-        """The faults this servo is subject to (set by the chain)."""
-        return self._faults
-
-    @faults.setter
-    def faults(self, faults: Faults) -> None:
-        self._faults = faults
-        self._fault_kinds = frozenset(
-            e.kind for e in faults.events if e.ids is None or self.uid in e.ids
-        )
-
-    def _fault(self, kind: str, t: float) -> bool:
-        return kind in self._fault_kinds and self._faults.active(
-            kind, self.uid, t - self.fault_epoch
-        )
-
     def start(self, t0: float, faults: Faults) -> None:
         """Join a chain at ``t0`` (s) subject to ``faults`` (their windows count from ``t0``)."""
         self.faults = faults
