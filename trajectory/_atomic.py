@@ -94,10 +94,7 @@ def check_writable(target: str | os.PathLike[str]) -> Path:
         raise IsADirectoryError(errno.EISDIR, "is a directory, not a file", str(path))
     if not parent.exists():
         raise FileNotFoundError(errno.ENOENT, f"directory '{parent}' does not exist", str(path))
-    if not parent.is_dir():
-        raise NotADirectoryError(errno.ENOTDIR, f"'{parent}' is not a directory", str(path))
-    if not os.access(parent, os.W_OK):
-        raise PermissionError(errno.EACCES, f"directory '{parent}' is not writable", str(path))
+    _writable_directory(parent, path, f"'{parent}' is not a directory")
     return path
 
 
@@ -113,7 +110,7 @@ def check_directory(target: str | os.PathLike[str]) -> Path:
     Returns
     -------
     Path
-        ``target`` as a Path.
+        ``target`` as a Path (the directory is not created).
 
     Raises
     ------
@@ -132,13 +129,16 @@ def check_directory(target: str | os.PathLike[str]) -> Path:
     """
     path = Path(target)
     existing = next((d for d in (path, *path.parents) if d.exists()), Path("."))
-    if not existing.is_dir():
-        raise NotADirectoryError(
-            errno.ENOTDIR, f"'{existing}' is a file, not a directory", str(path)
-        )
-    if not os.access(existing, os.W_OK):
-        raise PermissionError(errno.EACCES, f"directory '{existing}' is not writable", str(path))
+    _writable_directory(existing, path, f"'{existing}' is a file, not a directory")
     return path
+
+
+def _writable_directory(directory: Path, path: Path, not_a_directory: str) -> None:
+    """Raise what writing *path* in *directory* would meet: not a directory, not writable."""
+    if not directory.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, not_a_directory, str(path))
+    if not os.access(directory, os.W_OK):
+        raise PermissionError(errno.EACCES, f"directory '{directory}' is not writable", str(path))
 
 
 def _create_temp(target: Path) -> tuple[int, Path]:
@@ -285,14 +285,9 @@ def atomic_write_text(path: str | os.PathLike[str], text: str, *, encoding: str 
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
-    """Write *data* to *path* atomically.
+    """Write the bytes *data* (the whole new content) to *path* atomically.
 
-    Parameters
-    ----------
-    path : str or os.PathLike
-        Destination file; its directory must exist.
-    data : bytes
-        The whole new content.
+    As :func:`atomic_write_text`, in binary mode: the directory of *path* must exist.
     """
     with atomic_open(path, "wb", encoding=None, newline=None) as f:
         f.write(data)

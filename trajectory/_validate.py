@@ -16,6 +16,7 @@ trajectory.errors.InvalidInput: positions must be a rectangular array of numbers
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,6 +26,7 @@ from trajectory.errors import InvalidInput
 
 __all__ = [
     "default_joint_names",
+    "finite_number",
     "float_array",
     "joint_names_or_default",
     "joint_vector",
@@ -41,6 +43,35 @@ def readonly(array: FloatArray) -> FloatArray:
     """Return ``array`` marked read-only (in place) for storage inside immutable objects."""
     array.flags.writeable = False
     return array
+
+
+def finite_number(text: str, where: str, *, not_number: str, not_finite: str) -> float:
+    """The finite number a file spells as ``text`` (``1_5`` is refused, not read as 15).
+
+    Parameters
+    ----------
+    text : str
+        The number as written.
+    where : str
+        Where it was read (file, line, item), the start of the message.
+    not_number, not_finite : str
+        What the message says after ``where`` and before ``repr(text)``, e.g.
+        ``" must be a number, got "``.
+
+    Raises
+    ------
+    InvalidInput
+        ``where + not_number + repr(text)``, or ``where + not_finite + repr(text)``.
+    """
+    try:
+        if "_" in text:  # float() reads '1_5' as 15: a typo must not become a value
+            raise ValueError(text)
+        value = float(text)
+    except ValueError:
+        raise InvalidInput(f"{where}{not_number}{text!r}") from None
+    if not math.isfinite(value):
+        raise InvalidInput(f"{where}{not_finite}{text!r}")
+    return value
 
 
 def float_array(

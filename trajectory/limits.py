@@ -213,6 +213,19 @@ class JointLimits:
         )
 
 
+def first_outside(positions: FloatArray, limits: JointLimits) -> tuple[int, int] | None:
+    """``(waypoint, joint)`` of the first position outside its joint's position limits.
+
+    ``positions`` has shape ``(K, J)``; "first" is in row order (waypoint, then joint).
+    None when every position is within ``[lower, upper]``.
+    """
+    outside = (positions < limits.lower) | (positions > limits.upper)
+    if not outside.any():
+        return None
+    k, j = (int(x) for x in np.argwhere(outside)[0])
+    return k, j
+
+
 def _same_optional(a: FloatArray | None, b: FloatArray | None) -> bool:
     if a is None or b is None:
         return a is None and b is None

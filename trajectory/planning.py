@@ -72,6 +72,7 @@ from __future__ import annotations
 
 import itertools
 from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -79,7 +80,7 @@ from numpy.typing import ArrayLike, NDArray
 from trajectory._validate import float_array, joint_names_or_default, joint_vector
 from trajectory.errors import Infeasible, InvalidInput, LimitViolation, OutsideLimits
 from trajectory.hermite import CubicHermite
-from trajectory.limits import JointLimits, check, segment_extrema
+from trajectory.limits import JointLimits, check, first_outside, segment_extrema
 from trajectory.tangents import TANGENT_METHODS
 from trajectory.tangents import tangents as compute_tangents
 
@@ -138,6 +139,7 @@ def plan(
     Returns
     -------
     CubicHermite
+        Starts at t = 0; passes ``check(traj, limits)`` when the times were chosen here.
 
     Raises
     ------
@@ -220,8 +222,19 @@ def plan(
             "tangents it computes)"
         )
     if dwell is not None:
-        return _plan_dwells(p, limits, tangents, v_start, v_end, names, _dwell_time(dwell))
-    return _plan_times(p, limits, tangents, v_start, v_end, names)
+        return _plan_dwells(p, _Problem(limits, tangents, v_start, v_end, names), dwell)
+    return _plan_times(p, _Problem(limits, tangents, v_start, v_end, names))
+
+
+@dataclass(frozen=True)
+class _Problem:
+    """What a timed plan of some waypoints must respect: limits, tangents, boundaries, names."""
+
+    limits: JointLimits
+    method: str
+    v_start: FloatArray
+    v_end: FloatArray
+    names: tuple[str, ...]
 
 
 def _dwell_time(dwell: object) -> float:
@@ -232,16 +245,9 @@ def _dwell_time(dwell: object) -> float:
     return float(dwell)
 
 
-def _plan_dwells(
-    p: FloatArray,
-    limits: JointLimits,
-    method: str,
-    v_start: FloatArray,
-    v_end: FloatArray,
-    names: tuple[str, ...],
-    dwell: float,
-) -> CubicHermite:
+def _plan_dwells(p: FloatArray, problem: _Problem, dwell: object) -> CubicHermite:
     """Moves between repeated waypoints, planned rest to rest, joined by stops of *dwell* s."""
+    stop = _dwell_time(dwell)
     repeat = np.flatnonzero(np.all(np.diff(p, axis=0) == 0, axis=1))
     bounds = [0, *(int(k) + 1 for k in repeat), p.shape[0]]
     runs = [(a, b) for a, b in itertools.pairwise(bounds)]
@@ -252,7 +258,7 @@ def _plan_dwells(
     t0 = 0.0
     for i, (a, b) in enumerate(runs):
         first, last = i == 0, i == len(runs) - 1
-        vs, ve = (v_start if first else zero), (v_end if last else zero)
+        vs, ve = (problem.v_start if first else zero), (problem.v_end if last else zero)
         if b - a == 1:  # a single waypoint between two repetitions: only the stop
             if vs.any() or ve.any():
                 raise InvalidInput(
@@ -263,13 +269,13 @@ def _plan_dwells(
             pos.append(p[a : a + 1])
             vel.append(zero[None, :])
         else:
-            piece = _plan_times(p[a:b], limits, method, vs, ve, names)
+            piece = _plan_times(p[a:b], replace(problem, v_start=vs, v_end=ve))
             times.append(piece.times + t0)
             pos.append(np.asarray(piece.positions))
             vel.append(np.asarray(piece.velocities))
-        t0 = float(times[-1][-1]) + dwell
+        t0 = float(times[-1][-1]) + stop
     return CubicHermite(
-        np.concatenate(times), np.concatenate(pos), np.concatenate(vel), joint_names=names
+        np.concatenate(times), np.concatenate(pos), np.concatenate(vel), joint_names=problem.names
     )
 
 
@@ -283,9 +289,9 @@ def _names(joint_names: Sequence[str] | None, limits: JointLimits, n_j: int) -> 
 
 
 def _within_position_limits(p: FloatArray, limits: JointLimits, names: tuple[str, ...]) -> None:
-    outside = (p < limits.lower) | (p > limits.upper)
-    if outside.any():
-        k, j = (int(x) for x in np.argwhere(outside)[0])
+    where = first_outside(p, limits)
+    if where is not None:
+        k, j = where
         raise OutsideLimits(
             f"positions[{k}][{j}] (joint {names[j]!r}) = {float(p[k, j])} is outside its position "
             f"limits [{float(limits.lower[j])}, {float(limits.upper[j])}]",
@@ -320,14 +326,8 @@ def _initial_durations(p: FloatArray, limits: JointLimits) -> FloatArray:
     return need.max(axis=1)
 
 
-def _plan_times(
-    p: FloatArray,
-    limits: JointLimits,
-    method: str,
-    v_start: FloatArray,
-    v_end: FloatArray,
-    names: tuple[str, ...],
-) -> CubicHermite:
+def _plan_times(p: FloatArray, problem: _Problem) -> CubicHermite:
+    limits, v_start, v_end, names = problem.limits, problem.v_start, problem.v_end, problem.names
     n_k = p.shape[0]
     h = _initial_durations(p, limits)
     if not h.any() and not np.array_equal(v_start, v_end):
@@ -336,7 +336,7 @@ def _plan_times(
         h[0] = float((np.abs(v_end - v_start) / limits.acceleration).max())
     monotone_knots = np.zeros(n_k, dtype=bool)
     for _ in range(n_k + 1):
-        traj, h = _fit_durations(p, limits, method, v_start, v_end, names, h, monotone_knots)
+        traj, h = _fit_durations(p, problem, h, monotone_knots)
         ext = segment_extrema(traj, limits)
         leave = (ext.position > 1.0 + 1e-12).any(axis=1)
         if not leave.any():
@@ -349,8 +349,7 @@ def _plan_times(
         if not (newly & ~monotone_knots).any():
             break
         monotone_knots |= newly
-    w = int(np.argmax(ext.position.max(axis=1)))
-    j = int(np.argmax(ext.position[w]))
+    w, j = (int(x) for x in np.unravel_index(np.argmax(ext.position), ext.position.shape))
     raise Infeasible(
         f"segment {w} of joint {names[j]!r} leaves the position limits because of the "
         "boundary velocity; reduce start_velocity/end_velocity or move the first/last waypoint",
@@ -360,13 +359,9 @@ def _plan_times(
 
 
 def _velocities(
-    t: FloatArray,
-    p: FloatArray,
-    method: str,
-    v_start: FloatArray,
-    v_end: FloatArray,
-    monotone_knots: FloatArray,
+    t: FloatArray, p: FloatArray, problem: _Problem, monotone_knots: FloatArray
 ) -> FloatArray:
+    method, v_start, v_end = problem.method, problem.v_start, problem.v_end
     v = compute_tangents(t, p, method, v_start, v_end)
     if monotone_knots.any() and method != "monotone":
         # Knots at the same time (a zero-length segment) must share their velocity.
@@ -378,21 +373,15 @@ def _velocities(
 
 
 def _fit_durations(
-    p: FloatArray,
-    limits: JointLimits,
-    method: str,
-    v_start: FloatArray,
-    v_end: FloatArray,
-    names: tuple[str, ...],
-    h: FloatArray,
-    monotone_knots: FloatArray,
+    p: FloatArray, problem: _Problem, h: FloatArray, monotone_knots: FloatArray
 ) -> tuple[CubicHermite, FloatArray]:
+    limits, v_start, v_end = problem.limits, problem.v_start, problem.v_end
     h = h.copy()
 
     def build(durations: FloatArray) -> CubicHermite:
         t = np.concatenate(([0.0], np.cumsum(durations)))
-        v = _velocities(t, p, method, v_start, v_end, monotone_knots)
-        return CubicHermite(t, p, v, joint_names=names)
+        v = _velocities(t, p, problem, monotone_knots)
+        return CubicHermite(t, p, v, joint_names=problem.names)
 
     traj = build(h)
     for _ in range(_LOCAL_ITERATIONS):

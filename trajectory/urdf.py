@@ -34,13 +34,13 @@ Examples
 
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 from xml.parsers import expat
 
+from trajectory._validate import finite_number
 from trajectory.errors import InvalidInput
 
 __all__ = ["CONTINUOUS_RANGE", "UrdfLimits", "read_urdf_limits"]
@@ -140,13 +140,9 @@ def _value(joint: _Joint, limit: dict[str, str], key: str, path: Path) -> float 
     where = f"{path}:{joint.limit_line}: joint {joint.attrs.get('name')!r} <limit {key}>"
     if "${" in text or "$(" in text:
         raise InvalidInput(f"{where} = {text!r} is a xacro expression; expand the file first")
-    try:
-        value = float(text)
-    except ValueError:
-        raise InvalidInput(f"{where} must be a number, got {text!r}") from None
-    if not math.isfinite(value):
-        raise InvalidInput(f"{where} must be finite, got {text!r}")
-    return value
+    return finite_number(
+        text, where, not_number=" must be a number, got ", not_finite=" must be finite, got "
+    )
 
 
 def _joint_table(joint: _Joint, path: Path) -> tuple[dict[str, float], str | None]:

@@ -48,7 +48,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
@@ -67,7 +66,7 @@ from trajectory._fileio import (
     load_json_object,
     read_text,
 )
-from trajectory._validate import float_array, joint_names_or_default, readonly
+from trajectory._validate import finite_number, float_array, joint_names_or_default, readonly
 from trajectory.errors import InvalidInput
 
 __all__ = [
@@ -381,15 +380,9 @@ def _cell_value(cell: str, column: str, lineno: int, path: Path) -> float:
     where = f"{path}:{lineno}: column {column!r}"
     if not cell:
         raise InvalidInput(f"{where}: empty cell (every waypoint needs every column)")
-    try:
-        if "_" in cell:  # float() reads '1_5' as 15
-            raise ValueError(cell)
-        value = float(cell)
-    except ValueError:
-        raise InvalidInput(f"{where}: not a number: {cell!r}") from None
-    if not math.isfinite(value):
-        raise InvalidInput(f"{where}: value must be finite, got {cell!r}")
-    return value
+    return finite_number(
+        cell, where, not_number=": not a number: ", not_finite=": value must be finite, got "
+    )
 
 
 def _parse_csv(text: str, path: Path) -> Waypoints:
