@@ -13,7 +13,14 @@ if TYPE_CHECKING:
     from trajectory.config import RobotConfig
     from trajectory.hermite import CubicHermite
 
-__all__ = ["add_robot_arguments", "load_robot_and_trajectory", "load_robot_args", "robot_label"]
+__all__ = [
+    "add_robot_arguments",
+    "has_robot",
+    "load_robot_and_trajectory",
+    "load_robot_args",
+    "load_trajectory_for_robot",
+    "robot_label",
+]
 
 
 def add_robot_arguments(parser: argparse.ArgumentParser) -> None:
@@ -40,11 +47,16 @@ def robot_label(args: argparse.Namespace) -> str:
     return " + ".join(names) or "the config"
 
 
+def has_robot(args: argparse.Namespace) -> bool:
+    """Whether any of ``-c``/``--urdf``/``--joint-limits`` was given."""
+    return not (args.config is None and args.urdf is None and args.joint_limits is None)
+
+
 def load_robot_args(args: argparse.Namespace) -> tuple[RobotConfig, tuple[str, ...]]:
     """The merged robot config of ``-c``/``--urdf``/``--joint-limits`` and its notes."""
     from trajectory.config_sources import load_robot
 
-    if args.config is None and args.urdf is None and args.joint_limits is None:
+    if not has_robot(args):
         # A usage error, as argparse reports a missing required option (exit status 2).
         args._parser.error(
             "the following arguments are required: -c/--config "
@@ -71,3 +83,16 @@ def load_robot_and_trajectory(
         against=robot_label(args),
     )
     return robot, traj, notes
+
+
+def load_trajectory_for_robot(
+    args: argparse.Namespace,
+) -> tuple[RobotConfig | None, CubicHermite]:
+    """``args.trajectory`` alone (robot None) without robot options, else as
+    :func:`load_robot_and_trajectory`, in the robot's joint order."""
+    if not has_robot(args):
+        from trajectory.trajectory_json import read_trajectory
+
+        return None, read_trajectory(args.trajectory)
+    robot, traj, _ = load_robot_and_trajectory(args)
+    return robot, traj

@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from hermite._common import add_output_argument, add_subcommand, add_trajectory_argument
-from hermite._robot_args import add_robot_arguments, load_robot_and_trajectory
+from hermite._robot_args import add_robot_arguments, load_trajectory_for_robot
 
 __all__ = ["register", "run"]
 
@@ -64,17 +64,13 @@ def run(args: argparse.Namespace) -> int:
     from trajectory.errors import InvalidInput
     from trajectory.limits import check
     from trajectory.ros import follow_joint_trajectory_goal, goal_to_yaml
-    from trajectory.trajectory_json import read_trajectory
 
     if not args.ros_goal:
         raise InvalidInput("choose what to export: --ros-goal (a FollowJointTrajectory goal)")
     if args.output is not None:
         check_writable(args.output)
-    config = None
-    if args.config is None and args.urdf is None and args.joint_limits is None:
-        traj = read_trajectory(args.trajectory)
-    else:
-        config, traj, _ = load_robot_and_trajectory(args)
+    config, traj = load_trajectory_for_robot(args)
+    if config is not None:
         report = check(traj, config.limits)
         if not report.ok:
             print(report.table())

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from hermite._common import add_output_argument, add_subcommand, add_trajectory_argument
-from hermite._robot_args import add_robot_arguments, load_robot_and_trajectory
+from hermite._robot_args import add_robot_arguments, load_trajectory_for_robot
 
 __all__ = ["register", "run"]
 
@@ -45,16 +45,11 @@ def run(args: argparse.Namespace) -> int:
     """Read the trajectory (and config), write the plot, print where it is."""
     from trajectory._atomic import check_writable
     from trajectory.plot import plot_trajectory, save_figure
-    from trajectory.trajectory_json import read_trajectory
 
     if args.output is not None:
         check_writable(args.output)
-    limits = None
-    if args.config is None and args.urdf is None and args.joint_limits is None:
-        traj = read_trajectory(args.trajectory)
-    else:
-        config, traj, _ = load_robot_and_trajectory(args)
-        limits = config.limits
+    config, traj = load_trajectory_for_robot(args)
+    limits = None if config is None else config.limits
     output = args.output if args.output is not None else args.trajectory.with_suffix(".png")
     title = args.title or f"{args.trajectory.name}: {traj.duration:.3f} s"
     fig = plot_trajectory(traj, limits, title=title)

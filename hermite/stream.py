@@ -102,74 +102,62 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     _add_run_options(parser)
 
 
+#: The options of the run itself, in --help order: ``(option, metavar, default, help)``;
+#: a metavar of None makes a switch (``store_true``), else the value is a float.
+_RUN_OPTIONS: tuple[tuple[str, str | None, float | None, str], ...] = (
+    ("--approach", None, None, "if the arm is not at the first point, plan a move there first"),
+    ("--start-tolerance", "RAD", 0.05, "largest start mismatch (default %(default)g)"),
+    (
+        "--path-tolerance",
+        "RAD",
+        None,
+        "path tolerance for joints without one in the config (default: off)",
+    ),
+    (
+        "--goal-tolerance",
+        "RAD",
+        0.05,
+        "goal tolerance for joints without one in the config (default %(default)g)",
+    ),
+    ("--goal-time", "S", 1.0, "goal-time tolerance (default %(default)g)"),
+    (
+        "--failure-window",
+        "S",
+        0.05,
+        "reads failing this long trigger a controlled stop (default %(default)g)",
+    ),
+    ("--watchdog", "S", 0.1, "servo Bus Watchdog period (default %(default)g); 0 leaves it off"),
+    ("--keep-return-delay", None, None, "do not set the servos' Return Delay Time to 0"),
+    ("--hold", None, None, "keep torque on at the end (default: torque off)"),
+    ("--latency-ms", "MS", None, "adapter latency allowance (ms)"),
+)
+#: The simulator's options after ``--faults``, as :data:`_RUN_OPTIONS`.
+_SIM_OPTIONS: tuple[tuple[str, str | None, float | None, str], ...] = (
+    (
+        "--virtual",
+        None,
+        None,
+        "simulator only: run on its virtual clock as fast as possible (no real time)",
+    ),
+    ("--no-progress", None, None, "no progress bar even on a terminal"),
+)
+
+
 def _add_run_options(parser: argparse.ArgumentParser) -> None:
     """The options of the run itself: start, tolerances, bus settings, simulator."""
-    parser.add_argument(
-        "--approach",
-        action="store_true",
-        help="if the arm is not at the first point, plan a move there first",
-    )
-    parser.add_argument(
-        "--start-tolerance",
-        type=float,
-        default=0.05,
-        metavar="RAD",
-        help="largest start mismatch (default %(default)g)",
-    )
-    parser.add_argument(
-        "--path-tolerance",
-        type=float,
-        metavar="RAD",
-        help="path tolerance for joints without one in the config (default: off)",
-    )
-    parser.add_argument(
-        "--goal-tolerance",
-        type=float,
-        default=0.05,
-        metavar="RAD",
-        help="goal tolerance for joints without one in the config (default %(default)g)",
-    )
-    parser.add_argument(
-        "--goal-time",
-        type=float,
-        default=1.0,
-        metavar="S",
-        help="goal-time tolerance (default %(default)g)",
-    )
-    parser.add_argument(
-        "--failure-window",
-        type=float,
-        default=0.05,
-        metavar="S",
-        help="reads failing this long trigger a controlled stop (default %(default)g)",
-    )
-    parser.add_argument(
-        "--watchdog",
-        type=float,
-        default=0.1,
-        metavar="S",
-        help="servo Bus Watchdog period (default %(default)g); 0 leaves it off",
-    )
-    parser.add_argument(
-        "--keep-return-delay",
-        action="store_true",
-        help="do not set the servos' Return Delay Time to 0",
-    )
-    parser.add_argument(
-        "--hold", action="store_true", help="keep torque on at the end (default: torque off)"
-    )
-    parser.add_argument(
-        "--latency-ms", type=float, metavar="MS", help="adapter latency allowance (ms)"
-    )
+    _add_options(parser, _RUN_OPTIONS)
     add_faults_arguments(parser, help="simulator only: inject faults, e.g. drop=0.02", seed=False)
-    parser.add_argument(
-        "--virtual",
-        action="store_true",
-        help="simulator only: run on its virtual clock as fast as possible (no real time)",
-    )
-    parser.add_argument(
-        "--no-progress", action="store_true", help="no progress bar even on a terminal"
-    )
+    _add_options(parser, _SIM_OPTIONS)
+
+
+def _add_options(
+    parser: argparse.ArgumentParser, rows: tuple[tuple[str, str | None, float | None, str], ...]
+) -> None:
+    for option, metavar, default, text in rows:
+        if metavar is None:
+            parser.add_argument(option, action="store_true", help=text)
+        else:
+            parser.add_argument(option, type=float, default=default, metavar=metavar, help=text)
 
 
 #: Library parameter names (``InvalidInput.argument``) whose option has another ``dest``;
