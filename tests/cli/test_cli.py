@@ -216,7 +216,7 @@ def test_check_heading_counts_in_the_singular(
     src = tmp_path / "m.csv"
     src.write_text(f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0.5,0.1,0.2,0.3,0.4,0.6\n")
     out_path = tmp_path / "m.json"
-    assert main(["plan", str(src), "-c", str(ARM6), "-o", str(out_path)]) == 0
+    assert _plan_file(src, out_path) == 0
     capsys.readouterr()
     assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
     assert ": 6 joints, 1 segment, " in capsys.readouterr().out  # was '1 segments'
@@ -294,6 +294,11 @@ def test_plan_reorders_columns_to_the_config(
     np.testing.assert_array_equal(traj.positions[-1], [0.6, 0.4, 0.3, 0.2, 0.1, 0.5])
 
 
+def _plan_file(src: Path, out: Path, *options: str) -> int:
+    """``hermite plan SRC -c arm6.toml -o OUT [options]``; its exit status."""
+    return main(["plan", str(src), "-c", str(ARM6), "-o", str(out), *options])
+
+
 def _too_fast(tmp_path: Path) -> Path:
     src = tmp_path / "fast.csv"
     src.write_text(f"time,{ARM6_JOINTS}\n0,0,0,0,0,0,0\n0.2,2.0,0,0,0,0,0\n")
@@ -305,7 +310,7 @@ def test_plan_with_times_that_violate_exits_1_and_leaves_output_untouched(
 ) -> None:
     out_path = tmp_path / "out.json"
     out_path.write_text("precious")
-    assert main(["plan", str(_too_fast(tmp_path)), "-c", str(ARM6), "-o", str(out_path)]) == 1
+    assert _plan_file(_too_fast(tmp_path), out_path) == 1
     out = capsys.readouterr().out
     assert "EXCEEDED" in out
     assert "base" in out
@@ -317,8 +322,7 @@ def test_plan_force_writes_a_violating_trajectory_but_still_exits_1(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out_path = tmp_path / "out.json"
-    argv = ["plan", str(_too_fast(tmp_path)), "-c", str(ARM6), "-o", str(out_path), "--force"]
-    assert main(argv) == 1
+    assert _plan_file(_too_fast(tmp_path), out_path, "--force") == 1
     assert read_trajectory(out_path).duration == pytest.approx(0.2)
     capsys.readouterr()
     assert main(["check", str(out_path), "-c", str(ARM6)]) == 1
@@ -331,8 +335,7 @@ def test_plan_ignore_times_lets_the_planner_fit_the_limits(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out_path = tmp_path / "out.json"
-    argv = ["plan", str(_too_fast(tmp_path)), "-c", str(ARM6), "-o", str(out_path)]
-    assert main([*argv, "--ignore-times"]) == 0
+    assert _plan_file(_too_fast(tmp_path), out_path, "--ignore-times") == 0
     assert "file times ignored" in capsys.readouterr().out
     assert read_trajectory(out_path).duration > 0.2
 

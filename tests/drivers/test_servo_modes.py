@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import trajectory as tj
-from drivers import DynamixelBus, StopReason
+from drivers import DynamixelBus, StopReason, StreamResult
 from drivers.dynamixel.control_table import DriveMode, HardwareError
 from drivers.errors import ChainMismatch
 from sim.arm import SimulatedArm, replay
@@ -154,11 +154,8 @@ def test_dual_servo_joint_moves_both_servos_mirrored() -> None:
 
 
 def test_a_shadow_that_disagrees_with_its_primary_is_a_fault() -> None:
-    config = wx_shoulder()
-    traj = tj.plan([[0.0, 0.0], [0.5, 1.2]], config.limits, joint_names=config.joint_names)
     # only the shadow is blocked (a slipping horn): the primary moves on without it
-    result = replay(traj, config, faults="stall=3@0.3-1000", rate=100)
-    assert result.reason is StopReason.HARDWARE_FAULT
+    result = _shoulder_fault([0.5, 1.2], faults="stall=3@0.3-1000")
     assert "shoulder" in result.message
     assert "disagree" in result.message
 
@@ -173,10 +170,16 @@ def test_a_missing_shadow_is_named_at_connect() -> None:
 
 
 def test_shadow_hardware_errors_count_as_the_joints() -> None:
-    config = wx_shoulder()
-    traj = tj.plan([[0.0, 0.0], [0.2, 0.3]], config.limits, joint_names=config.joint_names)
-    result = replay(traj, config, faults="overload=3@0.2", rate=100)
-    assert result.reason is StopReason.HARDWARE_FAULT
+    result = _shoulder_fault([0.2, 0.3], faults="overload=3@0.2")
     assert "shoulder: overload" in result.message
     assert HardwareError.OVERLOAD.message == "overload"
     assert np.isfinite(result.final_error).all()
+
+
+def _shoulder_fault(goal: list[float], *, faults: str) -> StreamResult:
+    """Replay a move from rest to ``goal`` on the WX shoulder under ``faults``: a fault stop."""
+    config = wx_shoulder()
+    traj = tj.plan([[0.0, 0.0], goal], config.limits, joint_names=config.joint_names)
+    result = replay(traj, config, faults=faults, rate=100)
+    assert result.reason is StopReason.HARDWARE_FAULT
+    return result

@@ -152,15 +152,21 @@ def test_marker(robot_config, sim_arm, replay):
 
 
 def test_a_missing_config_is_one_clear_failure(pytester: pytest.Pytester) -> None:
-    pytester.makepyfile(test_missing="def test_it(robot_config):\n    pass\n")
+    _one_setup_error(
+        pytester,
+        "test_missing",
+        "*robot config */configs/arm6.toml (the default, configs/arm6.toml under the "
+        "rootdir) does not exist: pass --hermite-robot-config PATH*",
+    )
+
+
+def _one_setup_error(pytester: pytest.Pytester, name: str, line: str) -> pytest.RunResult:
+    """A test (module ``name``) asking for ``robot_config`` errors once, ``line`` in the output."""
+    pytester.makepyfile(**{name: "def test_it(robot_config):\n    pass\n"})
     result = run(pytester, "-q")
     result.assert_outcomes(errors=1)
-    result.stdout.fnmatch_lines(
-        [
-            "*robot config */configs/arm6.toml (the default, configs/arm6.toml under the "
-            "rootdir) does not exist: pass --hermite-robot-config PATH*"
-        ]
-    )
+    result.stdout.fnmatch_lines([line])
+    return result
 
 
 def test_the_option_path_is_relative_to_where_pytest_runs(
@@ -189,14 +195,11 @@ def test_an_invalid_config_is_one_line_naming_the_file_and_the_key(
 ) -> None:
     pytester.makefile(".toml", bad=TWO_JOINTS.replace("max_velocity = 2.0", "max_velocity = -2.0"))
     pytester.makeini("[pytest]\nrobot_config = bad.toml\n")
-    pytester.makepyfile(test_bad="def test_it(robot_config):\n    pass\n")
-    result = run(pytester, "-q")
-    result.assert_outcomes(errors=1)
-    result.stdout.fnmatch_lines(
-        [
-            "*robot config (robot_config in tox.ini): */bad.toml: joints[[]0[]] ('pan'): "
-            "*max_velocity*"
-        ]
+    result = _one_setup_error(
+        pytester,
+        "test_bad",
+        "*robot config (robot_config in tox.ini): */bad.toml: joints[[]0[]] ('pan'): "
+        "*max_velocity*",
     )
     assert "trajectory/config.py" not in result.stdout.str()  # no traceback into the library
 

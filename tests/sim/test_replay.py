@@ -6,7 +6,9 @@ Everything runs on the simulator's virtual clock: seconds of motion in well unde
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -39,6 +41,22 @@ def planned(config: RobotConfig, move: str) -> tj.CubicHermite:
 @pytest.fixture(scope="module")
 def pick_and_place(arm6: RobotConfig) -> tj.CubicHermite:
     return planned(arm6, "pick_and_place")
+
+
+#: ``record_run(**options)``: the run log of pick-and-place replayed on arm6 with options.
+RecordRun = Callable[..., Path]
+
+
+@pytest.fixture
+def record_run(tmp_path: Path, pick_and_place: tj.CubicHermite, arm6: RobotConfig) -> RecordRun:
+    """Replay pick-and-place on arm6 (``replay`` options), logged to ``tmp_path/run.csv``."""
+
+    def record(**options: Any) -> Path:
+        log = tmp_path / "run.csv"
+        replay(pick_and_place, arm6, log=log, **options)
+        return log
+
+    return record
 
 
 @pytest.fixture(scope="module")
@@ -336,14 +354,10 @@ def test_hermite_replay_with_faults_exits_1_with_the_reason(
 
 
 def test_hermite_replay_of_a_recorded_run_compares_the_traces(
-    tmp_path: Path,
-    pick_and_place: tj.CubicHermite,
-    arm6: RobotConfig,
-    capsys: pytest.CaptureFixture[str],
+    tmp_path: Path, arm6: RobotConfig, record_run: RecordRun, capsys: pytest.CaptureFixture[str]
 ) -> None:
     # "recorded" run: the same move with 2 % of the replies lost (a noisier read-back)
-    recorded = tmp_path / "run.csv"
-    replay(pick_and_place, arm6, faults="drop=0.02", log=recorded)
+    recorded = record_run(faults="drop=0.02")
     out = tmp_path / "cmp"
     assert main(["replay", str(recorded), "-c", str(CONFIG), "-o", str(out)]) == 0
     printed = capsys.readouterr().out
@@ -412,13 +426,9 @@ def test_recorded_lookahead_of_a_long_synthetic_log(lookahead: float) -> None:
 
 
 def test_hermite_replay_of_a_cut_off_run_log_says_so_and_replays_it(
-    tmp_path: Path,
-    pick_and_place: tj.CubicHermite,
-    arm6: RobotConfig,
-    capsys: pytest.CaptureFixture[str],
+    record_run: RecordRun, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    recorded = tmp_path / "run.csv"
-    replay(pick_and_place, arm6, log=recorded)
+    recorded = record_run()
     text = recorded.read_text()
     recorded.write_text(text[: len(text) - 25])  # killed while writing the last row
     assert main(["replay", str(recorded), "-c", str(CONFIG)]) == 0

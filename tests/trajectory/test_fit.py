@@ -38,10 +38,15 @@ def recordings(draw: st.DrawFn) -> tuple[np.ndarray, np.ndarray]:
     return t, y
 
 
+#: Deviation tolerances the properties are checked at, rad.
+TOLERANCES = st.floats(min_value=1e-4, max_value=0.05)
+Recording = tuple[np.ndarray, np.ndarray]
+
+
 @settings(max_examples=80, deadline=None)
-@given(recordings(), st.floats(min_value=1e-4, max_value=0.05))
+@given(recordings(), TOLERANCES)
 def test_deviation_bound_holds_for_any_recording_and_result_passes_check(
-    recording: tuple[np.ndarray, np.ndarray], tolerance: float
+    recording: Recording, tolerance: float
 ) -> None:
     t, y = recording
     fit = fit_recording(t, y, tolerance, LIMITS)
@@ -55,17 +60,15 @@ def test_deviation_bound_holds_for_any_recording_and_result_passes_check(
 
 
 @settings(max_examples=40, deadline=None)
-@given(recordings(), st.floats(min_value=1e-4, max_value=0.05))
-def test_without_limits_the_timing_is_the_recordings(
-    recording: tuple[np.ndarray, np.ndarray], tolerance: float
-) -> None:
+@given(recordings(), TOLERANCES)
+def test_without_limits_the_timing_is_the_recordings(recording: Recording, tol: float) -> None:
     t, y = recording
-    fit = fit_recording(t, y, [tolerance, 2 * tolerance])
+    fit = fit_recording(t, y, [tol, 2 * tol])
     assert fit.time_scale == 1.0
     assert fit.stretched == 0
     assert np.array_equal(fit.trajectory.times, t[fit.knots])
     assert np.array_equal(fit.sample_times, t)
-    assert (deviation(fit, t, y) <= np.array([1, 2]) * tolerance + 1e-12).all()
+    assert (deviation(fit, t, y) <= np.array([1, 2]) * tol + 1e-12).all()
 
 
 def test_smooth_noisy_recording_keeps_few_waypoints() -> None:

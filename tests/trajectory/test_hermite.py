@@ -58,10 +58,9 @@ def test_position_and_velocity_continuous_at_knots(
     data: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
     times, p, v = data
-    traj = CubicHermite(times, p, v)
-    coef = traj.coefficients()
-    h = np.diff(times)
-    for k in range(traj.n_segments):
+    coef = CubicHermite(times, p, v).coefficients()
+    h = np.diff(times)  # one per segment
+    for k in range(h.size):
         # End of segment k (left limit at knot k+1) equals the knot values.
         scale = _scale(p, v, coef[k] * np.array([1, h[k], h[k] ** 2, h[k] ** 3])[:, None])
         np.testing.assert_allclose(_poly_at(coef[k], h[k], 0), p[k + 1], atol=1e-12 * scale)
@@ -260,10 +259,8 @@ def test_coefficients_reproduce_hermite_basis(
     data: tuple[np.ndarray, np.ndarray, np.ndarray],
 ) -> None:
     times, p, v = data
-    traj = CubicHermite(times, p, v)
-    coef = traj.coefficients()
-    for k in range(traj.n_segments):
-        h = times[k + 1] - times[k]
+    coef = CubicHermite(times, p, v).coefficients()
+    for k, h in enumerate(np.diff(times)):
         for u in (0.25, 0.5, 0.8):
             basis = (
                 (2 * u**3 - 3 * u**2 + 1) * p[k]

@@ -206,7 +206,11 @@ def test_match_joints_permutation() -> None:
     ],
 )
 def test_malformed_csv_names_file_and_line(tmp_path: Path, text: str, pattern: str) -> None:
-    path = tmp_path / "m.csv"
+    _refused(tmp_path / "m.csv", text, pattern)
+
+
+def _refused(path: Path, text: str, pattern: str) -> None:
+    """``read_waypoints`` refuses ``text`` written to ``path``, with a message like ``pattern``."""
     path.write_text(text, encoding="utf-8")
     with pytest.raises(InvalidInput, match=pattern):
         read_waypoints(path)
@@ -290,10 +294,7 @@ def test_repeated_time_needs_repeated_waypoint_only_at_planning(tmp_path: Path) 
     ],
 )
 def test_malformed_json_names_file_and_key(tmp_path: Path, text: str, pattern: str) -> None:
-    path = tmp_path / "m.json"
-    path.write_text(text, encoding="utf-8")
-    with pytest.raises(InvalidInput, match=pattern):
-        read_waypoints(path)
+    _refused(tmp_path / "m.json", text, pattern)
 
 
 def test_null_times_and_velocities_mean_absent(tmp_path: Path) -> None:

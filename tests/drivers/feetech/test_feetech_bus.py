@@ -116,11 +116,9 @@ def test_a_goal_outside_the_limits_is_not_sent() -> None:
 def test_a_dropped_reply_raises_and_names_the_servo_then_reads_recover() -> None:
     chain = chain_for(faults="drop=1.0:3@1.0-1.1")
     with bus_on(chain) as bus:
-        chain.clock.sleep_until(1.0)
-        with pytest.raises(BusTimeout) as info:
-            bus.read_state()
-        assert info.value.ids == (3,)
-        assert "elbow_flex" in str(info.value)
+        error = _read_times_out(chain, bus, at=1.0)
+        assert error.ids == (3,)
+        assert "elbow_flex" in str(error)
         chain.clock.sleep_until(1.2)
         assert bus.read_state().time >= 1.2
 
@@ -144,10 +142,15 @@ def test_corrupt_replies_are_never_passed_on() -> None:
 def test_silent_servo_times_out_by_name() -> None:
     chain = chain_for(faults="silent=5@1.0")
     with bus_on(chain) as bus:
-        chain.clock.sleep_until(1.0)
-        with pytest.raises(BusTimeout) as info:
-            bus.read_state()
-        assert info.value.ids == (5,)
+        assert _read_times_out(chain, bus, at=1.0).ids == (5,)
+
+
+def _read_times_out(chain: SimulatedChain, bus: FeetechBus, *, at: float) -> BusTimeout:
+    """The BusTimeout that ``bus.read_state()`` raises at chain time ``at`` (s)."""
+    chain.clock.sleep_until(at)
+    with pytest.raises(BusTimeout) as info:
+        bus.read_state()
+    return info.value
 
 
 def test_overload_reaches_the_state_bits_and_a_faulted_servo_refuses_connect() -> None:
