@@ -1,6 +1,6 @@
 """Dynamixel X-series control tables, as plain data: items, register enums, table builders.
 
-The models themselves (one function per model, each naming its e-Manual source) are in
+The models themselves (one row per model, naming its e-Manual source) are in
 :mod:`drivers.dynamixel.models`, built from the rows defined here. One table serves both
 sides of the wire: the driver (``drivers.dynamixel.bus``) uses it to
 address registers and convert units, and the simulator (``sim``) uses it to lay out each

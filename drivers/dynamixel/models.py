@@ -1,7 +1,8 @@
-"""The Dynamixel X-series models the library knows, as data: one function per model.
+"""The Dynamixel X-series models the library knows, as data: one row per model.
 
-Each model is its control table (rows built by :mod:`drivers.dynamixel.control_table`)
-plus the datasheet figures the simulator's motor model needs. Sources, per model: the
+Each model is its control table (rows built by :mod:`drivers.dynamixel.control_table`
+from what its page gives, by one recipe) plus the datasheet figures the simulator's motor
+model needs. Sources, per model: the
 ROBOTIS e-Manual page ``github.com/ROBOTIS-GIT/emanual``, ``docs/en/dxl/x/<model>.md``
 (control table: addresses, initial values, ranges, units) and its specifications table
 (stall torque, stall current and no-load speed at the recommended voltage). Where a page
@@ -40,7 +41,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 
 from drivers.dynamixel.control_table import (
@@ -76,20 +77,98 @@ _NO_CURRENT_MODES = (
 )
 _X430_INDIRECT = ((168, 224, 28), (578, 634, 28))
 _X330_INDIRECT = ((168, 208, 20),)
+_MA = 2.69e-3  # A per Present Current unit of the X430/X540 models
+_STARTUP = _item("startup_configuration", 60, 1, _RW, default=0, min=0, max=3)
+_BACKUP_READY = _item("backup_ready", 147, 1, _R, default=0, min=0, max=1)
+_PWM_SLOPE = _item(
+    "pwm_slope", 62, 1, _RW, default=140, min=1, max=255, unit=0.001977 / 0.001, unit_name="V/s"
+)
+
+
+@dataclass(frozen=True)
+class _Spec:
+    """What one model's e-Manual page and specifications give (the rest is the X-series').
+
+    ``voltage`` is Max and Min Voltage Limit as ``(default, min, max)`` each (0.1 V);
+    ``velocity`` is Velocity Limit ``(default, max)``; ``gains`` are Velocity I, P and
+    Position D, I, P; ``current`` is ``(Current Limit default, A per unit)``, None for a
+    model that reports Present Load; ``x330`` selects the X330 layout (20 indirect items,
+    baud values 0-6); ``eeprom``/``ram`` are the extra items, ``without`` names items the
+    page lacks, ``defaults`` overrides initial values.
+    """
+
+    name: str
+    number: int
+    no_load_rpm: float
+    stall: tuple[float, float, float]  # N·m, A, V
+    velocity: tuple[int, int]
+    gains: tuple[int, int, int, int, int]
+    current: tuple[int, float] | None
+    voltage: tuple[tuple[int, int, int], tuple[int, int, int]] = ((160, 95, 160), (95, 95, 160))
+    temperature_limit: int = 80
+    drive_mode_max: int = 5
+    shutdown: int = 52
+    x330: bool = False
+    eeprom: tuple[ControlItem, ...] = (_STARTUP,)
+    ram: tuple[ControlItem, ...] = (_BACKUP_READY,)
+    without: tuple[str, ...] = ()
+    defaults: tuple[tuple[str, int], ...] = ()
+
+
+def _model(spec: _Spec) -> ServoModel:
+    """The control table and motor figures of ``spec`` (the one X-series recipe)."""
+    max_voltage, min_voltage = spec.voltage
+    rows = _common_eeprom(
+        temperature_limit=spec.temperature_limit,
+        max_voltage=max_voltage,
+        min_voltage=min_voltage,
+        velocity_limit=(spec.velocity[0], 0, spec.velocity[1]),
+        drive_mode_max=spec.drive_mode_max,
+        shutdown=spec.shutdown,
+        extra=spec.eeprom,
+    )
+    unit: float | None = None
+    current_item = ("present_load", 1e-3, "fraction")
+    goal_current = None
+    if spec.current is not None:
+        limit, unit = spec.current
+        rows.insert(-4, _current_limit(limit, unit))
+        current_item, goal_current = ("present_current", unit, "A"), (limit, limit)
+    rows += _common_ram(
+        gains=spec.gains,
+        current_item=current_item,
+        goal_current=goal_current,
+        indirect=_X330_INDIRECT if spec.x330 else _X430_INDIRECT,
+        indirect_max=227 if spec.x330 else 661,
+        extra=spec.ram,
+    )
+    changed = dict(spec.defaults)
+    rows = [
+        replace(r, default=changed[r.name]) if r.name in changed else r
+        for r in rows
+        if r.name not in spec.without
+    ]
+    torque, current, volts = spec.stall
+    return ServoModel(
+        name=spec.name,
+        model_number=spec.number,
+        items=_items(rows, model_number=spec.number, firmware=46),
+        no_load_speed=spec.no_load_rpm * _RPM,
+        ticks_per_rev=TICKS_PER_REV,
+        current_unit=unit,
+        operating_modes=_ALL_MODES if unit is not None else _NO_CURRENT_MODES,
+        stall_torque=torque,
+        stall_current=current,
+        nominal_voltage=volts,
+        firmware_version=46,
+        baud_values=(0, 1, 2, 3, 4, 5, 6) if spec.x330 else (0, 1, 2, 3, 4, 5, 6, 7),
+    )
 
 
 def _current_limit(default: int, unit: float) -> ControlItem:
     return _item(
         "current_limit", 38, 2, _RW, default=default, min=0, max=default, unit=unit, unit_name="A"
     )
-
-
-def _startup() -> ControlItem:
-    return _item("startup_configuration", 60, 1, _RW, default=0, min=0, max=3)
-
-
-def _backup_ready() -> ControlItem:
-    return _item("backup_ready", 147, 1, _R, default=0, min=0, max=1)
 
 
 def _external_ports() -> tuple[tuple[ControlItem, ...], tuple[ControlItem, ...]]:
@@ -105,264 +184,42 @@ def _external_ports() -> tuple[tuple[ControlItem, ...], tuple[ControlItem, ...]]
     return modes, data
 
 
-def _model(
-    name: str,
-    number: int,
-    rows: list[ControlItem],
-    *,
-    no_load_rpm: float,
-    stall: tuple[float, float, float],
-    current_unit: float | None,
-    baud_values: tuple[int, ...] = (0, 1, 2, 3, 4, 5, 6, 7),
-) -> ServoModel:
-    torque, current, volts = stall
-    return ServoModel(
-        name=name,
-        model_number=number,
-        items=_items(rows, model_number=number, firmware=46),
-        no_load_speed=no_load_rpm * _RPM,
-        ticks_per_rev=TICKS_PER_REV,
-        current_unit=current_unit,
-        operating_modes=_ALL_MODES if current_unit is not None else _NO_CURRENT_MODES,
-        stall_torque=torque,
-        stall_current=current,
-        nominal_voltage=volts,
-        firmware_version=46,
-        baud_values=baud_values,
-    )
+_X330_EEPROM = (_STARTUP, _PWM_SLOPE)
+_X330_VOLTAGE = ((70, 31, 70), (35, 31, 70))
+_PORT_MODES, _PORT_DATA = _external_ports()
 
-
-def _with_current_limit(rows: list[ControlItem], item: ControlItem) -> list[ControlItem]:
-    rows.insert(-4, item)
-    return rows
-
-
-def _xm430_w350() -> ServoModel:
-    """docs/en/dxl/x/xm430-w350.md."""
-    rows = _common_eeprom(
-        temperature_limit=80,
-        max_voltage=(160, 95, 160),
-        min_voltage=(95, 95, 160),
-        velocity_limit=(200, 0, 1023),
-        drive_mode_max=13,
-    )
-    _with_current_limit(rows, _current_limit(1193, 2.69e-3))
-    rows += _common_ram(
-        gains=(1920, 100, 0, 0, 800),
-        current_item=("present_current", 2.69e-3, "A"),
-        goal_current=(1193, 1193),
-        indirect=_X430_INDIRECT,
-        indirect_max=661,
-    )
-    return _model(
-        "XM430-W350", 1020, rows, no_load_rpm=46.0, stall=(4.1, 2.3, 12.0), current_unit=2.69e-3
-    )
-
-
-def _xl430_w250() -> ServoModel:
-    """docs/en/dxl/x/xl430-w250.md."""
-    rows = _common_eeprom(
-        temperature_limit=72,
-        max_voltage=(140, 60, 140),
-        min_voltage=(60, 60, 140),
-        velocity_limit=(265, 0, 1023),
-        drive_mode_max=13,
-    )
-    rows += _common_ram(
-        gains=(1000, 100, 4000, 0, 640),
-        current_item=("present_load", 1e-3, "fraction"),
-        goal_current=None,
-        indirect=_X430_INDIRECT,
-        indirect_max=661,
-    )
-    return _model(
-        "XL430-W250", 1060, rows, no_load_rpm=61.0, stall=(1.5, 1.4, 12.0), current_unit=None
-    )
-
-
-def _x330(
-    name: str,
-    number: int,
-    *,
-    no_load_rpm: float,
-    stall: tuple[float, float, float],
-    velocity_limit: tuple[int, int],
-    current_limit: int,
-    gains: tuple[int, int, int, int, int],
-    drive_mode_max: int,
-    shutdown: int,
-) -> ServoModel:
-    """The X330 table (XL330 and XC330 pages): 5 V, 1 mA current unit, 20 indirect items."""
-    rows = _common_eeprom(
-        temperature_limit=70,
-        max_voltage=(70, 31, 70),
-        min_voltage=(35, 31, 70),
-        velocity_limit=(velocity_limit[0], 0, velocity_limit[1]),
-        drive_mode_max=drive_mode_max,
-        shutdown=shutdown,
-        extra=(_startup(), _pwm_slope()),
-    )
-    _with_current_limit(rows, _current_limit(current_limit, 1e-3))
-    rows += _common_ram(
-        gains=gains,
-        current_item=("present_current", 1e-3, "A"),
-        goal_current=(current_limit, current_limit),
-        indirect=_X330_INDIRECT,
-        indirect_max=227,
-        extra=(_backup_ready(),),
-    )
-    return _model(
-        name,
-        number,
-        rows,
-        no_load_rpm=no_load_rpm,
-        stall=stall,
-        current_unit=1e-3,
-        baud_values=(0, 1, 2, 3, 4, 5, 6),
-    )
-
-
-def _xl330_m288() -> ServoModel:
-    """docs/en/dxl/x/xl330-m288.md."""
-    return _x330(
-        "XL330-M288",
-        1200,
-        no_load_rpm=103.0,
-        stall=(0.52, 1.47, 5.0),
-        velocity_limit=(445, 2047),
-        current_limit=1750,
-        gains=(1600, 180, 0, 0, 400),
-        drive_mode_max=13,
-        shutdown=53,
-    )
-
-
-def _pwm_slope() -> ControlItem:
-    return _item(
-        "pwm_slope", 62, 1, _RW, default=140, min=1, max=255, unit=0.001977 / 0.001, unit_name="V/s"
-    )
-
-
-def _x540(*, velocity_limit: int, led: bool) -> list[ControlItem]:
-    """The X540 table (XM540 and XW540 pages): 2.69 mA current unit, limit 2047."""
-    modes, data = _external_ports()
-    rows = _common_eeprom(
-        temperature_limit=80,
-        max_voltage=(160, 95, 160),
-        min_voltage=(95, 95, 160),
-        velocity_limit=(velocity_limit, 0, 1023),
-        drive_mode_max=5,
-        extra=(*(modes if led else ()), _startup()),
-    )
-    _with_current_limit(rows, _current_limit(2047, 2.69e-3))
-    rows += _common_ram(
-        gains=(1920, 100, 0, 0, 800),
-        current_item=("present_current", 2.69e-3, "A"),
-        goal_current=(2047, 2047),
-        indirect=_X430_INDIRECT,
-        indirect_max=661,
-        extra=(_backup_ready(), *(data if led else ())),
-    )
-    if not led:
-        rows = [r for r in rows if r.name != "led"]
-    return rows
-
-
-def _xm540_w270() -> ServoModel:
-    """docs/en/dxl/x/xm540-w270.md: 10.6 N·m, 4.4 A, 30 rpm at 12 V."""
-    rows = _x540(velocity_limit=128, led=True)
-    return _model(
-        "XM540-W270", 1120, rows, no_load_rpm=30.0, stall=(10.6, 4.4, 12.0), current_unit=2.69e-3
-    )
-
-
-def _xw540_t260() -> ServoModel:
-    """docs/en/dxl/x/xw540-t260.md (no LED, no external ports): 9.5 N·m, 4.9 A, 40 rpm, 12 V."""
-    rows = _x540(velocity_limit=167, led=False)
-    return _model(
-        "XW540-T260", 1170, rows, no_load_rpm=40.0, stall=(9.5, 4.9, 12.0), current_unit=2.69e-3
-    )
-
-
-def _xc430_w150() -> ServoModel:
-    """docs/en/dxl/x/xc430-w150.md (Present Load, no current): 1.6 N·m, 1.4 A, 106 rpm, 12 V."""
-    rows = _common_eeprom(
-        temperature_limit=80,
-        max_voltage=(160, 60, 160),
-        min_voltage=(60, 60, 160),
-        velocity_limit=(460, 0, 1023),
-        drive_mode_max=5,
-        extra=(_startup(),),
-    )
-    rows = [replace(r, default=20) if r.name == "moving_threshold" else r for r in rows]
-    rows += _common_ram(
-        gains=(1920, 100, 0, 0, 460),
-        current_item=("present_load", 1e-3, "fraction"),
-        goal_current=None,
-        indirect=_X430_INDIRECT,
-        indirect_max=661,
-        extra=(_backup_ready(),),
-    )
-    return _model(
-        "XC430-W150", 1070, rows, no_load_rpm=106.0, stall=(1.6, 1.4, 12.0), current_unit=None
-    )
-
-
-def _xc330_m288() -> ServoModel:
-    """docs/en/dxl/x/xc330-m288.md: 0.93 N·m, 1.80 A, 81 rpm at 5 V."""
-    return _x330(
-        "XC330-M288",
-        1240,
-        no_load_rpm=81.0,
-        stall=(0.93, 1.80, 5.0),
-        velocity_limit=(350, 2047),
-        current_limit=2352,
-        gains=(1600, 50, 500, 0, 1100),
-        drive_mode_max=5,
-        shutdown=52,
-    )
-
-
-def _xh430_w350() -> ServoModel:
-    """docs/en/dxl/x/xh430-w350.md (table); specification figures: see the module notes."""
-    rows = _common_eeprom(
-        temperature_limit=80,
-        max_voltage=(160, 95, 160),
-        min_voltage=(95, 95, 160),
-        velocity_limit=(130, 0, 1023),
-        drive_mode_max=5,
-        extra=(_startup(),),
-    )
-    _with_current_limit(rows, _current_limit(648, 2.69e-3))
-    rows += _common_ram(
-        gains=(1920, 100, 0, 0, 900),
-        current_item=("present_current", 2.69e-3, "A"),
-        goal_current=(648, 648),
-        indirect=_X430_INDIRECT,
-        indirect_max=661,
-        extra=(_backup_ready(),),
-    )
-    return _model(
-        "XH430-W350", 1000, rows, no_load_rpm=30.0, stall=(3.4, 1.3, 12.0), current_unit=2.69e-3
-    )
+#: The models, one row each: name, Model Number, no-load speed (rpm), stall torque (N·m),
+#: current (A) and voltage (V), Velocity Limit (default, max), gains, Current Limit
+#: (default, A per unit) or None; then what the page has unlike the X-series defaults of
+#: :class:`_Spec`. Each from ``docs/en/dxl/x/<model>.md``; the XM430 and XL430 pages have no
+#: Startup Configuration / Backup Ready (see the module notes).
+_SPECS = (
+    _Spec("XM430-W350", 1020, 46.0, (4.1, 2.3, 12.0), (200, 1023), (1920, 100, 0, 0, 800),
+          (1193, _MA), drive_mode_max=13, eeprom=(), ram=()),
+    _Spec("XL430-W250", 1060, 61.0, (1.5, 1.4, 12.0), (265, 1023), (1000, 100, 4000, 0, 640),
+          None, voltage=((140, 60, 140), (60, 60, 140)), temperature_limit=72,
+          drive_mode_max=13, eeprom=(), ram=()),
+    _Spec("XL330-M288", 1200, 103.0, (0.52, 1.47, 5.0), (445, 2047), (1600, 180, 0, 0, 400),
+          (1750, 1e-3), voltage=_X330_VOLTAGE, temperature_limit=70, drive_mode_max=13,
+          shutdown=53, x330=True, eeprom=_X330_EEPROM),
+    _Spec("XM540-W270", 1120, 30.0, (10.6, 4.4, 12.0), (128, 1023), (1920, 100, 0, 0, 800),
+          (2047, _MA), eeprom=(*_PORT_MODES, _STARTUP), ram=(_BACKUP_READY, *_PORT_DATA)),
+    _Spec("XC430-W150", 1070, 106.0, (1.6, 1.4, 12.0), (460, 1023), (1920, 100, 0, 0, 460),
+          None, voltage=((160, 60, 160), (60, 60, 160)), defaults=(("moving_threshold", 20),)),
+    _Spec("XC330-M288", 1240, 81.0, (0.93, 1.80, 5.0), (350, 2047), (1600, 50, 500, 0, 1100),
+          (2352, 1e-3), voltage=_X330_VOLTAGE, temperature_limit=70, x330=True,
+          eeprom=_X330_EEPROM),
+    # XH430-W350: the specification figures are not from the stored e-Manual (module notes)
+    _Spec("XH430-W350", 1000, 30.0, (3.4, 1.3, 12.0), (130, 1023), (1920, 100, 0, 0, 900),
+          (648, _MA)),
+    # XW540-T260: no LED, no external ports
+    _Spec("XW540-T260", 1170, 40.0, (9.5, 4.9, 12.0), (167, 1023), (1920, 100, 0, 0, 800),
+          (2047, _MA), without=("led",)),
+)  # fmt: skip
 
 
 #: Servo models keyed by name.
-MODELS: Mapping[str, ServoModel] = MappingProxyType(
-    {
-        m.name: m
-        for m in (
-            _xm430_w350(),
-            _xl430_w250(),
-            _xl330_m288(),
-            _xm540_w270(),
-            _xc430_w150(),
-            _xc330_m288(),
-            _xh430_w350(),
-            _xw540_t260(),
-        )
-    }
-)
+MODELS: Mapping[str, ServoModel] = MappingProxyType({m.name: m for m in map(_model, _SPECS)})
 
 
 def model_by_number(model_number: int) -> ServoModel:
