@@ -125,18 +125,9 @@ class MovingStatus(enum.IntFlag):
     FOLLOWING_ERROR = 0x08
 
 
-#: Baud Rate register value (address 8) -> bits per second.
+#: Baud Rate register value (address 8) -> bits per second (values 0-7 in order).
 BAUD_RATES: Mapping[int, int] = MappingProxyType(
-    {
-        0: 9_600,
-        1: 57_600,
-        2: 115_200,
-        3: 1_000_000,
-        4: 2_000_000,
-        5: 3_000_000,
-        6: 4_000_000,
-        7: 4_500_000,
-    }
+    dict(enumerate((9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000)))
 )
 
 
@@ -231,15 +222,32 @@ def _item(
     limit: tuple[str, str] | None = None,
 ) -> ControlItem:
     """One row of a table: a :class:`ControlItem` whose area follows from its address."""
+    raw = (default, min, max)
+    return _ranged(name, address, size, raw, unit, unit_name, access, signed=signed, limit=limit)
+
+
+def _ranged(
+    name: str,
+    address: int,
+    size: int,
+    raw: tuple[int, int, int],
+    unit: float = 1.0,
+    unit_name: str = "",
+    access: Access = _RW,
+    *,
+    signed: bool = False,
+    limit: tuple[str, str] | None = None,
+) -> ControlItem:
+    """:func:`_item` with ``(default, min, max)`` as one tuple ``raw`` (read-write by default)."""
     return ControlItem(
         name=name,
         address=address,
         size=size,
         access=access,
         area=area_of(address, eeprom_end=EEPROM_END),
-        default=default,
-        min=min,
-        max=max,
+        default=raw[0],
+        min=raw[1],
+        max=raw[2],
         unit=unit,
         unit_name=unit_name,
         signed=signed,
@@ -259,95 +267,15 @@ def _common_eeprom(
 ) -> list[ControlItem]:
     rows: list[ControlItem] = [
         *_eeprom_identity(drive_mode_max),
-        _item(
-            "homing_offset",
-            20,
-            4,
-            _RW,
-            default=0,
-            min=-1044479,
-            max=1044479,
-            unit=POSITION_UNIT,
-            unit_name="rad",
-            signed=True,
-        ),
-        _item(
-            "moving_threshold",
-            24,
-            4,
-            _RW,
-            default=10,
-            min=0,
-            max=1023,
-            unit=VELOCITY_UNIT,
-            unit_name="rad/s",
-        ),
-        _item(
-            "temperature_limit",
-            31,
-            1,
-            _RW,
-            default=temperature_limit,
-            min=0,
-            max=100,
-            unit_name="degC",
-        ),
-        _item(
-            "max_voltage_limit",
-            32,
-            2,
-            _RW,
-            default=max_voltage[0],
-            min=max_voltage[1],
-            max=max_voltage[2],
-            unit=0.1,
-            unit_name="V",
-        ),
-        _item(
-            "min_voltage_limit",
-            34,
-            2,
-            _RW,
-            default=min_voltage[0],
-            min=min_voltage[1],
-            max=min_voltage[2],
-            unit=0.1,
-            unit_name="V",
-        ),
+        _ranged("homing_offset", 20, 4, (0, -1044479, 1044479), POSITION_UNIT, "rad", signed=True),
+        _ranged("moving_threshold", 24, 4, (10, 0, 1023), VELOCITY_UNIT, "rad/s"),
+        _ranged("temperature_limit", 31, 1, (temperature_limit, 0, 100), 1.0, "degC"),
+        _ranged("max_voltage_limit", 32, 2, max_voltage, 0.1, "V"),
+        _ranged("min_voltage_limit", 34, 2, min_voltage, 0.1, "V"),
         _item("pwm_limit", 36, 2, _RW, default=885, min=0, max=885, unit=1.0 / 885.0),
-        _item(
-            "velocity_limit",
-            44,
-            4,
-            _RW,
-            default=velocity_limit[0],
-            min=velocity_limit[1],
-            max=velocity_limit[2],
-            unit=VELOCITY_UNIT,
-            unit_name="rad/s",
-        ),
-        _item(
-            "max_position_limit",
-            48,
-            4,
-            _RW,
-            default=4095,
-            min=0,
-            max=4095,
-            unit=POSITION_UNIT,
-            unit_name="rad",
-        ),
-        _item(
-            "min_position_limit",
-            52,
-            4,
-            _RW,
-            default=0,
-            min=0,
-            max=4095,
-            unit=POSITION_UNIT,
-            unit_name="rad",
-        ),
+        _ranged("velocity_limit", 44, 4, velocity_limit, VELOCITY_UNIT, "rad/s"),
+        _ranged("max_position_limit", 48, 4, (4095, 0, 4095), POSITION_UNIT, "rad"),
+        _ranged("min_position_limit", 52, 4, (0, 0, 4095), POSITION_UNIT, "rad"),
         *extra,
         _item("shutdown", 63, 1, _RW, default=shutdown, min=0, max=255),
     ]
@@ -487,16 +415,13 @@ def _ram_goals(cur_unit: float, goal_current: tuple[int, int] | None) -> list[Co
             unit=VELOCITY_UNIT,
             unit_name="rad/s",
         ),
-        _item(
+        _ranged(
             "goal_position",
             116,
             4,
-            _RW,
-            default=0,
-            min=-1048575,
-            max=1048575,
-            unit=POSITION_UNIT,
-            unit_name="rad",
+            (0, -1048575, 1048575),
+            POSITION_UNIT,
+            "rad",
             signed=True,
             limit=("min_position_limit", "max_position_limit"),
         ),

@@ -119,18 +119,10 @@ class Phase(enum.IntFlag):
     FEEDBACK_DIRECTION = 0x80
 
 
-#: Baud rate code (6) -> bit/s (FTServo ``INST.h``, official SDK; LeRobot differs on 5-7).
+#: Baud rate code (6) -> bit/s, codes 0-7 in order (FTServo ``INST.h``, official SDK;
+#: LeRobot differs on 5-7).
 BAUD_RATES: Mapping[int, int] = MappingProxyType(
-    {
-        0: 1_000_000,
-        1: 500_000,
-        2: 250_000,
-        3: 128_000,
-        4: 115_200,
-        5: 76_800,
-        6: 57_600,
-        7: 38_400,
-    }
+    dict(enumerate((1_000_000, 500_000, 250_000, 128_000, 115_200, 76_800, 57_600, 38_400)))
 )
 
 
