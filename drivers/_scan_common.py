@@ -10,12 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from drivers.port import TRANSPORT_ERRORS
+from drivers.port import OPEN_ERRORS
 
-__all__ = ["REFUSED", "scanned_model", "switch_rate"]
-
-#: What setBaudRate raises for a rate the adapter refuses.
-REFUSED: tuple[type[BaseException], ...] = (ValueError, *TRANSPORT_ERRORS)
+__all__ = ["scanned_model", "switch_rate"]
 
 
 def switch_rate(handler: Any, rate: int, on_skip: Callable[[int, str], object] | None) -> bool:
@@ -23,7 +20,7 @@ def switch_rate(handler: Any, rate: int, on_skip: Callable[[int, str], object] |
     try:
         ok = bool(handler.setBaudRate(rate))
         reason = "the adapter refused it"
-    except REFUSED as exc:
+    except OPEN_ERRORS as exc:
         ok, reason = False, f"the adapter refused it ({exc})"
     if not ok and on_skip is not None:
         on_skip(rate, reason)

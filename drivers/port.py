@@ -43,6 +43,7 @@ if TYPE_CHECKING:
     from drivers.clock import Clock
 
 __all__ = [
+    "OPEN_ERRORS",
     "TRANSPORT_ERRORS",
     "Deadline",
     "PolledPort",
@@ -66,6 +67,8 @@ def _transport_errors() -> tuple[type[BaseException], ...]:
 #: ``termios.error`` such as ``(5, 'Input/output error')`` from an unplugged adapter,
 #: ``OSError``, ``EOFError``).
 TRANSPORT_ERRORS: tuple[type[BaseException], ...] = _transport_errors()
+#: What opening or reconfiguring a device raises for a port or baud rate it will not take.
+OPEN_ERRORS: tuple[type[BaseException], ...] = (*TRANSPORT_ERRORS, ValueError)
 
 
 class Deadline:

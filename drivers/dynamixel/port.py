@@ -36,12 +36,9 @@ from typing import Any
 from dynamixel_sdk import PortHandler
 
 from drivers.errors import PortError
-from drivers.port import TRANSPORT_ERRORS, PolledPort, open_error
+from drivers.port import OPEN_ERRORS, PolledPort, open_error
 
 __all__ = ["SerialPortHandler"]
-
-#: What opening or reconfiguring the device raises for a port that will not open.
-_OPEN_ERRORS: tuple[type[BaseException], ...] = (*TRANSPORT_ERRORS, ValueError)
 
 
 class SerialPortHandler(PolledPort, PortHandler):
@@ -90,7 +87,7 @@ class SerialPortHandler(PolledPort, PortHandler):
             raise PortError(self.port_name, f"baud rate must be positive, got {rate}")
         try:
             ok = self.setBaudRate(rate)
-        except _OPEN_ERRORS as exc:
+        except OPEN_ERRORS as exc:
             raise open_error(self.port_name, exc, rate) from exc
         if not ok:
             raise PortError(self.port_name, f"cannot set {rate} baud")

@@ -28,11 +28,9 @@ from collections.abc import Sequence
 from typing import Any
 
 from drivers.errors import PortError
-from drivers.port import TRANSPORT_ERRORS, PolledPort, open_error
+from drivers.port import OPEN_ERRORS, PolledPort, open_error
 
 __all__ = ["FeetechPort"]
-
-_OPEN_ERRORS: tuple[type[BaseException], ...] = (*TRANSPORT_ERRORS, ValueError)
 
 
 class FeetechPort(PolledPort):
@@ -80,7 +78,7 @@ class FeetechPort(PolledPort):
             raise PortError(self.port_name, f"baud rate must be positive, got {baudrate}")
         try:
             self.setBaudRate(int(baudrate))
-        except _OPEN_ERRORS as exc:
+        except OPEN_ERRORS as exc:
             raise open_error(self.port_name, exc, int(baudrate)) from exc
 
     def setBaudRate(self, baudrate: int) -> bool:
