@@ -256,9 +256,20 @@ def test_property_no_setpoint_leaves_the_limits(
 
 
 def _decel_ok(bus: FakeBus, since: float, limits: JointLimits, period: float) -> None:
+    """The writes from two cycles before ``since`` brake within the acceleration limits, and
+    from the cycle after ``since`` on (``since`` may be a cycle early) for at least as many
+    cycles as braking from the velocity entering the stop takes at the slowest joint's
+    limit, never speeding a joint up or reversing it, and end holding."""
     q = np.array([w for t, w in bus.writes if t >= since - 2.5 * period])
     acc = np.abs(np.diff(q, n=2, axis=0)) / period**2
     assert np.all(acc <= limits.acceleration * (1 + 1e-6) + 1e-6), acc.max(axis=0)
+    v = np.diff(q, axis=0)[1:] / period
+    assert float(np.max(np.abs(v[0]) / limits.velocity)) > 0.05, "nothing to brake"
+    t_brake = float(np.max(np.abs(v[0]) / limits.acceleration))
+    assert len(v) >= max(2, int(t_brake / period)), (len(v), t_brake)
+    tol = 1e-9 + limits.acceleration * period * 1e-6
+    assert np.all(np.abs(v[1:]) <= np.abs(v[:-1]) + tol), "the stop sped a joint up"
+    assert np.all(v[1:] * v[:-1] >= -tol * np.abs(v[:-1])), "the stop reversed a joint"
     assert np.allclose(q[-1], q[-2], atol=1e-12)  # it ends holding
 
 
@@ -348,7 +359,7 @@ def test_hardware_error_stops_and_switches_the_faulted_servo_off() -> None:
     _decel_ok(bus, stop_t, LIMITS, 0.01)
 
 
-def test_path_tolerance_violation_aborts() -> None:
+def test_path_tolerance_violation_aborts(tmp_path: Path) -> None:
     clock = VirtualClock()
 
     class Lagging(FakeBus):
@@ -357,16 +368,27 @@ def test_path_tolerance_violation_aborts() -> None:
             lag = np.array([0.0, 0.3 if self.clock.now() > 0.4 else 0.0])
             return JointState(s.time, s.position - lag, s.velocity, s.current, s.hardware_error)
 
-    result = Streamer(Lagging(clock, LIMITS), clock, path_tolerance=0.1).run(
-        move([[0, 0], [0.9, -1.8]])
-    )
+    bus = Lagging(clock, LIMITS)
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, path_tolerance=0.1, log=log).run(move([[0, 0], [0.9, -1.8]]))
     assert result.reason is StopReason.PATH_TOLERANCE
     assert "'b'" in result.message
     assert result.path_margin is not None
     assert result.path_margin[1] < 0
+    assert result.path_margin[1] == pytest.approx(0.1 - 0.3, abs=0.02)  # one period of motion
+    rows = read_log(log)
+    assert len(rows) == result.cycles
+    assert rows[-1]["stop"] == "path_tolerance"
+    assert [r["stop"] for r in rows[:-1]] == [""] * (len(rows) - 1)
+    stop_start = next(float(r["time"]) for r in rows if "stopping" in r["flags"])
+    assert 0.4 < stop_start <= 0.4 + 0.02  # the first lagging read, give or take a cycle
+    _assert_within(bus, LIMITS, 0.01)
+    _decel_ok(bus, stop_start, LIMITS, 0.01)
 
 
-def test_goal_tolerance_after_goal_time() -> None:
+def test_goal_tolerance_after_goal_time(tmp_path: Path) -> None:
+    """Off the goal at rest: the run ends at once when the goal time is over, holding the
+    goal (no controlled stop: nothing moves)."""
     clock = VirtualClock()
 
     class Short(FakeBus):
@@ -375,11 +397,27 @@ def test_goal_tolerance_after_goal_time() -> None:
             off = [0.2, 0.0] if self.clock.now() > 0.5 else [0.0, 0.0]
             return JointState(s.time, s.position - off, s.velocity, s.current, s.hardware_error)
 
-    result = Streamer(Short(clock, LIMITS, start=[0.2, 0]), clock, goal_time_tolerance=0.3).run(
-        move([[0.2, 0], [0.5, 0]])
-    )
+    traj = move([[0.2, 0], [0.5, 0]])
+    bus = Short(clock, LIMITS, start=[0.2, 0])
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, goal_time_tolerance=0.3, log=log).run(traj)
     assert result.reason is StopReason.GOAL_TOLERANCE
     assert "'a'" in result.message
+    assert result.final_error[0] == pytest.approx(0.2, abs=1e-9)
+    rows = read_log(log)
+    assert len(rows) == result.cycles == len(bus.writes)
+    assert rows[-1]["stop"] == "goal_tolerance"
+    assert not any("stopping" in r["flags"] for r in rows)
+    last_time = float(rows[-1]["time"])
+    assert traj.duration + 0.3 < last_time <= traj.duration + 0.3 + 0.011
+    # every setpoint within the limits, the ones after the end at the goal
+    _assert_within(bus, LIMITS, 0.01)
+    goal = traj.position(traj.end_time)
+    after = [
+        w for (t, w), r in zip(bus.writes, rows, strict=True) if float(r["time"]) >= traj.duration
+    ]
+    assert len(after) >= 30
+    assert np.allclose(after, goal, atol=1e-12)
 
 
 def test_port_lost_ends_at_once_with_a_complete_log(tmp_path: Path) -> None:
@@ -398,16 +436,28 @@ def test_port_lost_ends_at_once_with_a_complete_log(tmp_path: Path) -> None:
     assert rows[-1]["stop"] == "port_lost"
 
 
-def test_watchdog_trip_holds() -> None:
+def test_watchdog_trip_holds(tmp_path: Path) -> None:
+    """The servos stopped themselves: the run ends at once with the cycle whose write met
+    the trip, the trip is released once (hold), and no setpoint leaves the limits."""
     clock = VirtualClock()
 
     def tripped(t: float) -> BaseException | None:
         return WatchdogTripped([1, 2]) if t > 0.3 else None
 
     bus = FakeBus(clock, LIMITS, write_fault=tripped)
-    result = Streamer(bus, clock).run(move([[0, 0], [0.5, 0.4]]))
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, log=log).run(move([[0, 0], [0.5, 0.4]]))
     assert result.reason is StopReason.WATCHDOG
     assert bus.held == 1
+    rows = read_log(log)
+    assert len(rows) == result.cycles == len(bus.writes) + 1  # the last write met the trip
+    assert rows[-1]["stop"] == "watchdog"
+    assert rows[-1]["flags"].split(";") == ["watchdog"]
+    assert rows[-1]["a:meas"] == ""  # nothing read after the trip
+    assert all(t <= 0.3 for t, _ in bus.writes)
+    assert float(rows[-1]["clock"]) - 0.3 <= 0.011  # at once: the first cycle after 0.3 s
+    assert not any("stopping" in r["flags"] for r in rows)
+    _assert_within(bus, LIMITS, 0.01)
 
 
 def test_stop_request_decelerates() -> None:
@@ -576,7 +626,9 @@ def test_a_splice_with_lookahead_joins_where_the_commands_are(lookahead: float) 
     assert np.allclose(bus.q, [0.0, 0.0], atol=1e-6)
 
 
-def test_bus_write_error_is_counted_not_fatal() -> None:
+def test_bus_write_error_is_counted_not_fatal(tmp_path: Path) -> None:
+    """One failed write (the 5th): that cycle counts as a failed read-back in the log (no
+    measurement, 'read_failed'), the run goes on and completes."""
     clock = VirtualClock()
     n = {"k": 0}
 
@@ -584,10 +636,17 @@ def test_bus_write_error_is_counted_not_fatal() -> None:
         n["k"] += 1
         return BusError("sync write failed") if n["k"] == 5 else None
 
-    result = Streamer(FakeBus(clock, LIMITS, write_fault=once), clock).run(
-        move([[0, 0], [0.3, 0.3]])
-    )
+    bus = FakeBus(clock, LIMITS, write_fault=once)
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, log=log).run(move([[0, 0], [0.3, 0.3]]))
     assert result.ok
+    rows = read_log(log)
+    assert len(rows) == result.cycles == len(bus.writes) + 1 == n["k"]
+    failed = [int(r["cycle"]) for r in rows if "read_failed" in r["flags"].split(";")]
+    assert failed == [4]
+    assert rows[4]["a:meas"] == rows[4]["b:meas"] == ""
+    assert result.read_failures == 0  # no read was attempted: the count is the log's flag
+    _assert_within(bus, LIMITS, 0.01)
 
 
 def test_ctrl_c_becomes_a_controlled_stop() -> None:
