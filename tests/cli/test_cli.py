@@ -647,10 +647,11 @@ def test_errors_are_reported_by_class_not_by_module_lookup() -> None:
 
 
 def test_driver_and_sim_errors_are_reported() -> None:
-    drivers_errors = pytest.importorskip("drivers.errors")
-    assert is_reported_error(drivers_errors.BusError("bus down"))
-    sim_errors = pytest.importorskip("sim.errors")
-    assert is_reported_error(sim_errors.SimError("sim broke"))
+    from drivers.errors import BusError
+    from sim.errors import SimError
+
+    assert is_reported_error(BusError("bus down"))
+    assert is_reported_error(SimError("sim broke"))
     assert not is_reported_error(RuntimeError("bug"))
     assert not is_reported_error(KeyError("bug"))
 

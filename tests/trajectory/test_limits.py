@@ -81,12 +81,21 @@ def test_reported_value_is_attained_at_reported_time(
 ) -> None:
     traj, limits = data
     report = check(traj, limits)
-    order = {Quantity.POSITION: 0, Quantity.VELOCITY: 1, Quantity.ACCELERATION: 2}
+    order = {Quantity.POSITION: 0, Quantity.VELOCITY: 1, Quantity.ACCELERATION: 2, Quantity.JERK: 3}
     for entry in report.entries:
         j = traj.joint_names.index(entry.joint)
         assert traj.start_time <= entry.time <= traj.end_time
-        if entry.quantity in order and entry.quantity is not Quantity.ACCELERATION:
-            got = traj.evaluate(entry.time, order[entry.quantity])[j]
+        n = order[entry.quantity]
+        got = traj.evaluate(entry.time, n)[j]
+        if n >= 2:
+            # acceleration and jerk may step at a knot, where evaluation is right-continuous:
+            # the value may be the left limit there (the end of the segment before)
+            eps = 1e-9 * max(1.0, abs(entry.time))
+            left = traj.evaluate(entry.time - eps, n)[j]
+            slope = abs(traj.evaluate(entry.time - eps, n + 1)[j]) if n == 2 else 0.0
+            tol = 1e-9 + 1e-9 * abs(entry.value) + 2 * eps * slope
+            assert min(abs(got - entry.value), abs(left - entry.value)) <= tol, (entry, got, left)
+        else:
             assert got == pytest.approx(entry.value, rel=1e-9, abs=1e-9)
         if entry.quantity is Quantity.POSITION:
             lo, hi = limits.lower[j], limits.upper[j]
@@ -280,12 +289,55 @@ def test_margin_of_derivatives_and_ok_semantics_unchanged() -> None:
     assert over.describe() == "-3 rad/s vs limit 2.5, 0.5 over"
     at = LimitEntry("elbow", Quantity.ACCELERATION, 1.0 + 1e-12, 0.5, 6.0 + 6e-12, 6.0)
     assert at.describe() == "+6 rad/s² vs limit 6"  # within the tolerance: no "over"
-    # ok is still decided by the ratio alone.
+    # ok is still decided by the ratio alone: the position exactly at its limit is within
+    # it; the acceleration (6 * 1.2 = 7.2 rad/s² against 6) is the one violation.
     limits = JointLimits([[-0.4, 1.2]], 2.0, 6.0)
     edge = CubicHermite([0.0, 1.0], [[0.0], [1.2]], [[0.0], [0.0]])
     report = check(edge, limits)
     assert report.worst(Quantity.POSITION).ratio == pytest.approx(1.0)
-    assert report.ok == all(e.ratio <= 1.0 + report.tol for e in report.entries)
+    assert [e.quantity for e in report.violations] == [Quantity.ACCELERATION]
+    assert report.violations[0].ratio == pytest.approx(1.2)
+    assert not report.ok
+
+
+# A rest-to-rest cubic over D = 1 rad in T = 1 s: peak velocity 1.5 rad/s (mid-way), peak
+# acceleration 6 rad/s² (at the ends), jerk 12 rad/s³; ratios set by choosing the limits.
+_ONE = CubicHermite([0.0, 1.0], [[0.0], [1.0]], [[0.0], [0.0]])
+
+
+@pytest.mark.parametrize(
+    ("quantity", "ratio", "tol", "ok"),
+    [
+        ("velocity", 1.0, 0.0, True),  # exactly at the limit: within it, even with tol 0
+        ("velocity", 1.0 + 1e-12, 0.0, False),
+        ("velocity", 1.0 + 0.5e-9, 1e-9, True),  # the default tolerance
+        ("velocity", 1.0 + 2e-9, 1e-9, False),
+        ("acceleration", 1.0 + 0.9e-3, 1e-3, True),
+        ("acceleration", 1.0 + 1.1e-3, 1e-3, False),
+        ("jerk", 1.0 - 1e-6, 0.0, True),
+        ("jerk", 1.0 + 1e-6, 0.0, False),
+        ("position", 1.0, 0.0, True),
+        ("position", 1.0 + 1e-6, 0.0, False),
+    ],
+)
+def test_ok_flips_exactly_where_a_ratio_passes_one_plus_tol(
+    quantity: str, ratio: float, tol: float, ok: bool
+) -> None:
+    """The peaks are known in closed form; each limit is set to peak / ratio (the others are
+    loose), so the reported ratio is ``ratio`` up to rounding and ``ok`` must be ``ok``."""
+    peaks = {"velocity": 1.5, "acceleration": 6.0, "jerk": 12.0}
+    loose = {"velocity": 10.0, "acceleration": 100.0, "jerk": 1000.0}
+    if quantity == "position":
+        position = [[-1.0 / ratio, 1.0 / ratio]]  # centre 0, half-width 1 / ratio; ends at 1
+    else:
+        position = [[-10.0, 10.0]]
+        loose[quantity] = peaks[quantity] / ratio
+    limits = JointLimits(position, loose["velocity"], loose["acceleration"], jerk=loose["jerk"])
+    report = check(_ONE, limits, tol=tol)
+    worst = report.worst(Quantity(quantity))
+    assert worst.ratio == pytest.approx(ratio, rel=1e-14)
+    assert report.ok is ok, report.table()
+    assert (worst in report.violations) is not ok
 
 
 def test_check_with_huge_position_limits_has_no_overflow() -> None:

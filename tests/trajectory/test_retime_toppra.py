@@ -88,6 +88,9 @@ def test_c1_path_we_hold_the_limits_toppra_does_not(seed: int) -> None:
     ours, theirs = _ours_and_toppra(planned, limits, gridpoints=500)
     assert _dense_max(ours.trajectory, limits) <= 1.0 + DENSE_TOL
     stretch = _toppra_dense(theirs, limits)
+    # toppra's output does break the acceleration limit on this path (by 5 % or more as a
+    # time stretch: 1.06 to 1.64 on these seeds), far beyond our dense tolerance
+    assert stretch > 1.05, stretch
     assert ours.duration <= theirs.duration * max(stretch, 1.0) * (1 + 1e-3)
 
 
