@@ -6,6 +6,7 @@ wall-clock deadline.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -82,7 +83,12 @@ def test_sim_serve_answers_the_sdk_in_real_time(server: ServeProcess) -> None:
         elapsed = time.monotonic() - t0
         # a real XM430 needs ~0.15-0.3 s for 200 ticks from rest: the server runs in real time
         assert 0.08 < elapsed < 3.0
-        assert cycles > 10
+        assert cycles >= 2  # the first poll did not find them there: the motion takes time
+        # and it answers promptly: a round trip well under the motion's time. The bound
+        # follows the measured load (runnable processes per core): 1 ms a poll when idle,
+        # tens of ms with 8 test runs sharing 2 cores.
+        load = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
+        assert elapsed / cycles < 0.02 * load, (cycles, elapsed, load)
 
         # fast sync read works over the pty too
         assert sr.fastSyncRead() == sdk.COMM_SUCCESS
@@ -173,13 +179,24 @@ def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
     server = PtyServer(SimulatedChain.from_config(load_config(CONFIG)))
     try:
         sent = bytes(range(256)) * (4 * OUTPUT_LIMIT // 256)
+        # What each write keeps is the prefix its drop count leaves. The kernel moves bytes
+        # from the master to the slave asynchronously, so room may appear between two writes
+        # (more so on a loaded machine): a later write may be kept after an earlier one was
+        # dropped. The client must get exactly the kept prefixes, in order.
+        kept = bytearray()
         for k in range(0, len(sent), 1000):
-            server._write(sent[k : k + 1000])  # nobody reads the slave meanwhile
+            chunk = sent[k : k + 1000]
+            before = server.stats.bytes_dropped
+            server._write(chunk)  # nobody reads the slave meanwhile
+            dropped = server.stats.bytes_dropped - before
+            assert 0 <= dropped <= len(chunk)
+            kept += chunk[: len(chunk) - dropped]
         assert 0 < len(server._pending) <= OUTPUT_LIMIT
         assert server.stats.bytes_dropped > 0
+        assert len(kept) == len(sent) - server.stats.bytes_dropped
         os.set_blocking(server._slave, False)
         got = bytearray()
-        expected = len(sent) - server.stats.bytes_dropped
+        expected = len(kept)
         # the client reads what is there, the server writes the rest as room appears (the
         # pty hands bytes to the slave asynchronously: wait for them, bounded, with select)
         while len(got) < expected and select.select([server._slave], [], [], 10.0)[0]:
@@ -188,6 +205,7 @@ def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
             server._write(b"")
         assert not server._pending
         assert len(got) == expected
-        assert bytes(got) == sent[: len(got)]  # in order; what was dropped was the newest
+        assert bytes(got) == bytes(kept)  # in order; what was dropped was each write's newest
+        assert bytes(got[:OUTPUT_LIMIT]) == sent[:OUTPUT_LIMIT]  # nothing lost while room
     finally:
         server.close()
