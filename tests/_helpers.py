@@ -21,15 +21,49 @@ def no_jerk(limits: tj.JointLimits) -> tj.JointLimits:
     return tj.JointLimits(limits.position, limits.velocity, limits.acceleration)
 
 
+def _clear_of(t: np.ndarray, knots: np.ndarray, width: float) -> np.ndarray:
+    """Mask of the times ``t`` farther than ``width`` from every one of the sorted ``knots``."""
+    if knots.size == 0:
+        return np.ones(t.shape, dtype=bool)
+    i = np.clip(np.searchsorted(knots, t), 1, knots.size - 1)
+    near = np.minimum(np.abs(t - knots[i - 1]), np.abs(t - knots[i]))
+    return np.asarray(near > width)
+
+
 def dense_ratios(motion: tj.Motion, limits: tj.JointLimits, n: int = 20001) -> dict[str, float]:
-    """Worst |value| / limit over ``n`` even samples: velocity, acceleration (and jerk)."""
-    t = np.linspace(motion.start_time, motion.end_time, n)
+    """Worst |value| / limit at ``n`` even times: velocity, acceleration (and jerk).
+
+    The derivatives come from central differences of the motion's *positions*, not from its
+    own derivative code (an independent oracle): a difference quotient is the derivative at
+    some point of its stencil (the mean value theorem; a mean of it across a step), so it
+    never exceeds the true maximum beyond rounding (about 1e-10, 1e-5 and 1e-4 in the
+    limits' units for the three steps below) and comes within the stencil's width of it.
+    Stencils stay inside the motion. A PathMotion is continuous across its grid times only
+    to its solver's tolerance (a 1e-6 rad/s step in velocity is a spike of 0.05 rad/s² in a
+    second difference 2e-5 s wide), so acceleration and jerk are taken inside its grid
+    intervals; jerk also away from a CubicHermite's knots (where acceleration may step).
+    """
+    t0, t1 = motion.start_time, motion.end_time
+    grid = np.asarray(motion.grid_times) if isinstance(motion, tj.PathMotion) else np.zeros(0)
+    knots = np.asarray(motion.times) if isinstance(motion, tj.CubicHermite) else grid
+
+    def positions(h: float, offsets: tuple[float, ...]) -> tuple[np.ndarray, list[np.ndarray]]:
+        t = np.linspace(t0 + 2 * h, t1 - 2 * h, n) if t1 - t0 > 4 * h else np.array([t0])
+        return t, [motion.position(t + k * h) for k in offsets]
+
+    h1, h2, h3 = 1e-5, 2e-5, 2e-4  # s: rounding against truncation at each order
+    _, (pp, pm) = positions(h1, (1.0, -1.0))
+    vel = (pp - pm) / (2 * h1)
+    t, (pp, p0, pm) = positions(h2, (1.0, 0.0, -1.0))
+    acc = ((pp - 2 * p0 + pm) / h2**2)[_clear_of(t, grid, 1.5 * h2)]
     out = {
-        "velocity": float(np.max(np.abs(motion.velocity(t)) / limits.velocity)),
-        "acceleration": float(np.max(np.abs(motion.acceleration(t)) / limits.acceleration)),
+        "velocity": float(np.max(np.abs(vel) / limits.velocity)),
+        "acceleration": float(np.max(np.abs(acc) / limits.acceleration)) if acc.size else 0.0,
     }
     if limits.jerk is not None:
-        out["jerk"] = float(np.max(np.abs(motion.jerk(t)) / limits.jerk))
+        t, (p2, p1, m1, m2) = positions(h3, (2.0, 1.0, -1.0, -2.0))
+        jerk = ((p2 - 2 * p1 + 2 * m1 - m2) / (2 * h3**3))[_clear_of(t, knots, 2.5 * h3)]
+        out["jerk"] = float(np.max(np.abs(jerk) / limits.jerk)) if jerk.size else 0.0
     return out
 
 
