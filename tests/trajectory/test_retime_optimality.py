@@ -32,17 +32,25 @@ from tests._helpers import make_case, no_jerk
 # ----------------------------------------------------------------------- knots: one segment
 
 
-def _one_segment_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
+def _random_case(
+    seed: int, n_knots: int, max_joints: int, low: tuple[float, float, float]
+) -> tuple[np.ndarray, tj.JointLimits]:
+    """Seeded waypoints ``(n_knots, J)`` and wide position limits; velocity, acceleration and
+    (odd seeds) jerk limits drawn from ``low`` (each kind's lower end) up to 3, 10 and 80."""
     rng = np.random.default_rng(seed)
-    n_j = int(rng.integers(1, 4))
-    wp = rng.uniform(-1.5, 1.5, (2, n_j))
+    n_j = int(rng.integers(1, max_joints + 1))
+    wp = rng.uniform(-1.5, 1.5, (n_knots, n_j))
     limits = tj.JointLimits(
         np.tile([-10.0, 10.0], (n_j, 1)),
-        rng.uniform(0.3, 3.0, n_j),
-        rng.uniform(0.5, 10.0, n_j),
-        jerk=rng.uniform(2.0, 80.0, n_j) if seed % 2 else None,
+        rng.uniform(low[0], 3.0, n_j),
+        rng.uniform(low[1], 10.0, n_j),
+        jerk=rng.uniform(low[2], 80.0, n_j) if seed % 2 else None,
     )
     return wp, limits
+
+
+def _one_segment_case(seed: int) -> tuple[np.ndarray, tj.JointLimits]:
+    return _random_case(seed, 2, 3, (0.3, 0.5, 2.0))
 
 
 def _closed_form(wp: np.ndarray, limits: tj.JointLimits) -> float:
@@ -123,15 +131,7 @@ def _two_segment_optimum(wp: np.ndarray, direction: np.ndarray, lim: tj.JointLim
 
 @pytest.mark.parametrize("seed", range(6))
 def test_knots_two_segments_match_an_independent_optimizer(seed: int) -> None:
-    rng = np.random.default_rng(1000 + seed)
-    n_j = int(rng.integers(1, 3))
-    wp = rng.uniform(-1.5, 1.5, (3, n_j))
-    limits = tj.JointLimits(
-        np.tile([-10.0, 10.0], (n_j, 1)),
-        rng.uniform(0.5, 3.0, n_j),
-        rng.uniform(1.0, 10.0, n_j),
-        jerk=rng.uniform(5.0, 80.0, n_j) if seed % 2 else None,
-    )
+    wp, limits = _random_case(1000 + seed, 3, 2, (0.5, 1.0, 5.0))
     planned = tj.plan(wp, limits, tangents="catmull-rom")
     result = tj.retime(planned, limits, "knots")
     assert not result.stats.status.startswith("fallback"), result.stats
