@@ -3,7 +3,8 @@
 - :func:`adapter_latency_ms`: the USB adapter's latency timer (Linux sysfs).
 - :func:`open_serial`: a raw, non-blocking pyserial port in low-latency mode, with a
   ``poll`` object on its descriptor; :func:`read_until` reads ``n`` bytes waiting on that
-  descriptor (never spinning) until they are there or a deadline has passed.
+  descriptor (never spinning) until they are there or a deadline has passed;
+  :func:`write_all` writes with one system call where the driver takes the whole packet.
 - :func:`open_error`: the :class:`~drivers.errors.PortError` that says why a port did not
   open (missing, permissions, in use, baud rate).
 - :data:`TRANSPORT_ERRORS`: what a lost transport raises (pyserial, termios, the OS, a
@@ -11,7 +12,8 @@
 - :class:`Deadline`: the one helper for "retry until this much time has passed" on an
   injected clock.
 - :class:`PolledPort`: the timing half of the SDK port interface (latency allowance,
-  packet deadlines on the monotonic clock, fd-waiting ``readPort``, ``closePort``) that
+  packet deadlines on the monotonic clock, fd-waiting ``readPort``, ``writePort``,
+  ``closePort``) that
   each family's port class mixes in.
 
 Examples
@@ -30,7 +32,7 @@ import os
 import select
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -50,6 +52,7 @@ __all__ = [
     "open_error",
     "open_serial",
     "read_until",
+    "write_all",
 ]
 
 
@@ -160,24 +163,49 @@ def open_serial(
 
 
 def read_until(
-    ser: Any, poller: select.poll | None, length: int, remaining_ms: Callable[[], float]
+    fd: int, poller: select.poll | None, length: int, remaining_ms: Callable[[], float]
 ) -> bytes:
-    """Read up to ``length`` bytes, waiting on the fd until they arrive or time runs out.
+    """Read up to ``length`` bytes from the descriptor ``fd``, waiting on it (``poller``)
+    until they arrive or time runs out.
 
-    Returns early with fewer bytes only when ``remaining_ms()`` (ms left) is <= 0.
+    One ``poll`` and one ``read`` per burst of bytes, so a reply that arrives in one piece
+    costs two system calls. Returns early with fewer bytes only when ``remaining_ms()`` (ms
+    left) is <= 0; without a poller it reads what is there, without waiting.
+
+    Raises
+    ------
+    serial.SerialException
+        The descriptor reports data but reads none (the device went away).
     """
-    if poller is None:  # no poll(): a non-blocking read
-        return bytes(ser.read(length))
-    data = bytearray()
+    data = b""
     while True:
-        data += ser.read(length - len(data))
-        if len(data) >= length:
-            return bytes(data)
-        remaining = remaining_ms()
-        if remaining <= 0.0:
-            return bytes(data)
-        if not poller.poll(max(remaining, 0.05)):
-            return bytes(data)
+        if poller is not None and not poller.poll(max(remaining_ms(), 0.0)):
+            return data  # the deadline passed with nothing more to read
+        try:
+            chunk = os.read(fd, length - len(data))
+        except BlockingIOError:
+            chunk = None
+        if chunk == b"":  # readable, yet nothing: disconnected (as pyserial reports it)
+            raise serial.SerialException("device reports readiness to read but returned no data")
+        if chunk:
+            data += chunk
+        if len(data) >= length or poller is None or remaining_ms() <= 0.0:
+            return data
+
+
+def write_all(ser: Any, fd: int, data: bytes) -> int:
+    """Write ``data`` to the descriptor ``fd`` of ``ser``; return how many bytes went out.
+
+    One ``write`` in the common case; a partial write (the driver's buffer full) finishes
+    through ``ser.write``, which waits for room.
+    """
+    try:
+        n = os.write(fd, data)
+    except BlockingIOError:
+        n = 0
+    if n < len(data):
+        n += int(ser.write(data[n:]))
+    return n
 
 
 class PolledPort:
@@ -220,10 +248,12 @@ class PolledPort:
         self.margin_ms = float(margin_ms)
         self.exclusive = bool(exclusive)
         self._poller: Any = None
+        self._fd = -1
 
     def _device_opened(self, baudrate: int) -> None:
         """Open the device at ``baudrate``; re-read the latency timer if it was not given."""
         self.ser, self._poller = open_serial(self.port_name, baudrate, exclusive=self.exclusive)
+        self._fd = int(self.ser.fileno())
         self.is_open = True
         if self._latency_auto:  # ftdi_sio drops its latency timer to 1 ms in low-latency mode
             found = adapter_latency_ms(self.port_name)
@@ -253,7 +283,11 @@ class PolledPort:
 
         Returns early with fewer bytes only when the packet deadline has passed.
         """
-        return read_until(self.ser, self._poller, length, self._remaining_ms)
+        return read_until(self._fd, self._poller, length, self._remaining_ms)
+
+    def writePort(self, packet: bytes | Sequence[int]) -> int:
+        """Write ``packet`` (bytes or the SDK's list of ints); return how many bytes went."""
+        return write_all(self.ser, self._fd, bytes(packet))
 
     def _remaining_ms(self) -> float:
         return self.packet_start_time + self.packet_timeout - self.getCurrentTime()

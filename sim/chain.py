@@ -443,12 +443,23 @@ class SimulatedChain:
             left -= rest
         return None
 
-    def next_packet_arrival(self) -> float | None:
-        """Time the last byte of the first pending status packet reaches the host."""
+    def next_packet_arrival(self, within: float = 0.0) -> float | None:
+        """Time the last byte of the first pending status packet reaches the host.
+
+        With ``within`` > 0 (s): of the last pending packet that is complete no later than
+        ``within`` after the first one (a transport handing a burst over in one piece).
+        """
         if not self._outbox:
             return None
-        seg = self._outbox[0]
-        return seg.arrival(len(seg.data) - 1)
+        first = self._outbox[0]
+        end = first.arrival(len(first.data) - 1)
+        limit = end + within
+        for seg in self._outbox:
+            seg_end = seg.arrival(len(seg.data) - 1)
+            if seg_end > limit:
+                break
+            end = max(end, seg_end)
+        return end
 
     def receive(self, n: int, t: float) -> bytes:
         """Take up to ``n`` status bytes that have arrived by time ``t``."""

@@ -3,7 +3,12 @@
 :class:`PtyServer` opens a pty, hands instruction bytes read from the master side to the
 chain as they arrive, and writes each status packet back when its last byte would have
 crossed the wire (wire time, return delay and fault latency are emulated on the chain's
-clock, which must be real time — ``drivers.clock.MonotonicClock``). It follows the baud
+clock, which must be real time — ``drivers.clock.MonotonicClock``). Status packets that
+follow each other within ``hand_over`` (default 1 ms, a USB adapter's latency timer set to
+1 ms) go to the client in one write when the last of them is complete: no byte reaches the
+client before its wire time, and the server wakes once per burst, not once per packet. The
+servos' dynamics are brought up to date with every instruction and, while the line is idle,
+every :data:`_POLL` s. It follows the baud
 rate the client sets on the slave (``termios`` input speed), so ``setBaudRate`` on the
 client behaves as on a USB adapter. The server keeps its own slave descriptor open so a
 client may close and reopen the port.
@@ -50,7 +55,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from sim.errors import PtyError
+from sim.errors import PtyError, SimConfigError
 
 if TYPE_CHECKING:
     from sim.chain import SimulatedChain
@@ -137,11 +142,22 @@ class PtyServer:
         The chain; its clock must be real time (seconds, monotonic).
     follow_baud : bool, optional
         Track the baud rate the client sets on the slave (default True).
+    hand_over : float, optional
+        Status packets complete within this many seconds of the first pending one are
+        written in one piece when the last of them is complete (default 1 ms; 0: each
+        packet on its own).
     """
 
-    def __init__(self, chain: SimulatedChain, *, follow_baud: bool = True) -> None:
+    def __init__(
+        self, chain: SimulatedChain, *, follow_baud: bool = True, hand_over: float = 1e-3
+    ) -> None:
+        if not hand_over >= 0.0:
+            raise SimConfigError(
+                f"hand_over must be >= 0 seconds, got {hand_over!r}", argument="hand_over"
+            )
         self.chain = chain
         self.follow_baud = follow_baud
+        self.hand_over = float(hand_over)
         self.stats = PtyStats()
         self._stop = threading.Event()
         self.closed = False
@@ -202,9 +218,11 @@ class PtyServer:
         stats = self.stats
         cpu0, wall0 = time.thread_time(), time.monotonic()
         master = self._master
+        hand_over = self.hand_over
+        advanced = clock.now()
         try:
             while not self._stop.is_set():
-                due = chain.next_packet_arrival()
+                due = chain.next_packet_arrival(hand_over)
                 now = clock.now()
                 timeout = _POLL if due is None else min(_POLL, max(0.0, due - now))
                 waiting = [master] if self._pending else []
@@ -212,7 +230,9 @@ class PtyServer:
                 if writable:
                     self._write(b"")  # the client read some: send what was waiting
                 now = clock.now()
-                chain.advance(now)  # keep the dynamics current while the line is idle
+                if now - advanced >= _POLL:  # keep the dynamics current while idle
+                    chain.advance(now)
+                    advanced = now
                 if readable:
                     try:
                         data = os.read(master, 65536)
@@ -228,6 +248,7 @@ class PtyServer:
                         stats.reads += 1
                         stats.bytes_in += len(data)
                         chain.transmit(data, now)
+                        advanced = now
                 n = chain.available(now)
                 if n:
                     out = chain.receive(n, now)

@@ -175,6 +175,8 @@ class FeetechBus(FamilyBus):
         #: Present Load per joint (fraction of full torque) from the last read, or None.
         self.last_load: NDArray[np.float64] | None = None
         self.stats = {"reads": 0, "read_failures": 0, "writes": 0}
+        self._goal_template: p.SyncWriteTemplate | None = None  # built at the first write
+        self._read_packet: bytes | None = None  # the cycle's SYNC READ, built at the first read
 
     def _angle_limits(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """Steps ``(lo, hi)`` inside the joint limits; each range must lie in one turn."""
@@ -453,9 +455,16 @@ class FeetechBus(FamilyBus):
         self._sync_write(ticks)
 
     def _sync_write(self, ticks: NDArray[np.int64]) -> None:
-        blocks = {sid: self._goal_block(k, int(ticks[k])) for k, sid in enumerate(self._ids)}
-        length = len(blocks[self._ids[0]])
-        self._send_only(p.sync_write(self._goal_address(0), length, blocks), "sync write")
+        if self._goal_template is None:  # the blocks' fixed bytes (acceleration, time, speed)
+            blocks = {sid: self._goal_block(k, 0) for k, sid in enumerate(self._ids)}
+            offset = self._models[0]["goal_position"].address - self._goal_address(0)
+            self._goal_template = p.SyncWriteTemplate(
+                self._goal_address(0), len(blocks[self._ids[0]]), blocks, offset
+            )
+        goals = [
+            m["goal_position"].encode(v) for m, v in zip(self._models, ticks.tolist(), strict=True)
+        ]
+        self._send_only(self._goal_template.packet(goals), "sync write")
         self.last_goal_ticks = ticks
         self.stats["writes"] += 1
 
@@ -468,11 +477,11 @@ class FeetechBus(FamilyBus):
         """
         items = [self._models[0][name] for name in self._read_items]
         start, length = items[0].address, self.read_length
+        if self._read_packet is None:
+            self._read_packet = p.sync_read(start, length, self._ids)
         self.stats["reads"] += 1
         try:
-            frames = self._transact(
-                p.sync_read(start, length, self._ids), self._ids, length, "sync read"
-            )
+            frames = self._transact(self._read_packet, self._ids, length, "sync read")
         except BusError:
             self.stats["read_failures"] += 1
             raise

@@ -96,9 +96,13 @@ def exchange(
     per = 6 + length
     expected = per * len(ids)
     port.setPacketTimeout(len(packet) + expected)
+    data = port.readPort(expected)  # waits until all of it is there, or the deadline
+    fast = p.statuses_in_order(data, ids, length)
+    if fast is not None:
+        return fast
     decoder = p.FrameDecoder(status=True)
-    frames: list[p.Frame | p.BadChecksum] = []
-    got = 0
+    frames: list[p.Frame | p.BadChecksum] = decoder.feed(data)
+    got = len(data)
     while len(frames) < len(ids):
         chunk = port.readPort(max(1, expected - got))
         if chunk:

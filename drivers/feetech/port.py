@@ -24,7 +24,6 @@ drivers.errors.PortError: port /dev/ttyUSB-does-not-exist: baud rate must be pos
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 from drivers.errors import PortError
@@ -100,10 +99,6 @@ class FeetechPort(PolledPort):
     def getBytesAvailable(self) -> int:
         """Bytes received and not read yet."""
         return int(self.ser.in_waiting)
-
-    def writePort(self, packet: bytes | Sequence[int]) -> int:
-        """Write ``packet``; return how many bytes the driver took."""
-        return int(self.ser.write(bytes(packet)))
 
     def setPacketTimeoutMillis(self, msec: float) -> None:
         """Deadline ``msec`` ms from now."""

@@ -54,6 +54,7 @@ __all__ = [
     "Frame",
     "FrameDecoder",
     "Instruction",
+    "SyncWriteTemplate",
     "action",
     "build_instruction",
     "build_status",
@@ -64,6 +65,7 @@ __all__ = [
     "ping",
     "read",
     "reg_write",
+    "statuses_in_order",
     "sync_read",
     "sync_write",
     "to_sign_magnitude",
@@ -186,6 +188,90 @@ def sync_write(address: int, length: int, data: Mapping[int, bytes | Sequence[in
         params.append(sid)
         params += block
     return build_instruction(BROADCAST_ID, Instruction.SYNC_WRITE, params)
+
+
+class SyncWriteTemplate:
+    """A SYNC WRITE whose blocks change in one field per servo: built once, filled per cycle.
+
+    ``template.packet(fields)`` is byte for byte ``sync_write(address, length, blocks)``
+    with the ``len(field)`` bytes at ``offset`` of each servo's block replaced by that
+    servo's entry of ``fields`` (in the order of ``blocks``); only those bytes and the
+    checksum are written.
+
+    Parameters
+    ----------
+    address, length : int
+        As for :func:`sync_write`.
+    blocks : Mapping[int, bytes]
+        ID to its block of ``length`` bytes (the fixed bytes; the field's are replaced).
+    offset : int
+        Byte offset of the changing field in each block.
+
+    Examples
+    --------
+    >>> t = SyncWriteTemplate(42, 2, {1: b"\\x00\\x00", 2: b"\\x00\\x00"}, 0)
+    >>> t.packet([b"\\x00\\x08", b"\\xff\\x07"]).hex(" ")
+    'ff ff fe 0a 83 2a 02 01 00 08 02 ff 07 37'
+    >>> _ == sync_write(42, 2, {1: b"\\x00\\x08", 2: b"\\xff\\x07"}).hex(" ")
+    True
+    """
+
+    __slots__ = ("_at", "_buf")
+
+    def __init__(
+        self, address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]], offset: int
+    ) -> None:
+        if not 0 <= offset < length:
+            raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
+        self._buf = bytearray(sync_write(address, length, blocks))
+        # FF FF ID LEN INST | address length | per servo: ID + block | CHK
+        self._at = [7 + k * (length + 1) + 1 + offset for k in range(len(blocks))]
+
+    def packet(self, fields: Sequence[bytes]) -> bytes:
+        """The packet with each servo's field set to its entry of ``fields``."""
+        buf = self._buf
+        if len(fields) != len(self._at):
+            raise ValueError(f"{len(fields)} fields for {len(self._at)} servos")
+        for at, field in zip(self._at, fields, strict=True):
+            buf[at : at + len(field)] = field
+        buf[-1] = checksum(memoryview(buf)[2:-1])
+        return bytes(buf)
+
+
+def statuses_in_order(data: bytes, ids: Sequence[int], length: int) -> list[Frame] | None:
+    """The frames of ``data`` when it is exactly one well-formed status per ID of ``ids``,
+    in order, each with ``length`` parameter bytes; otherwise None.
+
+    The fast path of a host collecting a sync read: where it returns frames,
+    :class:`FrameDecoder` decodes the same ones; anything else (a corrupt, short, foreign
+    or missing status) is left to the decoder.
+
+    Examples
+    --------
+    >>> statuses_in_order(bytes.fromhex("ffff0104001805dd"), [1], 2)
+    [Frame(id=1, code=0, params=b'\\x18\\x05')]
+    >>> statuses_in_order(bytes.fromhex("ffff0104001805de"), [1], 2) is None   # checksum
+    True
+    """
+    per = length + 6
+    if len(data) != per * len(ids):
+        return None
+    out: list[Frame] = []
+    view = memoryview(data)
+    for k, sid in enumerate(ids):
+        i = k * per
+        if (
+            data[i] != 0xFF
+            or data[i + 1] != 0xFF
+            or data[i + 2] != sid
+            or sid > MAX_ID
+            or data[i + 3] != length + 2
+            or data[i + 4] > _MAX_ERROR
+            or checksum(view[i + 2 : i + per - 1]) != data[i + per - 1]
+        ):
+            return None
+        out.append(Frame(sid, data[i + 4], data[i + 5 : i + per - 1]))
+    return out
 
 
 def to_sign_magnitude(value: int, sign_bit: int) -> int:

@@ -96,6 +96,17 @@ _STATUS_RETURN_LEVEL = _STS["status_return_level"].address
 _TORQUE_ENABLE = _STS["torque_enable"].address
 _UNLOAD_CONDITION = _STS["unload_condition"].address
 _LATCHED = int(ErrorBit.OVERLOAD | ErrorBit.OVERCURRENT)
+#: The registers the servo itself updates: refreshed from the motor before a read covers them.
+_PRESENT_NAMES = (
+    "present_position",
+    "present_speed",
+    "present_load",
+    "present_voltage",
+    "present_temperature",
+    "registered",
+    "moving",
+    "present_current",
+)
 
 
 def sts_motor_params(model: ServoModel, **overrides: float) -> MotorParams:
@@ -193,6 +204,7 @@ class StsServo:
         self.model = model
         self.uid = servo_id
         self._items = model.items
+        self._present_items = tuple(model.items[name] for name in _PRESENT_NAMES)
         self.speed_unit = float(speed_unit)
         self.baud_rates = dict(baud_rates)
         self.return_delay_override = return_delay
@@ -453,43 +465,46 @@ class StsServo:
             mem[_TORQUE_ENABLE] = 0  # unload
             self._hold(t)
 
-    def _refresh(self) -> None:
-        m, mem, t = self.motor, self.memory, self._t
-        items = self._items
-        unit = self.model.position_unit
-        values = {
-            "present_position": round(self.present_steps()),
-            "present_speed": round(m.velocity / unit / self.speed_unit),
-            "present_load": round(m.torque / self.params.stall_torque * 1000.0),
-            "present_voltage": round(self._supply_voltage(t) * 10.0),
-            "present_temperature": round(self._temperature(t)),
-            "registered": 1 if self._registered is not None else 0,
-            "moving": 1 if (self.torque_enabled and not self._profile.done(t)) or m.velocity else 0,
-            "present_current": round(m.current / 6.5e-3),
-        }
-        for name, value in values.items():
-            item = items[name]
-            value = min(max(value, item.min), item.max)
-            mem[item.address : item.end] = item.encode(value)
+    def _refresh(self, lo: int = 0, hi: int = EEPROM_END + 256) -> None:
+        """Write the present values whose bytes overlap ``[lo, hi)`` into the memory."""
+        mem = self.memory
+        for item in self._present_items:
+            if item.address < hi and item.end > lo:
+                value = min(max(self._present(item.name), item.min), item.max)
+                mem[item.address : item.end] = item.encode(value)
+
+    def _present(self, name: str) -> int:
+        """The decoded value of one of :data:`_PRESENT_NAMES` at the servo's time."""
+        m, t = self.motor, self._t
+        if name == "present_position":
+            return round(self.present_steps())
+        if name == "present_speed":
+            return round(m.velocity / self.model.position_unit / self.speed_unit)
+        if name == "present_load":
+            return round(m.torque / self.params.stall_torque * 1000.0)
+        if name == "present_voltage":
+            return round(self._supply_voltage(t) * 10.0)
+        if name == "present_temperature":
+            return round(self._temperature(t))
+        if name == "registered":
+            return 1 if self._registered is not None else 0
+        if name == "moving":
+            moving = (self.torque_enabled and not self._profile.done(t)) or m.velocity
+            return 1 if moving else 0
+        return round(m.current / 6.5e-3)  # present_current
 
     # ------------------------------------------------------------------ instructions
     def read(self, address: int, length: int, t: float) -> bytes:
         """READ ``length`` bytes at ``address`` at time ``t`` (zeros past the table)."""
         self.advance(t)
-        self._refresh()
+        self._refresh(address, address + length)
         data = bytes(self.memory[address : address + length])
         return data + bytes(max(0, length - len(data)))
 
     def write(self, address: int, data: bytes, t: float) -> Callable[[float], None] | None:
         """WRITE ``data`` at ``address`` at ``t``; return what applies after the reply."""
         self.advance(t)
-        touched: dict[str, bytearray] = {}
-        for k, b in enumerate(bytes(data)):
-            item = self.model.item_at(address + k)
-            if item is None or item.access is not Access.RW:
-                continue
-            buf = touched.setdefault(item.name, bytearray(self.memory[item.address : item.end]))
-            buf[address + k - item.address] = b
+        touched = self._touched(address, bytes(data))
         later: Callable[[float], None] | None = None
         for name, buf in touched.items():
             item = self._items[name]
@@ -511,6 +526,27 @@ class StsServo:
         if touched.keys() & _PLAN_ITEMS and self.torque_enabled:
             self._plan(t)
         return later
+
+    def _touched(self, address: int, data: bytes) -> dict[str, bytes | bytearray]:
+        """The writable items ``data`` at ``address`` touches, each with its new bytes (the
+        bytes it does not cover kept from the memory); read-only and reserved bytes dropped."""
+        touched: dict[str, bytes | bytearray] = {}
+        k, n = 0, len(data)
+        while k < n:
+            item = self.model.item_at(address + k)
+            if item is None or item.access is not Access.RW:
+                k += 1
+                continue
+            first = address + k - item.address  # the item's first byte this write covers
+            take = min(item.size - first, n - k)
+            if first == 0 and take == item.size:
+                touched[item.name] = data[k : k + take]
+            else:
+                buf = bytearray(self.memory[item.address : item.end])
+                buf[first : first + take] = data[k : k + take]
+                touched[item.name] = buf
+            k += take
+        return touched
 
     def _deferred(
         self, address: int, raw: bytes, before: Callable[[float], None] | None

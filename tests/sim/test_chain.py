@@ -102,3 +102,18 @@ def test_return_delay_time_outside_the_register_range_is_refused(raw: int) -> No
     with pytest.raises(SimConfigError, match=rf"servo 1: return_delay_time {raw} .*0-254"):
         SimServo(1, return_delay_time=raw)
     assert SimServo(1, return_delay_time=254).get("return_delay_time") == 254
+
+
+def test_next_packet_arrival_within_spans_a_burst_of_statuses() -> None:
+    from drivers.feetech import protocol as fp
+    from sim.feetech import StsServo, sts_chain
+
+    chain = sts_chain([StsServo(i, return_delay=0.0) for i in (1, 2, 3)])
+    chain.transmit(fp.sync_read(56, 4, [1, 2, 3]), 0.0)  # 11 bytes, then 3 x 10 back
+    byte = 10e-6
+    first, last = (11 + 10) * byte, (11 + 30) * byte
+    assert chain.next_packet_arrival() == pytest.approx(first)
+    assert chain.next_packet_arrival(within=1e-3) == pytest.approx(last)
+    # only the packets complete within `within` of the first one count
+    assert chain.next_packet_arrival(within=12 * byte) == pytest.approx(first + 10 * byte)
+    assert chain.available(last) == 30

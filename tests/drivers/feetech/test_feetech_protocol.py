@@ -242,3 +242,64 @@ def test_out_of_range_values_are_refused() -> None:
         STS["homing_offset"].encode(2048)
     with pytest.raises(ValueError, match="magnitude"):
         p.to_sign_magnitude(1 << 15, 15)
+
+
+# ------------------------------------------------------------------ per-cycle fast paths
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 254), st.integers(-4095, 4095), st.integers(-3000, 3000)),
+        min_size=1,
+        max_size=12,
+    )
+)
+def test_sync_write_template_equals_the_codec_byte_for_byte(rows: list) -> None:
+    fixed = {sid + 1: (acc, 0, speed) for sid, (acc, _, speed) in enumerate(rows)}
+    template = p.SyncWriteTemplate(
+        41, 7, {sid: _goal_block(*g) for sid, g in fixed.items()}, offset=1
+    )
+    goals = [pos for _, pos, _ in rows]
+    fields = [STS["goal_position"].encode(pos) for pos in goals]
+    expected = p.sync_write(
+        41,
+        7,
+        {
+            sid: _goal_block(acc, pos, speed)
+            for (sid, (acc, _, speed)), pos in zip(fixed.items(), goals, strict=True)
+        },
+    )
+    assert template.packet(fields) == expected
+    assert template.packet(fields) == expected  # filling twice changes nothing else
+
+
+def test_sync_write_template_refuses_a_wrong_field_count() -> None:
+    template = p.SyncWriteTemplate(42, 2, {1: b"\x00\x00", 2: b"\x00\x00"}, 0)
+    with pytest.raises(ValueError, match="3 fields for 2 servos"):
+        template.packet([b"\x00\x00"] * 3)
+
+
+def _six_statuses(length: int = 4) -> tuple[list[int], bytes]:
+    ids = [1, 2, 3, 4, 5, 6]
+    return ids, b"".join(p.build_status(i, i % 3, bytes(range(i, i + length))) for i in ids)
+
+
+def test_statuses_in_order_decode_what_the_decoder_decodes() -> None:
+    ids, data = _six_statuses()
+    fast = p.statuses_in_order(data, ids, 4)
+    assert fast == p.FrameDecoder(status=True).feed(data)
+    assert [f.id for f in fast or []] == ids
+
+
+@pytest.mark.parametrize(
+    "mangle",
+    [
+        lambda d: d[:-1],  # short
+        lambda d: d[:-1] + bytes(((d[-1] + 1) & 0xFF,)),  # last checksum wrong
+        lambda d: d[:2] + b"\x07" + d[3:],  # a foreign ID first
+        lambda d: d[:4] + b"\x80" + d[5:],  # ERR above 0x7F
+        lambda d: b"\x00" + d[:-1],  # shifted by noise
+    ],
+)
+def test_statuses_in_order_leave_anything_else_to_the_decoder(mangle) -> None:
+    ids, data = _six_statuses()
+    assert p.statuses_in_order(mangle(data), ids, 4) is None
+    assert p.statuses_in_order(data, ids, 2) is None  # another length than asked
