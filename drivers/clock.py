@@ -43,18 +43,19 @@ class Clock(Protocol):
 class MonotonicClock:
     """Wall-time clock on :func:`time.monotonic` (immune to NTP steps).
 
-    ``sleep_until`` sleeps for the bulk of the wait and spins only for the last
-    ``spin`` seconds, which keeps deadline error around tens of microseconds without
-    burning a core.
+    ``sleep_until`` sleeps for the whole remaining time in one call (``clock_nanosleep``
+    on the monotonic clock on Linux with Python >= 3.11; the kernel's timer slack, 50 µs by
+    default, bounds how late it wakes on an idle core) and sleeps again if it woke early.
+    It never spins.
 
     Parameters
     ----------
     spin : float, optional
-        Seconds before a deadline during which it yields instead of sleeping
-        (default 200 µs).
+        Kept for compatibility and ignored (it once gave the seconds before a deadline
+        during which the clock yielded in a loop); must be >= 0.
     """
 
-    def __init__(self, spin: float = 200e-6) -> None:
+    def __init__(self, spin: float = 0.0) -> None:
         if not spin >= 0.0:
             raise InvalidInput(f"spin must be >= 0 seconds, got {spin!r}", argument="spin")
         self._spin = float(spin)
@@ -69,10 +70,7 @@ class MonotonicClock:
             remaining = deadline - time.monotonic()
             if remaining <= 0.0:
                 return
-            if remaining > self._spin:
-                time.sleep(remaining - self._spin)
-            else:
-                time.sleep(0)
+            time.sleep(remaining)
 
 
 class PacedClock:
