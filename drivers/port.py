@@ -10,7 +10,7 @@
 - :data:`TRANSPORT_ERRORS`: what a lost transport raises (pyserial, termios, the OS, a
   closed pipe); drivers turn each into :class:`~drivers.errors.PortError`.
 - :class:`Deadline`: the one helper for "retry until this much time has passed" on an
-  injected clock.
+  injected clock; :func:`settle`: what a retry does first (wait, drop a late reply).
 - :class:`PolledPort`: the timing half of the SDK port interface (latency allowance,
   packet deadlines on the monotonic clock, fd-waiting ``readPort``, ``writePort``,
   ``closePort``) that
@@ -45,6 +45,7 @@ if TYPE_CHECKING:
     from drivers.clock import Clock
 
 __all__ = [
+    "SETTLE_TIME",
     "TRANSPORT_ERRORS",
     "Deadline",
     "PolledPort",
@@ -52,6 +53,7 @@ __all__ = [
     "open_error",
     "open_serial",
     "read_until",
+    "settle",
     "write_all",
 ]
 
@@ -206,6 +208,26 @@ def write_all(ser: Any, fd: int, data: bytes) -> int:
     if n < len(data):
         n += int(ser.write(data[n:]))
     return n
+
+
+#: How long a failed transaction waits before its retry, s: a reply that came too late
+#: (the servo or the host was slow) arrives meanwhile and is dropped, so the retry cannot
+#: take it for its own. A loaded host delivers such replies within a few ms.
+SETTLE_TIME = 0.02
+
+
+def settle(port: Any, clock: Clock, seconds: float = SETTLE_TIME) -> int:
+    """Wait ``seconds`` on ``clock``, then drop the bytes that arrived; return how many.
+
+    Before a retry of a transaction that timed out or came back corrupt (connect,
+    configure, close): the late reply of the failed attempt must not be taken as the reply
+    to the retry (a READ of the same length from the same servo would be, silently).
+    """
+    clock.sleep_until(clock.now() + seconds)
+    waiting = int(port.getBytesAvailable())
+    if waiting > 0:
+        port.readPort(waiting)
+    return max(waiting, 0)
 
 
 class PolledPort:

@@ -81,7 +81,7 @@ from drivers.errors import (
     UnexpectedStatus,
     WatchdogTripped,
 )
-from drivers.port import TRANSPORT_ERRORS
+from drivers.port import TRANSPORT_ERRORS, settle
 from drivers.units import JointUnits, UnitConverter, to_signed
 from trajectory.errors import InvalidInput
 
@@ -331,6 +331,7 @@ class DynamixelBus(FamilyBus):
                 crc = isinstance(exc, StatusError) and exc.code == StatusErrorCode.CRC
                 if attempt == self.retries or not (crc or not isinstance(exc, StatusError)):
                     raise
+                self._sdk(lambda port: settle(port, self.clock), op="settle")  # late replies
         raise AssertionError("unreachable")  # pragma: no cover
 
     def _write_item(self, k: int, name: str, value: int) -> None:

@@ -72,7 +72,7 @@ from drivers.feetech.control_table import (
 )
 from drivers.feetech.link import exchange, firmware_number, open_port, port_label, send
 from drivers.feetech.units import FeetechUnits
-from drivers.port import TRANSPORT_ERRORS
+from drivers.port import TRANSPORT_ERRORS, settle
 from drivers.registers import identified_model
 from trajectory.errors import InvalidInput
 
@@ -254,6 +254,7 @@ class FeetechBus(FamilyBus):
             except (BusTimeout, CorruptPacket, UnexpectedStatus):
                 if attempt == self.retries:
                     raise
+                self._io(lambda: settle(self._port, self.clock), "settle")  # drop late replies
         raise AssertionError("unreachable")  # pragma: no cover
 
     def _read_raw(self, k: int, address: int, length: int, op: str) -> bytes:
