@@ -15,13 +15,14 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
 4. Several buses (issue 11): four buses x 7 XM430-W350 (ALOHA-sized), each its own
    ``hermite sim serve`` process on its own pty (four adapters), driven by one
    :class:`drivers.multibus.MultiBus` (one worker thread per bus), next to one bus of the
-   same 7 servos in the same run: back-to-back cycle time, then the ``Streamer`` at 50 Hz
-   and 200 Hz (p50/p99 period error, missed deadlines). Target: four buses cost <= 1.3x
-   one bus's cycle time (the adapters work in parallel).
+   same 7 servos in the same run: back-to-back cycle time in ``--trials`` rounds (one bus,
+   then four, each the median of ``--repeat`` trials; the ratio's median counts), then the
+   ``Streamer`` at 50 Hz and 200 Hz (p50/p99 period error, missed deadlines). Target: four
+   buses cost <= 1.3x one bus's cycle time (the adapters work in parallel).
 
-Run: ``python benchmarks/bench_stream.py [--full] [--duration S] [--repeat K]
-[--only-multibus]``; the best
-of ``--repeat`` max-rate attempts counts (the machine is shared).
+Run: ``python benchmarks/bench_stream.py [--full] [--duration S] [--repeat K] [--trials R]
+[--only-multibus]``; the median of ``--repeat`` max-rate trials counts, every row carries
+the load average, a bus that fails to connect is a row, not a traceback (shared machine).
 Targets: sustained rate ≥ 75 % of the wire limit, p99 period error ≤ 0.3 ms at 200 Hz, no
 missed deadline, CPU per cycle well below the stock handler's. The machine is shared (two
 cores): absolute figures drift between runs, the ratios are the point.
@@ -30,14 +31,29 @@ cores): absolute figures drift between runs, the ratios are the point.
 from __future__ import annotations
 
 import argparse
-import os
-import subprocess
+import contextlib
+import statistics
+import tempfile
 import time
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
+from _common import (
+    ALOHA_BUSES,
+    attempt,
+    load,
+    long_move_n,
+    median_trial,
+    multibus_config,
+    served,
+    spread,
+    stream,
+    stream_header,
+    stream_on,
+    stream_row,
+    timed_cycles,
+    write_read_cycle,
+)
 from dynamixel_sdk import (
     COMM_SUCCESS,
     GroupSyncRead,
@@ -46,14 +62,11 @@ from dynamixel_sdk import (
     PortHandler,
 )
 
-from drivers import DynamixelBus, MonotonicClock, Streamer
+from drivers import DynamixelBus, MonotonicClock
 from drivers.dynamixel import wire_cycle_time
 from drivers.dynamixel.port import SerialPortHandler
 from drivers.multibus import MultiBus
-from sim import spawn_server
-from sim.errors import PtyError
-from trajectory import plan
-from trajectory.config import RobotConfig, config_to_toml, load_config, parse_config
+from trajectory.config import config_to_toml, load_config
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG_PATH = ROOT / "configs" / "arm6.toml"
@@ -66,14 +79,6 @@ def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD) -> float
     return 1.0 / wire_cycle_time(n, baud, fast=fast, read_length=length)
 
 
-def start_server() -> tuple[subprocess.Popen[str], str]:
-    try:
-        served = spawn_server(CONFIG_PATH, "--return-delay", "0")
-    except PtyError as exc:
-        raise SystemExit(f"pty server did not start: {exc}") from None
-    return served.process, served.path
-
-
 def open_port(kind: str, path: str, latency_ms: float = 1.0) -> Any:
     if kind == "stock":
         port = PortHandler(path)
@@ -83,17 +88,6 @@ def open_port(kind: str, path: str, latency_ms: float = 1.0) -> Any:
     port = SerialPortHandler(path, latency_ms=latency_ms)
     port.open(BAUD)
     return port
-
-
-def timed_cycles(cycle: Callable[[], bool], seconds: float) -> tuple[float, float, int]:
-    """Run ``cycle`` (True = it succeeded) back to back: (rate Hz, CPU s per cycle, failures)."""
-    n = fails = 0
-    t0, c0 = time.perf_counter(), time.process_time()
-    while time.perf_counter() - t0 < seconds:
-        fails += not cycle()
-        n += 1
-    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    return n / wall, cpu / n, fails
 
 
 def raw_cycle_rate(port: Any, *, fast: bool, seconds: float) -> tuple[float, float, int]:
@@ -110,21 +104,6 @@ def raw_cycle_rate(port: Any, *, fast: bool, seconds: float) -> tuple[float, flo
     def cycle() -> bool:
         gsw.txPacket()
         return bool((gsr.fastSyncRead() if fast else gsr.txRxPacket()) == COMM_SUCCESS)
-
-    return timed_cycles(cycle, seconds)
-
-
-def bus_cycle_rate(bus: DynamixelBus, seconds: float) -> tuple[float, float, int]:
-    """Back-to-back ``write_positions`` + ``read_state`` through the driver."""
-    q = np.zeros(6)
-
-    def cycle() -> bool:
-        bus.write_positions(q)
-        try:
-            bus.read_state()
-        except OSError:
-            return False
-        return True
 
     return timed_cycles(cycle, seconds)
 
@@ -149,68 +128,35 @@ def timeout_cost(port: Any, n: int) -> tuple[float, float]:
     return (time.perf_counter() - t0) / n, (time.process_time() - c0) / n
 
 
-ALOHA_BUSES = ("left_leader", "left_follower", "right_leader", "right_follower")
 SERVOS_PER_BUS = 7
 
 
-def aloha_sized(n_buses: int) -> RobotConfig:
-    """``n_buses`` buses of 7 XM430-W350 each (IDs 1-7 on every bus), 1 Mbps."""
-    joints = [
-        {
-            "name": f"{bus}/j{k}",
-            "id": k + 1,
-            "model": "XM430-W350",
-            "bus": bus,
-            "min": -2.0,
-            "max": 2.0,
-            "max_velocity": 2.0,
-            "max_acceleration": 6.0,
-        }
-        for bus in ALOHA_BUSES[:n_buses]
-        for k in range(SERVOS_PER_BUS)
-    ]
-    buses = [{"name": b, "baudrate": BAUD} for b in ALOHA_BUSES[:n_buses]]
-    return parse_config({"robot": {"name": "aloha-sized"}, "buses": buses, "joints": joints})
-
-
-def multibus_cycle(bus: Any, n: int, seconds: float) -> tuple[float, float, int]:
-    """Back-to-back write_positions + read_state on any ServoBus of ``n`` joints."""
-    q = np.zeros(n)
-
-    def cycle() -> bool:
-        try:
-            bus.write_positions(q)
-            bus.read_state()
-        except OSError:
-            return False
-        return True
-
-    return timed_cycles(cycle, seconds)
-
-
 def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
-    """Section 4: four buses over four ptys vs one bus of the same servos, same run."""
-    four = aloha_sized(4)
-    servers = []
+    """Section 4: four buses over four ptys vs one bus of the same servos, same run.
+
+    The cycle-time ratio is the median over ``--trials`` rounds, each round one bus then
+    four buses back to back (so both see the same load); every row carries the load.
+    """
+    four = multibus_config(len(ALOHA_BUSES), SERVOS_PER_BUS)
     if args.switch_interval_ms:
         import sys
 
         # the bus threads hand the interpreter lock to each other at every poll(); a short
         # switch interval also bounds how long a thread whose reply arrived waits for it
         sys.setswitchinterval(args.switch_interval_ms * 1e-3)
-    try:
+    with contextlib.ExitStack() as stack:
+        paths = []
         for name in ALOHA_BUSES:
             path = tmp / f"{name}.toml"
             path.write_text(config_to_toml(four.for_bus(name)))
-            servers.append(spawn_server(path, "--return-delay", "0"))
-        paths = [s.path for s in servers]
+            paths.append(stack.enter_context(served(path, "--return-delay", "0")).path)
         print(
             f"\n4. several buses: {len(ALOHA_BUSES)} buses x {SERVOS_PER_BUS} XM430-W350, one "
-            "pty server process each, MultiBus (one thread per bus) vs one bus, same run"
+            f"pty server process each, MultiBus (one thread per bus) vs one bus, same run, {load()}"
         )
 
         def make(n_buses: int, clock: Any) -> MultiBus:
-            config = aloha_sized(n_buses)
+            config = multibus_config(n_buses, SERVOS_PER_BUS)
             buses = {
                 name: DynamixelBus(
                     config.for_bus(name), port=p, clock=clock, latency_ms=args.latency_ms
@@ -219,87 +165,64 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
             }
             return MultiBus(buses, config.limits)
 
-        cycle: dict[int, float] = {}
-        print(f"   {'buses':<7}{'servos':>7}{'cycle ms':>10}{'rate Hz':>9}{'CPU/cycle':>11}")
-        for n_buses in (1, 4):
+        def trial(n_buses: int) -> Any:
             with make(n_buses, MonotonicClock()) as bus:
-                n = n_buses * SERVOS_PER_BUS
-                rate, cpu, fails = max(
-                    multibus_cycle(bus, n, args.rate_seconds) for _ in range(args.repeat)
-                )
-            cycle[n_buses] = 1.0 / rate
+                cycle = write_read_cycle(bus, n_buses * SERVOS_PER_BUS)
+                return median_trial(lambda: timed_cycles(cycle, args.rate_seconds), args.repeat)
+
+        print(
+            f"   {'round':<7}{'1 bus ms':>9}{'CPU/cyc':>9}{'4 buses ms':>11}{'CPU/cyc':>9}"
+            f"{'ratio':>7}{'fails':>7}  load"
+        )
+        ratios = []
+        for k in range(args.trials):
+            one = attempt(f"round {k + 1}, one bus", lambda: trial(1))
+            many = attempt(f"round {k + 1}, four buses", lambda: trial(4))
+            if one is None or many is None:
+                continue
+            ratios.append(one[0] / many[0])
             print(
-                f"   {n_buses:<7}{n:>7}{1e3 / rate:10.3f}{rate:9.0f}{cpu * 1e3:9.3f} ms"
-                + (f"  ({fails} failed)" if fails else "")
+                f"   {k + 1:<7}{1e3 / one[0]:9.3f}{one[1] * 1e3:9.3f}{1e3 / many[0]:11.3f}"
+                f"{many[1] * 1e3:9.3f}{ratios[-1]:7.2f}{one[2] + many[2]:7d}  {load()}"
             )
-        ratio = cycle[4] / cycle[1]
-        verdict = "meets" if ratio <= 1.3 else "MISSES"
-        print(f"   four buses / one bus cycle time = {ratio:.2f} ({verdict} the <= 1.3 target)")
+        if ratios:
+            verdict = "meets" if statistics.median(ratios) <= 1.3 else "MISSES"
+            print(
+                f"   four buses / one bus cycle time, median (range) of {len(ratios)} rounds: "
+                f"{spread(ratios)} ({verdict} the <= 1.3 target)"
+            )
         virtual = {n: virtual_cycle(n) for n in (1, 4)}
         print(
             f"   simulated wire time (in-process chains, virtual clocks): one bus "
             f"{virtual[1] * 1e3:.3f} ms, four buses {virtual[4] * 1e3:.3f} ms per cycle "
             f"(ratio {virtual[4] / virtual[1]:.2f})"
         )
-        print(
-            f"   {'rate':<8}{'buses':>6}{'cycles':>7}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}"
-            f"{'missed':>7}{'overrun':>8}{'fails':>6}  stop"
-        )
+        print(stream_header("Hz/buses"))
         seconds = min(args.duration or 5.0, 10.0)
         for rate in (50.0, 200.0):
             for n_buses in (1, 4):
-                config = aloha_sized(n_buses)
-                traj = long_move_n(config, seconds)
-                clock = MonotonicClock()
-                with make(n_buses, clock) as bus:
-                    streamer = Streamer(
-                        bus,
-                        clock,
-                        rate=rate,
-                        progress=False,
-                        start_tolerance=0.1,
-                        failure_window=args.failure_window,
-                    )
-                    r = streamer.run(traj)
-                print(
-                    f"   {rate:<8g}{n_buses:>6}{r.cycles:7d}{r.period_p50 * 1e3:8.3f}"
-                    f"{r.period_p99 * 1e3:8.3f}{r.period_max * 1e3:8.3f}{r.missed_deadlines:7d}"
-                    f"{r.overruns:8d}{r.read_failures:6d}  {r.reason.value}"
-                )
-    finally:
-        for served in servers:
-            served.process.terminate()
-            try:
-                served.process.communicate(timeout=5)
-            except subprocess.TimeoutExpired:
-                served.process.kill()
-                served.process.communicate()
+                traj = long_move_n(multibus_config(n_buses, SERVOS_PER_BUS), seconds)
+
+                def run(n_buses: int = n_buses, rate: float = rate, traj: Any = traj) -> Any:
+                    clock = MonotonicClock()
+                    with make(n_buses, clock) as bus:
+                        return stream(bus, clock, traj, rate, args.failure_window)
+
+                r = attempt(f"{rate:g} Hz, {n_buses} buses", run)
+                if r is not None:
+                    print(stream_row(f"{rate:g}/{n_buses}", r))
 
 
 def virtual_cycle(n_buses: int, cycles: int = 50) -> float:
     """Seconds of simulated time per write + read cycle, each bus its own chain and clock."""
     from sim.arm import SimulatedArm
 
-    arm = SimulatedArm(aloha_sized(n_buses))
+    arm = SimulatedArm(multibus_config(n_buses, SERVOS_PER_BUS))
     with arm.bus() as bus:
         t0 = arm.clock.now()
         for _ in range(cycles):
             bus.write_positions(bus.read_state().position)
         return (arm.clock.now() - t0) / cycles
-
-
-def long_move_n(config: RobotConfig, duration: float, seed: int = 11) -> Any:
-    """Rest-to-rest random waypoints within half the limits, home to home, >= duration."""
-    rng = np.random.default_rng(seed)
-    lim = config.limits
-    n = config.n_joints
-    mid, half = (lim.lower + lim.upper) / 2, (lim.upper - lim.lower) / 4
-    pts = [np.zeros(n)]
-    while True:
-        pts.append(np.clip(mid + half * rng.uniform(-1, 1, n), lim.lower, lim.upper))
-        traj = plan(np.vstack([*pts, np.zeros(n)]), lim, joint_names=config.joint_names)
-        if traj.duration >= duration:
-            return traj
 
 
 def main() -> int:
@@ -310,7 +233,7 @@ def main() -> int:
     ap.add_argument("--duration", type=float, default=None, help="200 Hz run length, s (default 5)")
     ap.add_argument("--rate-seconds", type=float, default=1.0, help="per max-rate attempt, s")
     ap.add_argument(
-        "--repeat", type=int, default=3, help="max-rate attempts; the best one counts (noise)"
+        "--repeat", type=int, default=5, help="max-rate trials; the median counts (noise)"
     )
     ap.add_argument(
         "--latency-ms", type=float, default=1.0, help="SerialPortHandler latency allowance"
@@ -332,21 +255,20 @@ def main() -> int:
         default=0.0,
         help="section 4: sys.setswitchinterval in ms for the bus threads (0: keep Python's 5 ms)",
     )
+    ap.add_argument("--trials", type=int, default=5, help="section 4: rounds of 1 vs 4 buses")
     args = ap.parse_args()
     if args.only_multibus:
-        import tempfile
-
         with tempfile.TemporaryDirectory() as tmp:
             multibus_section(args, Path(tmp))
         return 0
     duration = args.duration or (30.0 if args.full else 5.0)
     config = load_config(CONFIG_PATH)
-    proc, path = start_server()
-    print(f"pty server: {path} (6 x XM430-W350, {BAUD} bps, return delay 0, wire time emulated)")
-    if hasattr(os, "getloadavg"):
-        load = os.getloadavg()[0]
-        print(f"machine: {os.cpu_count()} cores, load average {load:.2f} at start (shared)")
-    try:
+    with served(CONFIG_PATH, "--return-delay", "0") as server:
+        path = server.path
+        print(
+            f"pty server: {path} (6 x XM430-W350, {BAUD} bps, return delay 0, wire time "
+            f"emulated), {load()}"
+        )
         print(
             "\n1. highest sustained cycle rate, 6 servos (sync write goal + read present position)"
         )
@@ -358,9 +280,11 @@ def main() -> int:
             port = open_port(kind, path, args.latency_ms)
             try:
                 for fast in (True, False):
-                    best = max(
-                        raw_cycle_rate(port, fast=fast, seconds=args.rate_seconds)
-                        for _ in range(args.repeat)
+                    best = median_trial(
+                        lambda fast=fast, port=port: raw_cycle_rate(
+                            port, fast=fast, seconds=args.rate_seconds
+                        ),
+                        args.repeat,
                     )
                     print_rate_row(kind, READ_NAMES[fast], best, wire_limit_hz(6, 4, fast=fast))
             finally:
@@ -369,8 +293,16 @@ def main() -> int:
         for kind in ("ours", "stock"):
             port = open_port(kind, path, args.latency_ms)
             for fast in (True, False):
-                with DynamixelBus(config, port=port, fast_read=fast) as bus:
-                    best = max(bus_cycle_rate(bus, args.rate_seconds) for _ in range(args.repeat))
+
+                def bus_rate(fast: bool = fast, port: Any = port) -> Any:
+                    with DynamixelBus(config, port=port, fast_read=fast) as bus:
+                        cycle = write_read_cycle(bus, config.n_joints)
+                        return median_trial(
+                            lambda: timed_cycles(cycle, args.rate_seconds), args.repeat
+                        )
+
+                best = attempt(f"{kind} bus {READ_NAMES[fast]}", bus_rate)
+                if best is not None:
                     wire = wire_limit_hz(6, 10, fast=fast)
                     note = "   (DynamixelBus, 10-byte state block)"
                     print_rate_row(kind, "bus " + READ_NAMES[fast], best, wire, note)
@@ -382,40 +314,29 @@ def main() -> int:
         )
         traj = long_move_n(config, duration, seed=2024)
         print(f"   trajectory: {traj.n_segments} segments, {traj.duration:.1f} s")
-        print("   period error |actual - nominal| p50/p99/max; 'late' = wake after the deadline")
-        print(
-            f"   {'handler':<8}{'cycles':>7}{'p50 ms':>8}{'p99 ms':>8}{'max ms':>8}{'late p99':>9}"
-            f"{'missed':>7}{'overrun':>8}{'CPU/cycle':>11}{'CPU %':>7}{'fails':>6}{'  stop'}"
-        )
+        print("   period error |actual - nominal| p50/p99/max; 'late99' = wake after the deadline")
+        print(stream_header("handler"))
         cpu_per: dict[str, float] = {}
         for kind in ("stock", "ours"):
-            port = open_port(kind, path, args.latency_ms)
-            clock = MonotonicClock()
-            with DynamixelBus(config, port=port, clock=clock) as bus:
-                streamer = Streamer(
-                    bus,
-                    clock,
-                    rate=args.rate,
-                    progress=False,
-                    start_tolerance=0.1,
-                    failure_window=args.failure_window,
+
+            def streamed(kind: str = kind) -> Any:
+                return stream_on(
+                    lambda: open_port(kind, path, args.latency_ms),
+                    lambda port, clock: DynamixelBus(config, port=port, clock=clock),
+                    traj,
+                    args.rate,
+                    args.failure_window,
                 )
-                r = streamer.run(traj)
-            port.closePort()
-            per = r.cpu_time / max(r.cycles, 1)
-            cpu_per[kind] = per
-            late99 = float(np.percentile(r.lateness, 99)) if r.lateness.size else 0.0
+
+            r = attempt(kind, streamed)
+            if r is not None:
+                cpu_per[kind] = r.cpu_time / max(r.cycles, 1)
+                print(stream_row(kind, r))
+        if len(cpu_per) == 2:
             print(
-                f"   {kind:<8}{r.cycles:7d}{r.period_p50 * 1e3:8.3f}{r.period_p99 * 1e3:8.3f}"
-                f"{r.period_max * 1e3:8.3f}{late99 * 1e3:9.3f}"
-                f"{r.missed_deadlines:7d}{r.overruns:8d}"
-                f"{per * 1e3:9.3f} ms{100 * per * args.rate:6.1f}%{r.read_failures:6d}  "
-                f"{r.reason.value}"
+                f"   CPU per cycle ours / stock = {cpu_per['ours'] / cpu_per['stock']:.2f}; "
+                "target p99 period error <= 0.3 ms"
             )
-        print(
-            f"   CPU per cycle ours / stock = {cpu_per['ours'] / cpu_per['stock']:.2f} "
-            f"({cpu_per['stock'] / cpu_per['ours']:.1f}x less); target p99 period error <= 0.3 ms"
-        )
 
         print("\n3. a servo that does not answer (ping ID 99, 10 times): cost of one timeout")
         for kind in ("stock", "ours"):
@@ -426,19 +347,8 @@ def main() -> int:
                 f"   {kind:<8}{wall * 1e3:7.2f} ms wall, {cpu * 1e3:6.2f} ms CPU per timeout "
                 f"(CPU/wall {cpu / wall:.2f})"
             )
-        import tempfile
-
         with tempfile.TemporaryDirectory() as tmp:
             multibus_section(args, Path(tmp))
-    finally:
-        proc.terminate()
-        try:
-            _, err = proc.communicate(timeout=5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            _, err = proc.communicate()
-        if err.strip():
-            print(f"\nserver: {err.strip().splitlines()[-1]}")
     return 0
 
 

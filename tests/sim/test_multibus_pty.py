@@ -16,34 +16,20 @@ import numpy as np
 import pytest
 
 import trajectory as tj
+from benchmarks._common import ALOHA_BUSES, multibus_config
 from drivers import DynamixelBus, Streamer
 from drivers.clock import MonotonicClock
 from drivers.multibus import MultiBus
 from sim import spawn_server
-from trajectory.config import config_to_toml, parse_config
+from trajectory.config import config_to_toml
 
 pytestmark = [pytest.mark.realtime, pytest.mark.timeout(90)]
 
-BUSES = ("left_leader", "left_follower", "right_leader", "right_follower")
+BUSES = ALOHA_BUSES
 
 
 def _config():
-    joints = [
-        {
-            "name": f"{bus}/j{k}",
-            "id": k + 1,
-            "model": "XM430-W350",
-            "bus": bus,
-            "min": -2.0,
-            "max": 2.0,
-            "max_velocity": 2.0,
-            "max_acceleration": 6.0,
-        }
-        for bus in BUSES
-        for k in range(3)
-    ]
-    buses = [{"name": b, "baudrate": 1_000_000} for b in BUSES]
-    return parse_config({"robot": {"name": "aloha4"}, "buses": buses, "joints": joints})
+    return multibus_config(len(BUSES), 3, name="aloha4")  # the benchmark's builder
 
 
 def test_four_ptys_stream_together_and_the_period_holds(tmp_path: Path) -> None:
