@@ -107,6 +107,7 @@ def _serve_all(chains: list[Any], servers: list[Any], serve_pty: Any) -> Any:
     for other in results:
         for name in ("reads", "writes", "bytes_in", "bytes_out", "bytes_dropped", "cpu_time"):
             setattr(stats, name, getattr(stats, name) + getattr(other, name))
+        stats.handover_late.extend(other.handover_late)
     return stats
 
 
@@ -155,9 +156,15 @@ def run(args: Any) -> int:
         if stats.bytes_dropped
         else ""
     )
+    late = (
+        f", handed over {stats.handover_percentile(50) * 1e3:.3f}/"
+        f"{stats.handover_percentile(99) * 1e3:.3f} ms (p50/p99) after the wire time"
+        if stats.handover_late
+        else ""
+    )
     print(
         f"stopped: {stats.reads} instruction chunks in, {stats.writes} status writes out, "
-        f"{stats.cpu_time:.3f} s CPU in {stats.wall_time:.1f} s{dropped}",
+        f"{stats.cpu_time:.3f} s CPU in {stats.wall_time:.1f} s{late}{dropped}",
         file=sys.stderr,
     )
     return 0

@@ -50,8 +50,9 @@ import termios
 import threading
 import time
 import tty
+from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -63,6 +64,8 @@ if TYPE_CHECKING:
 __all__ = ["OUTPUT_LIMIT", "PtyServer", "PtyStats", "ServeProcess", "serve_pty", "spawn_server"]
 
 _POLL = 0.05  # s: longest sleep, so stop requests are seen promptly
+#: Writes whose hand-over lateness :class:`PtyStats` keeps (the most recent ones).
+HANDOVER_SAMPLES = 100_000
 #: Status bytes the server keeps for a client that is not reading (the pty itself holds only
 #: a few kB); beyond this, new bytes are dropped, as a USB adapter's full receive FIFO does.
 OUTPUT_LIMIT = 65536
@@ -121,7 +124,10 @@ class PtyStats:
     """What the server did: chunks read, packets written, CPU seconds of its thread.
 
     ``bytes_dropped`` counts status bytes lost because the client left more than
-    :data:`OUTPUT_LIMIT` unread.
+    :data:`OUTPUT_LIMIT` unread. ``handover_late`` keeps, for the last
+    :data:`HANDOVER_SAMPLES` writes, how long after its wire time the last byte of each
+    write went to the client, s: the server's own latency, which a benchmark over the pty
+    measures on top of the wire (a real servo has none beyond its return delay).
     """
 
     reads: int = 0
@@ -131,6 +137,14 @@ class PtyStats:
     bytes_dropped: int = 0
     cpu_time: float = 0.0
     wall_time: float = 0.0
+    handover_late: deque[float] = field(default_factory=lambda: deque(maxlen=HANDOVER_SAMPLES))
+
+    def handover_percentile(self, q: float) -> float:
+        """The ``q``-th percentile (0-100) of :attr:`handover_late`, s (0 with no samples)."""
+        values = sorted(self.handover_late)
+        if not values:
+            return 0.0
+        return values[min(len(values) - 1, round(q / 100.0 * (len(values) - 1)))]
 
 
 class PtyServer:
@@ -251,8 +265,11 @@ class PtyServer:
                         advanced = now
                 n = chain.available(now)
                 if n:
+                    due_at = chain.arrival_time(n)
                     out = chain.receive(n, now)
                     self._write(out)
+                    if due_at is not None:
+                        stats.handover_late.append(clock.now() - due_at)
                     stats.writes += 1
                     stats.bytes_out += len(out)
         finally:

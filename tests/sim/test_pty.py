@@ -191,3 +191,13 @@ def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
         assert bytes(got) == sent[: len(got)]  # in order; what was dropped was the newest
     finally:
         server.close()
+
+
+def test_handover_percentiles_of_the_server_latency() -> None:
+    from sim.pty import PtyStats
+
+    stats = PtyStats()
+    assert stats.handover_percentile(99) == 0.0
+    stats.handover_late.extend([0.004, 0.001, 0.002, 0.003, 0.0])
+    assert (stats.handover_percentile(0), stats.handover_percentile(50)) == (0.0, 0.002)
+    assert stats.handover_percentile(100) == 0.004
