@@ -28,12 +28,19 @@ boundary, which only raises the profile (the last solution stays feasible). With
 the result is the LP's optimum to rounding (the LP of :mod:`trajectory.retime.lp` is the
 cross-check); with them it is a feasible profile of the same rows.
 
+The rows are sorted into the sweeps' pieces once per problem, column by column (a two-sided
+row gives at most one piece to each sweep, so no packing is needed); a refined problem adds
+only its new columns (:meth:`Reach.with_rows`), and each sweep starts from the pieces it last
+settled on.
+
 Rules: the solution meets every row to rounding; an empty controllable set raises
 :class:`~trajectory.errors.Infeasible`; a coefficient below ``tuning.REACH_ZERO`` of its row's
 other one counts as zero.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,16 +49,16 @@ from trajectory.errors import Infeasible
 from trajectory.retime import tuning
 from trajectory.retime.rows import SpeedProblem
 
-__all__ = ["monotone", "solve_reach"]
+__all__ = ["Reach", "monotone", "solve_reach"]
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
+Picks = dict[str, NDArray[np.intp] | None]
 
 
 def monotone(problem: SpeedProblem) -> bool:
     """Whether every row of ``problem`` is monotone (``a c <= 0``): the sweeps are exact."""
-    a, c, _d = _one_sided(problem)
-    return not bool(np.any(_crossing(a, c)))
+    return not bool(np.any(_Columns.of(problem.coeff, problem.lower, problem.scale).cross))
 
 
 def solve_reach(problem: SpeedProblem) -> tuple[FloatArray, bool]:
@@ -65,118 +72,187 @@ def solve_reach(problem: SpeedProblem) -> tuple[FloatArray, bool]:
     Infeasible
         Some controllable set is empty (the limits cannot be met with the end speeds).
     """
-    a, c, d = _one_sided(problem)
-    lbx, ubx = _fold_single_node(a, c, d, problem.lbx.copy(), problem.ubx.copy())
-    general = ~(_zero(a, c) | _zero(c, a))
-    cross = general & _crossing(a, c)
-    keep = general & ~cross
-    lo_x, hi_x = _pair_bounds(a, c, d, keep, lbx[:-1], ubx[:-1])
-    lbx[:-1] = np.maximum(lbx[:-1], lo_x)
-    ubx[:-1] = np.minimum(ubx[:-1], hi_x)
-    sweeps = _Sweeps(a, c, d, keep, float(problem.lbx[0]), track_low=bool(np.any(lbx[1:] > 0)))
-    # The relaxation without the crossing rows first: its greatest element bounds every
-    # feasible b from above, so when it meets the crossing rows too it is the optimum.
-    b = sweeps.solve(lbx, ubx)
-    rows = np.flatnonzero(cross.any(axis=1))
-    if rows.size == 0:
-        return np.maximum(b, 0.0) * problem.scale, True
-    ca, cc, cd = a[rows], c[rows], d[rows]
-    on = cross[rows]
-    ca, cc, cd = np.where(on, ca, 0.0), np.where(on, cc, 0.0), np.where(on, cd, np.inf)
-    load = ca * b[rows, None] + cc * b[rows + 1, None]
-    if not np.any(load > cd * (1.0 + tuning.REACH_SLACK)):
-        return np.maximum(b, 0.0) * problem.scale, True
-    # Split each crossing row into two node bounds on its boundary, X = Y first, then through
-    # the last solution scaled onto the boundary (the last solution stays feasible: b rises).
-    with np.errstate(divide="ignore", invalid="ignore"):
-        split_x = split_y = np.where(on, cd / (ca + cc), np.inf)
-    best = -np.inf
-    for _round in range(tuning.REACH_SPLITS + 1):
-        hi = ubx.copy()
-        hi[rows] = np.minimum(hi[rows], np.min(split_x, axis=1))
-        np.minimum.at(hi, rows + 1, np.min(split_y, axis=1))
-        b = sweeps.solve(lbx, hi)
-        total = float(b.sum())
-        if total <= best * (1.0 + tuning.REACH_SPLIT_GAIN):
-            break
-        best = total
-        load = ca * b[rows, None] + cc * b[rows + 1, None]
+    return Reach(problem).solve()
+
+
+@dataclass(frozen=True)
+class _Columns:
+    """The rows of a problem sorted into the sweeps' pieces, column by column (scaled units).
+
+    A two-sided row ``lower <= α x + β y <= 1`` is the one-sided pair ``α x + β y <= 1``,
+    ``−α x − β y <= −lower``; a one-sided row has ``−lower = inf`` (its second side vacuous).
+    Where ``α β < 0`` (monotone) one side bounds ``x`` from above by an increasing function of
+    ``y`` (``up``: ``x <= e + f y``), the other from below (``low``: ``−x <= e_lo + f (−y)``),
+    and likewise ``y`` by ``x`` (``fwd``: ``y <= g + h x``; ``y >= −g_dn + h x``). Where
+    ``α β > 0`` the side with both coefficients positive is a crossing row ``(ca, cc, cd)``.
+    A coefficient zero against the other makes a bound on one node alone (``x_hi`` … per node).
+    Unused entries are padding: ``e = inf``, ``f = 0``.
+    """
+
+    up_e: FloatArray
+    lo_e: FloatArray
+    f: FloatArray
+    g: FloatArray
+    g_dn: FloatArray
+    h: FloatArray
+    cross: BoolArray
+    ca: FloatArray
+    cc: FloatArray
+    cd: FloatArray
+    x_hi: FloatArray
+    x_lo: FloatArray
+    y_hi: FloatArray
+    y_lo: FloatArray
+
+    @staticmethod
+    def of(coeff: FloatArray, lower: FloatArray, scale: float) -> _Columns:
+        """The columns of rows ``lower <= coeff · (x, y) <= 1`` (``coeff`` unscaled)."""
+        alpha, beta = coeff[..., 0] * scale, coeff[..., 1] * scale
+        aa, bb = np.abs(alpha), np.abs(beta)
+        za = aa <= tuning.REACH_ZERO * bb
+        zb = bb <= tuning.REACH_ZERO * aa
+        general = ~(za | zb)
+        apos, bpos = alpha > 0, beta > 0
+        mono = general & (apos != bpos)
+        d_dn = -np.asarray(lower, dtype=float)[None, :]  # the lower side's bound (inf: none)
+        inf = np.inf
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = np.where(on & (load > 0), cd / load, np.inf)
-            ok = np.isfinite(t)
-            split_x = np.where(ok, t * b[rows, None], split_x)
-            split_y = np.where(ok, t * b[rows + 1, None], split_y)
-    return np.maximum(b, 0.0) * problem.scale, False
+            # d of the side where x's (y's) coefficient is positive, over that coefficient
+            ax_pos, ax_neg = np.where(apos, 1.0, d_dn) / aa, np.where(apos, d_dn, 1.0) / aa
+            by_pos, by_neg = np.where(bpos, 1.0, d_dn) / bb, np.where(bpos, d_dn, 1.0) / bb
+            f = np.where(mono, bb / aa, 0.0)
+            h = np.where(mono, aa / bb, 0.0)
+        cd = np.where(general & (apos == bpos) & apos, 1.0, inf)
+        cd = np.where(general & (apos == bpos) & ~apos, d_dn, cd)  # both negative: lower side
+        cross = np.isfinite(cd)
+        x_alone = zb & (alpha != 0)
+        y_alone = za & (beta != 0)
+        return _Columns(
+            up_e=np.where(mono, ax_pos, inf),
+            lo_e=np.where(mono, ax_neg, inf),
+            f=f,
+            g=np.where(mono, by_pos, inf),
+            g_dn=np.where(mono, by_neg, inf),
+            h=h,
+            cross=cross,
+            ca=np.where(cross, aa, 0.0),
+            cc=np.where(cross, bb, 0.0),
+            cd=cd,
+            x_hi=np.min(np.where(x_alone, ax_pos, inf), axis=1, initial=inf),
+            x_lo=np.max(np.where(x_alone, -ax_neg, -inf), axis=1, initial=-inf),
+            y_hi=np.min(np.where(y_alone, by_pos, inf), axis=1, initial=inf),
+            y_lo=np.max(np.where(y_alone, -by_neg, -inf), axis=1, initial=-inf),
+        )
+
+    def joined(self, other: _Columns) -> _Columns:
+        """These columns followed by ``other``'s (node bounds: the tighter of both)."""
+        cat = {
+            name: np.concatenate((getattr(self, name), getattr(other, name)), axis=1)
+            for name in ("up_e", "lo_e", "f", "g", "g_dn", "h", "cross", "ca", "cc", "cd")
+        }
+        return _Columns(
+            **cat,
+            x_hi=np.minimum(self.x_hi, other.x_hi),
+            x_lo=np.maximum(self.x_lo, other.x_lo),
+            y_hi=np.minimum(self.y_hi, other.y_hi),
+            y_lo=np.maximum(self.y_lo, other.y_lo),
+        )
 
 
-def _one_sided(problem: SpeedProblem) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Every row as one-sided ``a x + c y <= d``: arrays ``(N, M)`` (scaled units)."""
-    coeff = problem.coeff * problem.scale
-    alpha, beta = coeff[..., 0], coeff[..., 1]
-    two = np.isfinite(problem.lower)
-    a = np.concatenate((alpha, -alpha[:, two]), axis=1)
-    c = np.concatenate((beta, -beta[:, two]), axis=1)
-    d_row = np.concatenate((np.ones(alpha.shape[1]), -problem.lower[two]))
-    return a, c, np.broadcast_to(d_row, a.shape).copy()
+class Reach:
+    """The sweeps of one problem, prepared once; :meth:`with_rows` adds the rows of a refined
+    problem (its extra columns only), keeping the pieces the last sweeps settled on."""
+
+    __slots__ = ("columns", "picks", "problem")
+
+    def __init__(
+        self, problem: SpeedProblem, columns: _Columns | None = None, picks: Picks | None = None
+    ) -> None:
+        self.problem = problem
+        if columns is None:
+            columns = _Columns.of(problem.coeff, problem.lower, problem.scale)
+        self.columns = columns
+        self.picks: Picks = {"up": None, "low": None, "fwd": None} if picks is None else picks
+
+    def with_rows(self, problem: SpeedProblem) -> Reach:
+        """This solver for ``problem``: the same rows (and node bounds) plus more columns."""
+        width = self.columns.f.shape[1]
+        extra = _Columns.of(problem.coeff[:, width:], problem.lower[width:], problem.scale)
+        return Reach(problem, self.columns.joined(extra), dict(self.picks))
+
+    def solve(self) -> tuple[FloatArray, bool]:
+        """See :func:`solve_reach`."""
+        cols = self.columns
+        problem = self.problem
+        lbx, ubx = problem.lbx.copy(), problem.ubx.copy()
+        ubx[:-1] = np.minimum(ubx[:-1], cols.x_hi)
+        lbx[:-1] = np.maximum(lbx[:-1], cols.x_lo)
+        ubx[1:] = np.minimum(ubx[1:], cols.y_hi)
+        lbx[1:] = np.maximum(lbx[1:], cols.y_lo)
+        lo_x, hi_x = _pair_bounds(cols, lbx[:-1], ubx[:-1])
+        lbx[:-1] = np.maximum(lbx[:-1], lo_x)
+        ubx[:-1] = np.minimum(ubx[:-1], hi_x)
+        track_low = bool(np.any(lbx[1:] > 0))
+        sweeps = _Sweeps(cols, float(problem.lbx[0]), track_low, self.picks)
+        # The relaxation without the crossing rows first: its greatest element bounds every
+        # feasible b from above, so when it meets the crossing rows too it is the optimum.
+        b = sweeps.solve(lbx, ubx)
+        rows = np.flatnonzero(cols.cross.any(axis=1))
+        if rows.size == 0:
+            return np.maximum(b, 0.0) * problem.scale, True
+        ca, cc, cd = cols.ca[rows], cols.cc[rows], cols.cd[rows]
+        on = cols.cross[rows]
+        load = ca * b[rows, None] + cc * b[rows + 1, None]
+        if not np.any(load > cd * (1.0 + tuning.REACH_SLACK)):
+            return np.maximum(b, 0.0) * problem.scale, True
+        # Split each crossing row into two node bounds on its boundary, X = Y first, then
+        # through the last solution scaled onto the boundary (it stays feasible: b rises).
+        with np.errstate(divide="ignore", invalid="ignore"):
+            split_x = split_y = np.where(on, cd / (ca + cc), np.inf)
+        best = -np.inf
+        for _round in range(tuning.REACH_SPLITS + 1):
+            hi = ubx.copy()
+            hi[rows] = np.minimum(hi[rows], np.min(split_x, axis=1))
+            np.minimum.at(hi, rows + 1, np.min(split_y, axis=1))
+            b = sweeps.solve(lbx, hi)
+            total = float(b.sum())
+            if total <= best * (1.0 + tuning.REACH_SPLIT_GAIN):
+                break
+            best = total
+            load = ca * b[rows, None] + cc * b[rows + 1, None]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = np.where(on & (load > 0), cd / load, np.inf)
+                ok = np.isfinite(t)
+                split_x = np.where(ok, t * b[rows, None], split_x)
+                split_y = np.where(ok, t * b[rows + 1, None], split_y)
+        return np.maximum(b, 0.0) * problem.scale, False
 
 
-def _zero(x: FloatArray, other: FloatArray) -> BoolArray:
-    """Where ``x`` is zero against ``other`` (relative, ``tuning.REACH_ZERO``)."""
-    return np.abs(x) <= tuning.REACH_ZERO * np.abs(other)
-
-
-def _crossing(a: FloatArray, c: FloatArray) -> BoolArray:
-    """Rows that break the lattice: both coefficients positive (``d > 0``: the others with
-    equal signs hold for every ``b >= 0``)."""
-    return (a > 0) & (c > 0) & ~_zero(a, c) & ~_zero(c, a)
-
-
-def _fold_single_node(
-    a: FloatArray, c: FloatArray, d: FloatArray, lbx: FloatArray, ubx: FloatArray
-) -> tuple[FloatArray, FloatArray]:
-    """Rows on one node alone (``c = 0``: ``b_i``; ``a = 0``: ``b_{i+1}``) as node bounds."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for coef, other, nodes in ((a, c, slice(None, -1)), (c, a, slice(1, None))):
-            alone = _zero(other, coef) & (coef != 0)
-            bound = d / np.where(alone, coef, 1.0)
-            up = np.min(np.where(alone & (coef > 0), bound, np.inf), axis=1)
-            dn = np.max(np.where(alone & (coef < 0), bound, -np.inf), axis=1)
-            ubx[nodes] = np.minimum(ubx[nodes], up)
-            lbx[nodes] = np.maximum(lbx[nodes], dn)
-    return lbx, ubx
-
-
-def _pair_bounds(
-    a: FloatArray, c: FloatArray, d: FloatArray, keep: BoolArray, lo: FloatArray, hi: FloatArray
-) -> tuple[FloatArray, FloatArray]:
+def _pair_bounds(cols: _Columns, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Bounds on ``b_i`` from pairs of rows alone (some ``y`` must meet all rows of ``i``).
 
-    The ``y`` interval the rows leave at ``x`` shrinks concavely in ``x``; where it is not
-    empty at both node bounds ``lo`` and ``hi`` it is not empty between them and no pair bounds
-    ``x`` there. Only the other intervals get the pairwise bounds (upper rows ``c > 0``
-    against lower rows ``c < 0``).
+    The ``y`` interval the rows leave at ``x`` (``−g_dn + h x <= y <= g + h x`` per monotone
+    column) shrinks concavely in ``x``; where it is not empty at both node bounds ``lo`` and
+    ``hi`` it is not empty between them and no pair bounds ``x`` there. Only the other
+    intervals get the pairwise bounds (an upper side ``p`` against a lower side ``q``).
     """
-    n = a.shape[0]
+    n = lo.size
     out_lo = np.full(n, -np.inf)
     out_hi = np.full(n, np.inf)
-    up, dn = keep & (c > 0), keep & (c < 0)
-    safe = np.where(keep, c, 1.0)
-    rd, ra = np.where(keep, d / safe, 0.0), np.where(keep, a / safe, 0.0)
+    g, g_dn, h = cols.g, cols.g_dn, cols.h
     need = np.zeros(n, dtype=bool)
     for x in (lo, hi):
-        y = rd - ra * np.minimum(x, np.finfo(float).max)[:, None]
-        top = np.min(np.where(up, y, np.inf), axis=1)
-        bottom = np.max(np.where(dn, y, -np.inf), axis=1)
-        need |= bottom > top
+        hx = h * np.minimum(x, np.finfo(float).max)[:, None]
+        need |= np.max(hx - g_dn, axis=1) > np.min(g + hx, axis=1)
     rows = np.flatnonzero(need)
     if rows.size == 0:
         return out_lo, out_hi
-    # y <= rd_p - ra_p x  and  y >= rd_q - ra_q x:  (ra_p - ra_q) x <= rd_p - rd_q.
-    rd_p, ra_p = _compress(rd[rows], ra[rows], up[rows], np.nan)
-    rd_q, ra_q = _compress(rd[rows], ra[rows], dn[rows], np.nan)
-    k = ra_p[:, :, None] - ra_q[:, None, :]
-    m = rd_p[:, :, None] - rd_q[:, None, :]
-    pair = np.isfinite(m)  # (padding is nan)
+    # y <= g_p + h_p x  and  y >= -g_dn_q + h_q x:  (h_q - h_p) x <= g_p + g_dn_q.
+    gp, hp = g[rows][:, :, None], h[rows][:, :, None]
+    gq, hq = g_dn[rows][:, None, :], h[rows][:, None, :]
+    k = hq - hp
+    m = gp + gq
+    pair = np.isfinite(m)  # (padding is inf)
     with np.errstate(divide="ignore", invalid="ignore"):
         bound = m / np.where(k != 0, k, 1.0)
     out_hi[rows] = np.min(np.where(pair & (k > 0), bound, np.inf), axis=(1, 2))
@@ -186,47 +262,16 @@ def _pair_bounds(
     return out_lo, out_hi
 
 
-def _compress(
-    e: FloatArray, f: FloatArray, use: BoolArray, fill: float
-) -> tuple[FloatArray, FloatArray]:
-    """The pieces ``(e, f)`` where ``use``, packed left per interval (``fill``, 0 elsewhere)."""
-    count = use.sum(axis=1)
-    width = max(int(count.max(initial=0)), 1)
-    rows, cols = np.nonzero(use)
-    slot = np.arange(rows.size) - np.repeat(np.cumsum(count) - count, count)  # within the row
-    e_k = np.full((use.shape[0], width), fill)
-    f_k = np.zeros((use.shape[0], width))
-    e_k[rows, slot] = e[rows, cols]
-    f_k[rows, slot] = f[rows, cols]
-    return e_k, f_k
-
-
 class _Sweeps:
-    """The backward and forward sweeps over the monotone rows ``keep`` (built once)."""
+    """The backward and forward sweeps over the monotone pieces of ``cols``."""
 
-    def __init__(
-        self,
-        a: FloatArray,
-        c: FloatArray,
-        d: FloatArray,
-        keep: BoolArray,
-        start: float,
-        track_low: bool,
-    ) -> None:
-        with np.errstate(divide="ignore", invalid="ignore"):
-            safe_a = np.where(keep & (a != 0), a, 1.0)
-            safe_c = np.where(keep & (c != 0), c, 1.0)
-            e, f = d / safe_a, -c / safe_a
-            g, h = d / safe_c, -a / safe_c
-        # a x <= d - c y: for a > 0, c < 0 an increasing bound in kmax_{i+1}; for a < 0, c > 0
-        # an increasing lower bound in kmin_{i+1} (the other sign pairs are vacuous: d > 0);
-        # forward, for c > 0, an increasing bound in b_i.
-        self._up = _compress(e, f, keep & (a > 0) & (c < 0), np.inf)
-        e_lo, f_lo = _compress(-e, f, keep & (a < 0) & (c > 0), np.inf)
-        self._low = (e_lo, f_lo) if track_low else None
-        self._fwd = _compress(g, h, keep & (c > 0), np.inf)
+    def __init__(self, cols: _Columns, start: float, track_low: bool, picks: Picks) -> None:
+        # up: x <= e + f kmax_{i+1}; low: -x <= e_lo + f (-kmin_{i+1}); forward: y <= g + h b_i.
+        self._up = (cols.up_e, cols.f)
+        self._low = (cols.lo_e, cols.f) if track_low else None
+        self._fwd = (cols.g, cols.h)
         self._start = start
-        self._picks: dict[str, NDArray[np.intp] | None] = {"up": None, "low": None, "fwd": None}
+        self._picks = picks
 
     def solve(self, lbx: FloatArray, ubx: FloatArray) -> FloatArray:
         """The greatest ``b`` within the node bounds and the rows: backward, then forward."""

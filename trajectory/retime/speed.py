@@ -20,7 +20,7 @@ from trajectory.retime.exact import profile_from_b, worst_factor
 from trajectory.retime.grid import make_grid
 from trajectory.retime.lp import solve_lp
 from trajectory.retime.profile import PathSolution
-from trajectory.retime.reach import solve_reach
+from trajectory.retime.reach import Reach
 from trajectory.retime.rows import build_problem, refined
 
 __all__ = ["solve_path_speed"]
@@ -84,9 +84,10 @@ def solve_path_speed(
     b_ends = (float(start_speed) ** 2, float(end_speed) ** 2)
     problem = build_problem(knots, coef, s, segment, vmax, amax, b_ends, joint_names)
     iterations = 0
+    reach = Reach(problem) if solver == "reach" else None
     for _round in range(tuning.LP_ROUNDS):
-        if solver == "reach":
-            b, exact = solve_reach(problem)
+        if reach is not None:
+            b, exact = reach.solve()
             count, status = 0, "Optimal" if exact else "Feasible (split crossing rows)"
         else:
             b, count, status = solve_lp(problem, solver, cache)
@@ -100,6 +101,8 @@ def solve_path_speed(
             break
         worst = (worst_j, worst_lam, vel_lam)
         problem = refined(problem, knots, coef, s, segment, vmax, amax, worst)
+        if reach is not None:  # the rows prepared so far are kept, and the pieces chosen
+            reach = reach.with_rows(problem)
     profile, slowdown = profile_from_b(s, segment, b, ds, max(1.0, factor))
     return PathSolution(
         profile=profile,
