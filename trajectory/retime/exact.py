@@ -72,10 +72,41 @@ def worst_factor(
     worst_j = np.argmax(np.where(inside, vert / amax, 0.0), axis=1)
     rows = np.arange(worst_j.size)
     worst_lam = np.where(inside[rows, worst_j], lam[rows, worst_j], 0.5)
-    # Velocity: the squared ratio g(λ) = (q'(λ)/v)² b(λ) is a quartic in λ; its interior
-    # extrema are where q' = 0 (a minimum) or 2 q'_λ b + q' b_λ = 0, a quadratic in λ:
-    # 5 e2 db λ² + (3 e1 db + 4 e2 bi) λ + (2 e1 bi + e0 db) = 0. g is evaluated at those roots
-    # (in [0, 1]), at both ends and on a sub-grid (a guard should a root be lost to rounding).
+    vel_ratio, vel_lam = _velocity_peaks(e0, e1, e2, bi, db, vmax)
+    return (
+        max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0)))),
+        worst_j,
+        worst_lam,
+        vel_lam,
+    )
+
+
+def _velocity_peaks(
+    e0: FloatArray, e1: FloatArray, e2: FloatArray, bi: FloatArray, db: FloatArray, vmax: FloatArray
+) -> tuple[float, FloatArray]:
+    """The largest velocity ratio, and per interval the fraction where its ratio peaks.
+
+    The squared ratio ``g(λ) = (q'(λ)/v)² b(λ)`` (``q' = e0 + e1 λ + e2 λ²``, ``b = bi + db λ``,
+    ``(N, J)`` and ``(N, 1)``) is a quartic in λ; its interior extrema are where ``q' = 0`` (a
+    minimum) or ``2 q'_λ b + q' b_λ = 0``, a quadratic in λ:
+    ``5 e2 db λ² + (3 e1 db + 4 e2 bi) λ + (2 e1 bi + e0 db) = 0``. g is evaluated at those roots
+    (in [0, 1]) and on a sub-grid that includes both ends (a guard should a root be lost to
+    rounding), for every joint whose bound ``(|e0| + |e1| + |e2|)² max(b) / v²`` reaches the
+    interval's largest end value (the others cannot hold the interval's peak).
+    """
+    inv_v = 1.0 / vmax
+    b_end = bi + db
+    g_ends = np.maximum(
+        (e0 * inv_v) ** 2 * np.maximum(bi, 0.0),
+        ((e0 + e1 + e2) * inv_v) ** 2 * np.maximum(b_end, 0.0),
+    )
+    bound = ((np.abs(e0) + np.abs(e1) + np.abs(e2)) * inv_v) ** 2 * np.maximum(
+        np.maximum(bi, b_end), 0.0
+    )
+    floor = np.max(g_ends, axis=1, keepdims=True)
+    ii, jj = np.nonzero(bound * (1.0 + 1e-9) >= floor)  # row-major: sorted by interval
+    e0, e1, e2 = e0[ii, jj][:, None], e1[ii, jj][:, None], e2[ii, jj][:, None]
+    bi, db = bi[ii], db[ii]
     lam_v = np.linspace(0.0, 1.0, tuning.VEL_SUBSAMPLES + 1)[None, :]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         qa = 5.0 * e2 * db
@@ -83,26 +114,20 @@ def worst_factor(
         qc = 2.0 * e1 * bi + e0 * db
         disc = np.sqrt(np.maximum(qb * qb - 4.0 * qa * qc, 0.0))
         qq = -0.5 * (qb + np.where(qb >= 0.0, disc, -disc))
-        roots = np.stack((qq / qa, qc / qq, -qc / qb), axis=-1)  # (N, J, 3); the last if qa = 0
+        roots = np.concatenate((qq / qa, qc / qq, -qc / qb), axis=1)  # the last if qa = 0
     roots = np.where(np.isfinite(roots) & (roots > 0.0) & (roots < 1.0), roots, 0.0)
-    n_int, n_j = e0.shape
-    lam_all = np.concatenate(
-        (np.broadcast_to(lam_v[:, None, :], (n_int, n_j, lam_v.shape[1])), roots), axis=-1
-    )  # (N, J, L)
-    qd = (e0[..., None] + lam_all * (e1[..., None] + lam_all * e2[..., None])) / vmax[:, None]
-    bl = np.maximum(bi[..., None] + lam_all * db[..., None], 0.0)
-    vel_jl = qd * qd * bl  # (N, J, L), squared ratios
-    vel_j = np.max(vel_jl, axis=2)  # (N, J)
-    vel_ratio = float(np.sqrt(np.max(vel_j)))
-    rows_v = np.arange(n_int)
-    jv = np.argmax(vel_j, axis=1)
-    vel_lam = lam_all[rows_v, jv, np.argmax(vel_jl[rows_v, jv], axis=1)]
-    return (
-        max(vel_ratio, float(np.sqrt(max(acc_ratio, 0.0)))),
-        worst_j,
-        worst_lam,
-        vel_lam,
-    )
+    lam_all = np.concatenate((np.broadcast_to(lam_v, (ii.size, lam_v.shape[1])), roots), axis=1)
+    qd = (e0 + lam_all * (e1 + lam_all * e2)) / vmax[jj][:, None]
+    bl = np.maximum(bi + lam_all * db, 0.0)
+    vel = qd * qd * bl  # (K, L), squared ratios of the candidate (interval, joint) pairs
+    peak = np.max(vel, axis=1)
+    starts = np.flatnonzero(np.diff(ii, prepend=-1))
+    best = np.maximum.reduceat(peak, starts)  # every interval has a candidate (its end peak)
+    # The first candidate (lowest joint) at its interval's peak, and its first peak fraction.
+    at_peak = np.flatnonzero(peak == best[ii])
+    first = at_peak[np.flatnonzero(np.diff(ii[at_peak], prepend=-1))]
+    vel_lam = lam_all[first, np.argmax(vel[first], axis=1)]
+    return float(np.sqrt(np.max(best))), vel_lam
 
 
 def profile_from_b(
