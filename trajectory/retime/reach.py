@@ -58,7 +58,7 @@ Picks = dict[str, NDArray[np.intp] | None]
 
 def monotone(problem: SpeedProblem) -> bool:
     """Whether every row of ``problem`` is monotone (``a c <= 0``): the sweeps are exact."""
-    return not bool(np.any(_Columns.of(problem.coeff, problem.lower, problem.scale).cross))
+    return _Columns.of(problem.coeff, problem.lower, problem.scale).cross_row.size == 0
 
 
 def solve_reach(problem: SpeedProblem) -> tuple[FloatArray, bool]:
@@ -84,7 +84,8 @@ class _Columns:
     Where ``α β < 0`` (monotone) one side bounds ``x`` from above by an increasing function of
     ``y`` (``up``: ``x <= e + f y``), the other from below (``low``: ``−x <= e_lo + f (−y)``),
     and likewise ``y`` by ``x`` (``fwd``: ``y <= g + h x``; ``y >= −g_dn + h x``). Where
-    ``α β > 0`` the side with both coefficients positive is a crossing row ``(ca, cc, cd)``.
+    ``α β > 0`` the side with both coefficients positive is a crossing row: one entry of
+    ``(cross_row, ca, cc, cd)`` (its interval, and ``ca x + cc y <= cd``).
     A coefficient zero against the other makes a bound on one node alone (``x_hi`` … per node).
     Unused entries are padding: ``e = inf``, ``f = 0``.
     """
@@ -95,7 +96,7 @@ class _Columns:
     g: FloatArray
     g_dn: FloatArray
     h: FloatArray
-    cross: BoolArray
+    cross_row: NDArray[np.intp]
     ca: FloatArray
     cc: FloatArray
     cd: FloatArray
@@ -124,7 +125,7 @@ class _Columns:
             h = np.where(mono, aa / bb, 0.0)
         cd = np.where(general & (apos == bpos) & apos, 1.0, inf)
         cd = np.where(general & (apos == bpos) & ~apos, d_dn, cd)  # both negative: lower side
-        cross = np.isfinite(cd)
+        ri, rc = np.nonzero(np.isfinite(cd))
         x_alone = zb & (alpha != 0)
         y_alone = za & (beta != 0)
         return _Columns(
@@ -134,10 +135,10 @@ class _Columns:
             g=np.where(mono, by_pos, inf),
             g_dn=np.where(mono, by_neg, inf),
             h=h,
-            cross=cross,
-            ca=np.where(cross, aa, 0.0),
-            cc=np.where(cross, bb, 0.0),
-            cd=cd,
+            cross_row=ri,
+            ca=aa[ri, rc],
+            cc=bb[ri, rc],
+            cd=cd[ri, rc],
             x_hi=np.min(np.where(x_alone, ax_pos, inf), axis=1, initial=inf),
             x_lo=np.max(np.where(x_alone, -ax_neg, -inf), axis=1, initial=-inf),
             y_hi=np.min(np.where(y_alone, by_pos, inf), axis=1, initial=inf),
@@ -148,10 +149,15 @@ class _Columns:
         """These columns followed by ``other``'s (node bounds: the tighter of both)."""
         cat = {
             name: np.concatenate((getattr(self, name), getattr(other, name)), axis=1)
-            for name in ("up_e", "lo_e", "f", "g", "g_dn", "h", "cross", "ca", "cc", "cd")
+            for name in ("up_e", "lo_e", "f", "g", "g_dn", "h")
+        }
+        flat = {
+            name: np.concatenate((getattr(self, name), getattr(other, name)))
+            for name in ("cross_row", "ca", "cc", "cd")
         }
         return _Columns(
             **cat,
+            **flat,
             x_hi=np.minimum(self.x_hi, other.x_hi),
             x_lo=np.maximum(self.x_lo, other.x_lo),
             y_hi=np.minimum(self.y_hi, other.y_hi),
@@ -196,34 +202,31 @@ class Reach:
         # The relaxation without the crossing rows first: its greatest element bounds every
         # feasible b from above, so when it meets the crossing rows too it is the optimum.
         b = sweeps.solve(lbx, ubx)
-        rows = np.flatnonzero(cols.cross.any(axis=1))
+        rows, ca, cc, cd = cols.cross_row, cols.ca, cols.cc, cols.cd
         if rows.size == 0:
             return np.maximum(b, 0.0) * problem.scale, True
-        ca, cc, cd = cols.ca[rows], cols.cc[rows], cols.cd[rows]
-        on = cols.cross[rows]
-        load = ca * b[rows, None] + cc * b[rows + 1, None]
+        load = ca * b[rows] + cc * b[rows + 1]
         if not np.any(load > cd * (1.0 + tuning.REACH_SLACK)):
             return np.maximum(b, 0.0) * problem.scale, True
         # Split each crossing row into two node bounds on its boundary, X = Y first, then
         # through the last solution scaled onto the boundary (it stays feasible: b rises).
-        with np.errstate(divide="ignore", invalid="ignore"):
-            split_x = split_y = np.where(on, cd / (ca + cc), np.inf)
+        split_x = split_y = cd / (ca + cc)
         best = -np.inf
         for _round in range(tuning.REACH_SPLITS + 1):
             hi = ubx.copy()
-            hi[rows] = np.minimum(hi[rows], np.min(split_x, axis=1))
-            np.minimum.at(hi, rows + 1, np.min(split_y, axis=1))
+            np.minimum.at(hi, rows, split_x)
+            np.minimum.at(hi, rows + 1, split_y)
             b = sweeps.solve(lbx, hi)
             total = float(b.sum())
             if total <= best * (1.0 + tuning.REACH_SPLIT_GAIN):
                 break
             best = total
-            load = ca * b[rows, None] + cc * b[rows + 1, None]
+            load = ca * b[rows] + cc * b[rows + 1]
             with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(on & (load > 0), cd / load, np.inf)
+                t = np.where(load > 0, cd / load, np.inf)
                 ok = np.isfinite(t)
-                split_x = np.where(ok, t * b[rows, None], split_x)
-                split_y = np.where(ok, t * b[rows + 1, None], split_y)
+                split_x = np.where(ok, t * b[rows], split_x)
+                split_y = np.where(ok, t * b[rows + 1], split_y)
         return np.maximum(b, 0.0) * problem.scale, False
 
 
@@ -395,14 +398,19 @@ def _scan(cap: FloatArray, e: FloatArray, f: FloatArray, backward: bool) -> Floa
         cc, ee, ff = cap[1:][::-1].copy(), e[::-1].copy(), f[::-1].copy()
         start = cap[0]
     n = cc.size
+    tmp = np.empty(n)
     shift = 1
     with np.errstate(over="ignore", invalid="ignore"):
         while shift < n:
-            c2, e2, f2 = cc[shift:], ee[shift:], ff[shift:]
-            c1, e1, f1 = cc[:-shift], ee[:-shift], ff[:-shift]
-            cc[:-shift] = np.minimum(c1, e1 + f1 * c2)
-            ee[:-shift] = e1 + f1 * e2
-            ff[:-shift] = f1 * f2
+            m = n - shift
+            t = tmp[:m]
+            # (in place, each right side read before its left side is written)
+            np.multiply(ff[:m], cc[shift:], out=t)
+            t += ee[:m]
+            np.minimum(cc[:m], t, out=cc[:m])
+            np.multiply(ff[:m], ee[shift:], out=t)
+            ee[:m] += t
+            np.multiply(ff[:m], ff[shift:], out=ff[:m])
             shift *= 2
         vals = np.minimum(cc, ee + ff * start)
     if backward:
