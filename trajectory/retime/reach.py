@@ -22,9 +22,10 @@ finished by the plain loop.
 
 Rows with ``a c > 0`` (both nodes push the same way: the acceleration where a joint's ``q'`` is
 nearly zero, and velocity rows between nodes) break the lattice. Each is replaced by the two
-node bounds ``x <= X``, ``y <= Y`` on its boundary ``a X + c Y = d`` (sufficient): first at
-``X = Y``, then, ``tuning.REACH_SPLITS`` times, through the last solution scaled onto the
-boundary, which only raises the profile (the last solution stays feasible). Without such rows
+node bounds ``x <= X``, ``y <= Y`` on its boundary ``a X + c Y = d`` (sufficient): first
+through the relaxed solution (without them) scaled onto the boundary, so a row it meets binds
+nothing, then, ``tuning.REACH_SPLITS`` times, through the last solution, which only raises the
+profile (the last solution stays feasible); a fixed end node keeps its value. Without such rows
 the result is the LP's optimum to rounding (the LP of :mod:`trajectory.retime.lp` is the
 cross-check); with them it is a feasible profile of the same rows.
 
@@ -208,26 +209,50 @@ class Reach:
         load = ca * b[rows] + cc * b[rows + 1]
         if not np.any(load > cd * (1.0 + tuning.REACH_SLACK)):
             return np.maximum(b, 0.0) * problem.scale, True
-        # Split each crossing row into two node bounds on its boundary, X = Y first, then
-        # through the last solution scaled onto the boundary (it stays feasible: b rises).
-        split_x = split_y = cd / (ca + cc)
+        # Split each crossing row into two node bounds on its boundary, through the relaxed
+        # solution scaled onto it first, then through the last solution (which stays
+        # feasible: b only rises).
+        fixed = lbx >= ubx  # (the ends: the split keeps their value)
+        split = _through(b, rows, ca, cc, cd, fixed, cd / (ca + cc), cd / (ca + cc))
         best = -np.inf
         for _round in range(tuning.REACH_SPLITS + 1):
             hi = ubx.copy()
-            np.minimum.at(hi, rows, split_x)
-            np.minimum.at(hi, rows + 1, split_y)
+            np.minimum.at(hi, rows, split[0])
+            np.minimum.at(hi, rows + 1, split[1])
             b = sweeps.solve(lbx, hi)
             total = float(b.sum())
             if total <= best * (1.0 + tuning.REACH_SPLIT_GAIN):
                 break
             best = total
-            load = ca * b[rows] + cc * b[rows + 1]
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t = np.where(load > 0, cd / load, np.inf)
-                ok = np.isfinite(t)
-                split_x = np.where(ok, t * b[rows], split_x)
-                split_y = np.where(ok, t * b[rows + 1], split_y)
+            split = _through(b, rows, ca, cc, cd, fixed, *split)
         return np.maximum(b, 0.0) * problem.scale, False
+
+
+def _through(
+    b: FloatArray,
+    rows: NDArray[np.intp],
+    ca: FloatArray,
+    cc: FloatArray,
+    cd: FloatArray,
+    fixed: BoolArray,
+    last_x: FloatArray,
+    last_y: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """Split points ``(X, Y)`` of the crossing rows ``ca x + cc y <= cd`` (of intervals
+    ``rows``) on their boundaries through ``b``: ``b_i, b_{i+1}`` scaled onto the row, or where
+    a node is ``fixed`` its value and the other coordinate solved from the row (``last_x``,
+    ``last_y`` where ``b`` is zero at both nodes)."""
+    x, y = b[rows], b[rows + 1]
+    load = ca * x + cc * y
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = np.where(load > 0, cd / load, np.inf)
+        ok = np.isfinite(t)
+        split_x = np.where(ok, t * x, last_x)
+        split_y = np.where(ok, t * y, last_y)
+        fx, fy = fixed[rows], fixed[rows + 1]
+        split_x = np.where(fx, x, np.where(fy, (cd - cc * y) / ca, split_x))
+        split_y = np.where(fy, y, np.where(fx, (cd - ca * x) / cc, split_y))
+    return split_x, split_y
 
 
 def _pair_bounds(cols: _Columns, lo: FloatArray, hi: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -88,8 +88,10 @@ REACH_ZERO = 1e-12
 REACH_SLACK = 1e-9
 #: Policy rounds of one sweep (re-chosen pieces) before the plain loop finishes it.
 REACH_POLICY_ROUNDS = 30
-#: Re-splits of the rows that break the lattice, through the last solution.
-REACH_SPLITS = 3
+#: Re-splits of the rows that break the lattice, through the last solution (the first split,
+#: through the relaxed solution, gets most of the way: measured on the issue-13 paths, a
+#: second and third re-split raise Σ b by < 0.1% each).
+REACH_SPLITS = 1
 #: ... stopped early when a re-split raises Σ b by less than this share.
 REACH_SPLIT_GAIN = 1e-6
 #: The automatic grid (``gridpoints`` not given): at least this many points ...
