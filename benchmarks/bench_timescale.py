@@ -38,6 +38,7 @@ issue-13 tables alone. The machine may be shared: compare ratios measured in the
 from __future__ import annotations
 
 import logging
+import os
 import resource
 import subprocess
 import sys
@@ -60,34 +61,55 @@ GRIDS = (100, 500, 1000)
 REPEAT = 7
 
 
+class Timing:
+    """Best wall (``perf_counter``) and CPU (``process_time``) seconds over some calls."""
+
+    def __init__(self) -> None:
+        self.wall = self.cpu = float("inf")
+
+    def run(self, fn: Callable[[], Any]) -> Any:
+        wall, cpu = time.perf_counter(), time.process_time()
+        out = fn()
+        self.wall = min(self.wall, time.perf_counter() - wall)
+        self.cpu = min(self.cpu, time.process_time() - cpu)
+        return out
+
+
 def best_of(fn: Callable[[], Any], repeat: int = REPEAT) -> tuple[float, Any]:
     fn()  # warm-up (builds and caches our casadi problem for this shape)
-    best = float("inf")
+    timing = Timing()
     out = None
     for _ in range(repeat):
-        start = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - start)
-    return best, out
+        out = timing.run(fn)
+    return timing.wall, out
+
+
+def timed_pair(
+    a: Callable[[], Any], b: Callable[[], Any], repeat: int = REPEAT
+) -> tuple[Timing, Any, Timing, Any]:
+    """Best times of ``a`` and ``b`` measured alternately, after one warm-up call each (the
+    machine is shared: a load spike then hits both sides alike)."""
+    a()
+    b()
+    time_a, time_b = Timing(), Timing()
+    out_a = out_b = None
+    for _ in range(repeat):
+        out_a = time_a.run(a)
+        out_b = time_b.run(b)
+    return time_a, out_a, time_b, out_b
 
 
 def best_of_pair(
     a: Callable[[], Any], b: Callable[[], Any], repeat: int = REPEAT
 ) -> tuple[float, Any, float, Any]:
-    """Best times of ``a`` and ``b`` measured alternately (the machine is shared: a load spike
-    then hits both sides alike)."""
-    a()
-    b()
-    best_a = best_b = float("inf")
-    out_a = out_b = None
-    for _ in range(repeat):
-        start = time.perf_counter()
-        out_a = a()
-        best_a = min(best_a, time.perf_counter() - start)
-        start = time.perf_counter()
-        out_b = b()
-        best_b = min(best_b, time.perf_counter() - start)
-    return best_a, out_a, best_b, out_b
+    """:func:`timed_pair`'s best wall times."""
+    time_a, out_a, time_b, out_b = timed_pair(a, b, repeat)
+    return time_a.wall, out_a, time_b.wall, out_b
+
+
+def load() -> str:
+    """The 1-minute load average (the machine may be shared)."""
+    return f"{os.getloadavg()[0]:.1f}"
 
 
 def dense(vel: Callable[[np.ndarray], np.ndarray], acc: Callable[[np.ndarray], np.ndarray],
@@ -133,6 +155,7 @@ def bench_path(label: str, n_j: int, n_k: int, seed: int) -> None:
     print(
         row(
             "grid",
+            "ours grid",
             "toppra dur s",
             "toppra ms",
             "toppra(Spline) v/a",
@@ -145,54 +168,28 @@ def bench_path(label: str, n_j: int, n_k: int, seed: int) -> None:
             "time ratio",
         )
     )
-    for n in GRIDS:
-        t_top, top, t_our, ours = best_of_pair(
-            lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"),
-            lambda n=n: tj.retime(path, limits, "path", gridpoints=n),
-        )
-        top_ca = toppra_solve(ss, wp, n, "ParametrizeConstAccel")
-        rv_s, ra_s = toppra_dense(top)
-        rv_c, ra_c = toppra_dense(top_ca)
-        # toppra made feasible: its ConstAccel output stretched uniformly until it respects
-        # the limits (velocity scales 1/c, acceleration 1/c²) - the like-for-like duration.
-        fair = top_ca.duration * max(1.0, rv_c, float(np.sqrt(ra_c)))
-        m = ours.trajectory
-        rv_o, ra_o = dense(m.velocity, m.acceleration, m.start_time, m.end_time)
-        print(
-            row(
-                n,
-                f"{top.duration:.4f}",
-                f"{t_top * 1e3:.1f}",
-                f"{rv_s:.4f}/{ra_s:.4f}",
-                f"{rv_c:.4f}/{ra_c:.4f}",
-                f"{ours.duration:.4f}",
-                f"{t_our * 1e3:.1f}",
-                f"{rv_o:.4f}/{ra_o:.4f}",
-                f"{ours.duration / top.duration:.5f}",
-                f"{ours.duration / fair:.5f}",
-                f"{t_our / t_top:.2f}",
+    for grid in ("uniform", "adaptive"):
+        for n in GRIDS:
+            t_top, top, t_our, ours = best_of_pair(
+                lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"),
+                lambda n=n, grid=grid: tj.retime(path, limits, "path", gridpoints=n, grid=grid),
             )
-        )
-    print(f"\n{label}: mode 2 with grid='adaptive' (denser where the path bends) vs toppra")
-    print(row("grid", "toppra ms", "ours dur s", "ours ms", "ours v/a", "dur ratio", "time ratio"))
-    for n in GRIDS:
-        t_top, top, t_our, ours = best_of_pair(
-            lambda n=n: toppra_solve(ss, wp, n, "ParametrizeSpline"),
-            lambda n=n: tj.retime(path, limits, "path", gridpoints=n, grid="adaptive"),
-        )
-        m = ours.trajectory
-        rv_o, ra_o = dense(m.velocity, m.acceleration, m.start_time, m.end_time)
-        print(
-            row(
-                n,
-                f"{t_top * 1e3:.1f}",
-                f"{ours.duration:.4f}",
-                f"{t_our * 1e3:.1f}",
-                f"{rv_o:.4f}/{ra_o:.4f}",
-                f"{ours.duration / top.duration:.5f}",
-                f"{t_our / t_top:.2f}",
-            )
-        )
+            top_ca = toppra_solve(ss, wp, n, "ParametrizeConstAccel")
+            rv_s, ra_s = toppra_dense(top)
+            rv_c, ra_c = toppra_dense(top_ca)
+            # toppra made feasible: its ConstAccel output stretched uniformly until it respects
+            # the limits (velocity scales 1/c, acceleration 1/c²) - the like-for-like duration.
+            fair = top_ca.duration * max(1.0, rv_c, float(np.sqrt(ra_c)))
+            m = ours.trajectory
+            rv_o, ra_o = dense(m.velocity, m.acceleration, m.start_time, m.end_time)
+            print(
+                row(
+                    n, grid, f"{top.duration:.4f}", f"{t_top * 1e3:.1f}", f"{rv_s:.4f}/{ra_s:.4f}",
+                    f"{rv_c:.4f}/{ra_c:.4f}", f"{ours.duration:.4f}", f"{t_our * 1e3:.1f}",
+                    f"{rv_o:.4f}/{ra_o:.4f}", f"{ours.duration / top.duration:.5f}",
+                    f"{ours.duration / fair:.5f}", f"{t_our / t_top:.2f}",
+                )
+            )  # fmt: skip
     print(f"\n{label}: mode 2 with a jerk limit (500 grid points)")
     print(row("jerk rad/s³", "duration s", "vs no jerk", "solve s", "iterations", "stretch"))
     free = tj.retime(path, limits, "path", gridpoints=500)
@@ -285,9 +282,14 @@ def dense_ratio(vel: Callable[[np.ndarray], np.ndarray], acc: Callable[[np.ndarr
 def bench_issue13_path() -> None:
     print("\n## Issue 13: 7 joints, Franka-like limits, monotone tangents (seed 13), path mode")
     print(
+        "(warm: best of 5, toppra and ours alternately; cold: our first call of that shape, "
+        "fresh solver cache; wall = perf_counter, CPU = process_time; load = 1-min average)"
+    )
+    print(
         row(
-            "path", "N", "toppra ms", "ours warm ms", "ours cold ms", "warm/toppra",
-            "cold/toppra", "dur ours/toppra", "toppra v/a", "ours v/a", "ours/converged",
+            "path", "N", "load", "toppra ms wall/CPU", "warm ms wall/CPU", "cold ms wall/CPU",
+            "warm/tp wall/CPU", "cold/tp wall/CPU", "cold/warm CPU", "dur ours/tp",
+            "toppra v/a", "ours v/a", "ours/converged",
         )
     )  # fmt: skip
     defaults = []
@@ -295,10 +297,9 @@ def bench_issue13_path() -> None:
         traj, limits = franka_path(n_k)
         converged = tj.retime(traj, limits, "path", gridpoints=CONVERGED).duration
         for n in ISSUE_GRIDS:
-            start = time.perf_counter()
-            tj.retime(traj, limits, "path", gridpoints=n, cache=tj_cache())
-            cold = time.perf_counter() - start
-            t_top, top, t_our, ours = best_of_pair(
+            cold = Timing()
+            cold.run(lambda n=n, t=traj, lim=limits: retime_fresh(t, lim, n))
+            t_top, top, t_our, ours = timed_pair(
                 lambda n=n, traj=traj, limits=limits: toppra_simple(traj, limits, n),
                 lambda n=n, traj=traj, limits=limits: tj.retime(traj, limits, "path", gridpoints=n),
                 repeat=5,
@@ -314,10 +315,14 @@ def bench_issue13_path() -> None:
             rv_o, ra_o = dense_ratio(m.velocity, m.acceleration, m.start_time, m.end_time, limits)
             print(
                 row(
-                    f"7 j x {n_k}", n, f"{t_top * 1e3:.1f}", f"{t_our * 1e3:.1f}",
-                    f"{cold * 1e3:.1f}", f"{t_our / t_top:.2f}", f"{cold / t_top:.2f}",
-                    f"{ours.duration / top.duration:.4f}", f"{rv_t:.4f}/{ra_t:.4f}",
-                    f"{rv_o:.4f}/{ra_o:.4f}", f"{ours.duration / converged:.5f}",
+                    f"7j x {n_k}", n, load(), f"{t_top.wall * 1e3:.1f}/{t_top.cpu * 1e3:.1f}",
+                    f"{t_our.wall * 1e3:.1f}/{t_our.cpu * 1e3:.1f}",
+                    f"{cold.wall * 1e3:.1f}/{cold.cpu * 1e3:.1f}",
+                    f"{t_our.wall / t_top.wall:.2f}/{t_our.cpu / t_top.cpu:.2f}",
+                    f"{cold.wall / t_top.wall:.2f}/{cold.cpu / t_top.cpu:.2f}",
+                    f"{cold.cpu / t_our.cpu:.2f}", f"{ours.duration / top.duration:.4f}",
+                    f"{rv_t:.4f}/{ra_t:.4f}", f"{rv_o:.4f}/{ra_o:.4f}",
+                    f"{ours.duration / converged:.5f}",
                 )
             )  # fmt: skip
         t_def, res = best_of(lambda traj=traj, limits=limits: tj.retime(traj, limits, "path"), 3)
@@ -327,11 +332,16 @@ def bench_issue13_path() -> None:
     for n_k, res, t_def, converged in defaults:
         print(
             row(
-                f"7 j x {n_k}", res.trajectory.grid.size, f"{res.duration:.4f}",
+                f"7j x {n_k}", res.trajectory.grid.size, f"{res.duration:.4f}",
                 f"{converged:.4f}", f"{res.duration / converged:.5f}", f"{t_def * 1e3:.1f}",
                 res.stats.status,
             )
         )  # fmt: skip
+
+
+def retime_fresh(traj: tj.CubicHermite, limits: tj.JointLimits, n: int) -> Any:
+    """``retime(mode="path")`` with a fresh solver cache (nothing built for any shape)."""
+    return tj.retime(traj, limits, "path", gridpoints=n, cache=tj_cache())
 
 
 def tj_cache() -> Any:
@@ -385,7 +395,7 @@ def main() -> None:
     logging.getLogger("toppra").setLevel(logging.ERROR)
     only_issue13 = "--only" in sys.argv and "issue13" in sys.argv
     print("Time scaling benchmark (best of 7 after a warm-up; ratios ours/toppra, < 1 is better)")
-    print(f"(machine load at start: {' '.join(f'{x:.2f}' for x in __import__('os').getloadavg())})")
+    print(f"(machine load at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     if not only_issue13:
         bench_path("anchors: 6 joints, 10 waypoints", 6, 10, 2024)
         bench_path("7 joints, 30 waypoints", 7, 30, 2025)

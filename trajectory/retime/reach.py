@@ -414,7 +414,10 @@ def _scan(cap: FloatArray, e: FloatArray, f: FloatArray, backward: bool) -> Floa
     """Solve the one-piece chain ``u_i = min(cap_i, e_i + f_i u_j)`` by a parallel prefix.
 
     Each interval is the map ``x ↦ min(C, E + F x)``; composing two gives
-    ``min(min(C1, E1 + F1 C2), (E1 + F1 E2) + F1 F2 x)``.
+    ``min(min(C1, E1 + F1 C2), (E1 + F1 E2) + F1 F2 x)``. When every ``cap`` and ``e`` is
+    ``>= 0`` (so is every value) the doubling stops as soon as each map still to be composed
+    is constant (``E >= C``): the sweeps reach their caps within a few intervals, so a few
+    steps replace ``log₂ N``.
     """
     if backward:
         cc, ee, ff = cap[:-1].copy(), e.copy(), f.copy()
@@ -424,10 +427,15 @@ def _scan(cap: FloatArray, e: FloatArray, f: FloatArray, backward: bool) -> Floa
         start = cap[0]
     n = cc.size
     tmp = np.empty(n)
+    # With every value >= 0, a composed map with E >= C is the constant C for any input: once
+    # all maps still to be composed are constant, the rest of the prefix changes nothing.
+    settled = bool(np.min(cap) >= 0.0 and np.min(e, initial=0.0) >= 0.0)
     shift = 1
     with np.errstate(over="ignore", invalid="ignore"):
         while shift < n:
             m = n - shift
+            if settled and bool(np.all(ee[:m] >= cc[:m])):
+                break
             t = tmp[:m]
             # (in place, each right side read before its left side is written)
             np.multiply(ff[:m], cc[shift:], out=t)
