@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 import trajectory as tj
 from trajectory.errors import Infeasible
 from trajectory.retime import SolverCache, tuning
-from trajectory.retime.grid import make_grid
+from trajectory.retime.grid import PathGrid, make_grid
 from trajectory.retime.lp import solve_lp
 from trajectory.retime.path import distinct_knots
 from trajectory.retime.reach import solve_reach
@@ -91,9 +91,8 @@ def _path_problem(seed: int, gridpoints: int, start: float) -> SpeedProblem:
     knots, coef = distinct_knots(planned)
     s, segment = make_grid(knots, max(gridpoints, knots.size))
     b_ends = ((start * planned.velocities[0] @ planned.velocities[0] > 0) * start**2, 0.0)
-    return build_problem(
-        knots, coef, s, segment, limits.velocity, limits.acceleration, b_ends, planned.joint_names
-    )
+    grid = PathGrid.of(knots, coef, s, segment)
+    return build_problem(grid, limits.velocity, limits.acceleration, b_ends, planned.joint_names)
 
 
 @settings(max_examples=40, deadline=None)

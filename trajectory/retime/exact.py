@@ -14,6 +14,7 @@ from numpy.typing import NDArray
 
 from trajectory.errors import Infeasible
 from trajectory.retime import tuning
+from trajectory.retime.grid import PathGrid
 from trajectory.retime.profile import PathProfile
 
 __all__ = ["profile_from_b", "worst_factor"]
@@ -22,15 +23,7 @@ FloatArray = NDArray[np.float64]
 
 
 def worst_factor(
-    s: FloatArray,
-    segment: NDArray[np.intp],
-    b: FloatArray,
-    a: FloatArray,
-    ds: FloatArray,
-    vmax: FloatArray,
-    amax: FloatArray,
-    knots: FloatArray,
-    coef: FloatArray,
+    grid: PathGrid, b: FloatArray, a: FloatArray, vmax: FloatArray, amax: FloatArray
 ) -> tuple[float, NDArray[np.intp], FloatArray, FloatArray]:
     """Uniform slow-down factor c ≥ 0 making the piecewise-constant-s̈ profile exact.
 
@@ -43,17 +36,7 @@ def worst_factor(
     vertex. Velocity ``q'(s)² b(s)``, a quartic in λ: checked at the roots of its derivative
     and both ends (and on a sub-grid).
     """
-    # Quadratic in λ: coefficients from the segment's power basis.
-    c = coef[segment]  # (N, 4, J)
-    tau0 = (s[:-1] - knots[segment])[:, None]
-    h = ds[:, None]
-    # q'(τ0 + hλ) = e0 + e1 λ + e2 λ², q''(τ0 + hλ) = f0 + f1 λ
-    c1, c2, c3 = c[:, 1], c[:, 2], c[:, 3]
-    e0 = c1 + tau0 * (2 * c2 + 3 * tau0 * c3)
-    e1 = h * (2 * c2 + 6 * tau0 * c3)
-    e2 = 3 * c3 * h * h
-    f0 = 2 * c2 + 6 * tau0 * c3
-    f1 = 6 * c3 * h
+    e0, e1, e2, f0, f1 = grid.in_interval
     bi = b[:-1, None]
     db = (b[1:] - b[:-1])[:, None]
     ai = a[:, None]

@@ -7,12 +7,15 @@ of points is the caller's or follows the waypoints (:func:`default_gridpoints`).
 
 from __future__ import annotations
 
+import functools
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import NDArray
 
 from trajectory.retime import tuning
 
-__all__ = ["default_gridpoints", "make_grid"]
+__all__ = ["PathGrid", "default_gridpoints", "make_grid"]
 
 FloatArray = NDArray[np.float64]
 
@@ -108,3 +111,67 @@ def make_grid(
     s[-1] = knots[-1]
     s[first] = knots[:-1]  # exact knots
     return s, segment
+
+
+@dataclass(frozen=True)
+class PathGrid:
+    """The path on a grid: what every row and check of the speed problem reads.
+
+    Attributes
+    ----------
+    knots : ndarray, shape (K,)
+        Knot values of the path parameter.
+    coef : ndarray, shape (K-1, 4, J)
+        Power-basis coefficients of the path per segment (local ``s``).
+    s : ndarray, shape (N+1,)
+        The grid (contains every knot).
+    segment : ndarray of int, shape (N,)
+        Segment each grid interval lies in.
+    ds : ndarray, shape (N,)
+        Interval lengths.
+    base : ndarray, shape (N,)
+        Start knot of each interval's segment.
+    c : ndarray, shape (N, 4, J)
+        Each interval's segment coefficients (``coef[segment]``).
+    """
+
+    knots: FloatArray
+    coef: FloatArray
+    s: FloatArray
+    segment: NDArray[np.intp]
+    ds: FloatArray
+    base: FloatArray
+    c: FloatArray
+
+    @staticmethod
+    def of(
+        knots: FloatArray, coef: FloatArray, s: FloatArray, segment: NDArray[np.intp]
+    ) -> PathGrid:
+        """The grid ``s`` (with ``segment``) of :func:`make_grid` on the path ``knots``/``coef``."""
+        return PathGrid(knots, coef, s, segment, np.diff(s), knots[segment], coef[segment])
+
+    @functools.cached_property
+    def in_interval(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``(e0, e1, e2, f0, f1)``, each ``(N, J)``: ``q' = e0 + e1 λ + e2 λ²`` and
+        ``q'' = f0 + f1 λ`` in the interval fraction λ (computed once per grid)."""
+        c1, c2, c3 = self.c[:, 1], self.c[:, 2], self.c[:, 3]
+        tau0 = (self.s[:-1] - self.base)[:, None]
+        h = self.ds[:, None]
+        e0 = c1 + tau0 * (2 * c2 + 3 * tau0 * c3)
+        e1 = h * (2 * c2 + 6 * tau0 * c3)
+        e2 = 3 * c3 * h * h
+        f0 = 2 * c2 + 6 * tau0 * c3
+        f1 = 6 * c3 * h
+        return e0, e1, e2, f0, f1
+
+    def tau(self, lam: float | FloatArray) -> FloatArray:
+        """Local ``s`` (in its segment) at fraction ``lam`` of every interval, ``(N,)``."""
+        if isinstance(lam, float) and lam == 1.0:
+            return self.s[1:] - self.base
+        return self.s[:-1] + lam * self.ds - self.base
+
+    def slopes(self, lam: float | FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(q', q'')`` at fraction ``lam`` of every interval, each ``(N, J)``."""
+        t = self.tau(lam)[:, None]
+        c1, c2, c3 = self.c[:, 1], self.c[:, 2], self.c[:, 3]
+        return c1 + t * (2.0 * c2 + 3.0 * t * c3), 2.0 * c2 + 6.0 * t * c3

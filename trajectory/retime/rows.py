@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 
 from trajectory.errors import Infeasible
 from trajectory.retime import tuning
-from trajectory.retime.profile import poly_derivs
+from trajectory.retime.grid import PathGrid
 
 __all__ = [
     "SpeedProblem",
@@ -70,15 +70,12 @@ class SpeedProblem:
 
 
 def lp_rows(
-    knots: FloatArray,
-    coef: FloatArray,
-    s: FloatArray,
-    segment: NDArray[np.intp],
+    grid: PathGrid,
     vmax: FloatArray,
     amax: FloatArray,
     acc_points: tuple[float, ...],
     vel_rows: NDArray[np.bool_],
-    known: dict[float, FloatArray] | None = None,
+    known: dict[float, tuple[FloatArray, FloatArray]] | None = None,
     qd_points: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Constraint rows of the LP, normalized to ``-1 <= row <= 1`` (or ``<= 1``).
@@ -89,7 +86,7 @@ def lp_rows(
     fractions ``tuning.VEL_ROW_POINTS`` for the tightest joint there,
     ``q'(s_λ)² ((1 − λ) b_i + λ b_{i+1}) / v² <= 1``, nonzero only in the intervals ``vel_rows``
     (elsewhere :func:`velocity_bounds` tightened the node bounds instead). ``known`` maps
-    fractions to already evaluated path derivatives ``(4, N, J)``, ``qd_points`` is ``q'`` at
+    fractions to already evaluated ``(q', q'')``, each ``(N, J)``, ``qd_points`` is ``q'`` at
     ``tuning.VEL_POINTS`` ``(N, L, J)`` (both optional, to avoid evaluating twice). At interior
     fractions (``0 < λ < 1``) only the ``tuning.MID_JOINTS`` joints with the largest
     ``|c3| / a_max`` per interval get rows.
@@ -103,22 +100,17 @@ def lp_rows(
     lower : ndarray, shape (R,)
         Lower bound per row kind (``-1`` for acceleration rows, ``-inf`` for velocity rows).
     """
-    n_j = coef.shape[2]
-    ds = np.diff(s)
-    base = knots[segment]
-    inv = (0.5 / ds)[:, None]
+    n_j = grid.coef.shape[2]
+    inv = (0.5 / grid.ds)[:, None]
     blocks = []
     for lam in acc_points:
-        if known is not None and lam in known:
-            d = known[lam]
-        else:
-            d = poly_derivs(coef, segment, s[:-1] + lam * ds - base)
-        q1, q2 = d[1] / amax, d[2] / amax
+        d1, d2 = known[lam] if known is not None and lam in known else grid.slopes(lam)
+        q1, q2 = d1 / amax, d2 / amax
         if 0.0 < lam < 1.0 and n_j > tuning.MID_JOINTS:
             # Interior rows for the joints whose acceleration bulges most between the ends
             # (the bulge is 15 c3 Δs² s̈ / 4, the same s̈ for all joints: largest |c3| / a_max).
             # These rows are slots: row k of the interval holds its k-th such joint.
-            bulge = np.abs(coef[segment, 3]) / amax
+            bulge = np.abs(grid.c[:, 3]) / amax
             order = np.argsort(-bulge, axis=1)[:, : tuning.MID_JOINTS]
             q1 = np.take_along_axis(q1, order, axis=1)
             q2 = np.take_along_axis(q2, order, axis=1)
@@ -131,7 +123,7 @@ def lp_rows(
         if qd_points is not None:
             qd = qd_points[:, tuning.VEL_POINTS.index(lam)]
         else:
-            qd = poly_derivs(coef, segment, s[:-1] + lam * ds - base)[1]
+            qd = grid.slopes(lam)[0]
         tight = np.where(vel_rows, np.max((qd / vmax) ** 2, axis=1), 0.0)  # 1 / w(λ) or 0
         blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
     coeff = np.concatenate(blocks, axis=1)
@@ -140,10 +132,7 @@ def lp_rows(
 
 
 def velocity_bounds(
-    knots: FloatArray,
-    coef: FloatArray,
-    s: FloatArray,
-    segment: NDArray[np.intp],
+    grid: PathGrid,
     vmax: FloatArray,
     d1: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray, NDArray[np.bool_], FloatArray]:
@@ -172,16 +161,13 @@ def velocity_bounds(
 
     ``d1`` (``|q'|`` at the grid points, ``(N+1, J)``) may be passed when already known.
     """
-    ds = np.diff(s)
-    base = knots[segment]
+    ds = grid.ds
     if d1 is None:
-        d1s = np.abs(poly_derivs(coef, segment, s[:-1] - base)[1])
-        d1e = np.abs(poly_derivs(coef, segment[-1:], s[-1:] - base[-1:])[1])
-        d1 = np.concatenate((d1s, d1e))  # |q'| at every grid point (continuous: C1 path)
+        d1 = np.abs(np.concatenate((grid.slopes(0.0)[0], grid.slopes(1.0)[0][-1:])))
     cap = tuning.SPEED_CAP**2
     lam = np.asarray(tuning.VEL_POINTS)[None, :]
-    tau = (s[:-1] - base)[:, None] + lam * ds[:, None]  # (N, L)
-    c = coef[segment]  # (N, 4, J)
+    tau = grid.tau(0.0)[:, None] + lam * ds[:, None]  # (N, L)
+    c = grid.c  # (N, 4, J)
     qd = c[:, None, 1] + tau[..., None] * (
         2.0 * c[:, None, 2] + 3.0 * tau[..., None] * c[:, None, 3]
     )  # (N, L, J)
@@ -256,29 +242,19 @@ def acceleration_bound(q1: FloatArray, q2: FloatArray, amax: FloatArray) -> Floa
 
 
 def acc_row(
-    knots: FloatArray,
-    coef: FloatArray,
-    s: FloatArray,
-    segment: NDArray[np.intp],
-    amax: FloatArray,
-    joint: NDArray[np.intp],
-    lam: FloatArray,
+    grid: PathGrid, amax: FloatArray, joint: NDArray[np.intp], lam: FloatArray
 ) -> FloatArray:
     """Acceleration row (on ``b_i``, ``b_{i+1}``) per interval for one joint at fraction λ."""
-    ds = np.diff(s)
-    d = poly_derivs(coef, segment, s[:-1] + lam * ds - knots[segment])
-    rows = np.arange(ds.size)
-    q1 = d[1][rows, joint] / amax[joint]
-    q2 = d[2][rows, joint] / amax[joint]
-    inv = 0.5 / ds
+    d1, d2 = grid.slopes(lam)
+    rows = np.arange(grid.ds.size)
+    q1 = d1[rows, joint] / amax[joint]
+    q2 = d2[rows, joint] / amax[joint]
+    inv = 0.5 / grid.ds
     return np.stack((q2 * (1.0 - lam) - q1 * inv, q2 * lam + q1 * inv), axis=-1)
 
 
 def build_problem(
-    knots: FloatArray,
-    coef: FloatArray,
-    s: FloatArray,
-    segment: NDArray[np.intp],
+    grid: PathGrid,
     vmax: FloatArray,
     amax: FloatArray,
     b_ends: tuple[float, float],
@@ -289,18 +265,15 @@ def build_problem(
     ``b_ends`` are ``(ṡ², ṡ²)`` at the start and the end. Raises :class:`Infeasible` when a
     boundary speed alone exceeds a velocity limit.
     """
-    n_int = s.size - 1
-    base = knots[segment]
-    d_start = poly_derivs(coef, segment, s[:-1] - base)
-    d_end = poly_derivs(coef, segment, s[1:] - base)
-    d1 = np.abs(np.concatenate((d_start[1], d_end[1][-1:])))
-    ub_b, d1, vel_rows, qd_points = velocity_bounds(knots, coef, s, segment, vmax, d1)
+    n_int = grid.ds.size
+    segment = grid.segment
+    d_start = grid.slopes(0.0)
+    d_end = grid.slopes(1.0)
+    d1 = np.abs(np.concatenate((d_start[0], d_end[0][-1:])))
+    ub_b, d1, vel_rows, qd_points = velocity_bounds(grid, vmax, d1)
     _check_boundary(b_ends, ub_b, d1, vmax, joint_names)
     coeff, lower = lp_rows(
-        knots,
-        coef,
-        s,
-        segment,
+        grid,
         vmax,
         amax,
         tuning.ACC_POINTS,
@@ -313,8 +286,8 @@ def build_problem(
     # nearer the optimum.
     ends = np.flatnonzero(np.diff(segment, append=-1) != 0)  # intervals ending at a knot
     bound = acceleration_bound(  # one call: start of every interval, then the knot ends
+        np.concatenate((d_start[0], d_end[0][ends])),
         np.concatenate((d_start[1], d_end[1][ends])),
-        np.concatenate((d_start[2], d_end[2][ends])),
         amax,
     )
     ub_acc = np.append(bound[:n_int], np.inf)
@@ -349,10 +322,7 @@ def _check_boundary(
 
 def refined(
     problem: SpeedProblem,
-    knots: FloatArray,
-    coef: FloatArray,
-    s: FloatArray,
-    segment: NDArray[np.intp],
+    grid: PathGrid,
     vmax: FloatArray,
     amax: FloatArray,
     worst: tuple[NDArray[np.intp], FloatArray, FloatArray],
@@ -364,9 +334,8 @@ def refined(
     acceleration row for that joint there, and a velocity row (tightest joint) there.
     """
     worst_j, worst_lam, vel_lam = worst
-    ds = np.diff(s)
-    extra = acc_row(knots, coef, s, segment, amax, worst_j, worst_lam)
-    qd = poly_derivs(coef, segment, s[:-1] + vel_lam * ds - knots[segment])[1]
+    extra = acc_row(grid, amax, worst_j, worst_lam)
+    qd = grid.slopes(vel_lam)[0]
     tight = np.max((qd / vmax) ** 2, axis=1)
     vrow = np.stack((tight * (1.0 - vel_lam), tight * vel_lam), axis=-1)
     return SpeedProblem(

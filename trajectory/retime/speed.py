@@ -17,7 +17,7 @@ from numpy.typing import NDArray
 from trajectory.retime import tuning
 from trajectory.retime.cache import SolverCache
 from trajectory.retime.exact import profile_from_b, worst_factor
-from trajectory.retime.grid import make_grid
+from trajectory.retime.grid import PathGrid, make_grid
 from trajectory.retime.lp import solve_lp
 from trajectory.retime.profile import PathSolution
 from trajectory.retime.reach import Reach
@@ -80,9 +80,10 @@ def solve_path_speed(
         s, segment = make_grid(knots, gridpoints, coef, amax)
     else:
         s, segment = make_grid(knots, gridpoints)
-    ds = np.diff(s)
+    path = PathGrid.of(knots, coef, s, segment)
+    ds = path.ds
     b_ends = (float(start_speed) ** 2, float(end_speed) ** 2)
-    problem = build_problem(knots, coef, s, segment, vmax, amax, b_ends, joint_names)
+    problem = build_problem(path, vmax, amax, b_ends, joint_names)
     iterations = 0
     reach = Reach(problem) if solver == "reach" else None
     for _round in range(tuning.LP_ROUNDS):
@@ -94,13 +95,11 @@ def solve_path_speed(
         iterations += count
         b[0], b[-1] = b_ends
         a = (b[1:] - b[:-1]) / (2.0 * ds)
-        factor, worst_j, worst_lam, vel_lam = worst_factor(
-            s, segment, b, a, ds, vmax, amax, knots, coef
-        )
+        factor, worst_j, worst_lam, vel_lam = worst_factor(path, b, a, vmax, amax)
         if factor <= 1.0 + tuning.REFINE_ABOVE:
             break
         worst = (worst_j, worst_lam, vel_lam)
-        problem = refined(problem, knots, coef, s, segment, vmax, amax, worst)
+        problem = refined(problem, path, vmax, amax, worst)
         if reach is not None:  # the rows prepared so far are kept, and the pieces chosen
             reach = reach.with_rows(problem)
     profile, slowdown = profile_from_b(s, segment, b, ds, max(1.0, factor))
