@@ -215,13 +215,13 @@ class Reach:
         fixed = lbx >= ubx  # (the ends: the split keeps their value)
         split = _through(b, rows, ca, cc, cd, fixed, cd / (ca + cc), cd / (ca + cc))
         best = -np.inf
-        for _round in range(tuning.REACH_SPLITS + 1):
+        for round_ in range(tuning.REACH_SPLITS + 1):
             hi = ubx.copy()
             np.minimum.at(hi, rows, split[0])
             np.minimum.at(hi, rows + 1, split[1])
             b = sweeps.solve(lbx, hi)
             total = float(b.sum())
-            if total <= best * (1.0 + tuning.REACH_SPLIT_GAIN):
+            if total <= best * (1.0 + tuning.REACH_SPLIT_GAIN) or round_ == tuning.REACH_SPLITS:
                 break
             best = total
             split = _through(b, rows, ca, cc, cd, fixed, *split)
