@@ -1,7 +1,8 @@
 """Helpers shared by test files (``from tests._helpers import ...``; the test folders are
-packages): for the retime tests the seeded hard cases, the limits without jerk and dense-sample
-limit ratios; for the import-cost tests, which top-level packages a statement loads in a fresh
-interpreter; for the pty tests, stopping a served simulator."""
+packages): for the retime tests the seeded hard cases, the limits without jerk, dense-sample
+limit ratios and the strategies of a generated case; for the import-cost tests, which
+top-level packages a statement loads in a fresh interpreter; for the pty tests, stopping a
+served simulator."""
 
 from __future__ import annotations
 
@@ -12,8 +13,16 @@ import sys
 from pathlib import Path
 
 import numpy as np
+from hypothesis import strategies as st
 
 import trajectory as tj
+
+#: Hypothesis strategies of a generated retime case: seed, joints and plan()'s tangent method.
+CASE = {
+    "seed": st.integers(0, 2**31 - 1),
+    "n_j": st.integers(1, 4),
+    "method": st.sampled_from(["monotone", "catmull-rom", "c2"]),
+}
 
 
 def no_jerk(limits: tj.JointLimits) -> tj.JointLimits:

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
-from tests._helpers import make_case, no_jerk
+from tests._helpers import CASE, make_case, no_jerk
 from trajectory.errors import Infeasible, InvalidInput
 from trajectory.retime import DEFAULT_CACHE, SolverCache
 
@@ -34,13 +34,7 @@ def _limits(n_j: int, rng: np.random.Generator, jerk: bool = False) -> tj.JointL
 
 
 @settings(max_examples=25, deadline=None)
-@given(
-    seed=st.integers(0, 2**31 - 1),
-    n_k=st.integers(3, 8),
-    n_j=st.integers(1, 4),
-    method=st.sampled_from(["monotone", "catmull-rom", "c2"]),
-    with_jerk=st.booleans(),
-)
+@given(**CASE, n_k=st.integers(3, 8), with_jerk=st.booleans())
 def test_exactly_within_limits_and_never_slower_than_plan(
     seed: int, n_k: int, n_j: int, method: str, with_jerk: bool
 ) -> None:

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
-from tests._helpers import dense_ratios, make_case, no_jerk
+from tests._helpers import CASE, dense_ratios, make_case, no_jerk
 from trajectory.errors import Infeasible, InvalidInput
 from trajectory.retime import SolverCache, tuning
 from trajectory.retime import grid as retime_grid
@@ -18,13 +18,7 @@ DENSE_TOL = 1e-3  # the issue's standard: dense samples within 0.1% of every lim
 
 
 @settings(max_examples=25, deadline=None)
-@given(
-    seed=st.integers(0, 2**31 - 1),
-    n_k=st.integers(2, 8),
-    n_j=st.integers(1, 4),
-    method=st.sampled_from(["monotone", "catmull-rom", "c2"]),
-    gridpoints=st.sampled_from([50, 120, 300]),
-)
+@given(**CASE, n_k=st.integers(2, 8), gridpoints=st.sampled_from([50, 120, 300]))
 def test_dense_samples_within_limits_and_path_kept(
     seed: int, n_k: int, n_j: int, method: str, gridpoints: int
 ) -> None:
