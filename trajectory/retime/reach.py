@@ -14,11 +14,11 @@ element, which the two sweeps of TOPP-RA (Pham & Pham, IEEE T-RO 2018) reach wit
 
 Each sweep is a recursion ``u_i = min(cap_i, min_k (e_ik + f_ik u_{i±1}))`` with ``f >= 0``. For
 a choice of one piece ``k`` per interval it is a chain of maps ``x ↦ min(C, E + F x)``, closed
-under composition, so all ``N`` values come from one parallel-prefix scan (``log₂ N`` vectorised
-steps); the piece is then re-chosen where it was not the minimum at the result, until none
-changes (policy iteration: the fixed point is the recursion's unique solution, so the result
-is exact). A recursion that does not settle within ``tuning.REACH_POLICY_ROUNDS`` rounds is
-finished by the plain loop.
+under composition, so all ``N`` values come from one parallel-prefix scan (at most ``log₂ N``
+vectorised steps, fewer once every map left is constant); the piece is then re-chosen where
+it was not the minimum at the result, until none changes (policy iteration: the fixed point
+is the recursion's unique solution, so the result is exact). A recursion that does not settle
+within ``tuning.REACH_POLICY_ROUNDS`` rounds is finished by the plain loop.
 
 Rows with ``a c > 0`` (both nodes push the same way: the acceleration where a joint's ``q'`` is
 nearly zero, and velocity rows between nodes) break the lattice. Each is replaced by the two
@@ -31,8 +31,9 @@ cross-check); with them it is a feasible profile of the same rows.
 
 The rows are sorted into the sweeps' pieces once per problem, column by column (a two-sided
 row gives at most one piece to each sweep, so no packing is needed); a refined problem adds
-only its new columns (:meth:`Reach.with_rows`), and each sweep starts from the pieces it last
-settled on.
+only its new columns (:meth:`Reach.with_rows`). Each sweep reads only the pieces that can be
+the minimum within the node bounds (their lower envelope there) and starts from the pieces it
+last settled on.
 
 Rules: the solution meets every row to rounding; an empty controllable set raises
 :class:`~trajectory.errors.Infeasible`; a coefficient below ``tuning.REACH_ZERO`` of its row's
