@@ -184,3 +184,18 @@ def test_scan_agrees_with_the_plain_loop(seed: int, n: int, backward: bool) -> N
     fast = reach._scan(cap, e, f, backward)
     slow = reach._settle(cap, e[:, None], f[:, None], backward)
     np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+
+
+def test_crossing_row_between_fixed_nodes_is_infeasible() -> None:
+    """Both nodes fixed at 1 and a crossing row x + y <= 1: no profile, like the LP."""
+    problem = SpeedProblem(
+        coeff=np.array([[[1.0, 1.0], [-1.0, 1.0]]]),
+        lower=np.array([-np.inf, -1.0]),
+        lbx=np.array([1.0, 1.0]),
+        ubx=np.array([1.0, 1.0]),
+        scale=1.0,
+    )
+    with pytest.raises(Infeasible):
+        solve_lp(problem, "highs", SolverCache())
+    with pytest.raises(Infeasible):
+        solve_reach(problem)

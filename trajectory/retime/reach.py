@@ -251,6 +251,7 @@ def _through(
         split_x = np.where(ok, t * x, last_x)
         split_y = np.where(ok, t * y, last_y)
         fx, fy = fixed[rows], fixed[rows + 1]
+        fx, fy = fx & ~fy, fy & ~fx  # (both fixed: scaled, so a violated row stays violated)
         split_x = np.where(fx, x, np.where(fy, (cd - cc * y) / ca, split_x))
         split_y = np.where(fy, y, np.where(fx, (cd - ca * x) / cc, split_y))
     return split_x, split_y
