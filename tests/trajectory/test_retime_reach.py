@@ -181,8 +181,8 @@ def test_scan_agrees_with_the_plain_loop(seed: int, n: int, backward: bool) -> N
     cap = rng.uniform(0.0, 5.0, n)
     e = rng.uniform(0.0, 0.5, n - 1)
     f = rng.uniform(0.5, 1.2, n - 1)
-    fast = reach._scan(cap, e, f, backward)
     slow = reach._settle(cap, e[:, None], f[:, None], backward)
+    fast = reach._scan(cap, e.copy(), f.copy(), backward, nonneg=True)
     np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
 
 

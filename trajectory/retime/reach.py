@@ -398,59 +398,71 @@ def _recursion(
     ``u`` and the pieces it settled on (None when the plain loop finished it).
     """
     rows = np.arange(e.shape[0])
-    u = cap if pick is None else _scan(cap, e[rows, pick], f[rows, pick], backward)
+    nonneg = bool(np.min(cap) >= 0.0) and bool(np.min(e, initial=0.0) >= 0.0)
+    u = cap if pick is None else _scan(cap, e[rows, pick], f[rows, pick], backward, nonneg)
     last = pick
     for _round in range(tuning.REACH_POLICY_ROUNDS):
-        if not np.all(np.isfinite(u)):
+        if not np.isfinite(u).all():
             break
         nxt = u[1:] if backward else u[:-1]
         pick = np.argmin(e + f * nxt[:, None], axis=1)
-        if last is not None and np.array_equal(pick, last):
+        if last is not None and (pick == last).all():
             return u, pick  # every piece is the minimum at the solution: the recursion holds
-        u = _scan(cap, e[rows, pick], f[rows, pick], backward)
+        u = _scan(cap, e[rows, pick], f[rows, pick], backward, nonneg)
         last = pick
     return _settle(cap, e, f, backward), None
 
 
-def _scan(cap: FloatArray, e: FloatArray, f: FloatArray, backward: bool) -> FloatArray:
-    """Solve the one-piece chain ``u_i = min(cap_i, e_i + f_i u_j)`` by a parallel prefix.
+def _scan(
+    cap: FloatArray, e: FloatArray, f: FloatArray, backward: bool, nonneg: bool
+) -> FloatArray:
+    """Solve the one-piece chain ``u_i = min(cap_i, e_i + f_i u_j)`` by a parallel prefix
+    (``e`` and ``f`` are overwritten).
 
     Each interval is the map ``x ↦ min(C, E + F x)``; composing two gives
     ``min(min(C1, E1 + F1 C2), (E1 + F1 E2) + F1 F2 x)``. When every ``cap`` and ``e`` is
-    ``>= 0`` (so is every value) the doubling stops as soon as each map still to be composed
-    is constant (``E >= C``): the sweeps reach their caps within a few intervals, so a few
-    steps replace ``log₂ N``.
+    ``>= 0`` (``nonneg``: so is every value) the doubling stops as soon as each map still to
+    be composed is constant (``E >= C``): the sweeps reach their caps within a few intervals,
+    so a few steps replace ``log₂ N``.
     """
-    if backward:
-        cc, ee, ff = cap[:-1].copy(), e.copy(), f.copy()
-        start = cap[-1]
-    else:
-        cc, ee, ff = cap[1:][::-1].copy(), e[::-1].copy(), f[::-1].copy()
-        start = cap[0]
-    n = cc.size
+    ee, ff = e, f
+    n = ee.size
     tmp = np.empty(n)
-    # With every value >= 0, a composed map with E >= C is the constant C for any input: once
-    # all maps still to be composed are constant, the rest of the prefix changes nothing.
-    settled = bool(np.min(cap) >= 0.0 and np.min(e, initial=0.0) >= 0.0)
     shift = 1
     with np.errstate(over="ignore", invalid="ignore"):
-        while shift < n:
-            m = n - shift
-            if settled and bool(np.all(ee[:m] >= cc[:m])):
-                break
-            t = tmp[:m]
-            # (in place, each right side read before its left side is written)
-            np.multiply(ff[:m], cc[shift:], out=t)
-            t += ee[:m]
-            np.minimum(cc[:m], t, out=cc[:m])
-            np.multiply(ff[:m], ee[shift:], out=t)
-            ee[:m] += t
-            np.multiply(ff[:m], ff[shift:], out=ff[:m])
-            shift *= 2
+        if backward:  # interval i's map takes u_{i+1}; compose with the block after it
+            cc, start = cap[:-1].copy(), cap[-1]
+            while shift < n:
+                m = n - shift
+                if nonneg and bool((ee[:m] >= cc[:m]).all()):
+                    break
+                t = tmp[:m]
+                # (in place, each right side read before its left side is written)
+                np.multiply(ff[:m], cc[shift:], out=t)
+                t += ee[:m]
+                np.minimum(cc[:m], t, out=cc[:m])
+                np.multiply(ff[:m], ee[shift:], out=t)
+                ee[:m] += t
+                np.multiply(ff[:m], ff[shift:], out=ff[:m])
+                shift *= 2
+        else:  # interval i's map takes u_i to u_{i+1}; compose with the block before it
+            cc, start = cap[1:].copy(), cap[0]
+            while shift < n:
+                m = n - shift
+                if nonneg and bool((ee[shift:] >= cc[shift:]).all()):
+                    break
+                t = tmp[:m]
+                np.multiply(ff[shift:], cc[:m], out=t)
+                t += ee[shift:]
+                np.minimum(cc[shift:], t, out=cc[shift:])
+                np.multiply(ff[shift:], ee[:m], out=t)
+                ee[shift:] += t
+                np.multiply(ff[shift:], ff[:m], out=ff[shift:])
+                shift *= 2
         vals = np.minimum(cc, ee + ff * start)
     if backward:
         return np.append(vals, start)
-    return np.concatenate(([start], vals[::-1]))
+    return np.concatenate(([start], vals))
 
 
 def _settle(cap: FloatArray, e: FloatArray, f: FloatArray, backward: bool) -> FloatArray:
