@@ -152,27 +152,6 @@ def test_unreachable_end_speed_is_infeasible() -> None:
 
 
 @settings(max_examples=60, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), n=st.integers(1, 40), m=st.integers(1, 12))
-def test_envelope_keeps_the_minimum_within_the_range(seed: int, n: int, m: int) -> None:
-    """The pieces the sweeps keep give the same minimum as all pieces for 0 <= x <= top."""
-    rng = np.random.default_rng(seed)
-    e = rng.uniform(0.0, 2.0, (n, m))
-    f = rng.uniform(0.0, 2.0, (n, m))
-    e[rng.random((n, m)) < 0.2] = np.inf  # padding / vacuous pieces
-    f = np.where(np.isinf(e), 0.0, f)
-    top = rng.uniform(0.0, 3.0, n)
-    top[rng.random(n) < 0.1] = np.inf  # unbounded: every piece kept
-    e_k, f_k, column = reach._envelope(e, f, top)
-    x = rng.uniform(0.0, 1.0, (n, 50)) * np.where(np.isfinite(top), top, 5.0)[:, None]
-    full = np.min(e[:, :, None] + f[:, :, None] * x[:, None, :], axis=1)
-    kept = np.min(e_k[:, :, None] + f_k[:, :, None] * x[:, None, :], axis=1)
-    np.testing.assert_array_equal(kept, full)
-    if column is not None:  # each kept slot names its column
-        rows, slots = np.nonzero(column >= 0)
-        np.testing.assert_array_equal(e_k[rows, slots], e[rows, column[rows, slots]])
-
-
-@settings(max_examples=60, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 300), backward=st.booleans())
 def test_scan_agrees_with_the_plain_loop(seed: int, n: int, backward: bool) -> None:
     """The parallel prefix (stopping early once the maps left are constant) gives the plain

@@ -31,9 +31,8 @@ cross-check); with them it is a feasible profile of the same rows.
 
 The rows are sorted into the sweeps' pieces once per problem, column by column (a two-sided
 row gives at most one piece to each sweep, so no packing is needed); a refined problem adds
-only its new columns (:meth:`Reach.with_rows`). Each sweep reads only the pieces that can be
-the minimum within the node bounds (their lower envelope there) and starts from the pieces it
-last settled on.
+only its new columns (:meth:`Reach.with_rows`), and each sweep starts from the pieces it last
+settled on.
 
 Rules: the solution meets every row to rounding; an empty controllable set raises
 :class:`~trajectory.errors.Infeasible`; a coefficient below ``tuning.REACH_ZERO`` of its row's
@@ -200,7 +199,7 @@ class Reach:
         lo_x, hi_x = _pair_bounds(cols, lbx[:-1], ubx[:-1])
         lbx[:-1] = np.maximum(lbx[:-1], lo_x)
         ubx[:-1] = np.minimum(ubx[:-1], hi_x)
-        sweeps = _Sweeps(cols, lbx, ubx, float(problem.lbx[0]), self.picks)
+        sweeps = _Sweeps(cols, lbx, float(problem.lbx[0]), self.picks)
         # The relaxation without the crossing rows first: its greatest element bounds every
         # feasible b from above, so when it meets the crossing rows too it is the optimum.
         b = sweeps.solve(lbx, ubx)
@@ -292,28 +291,19 @@ def _pair_bounds(cols: _Columns, lo: FloatArray, hi: FloatArray) -> tuple[FloatA
 
 
 class _Sweeps:
-    """The backward and forward sweeps over the monotone pieces of ``cols`` within the node
-    bounds ``lbx``/``ubx`` (the up and forward pieces reduced to their lower envelopes there).
+    """The backward and forward sweeps over the monotone pieces of ``cols``.
 
-    ``picks`` holds, per sweep, the column each interval's last solution settled on; it is
+    ``picks`` holds, per sweep, the piece each interval's last solution settled on; it is
     updated by every solve.
     """
 
-    def __init__(
-        self, cols: _Columns, lbx: FloatArray, ubx: FloatArray, start: float, picks: Picks
-    ) -> None:
+    def __init__(self, cols: _Columns, lbx: FloatArray, start: float, picks: Picks) -> None:
         # up: x <= e + f kmax_{i+1}; low: -x <= e_lo + f (-kmin_{i+1}); forward: y <= g + h b_i.
-        # Every value a sweep reads lies in [0, ubx] (the forward one from b_0 = start).
-        top_fwd = ubx[:-1].copy()
-        top_fwd[0] = max(top_fwd[0], start)
-        self._pieces = {
-            "up": _envelope(cols.up_e, cols.f, ubx[1:]),
-            "fwd": _envelope(cols.g, cols.h, top_fwd),
-        }
+        self._pieces = {"up": (cols.up_e, cols.f), "fwd": (cols.g, cols.h)}
         # Without a positive lower bound after the start, (0, 0) meeting every row keeps
         # kmin = lbx.
         if np.any(lbx[1:] > 0):
-            self._pieces["low"] = (cols.lo_e, cols.f, None)
+            self._pieces["low"] = (cols.lo_e, cols.f)
         self._start = start
         self._picks = picks
 
@@ -333,54 +323,9 @@ class _Sweeps:
 
     def _run(self, name: str, cap: FloatArray, *, backward: bool) -> FloatArray:
         """:func:`_recursion`, starting from the pieces the last solve of this sweep chose."""
-        e, f, column = self._pieces[name]
-        last = self._picks[name]
-        if last is not None and column is not None:  # the columns' slots in the envelope
-            last = np.argmax(column == last[:, None], axis=1)  # (slot 0 if gone: a guess)
-        u, pick = _recursion(cap, e, f, backward=backward, pick=last)
-        if pick is not None and column is not None:
-            pick = column[np.arange(pick.size), pick]
-        self._picks[name] = pick
+        e, f = self._pieces[name]
+        u, self._picks[name] = _recursion(cap, e, f, backward=backward, pick=self._picks[name])
         return u
-
-
-def _envelope(
-    e: FloatArray, f: FloatArray, top: FloatArray
-) -> tuple[FloatArray, FloatArray, NDArray[np.intp] | None]:
-    """The pieces of ``x ↦ min_k (e_k + f_k x)`` that can be the minimum for ``0 <= x <= top``.
-
-    Per interval, a piece lying above the minimum at ``x = 0`` or the one at ``x = top`` at
-    both ends lies above it on the whole range (lines), so dropping it changes no value there.
-    Returns the pieces packed left (padding ``inf + 0 x``) and the column of each slot (``-1``
-    for padding), or the input and ``None`` when nothing drops. Intervals whose ``top`` is
-    not a finite number ``>= 0`` keep every piece.
-    """
-    n, m = e.shape
-    r = np.arange(n)
-    ok = np.isfinite(top) & (top >= 0)
-    with np.errstate(invalid="ignore"):
-        v = e + f * np.where(ok, top, 0.0)[:, None]
-    j0 = np.argmin(e, axis=1)
-    j1 = np.argmin(v, axis=1)
-    e0, v0 = e[r, j0][:, None], v[r, j0][:, None]
-    e1, v1 = e[r, j1][:, None], v[r, j1][:, None]
-    keep = ~(((e0 <= e) & (v0 <= v)) | ((e1 <= e) & (v1 <= v)))
-    keep[r, j0] = True
-    keep[r, j1] = True
-    keep[~ok] = True
-    count = keep.sum(axis=1)
-    width = int(count.max(initial=1))
-    if width >= m:
-        return e, f, None
-    rows, cols = np.nonzero(keep)
-    slot = np.arange(rows.size) - np.repeat(np.cumsum(count) - count, count)  # within the row
-    e_k = np.full((n, width), np.inf)
-    f_k = np.zeros((n, width))
-    column = np.full((n, width), -1, dtype=np.intp)
-    e_k[rows, slot] = e[rows, cols]
-    f_k[rows, slot] = f[rows, cols]
-    column[rows, slot] = cols
-    return e_k, f_k, column
 
 
 def _recursion(
