@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 
 import trajectory as tj
 from trajectory.errors import Infeasible
-from trajectory.retime import SolverCache, tuning
-from trajectory.retime.grid import make_grid
+from trajectory.retime import SolverCache, reach, tuning
+from trajectory.retime.grid import PathGrid, make_grid
 from trajectory.retime.lp import solve_lp
 from trajectory.retime.path import distinct_knots
 from trajectory.retime.reach import solve_reach
@@ -91,9 +91,8 @@ def _path_problem(seed: int, gridpoints: int, start: float) -> SpeedProblem:
     knots, coef = distinct_knots(planned)
     s, segment = make_grid(knots, max(gridpoints, knots.size))
     b_ends = ((start * planned.velocities[0] @ planned.velocities[0] > 0) * start**2, 0.0)
-    return build_problem(
-        knots, coef, s, segment, limits.velocity, limits.acceleration, b_ends, planned.joint_names
-    )
+    grid = PathGrid.of(knots, coef, s, segment)
+    return build_problem(grid, limits.velocity, limits.acceleration, b_ends, planned.joint_names)
 
 
 @settings(max_examples=40, deadline=None)
@@ -150,3 +149,32 @@ def test_unreachable_end_speed_is_infeasible() -> None:
     with pytest.raises(Infeasible) as info:
         solve_reach(problem)
     assert info.value.status == "infeasible"
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), n=st.integers(2, 300), backward=st.booleans())
+def test_scan_agrees_with_the_plain_loop(seed: int, n: int, backward: bool) -> None:
+    """The parallel prefix (stopping early once the maps left are constant) gives the plain
+    loop's values for one piece per interval."""
+    rng = np.random.default_rng(seed)
+    cap = rng.uniform(0.0, 5.0, n)
+    e = rng.uniform(0.0, 0.5, n - 1)
+    f = rng.uniform(0.5, 1.2, n - 1)
+    slow = reach._settle(cap, e[:, None], f[:, None], backward)
+    fast = reach._scan(cap, e.copy(), f.copy(), backward, nonneg=True)
+    np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
+
+
+def test_crossing_row_between_fixed_nodes_is_infeasible() -> None:
+    """Both nodes fixed at 1 and a crossing row x + y <= 1: no profile, like the LP."""
+    problem = SpeedProblem(
+        coeff=np.array([[[1.0, 1.0], [-1.0, 1.0]]]),
+        lower=np.array([-np.inf, -1.0]),
+        lbx=np.array([1.0, 1.0]),
+        ubx=np.array([1.0, 1.0]),
+        scale=1.0,
+    )
+    with pytest.raises(Infeasible):
+        solve_lp(problem, "highs", SolverCache())
+    with pytest.raises(Infeasible):
+        solve_reach(problem)
