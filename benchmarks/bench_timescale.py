@@ -349,23 +349,26 @@ rng = np.random.default_rng(5)
 wp = np.clip(np.cumsum(rng.uniform(-0.3, 0.3, (n_k, 6)), axis=0), -2.5, 2.5)
 limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0)
 planned = tj.plan(wp, limits)
-start = time.perf_counter()
+start, cpu = time.perf_counter(), time.process_time()
 try:
     res = tj.retime(planned, limits, "knots")
-    what = f"{res.stats.status}; {res.duration / planned.duration:.4f} of plan()"
+    what = (f"{res.stats.solver}: {res.stats.status} ({res.stats.iterations} it); "
+            f"{res.duration / planned.duration:.4f} of plan()")
 except tj.InvalidInput as exc:
     what = "refused: " + str(exc)[:70] + "..."
-took = time.perf_counter() - start
+took, cpu = time.perf_counter() - start, time.process_time() - cpu
 # VmHWM: this process's own peak (ru_maxrss keeps the parent's peak across fork + exec)
 with open("/proc/self/status") as status:
     peak = next(int(line.split()[1]) for line in status if line.startswith("VmHWM")) / 1024
-print(f"{took:.2f}|{peak:.0f}|{what}")
+print(f"{took:.2f}|{cpu:.2f}|{peak:.0f}|{what}")
 """
 
 
 def bench_issue13_knots() -> None:
     print("\n## Issue 13: knots mode (c1) on a 6-joint move, each size in a fresh process")
-    print(row("waypoints", "time s", "peak RSS MB", "outcome"))
+    load = " ".join(f"{x:.2f}" for x in __import__("os").getloadavg())
+    print(f"(load {load}; the first call in each process: nothing is cached)")
+    print(row("waypoints", "wall s", "CPU s", "peak RSS MB", "outcome"))
     for n_k in (100, 1000, 10_000):
         proc = subprocess.run(
             [sys.executable, "-c", KNOTS_CHILD, str(n_k)],
@@ -375,10 +378,10 @@ def bench_issue13_knots() -> None:
             check=False,
         )
         if proc.returncode != 0:
-            print(row(n_k, "-", "-", f"failed: {proc.stderr.strip().splitlines()[-1:]}"))
+            print(row(n_k, "-", "-", "-", f"failed: {proc.stderr.strip().splitlines()[-1:]}"))
             continue
-        took, peak, what = proc.stdout.strip().split("|", 2)
-        print(row(n_k, took, peak, what))
+        took, cpu, peak, what = proc.stdout.strip().split("|", 3)
+        print(row(n_k, took, cpu, peak, what))
 
 
 def main() -> None:

@@ -338,8 +338,12 @@ def test_a_knots_problem_above_the_bound_is_refused_before_building(
     planned = tj.plan(np.random.default_rng(0).uniform(-2, 2, (7, 2)), limits)
     cache = SolverCache()
     with pytest.raises(InvalidInput, match="12 segment-joints exceeds its bound of 10"):
-        tj.retime(planned, limits, "knots", cache=cache)
+        tj.retime(planned, limits, "knots", continuity="c2", cache=cache)
     assert len(cache) == 0  # nothing was built
+    monkeypatch.setattr(tuning, "KNOTS_C1_MAX_SEGMENT_JOINTS", 11)
+    with pytest.raises(InvalidInput, match="'c1' on 6 segments x 2 joints = 12 segment-joints "
+                       "exceeds its bound of 11"):  # fmt: skip
+        tj.retime(planned, limits, "knots", continuity="c1", cache=cache)
 
 
 @settings(max_examples=12, deadline=None)

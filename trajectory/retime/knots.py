@@ -30,6 +30,7 @@ from trajectory.hermite import CubicHermite
 from trajectory.limits import JointLimits, Quantity, check, segment_extrema
 from trajectory.retime import tuning
 from trajectory.retime.cache import SolverCache
+from trajectory.retime.knots_ipm import solve_knots_c1
 from trajectory.retime.knots_nlp import KnotProblem, KnotSolution, solve_knots
 from trajectory.retime.result import RetimeResult, SolverStats
 from trajectory.retime.stretch import binding, dynamic_ratio, stretch_until_ok
@@ -55,7 +56,7 @@ def retime_knots(
         stats = SolverStats(0, _time.perf_counter() - t_start, "nothing to do", "none")
         return RetimeResult(traj, traj.duration, stats, "knots")
     p_u, v_u = pos[first], vel[first]
-    _require_size(first.size - 1, pos.shape[1])
+    _require_size(first.size - 1, pos.shape[1], continuity)
 
     def build(durations: FloatArray, velocities: FloatArray) -> CubicHermite:
         t_new = times[0] + np.concatenate(([0.0], np.cumsum(durations)))
@@ -76,12 +77,14 @@ def retime_knots(
             0, _time.perf_counter() - t_start, "single segment (bisection on check)", "ipopt"
         )
         return RetimeResult(best, best.duration, stats, "knots")
-    best, stretch, status, iterations = _optimize(guess, problem, limits, group, build, cache)
+    best, stretch, status, iterations, solver = _optimize(
+        guess, problem, limits, group, build, cache
+    )
     stats = SolverStats(
         iterations=iterations,
         solve_time=_time.perf_counter() - t_start,
         status=status,
-        solver="ipopt",
+        solver=solver,
         stretch=stretch,
     )
     return RetimeResult(best, best.duration, stats, "knots")
@@ -100,15 +103,25 @@ def _require_waypoints_inside(pos: FloatArray, limits: JointLimits, names: tuple
         )
 
 
-def _require_size(n_segments: int, n_joints: int) -> None:
-    """Refuse, before anything is built, a problem above ``tuning.KNOTS_MAX_SEGMENT_JOINTS``."""
+def _require_size(n_segments: int, n_joints: int, continuity: str) -> None:
+    """Refuse, before anything is built, a problem above its bound:
+    ``tuning.KNOTS_C1_MAX_SEGMENT_JOINTS`` for ``"c1"`` (the barrier method, linear in the
+    knots), ``tuning.KNOTS_MAX_SEGMENT_JOINTS`` for ``"c2"`` (one IPOPT NLP)."""
     size = n_segments * n_joints
-    if size > tuning.KNOTS_MAX_SEGMENT_JOINTS:
+    if continuity == "c1":
+        bound = tuning.KNOTS_C1_MAX_SEGMENT_JOINTS
+        why = "its memory and time grow linearly with that product"
+        advice = "split the waypoints into shorter moves"
+    else:
+        bound = tuning.KNOTS_MAX_SEGMENT_JOINTS
+        why = "one NLP over all knot times: its memory and time grow with that product"
+        advice = "use continuity='c1' (bound "
+        advice += f"{tuning.KNOTS_C1_MAX_SEGMENT_JOINTS}), split the waypoints into shorter moves"
+    if size > bound:
         raise InvalidInput(
-            f"mode='knots' on {n_segments} segments x {n_joints} joints = {size} segment-joints "
-            f"exceeds its bound of {tuning.KNOTS_MAX_SEGMENT_JOINTS} (one NLP over all knot "
-            "times: its memory and time grow with that product); split the waypoints into "
-            "shorter moves, or use mode='path' (linear in the waypoints)",
+            f"mode='knots' with continuity={continuity!r} on {n_segments} segments x "
+            f"{n_joints} joints = {size} segment-joints exceeds its bound of {bound} ({why}); "
+            f"{advice}, or use mode='path' (linear in the waypoints)",
             argument="traj",
         )
 
@@ -170,16 +183,18 @@ def _optimize(
     group: NDArray[np.intp],
     build: Callable[[FloatArray, FloatArray], CubicHermite],
     cache: SolverCache,
-) -> tuple[CubicHermite, float, str, int]:
-    """IPOPT from the guess, with hull rounds: ``(best, stretch, status, iterations)``."""
+) -> tuple[CubicHermite, float, str, int, str]:
+    """The solver from the guess, with hull rounds: ``(best, stretch, status, iterations,
+    solver)``."""
     feasible = check(guess, limits).ok
     best = guess
     stretch = 1.0
     iterations = 0
     status = ""
+    solver = "ipopt"
     force = np.zeros((problem.positions.shape[0] - 1, problem.positions.shape[1]), dtype=bool)
     for _round in range(tuning.KNOT_ROUNDS):
-        sol: KnotSolution = solve_knots(problem, force, cache=cache)
+        sol, solver = _solve(problem, force, cache)
         status = sol.status
         iterations += sol.iterations
         if not sol.success:
@@ -214,7 +229,27 @@ def _optimize(
         )
     if best is guess:
         status = f"fallback: {status}"
-    return best, stretch, status, iterations
+    return best, stretch, status, iterations, solver
+
+
+def _solve(
+    problem: KnotProblem, force: NDArray[np.bool_], cache: SolverCache
+) -> tuple[KnotSolution, str]:
+    """``"c1"`` from ``tuning.KNOTS_BARRIER_FROM`` segment-joints: the barrier method
+    (:mod:`trajectory.retime.knots_ipm`), IPOPT when it fails or when hull rows the start
+    violates are forced (and the NLP is within its bound); smaller ``"c1"`` and ``"c2"``:
+    IPOPT. Returns the solution and the solver's name."""
+    within = force.size <= tuning.KNOTS_MAX_SEGMENT_JOINTS
+    if problem.continuity == "c1" and force.size >= tuning.KNOTS_BARRIER_FROM:
+        if not force.any():
+            sol = solve_knots_c1(problem)
+            if sol.success or not within:
+                return sol, "barrier"
+        elif not within:
+            return KnotSolution(
+                problem.durations, problem.velocities, 0, 0.0, "hull rows need IPOPT", False
+            ), "barrier"
+    return solve_knots(problem, force, cache=cache), "ipopt"
 
 
 def _group_segments(group: NDArray[np.intp]) -> NDArray[np.intp]:

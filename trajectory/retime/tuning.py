@@ -49,9 +49,43 @@ POSITION_MARGIN = 1e-8
 HULL_FORCE_TOL = 1e-12
 #: A solution within this dynamic ratio above 1 is stretched and accepted.
 KNOT_ACCEPT = 1e-3
-#: Largest knots-mode problem, segments x joints, refused before anything is built (its NLP
-#: has about 5 variables and 13 rows per segment and joint; this bound keeps it near 1 GB).
+#: Largest knots-mode IPOPT problem (``"c2"``; ``"c1"``'s fallback), segments x joints, refused
+#: before anything is built (its NLP has about 5 variables and 13 rows per segment and joint;
+#: this bound keeps it near 1 GB).
 KNOTS_MAX_SEGMENT_JOINTS = 12_000
+#: ``"c1"`` problems from this many segment-joints use the barrier method (linear in the
+#: knots); smaller ones IPOPT, which is as fast there and converges on every seeded case
+#: (the barrier method stalls on about 1 in 10 tiny ones, which then fall back to IPOPT).
+KNOTS_BARRIER_FROM = 500
+#: Largest ``"c1"`` problem (the barrier method), segments x joints, refused before anything is
+#: built: its arrays take about 3 kB per segment-joint, so this bound keeps the peak near 1 GB.
+KNOTS_C1_MAX_SEGMENT_JOINTS = 300_000
+#: Knots ``"c1"`` barrier method (:mod:`trajectory.retime.knots_ipm`): the feasible guess is
+#: stretched by ``1 + this`` so that every row is strictly inside ...
+IPM_START_STRETCH = 1e-6
+#: ... the barrier weight starts here (the objective is Σ T / mean T, about the number of
+#: segments) ...
+IPM_MU_INIT = 1e-2
+#: ... falls by this factor (or to μ^1.5 when that is smaller) after each centring ...
+IPM_MU_FACTOR = 0.2
+#: ... and stops here: the duality gap is about rows × μ, about 1e-7 of the duration.
+IPM_MU_FINAL = 1e-9
+#: μ falls when the barrier problem's error (Lagrangian gradient, complementarity) is below
+#: this multiple of μ (IPOPT's κ_ε).
+IPM_CENTRED = 10.0
+#: At the final μ, an error below this for more than this many steps is accepted (IPOPT's
+#: acceptable_tol and acceptable_iter; the duals of nearly degenerate rows converge slowly).
+IPM_ACCEPTABLE = 1e-6
+IPM_ACCEPTABLE_STEPS = 10
+#: Multipliers are kept within this factor of μ / c (IPOPT's κ_Σ).
+IPM_DUAL_SPREAD = 1e10
+#: Hessian shifts tried (each 10× the last) until the Newton system is positive definite.
+IPM_SHIFTS = 40
+#: Newton steps in all.
+IPM_MAX_STEPS = 120
+#: Step-length halvings per line search; a segment's length below this share is 0.
+IPM_BACKTRACKS = 60
+IPM_MIN_STEP = 1e-12
 #: Bisection steps on a single segment's duration (halves the bracket each step).
 BISECTION_STEPS = 80
 #: Shortest segment duration, as a share of the initial total (keeps 1/T finite).
