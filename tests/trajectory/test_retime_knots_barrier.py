@@ -122,3 +122,19 @@ def test_barrier_failure_falls_back_to_ipopt(monkeypatch: pytest.MonkeyPatch) ->
     assert result.stats.status == "Solve_Succeeded"
     assert isinstance(result.trajectory, tj.CubicHermite)
     assert tj.check(result.trajectory, limits).ok
+
+
+def test_above_ipopts_bound_a_stalled_barrier_keeps_its_feasible_iterate(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.setattr(tuning, "IPM_MAX_STEPS", 8)
+    monkeypatch.setattr(tuning, "KNOTS_BARRIER_FROM", 1)
+    monkeypatch.setattr(tuning, "KNOTS_MAX_SEGMENT_JOINTS", 1)  # no IPOPT fallback
+    rng = np.random.default_rng(1)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (3, 1)), 2.0, 5.0)
+    planned = tj.plan(rng.uniform(-2, 2, (8, 3)), limits)
+    result = tj.retime(planned, limits, "knots", cache=SolverCache())
+    assert result.stats.status == "iteration limit, last feasible iterate"
+    assert isinstance(result.trajectory, tj.CubicHermite)
+    assert tj.check(result.trajectory, limits).ok
+    assert result.duration < planned.duration

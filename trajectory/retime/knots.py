@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time as _time
 from collections.abc import Callable
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -243,8 +244,13 @@ def _solve(
     if problem.continuity == "c1" and force.size >= tuning.KNOTS_BARRIER_FROM:
         if not force.any():
             sol = solve_knots_c1(problem)
-            if sol.success or not within:
+            if sol.success:
                 return sol, "barrier"
+            if not within:
+                # Every barrier iterate is strictly feasible: the last one is still a timing
+                # (checked and stretched like any solution), only not proven optimal.
+                usable = replace(sol, status=f"{sol.status}, last feasible iterate", success=True)
+                return usable, "barrier"
         elif not within:
             return KnotSolution(
                 problem.durations, problem.velocities, 0, 0.0, "hull rows need IPOPT", False
