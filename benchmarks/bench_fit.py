@@ -22,6 +22,7 @@ Run: ``python benchmarks/bench_fit.py``
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -95,7 +96,9 @@ def main() -> None:
           f"({fit.reduction:.1f}x fewer)")  # fmt: skip
     print(f"worst deviation  {fit.worst_deviation:.5f} rad (per joint: "
           + ", ".join(f"{d:.4f}" for d in fit.deviation) + ")")  # fmt: skip
-    print(f"fit time         {best:.3f} s wall, {cpu:.3f} s CPU, best of 3 (target <= 0.5 s)")
+    load = os.getloadavg()[0]
+    print(f"fit time         {best:.3f} s wall, {cpu:.3f} s CPU, best of 3 (target <= 0.5 s; "
+          f"load {load:.1f})")  # fmt: skip
     print(f"timing           uniform scale {fit.time_scale:.3f}, {fit.stretched} segment(s) "
           f"of adjacent samples lengthened alone: {t[-1] - t[0]:.3f} s recorded -> "
           f"{ours.duration:.3f} s")  # fmt: skip

@@ -55,7 +55,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from trajectory._validate import float_array, joint_names_or_default, joint_vector
 from trajectory.errors import InvalidInput
-from trajectory.hermite import CubicHermite
+from trajectory.hermite import CubicHermite, segment_coefficients
 from trajectory.limits import JointLimits, check, segment_extrema
 from trajectory.planning import _within_position_limits
 
@@ -67,6 +67,7 @@ FloatArray = NDArray[np.float64]
 SMOOTHING = 3
 
 _WINDOW = 32  # first guess of the longest segment (samples); doubled where it is too short
+_STARTS_PER_BLOCK = 32  # segment starts whose candidate ends are tested in one batch
 _ACCEPT = 1.0 + 1e-12
 
 
@@ -131,24 +132,49 @@ def _smoothed(t: FloatArray, y: FloatArray, tol: FloatArray) -> tuple[FloatArray
     return np.clip(pos, y - band, y + band), vel
 
 
-def _segment_values(
-    t: FloatArray, pos: FloatArray, vel: FloatArray, i: int, ends: NDArray[np.intp], m: int
-) -> FloatArray:
-    """Values, shape (len(ends), m, J), of segments ``i -> ends`` at samples ``i+1 .. i+m``."""
-    inner = np.arange(i + 1, i + m + 1)
-    h = (t[ends] - t[i])[:, None]  # (E, 1)
-    u = (t[inner][None, :] - t[i]) / h  # (E, m)
-    u2, u3 = u * u, u * u * u
-    h00 = 2 * u3 - 3 * u2 + 1
-    h10 = (u3 - 2 * u2 + u) * h
-    h01 = -2 * u3 + 3 * u2
-    h11 = (u3 - u2) * h
-    return (
-        h00[..., None] * pos[i]
-        + h10[..., None] * vel[i]
-        + h01[..., None] * pos[ends][:, None, :]
-        + h11[..., None] * vel[ends][:, None, :]
-    )
+@dataclass(frozen=True)
+class _Recording:
+    """The samples ``t (N,)``, ``y (N, J)``, the knot values ``pos``, ``vel (N, J)`` at every
+    sample (rule 1) and the tolerance ``tol (J,)``."""
+
+    t: FloatArray
+    y: FloatArray
+    pos: FloatArray
+    vel: FloatArray
+    tol: FloatArray
+
+
+def _tolerance_ok(rec: _Recording, starts: NDArray[np.intp], width: int) -> NDArray[np.bool_]:
+    """``ok[b, w]``: segment ``starts[b] -> starts[b] + w + 1`` is within *tol* at every sample
+    strictly inside it (False for an end past the last sample), shape ``(B, width)``.
+
+    The segments' values at the samples are one batched product of the samples' powers of
+    local time with the segments' power-basis coefficients (:func:`segment_coefficients`).
+    """
+    t, y, pos, vel, tol = rec.t, rec.y, rec.pos, rec.vel, rec.tol
+    n = t.size
+    ends = starts[:, None] + np.arange(1, width + 1)  # (B, W)
+    valid = ends <= n - 1
+    ends = np.minimum(ends, n - 1)
+    h = (t[ends] - t[starts][:, None])[..., None]  # (B, W, 1)
+    coef = segment_coefficients(h, pos[starts][:, None], vel[starts][:, None], pos[ends], vel[ends])
+    ok = valid.copy()
+    if width < 2:
+        return ok
+    inner = np.minimum(starts[:, None] + np.arange(1, width), n - 1)  # (B, W-1) samples
+    tau = t[inner] - t[starts][:, None]
+    powers = np.stack([np.ones_like(tau), tau, tau * tau, tau * tau * tau], axis=2)
+    n_b, n_j = starts.size, pos.shape[1]
+    # (B, 4, J, W): ends innermost, so the test over joints below reduces a middle axis
+    table = coef.transpose(0, 2, 3, 1).reshape(n_b, 4, n_j * width)
+    values = np.matmul(powers, table).reshape(n_b, width - 1, n_j, width)
+    values -= y[inner][:, :, :, None]
+    np.abs(values, out=values)
+    near = (values <= tol[:, None]).all(axis=2)  # (B, W-1, W)
+    # sample k (i + 1 + k) is strictly inside the segment ending at i + 1 + w when k < w
+    outside = np.arange(width - 1)[:, None] >= np.arange(width)[None, :]
+    ok[:, 1:] &= (near | outside).all(axis=1)[:, 1:]
+    return ok
 
 
 def _within_limits(
@@ -178,94 +204,62 @@ def _within_limits(
     return np.asarray(ok.all(axis=1), dtype=bool)
 
 
-def _limits_table(
-    t: FloatArray, pos: FloatArray, vel: FloatArray, limits: JointLimits
-) -> NDArray[np.bool_]:
-    """``table[i, e - 1]``: segment ``i -> i + e`` (``e = 1 .. _WINDOW``) keeps the limits,
-    for every start at once (False where it would end past the last sample)."""
-    n = t.size
-    starts = np.repeat(np.arange(n), _WINDOW)
-    ends = starts + np.tile(np.arange(1, _WINDOW + 1), n)
-    valid = ends <= n - 1
-    table = np.zeros(n * _WINDOW, dtype=bool)
-    table[valid] = _within_limits(t, pos, vel, starts[valid], ends[valid], limits)
-    return table.reshape(n, _WINDOW)
+def _feasible_block(
+    rec: _Recording, starts: NDArray[np.intp], limits: JointLimits | None
+) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
+    """The feasible segments from *starts*: ``(seg_starts, seg_ends, costs)``, grouped by
+    start in the order of *starts*.
+
+    A segment ``i -> j`` is feasible when it is within *tol* at every inner sample and within
+    the limits; it costs 1, or ``n`` for ``j = i + 1`` beyond the limits (always allowed, so
+    that a path exists, but taken only where nothing else is). Ends are searched up to
+    ``_WINDOW`` samples ahead, doubled while the farthest one is still within the tolerance.
+    """
+    n = rec.t.size
+    ok = _tolerance_ok(rec, starts, _WINDOW)
+    ok[:, 0] = True  # adjacent samples: nothing inside
+    rows, cols = np.nonzero(ok)
+    seg_starts, seg_ends = starts[rows], starts[rows] + 1 + cols
+    extend = np.flatnonzero((starts + _WINDOW < n - 1) & ok[:, -1])
+    if extend.size:  # rare: a segment longer than the window may still be feasible
+        keep = ~np.isin(rows, extend)
+        parts_s, parts_e = [seg_starts[keep]], [seg_ends[keep]]
+        for b in extend.tolist():
+            i, row, window = int(starts[b]), ok[b], _WINDOW
+            while i + window < n - 1 and row[-1]:
+                window *= 2
+                row = _tolerance_ok(rec, starts[b : b + 1], window)[0]
+            row[0] = True
+            parts_e.append(i + 1 + np.flatnonzero(row))
+            parts_s.append(np.full(parts_e[-1].size, i))
+        seg_starts, seg_ends = np.concatenate(parts_s), np.concatenate(parts_e)
+        order = np.argsort(seg_starts, kind="stable")
+        seg_starts, seg_ends = seg_starts[order], seg_ends[order]
+    costs = np.ones(seg_starts.size, dtype=np.intp)
+    if limits is not None:
+        within = _within_limits(rec.t, rec.pos, rec.vel, seg_starts, seg_ends, limits)
+        adjacent = seg_ends == seg_starts + 1
+        costs[adjacent & ~within] = n
+        keep = within | adjacent
+        seg_starts, seg_ends, costs = seg_starts[keep], seg_ends[keep], costs[keep]
+    return seg_starts, seg_ends, costs
 
 
-def _feasible_ends(
-    t: FloatArray,
-    y: FloatArray,
-    pos: FloatArray,
-    vel: FloatArray,
-    tol: FloatArray,
-    i: int,
-    limits: JointLimits | None,
-    table: NDArray[np.bool_] | None,
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """Samples ``j > i`` such that segment ``i -> j`` is within *tol* at every inner sample
-    and within the limits, and the cost of each: 1, or ``n`` for ``j = i + 1`` beyond the
-    limits (always allowed, so that a path exists, but taken only where nothing else is)."""
-    n = t.size
-    window = _WINDOW
-    while True:
-        last = min(n - 1, i + window)
-        ends = np.arange(i + 1, last + 1)
-        m = last - i - 1
-        if m == 0:  # the last segment, of adjacent samples
-            return _with_costs(t, pos, vel, i, ends, np.ones(1, dtype=bool), limits, table)
-        values = _segment_values(t, pos, vel, i, ends, m)
-        error = np.abs(values - y[i + 1 : i + m + 1][None, :, :]) <= tol  # (E, m, J)
-        inner = np.arange(m)[None, :] < (ends - i - 1)[:, None]  # sample strictly inside
-        ok = np.all(error.all(axis=2) | ~inner, axis=1)
-        if last == n - 1 or not ok[-1]:
-            return _with_costs(t, pos, vel, i, ends, ok, limits, table)
-        window *= 2
-
-
-def _with_costs(
-    t: FloatArray,
-    pos: FloatArray,
-    vel: FloatArray,
-    i: int,
-    ends: NDArray[np.intp],
-    ok: NDArray[np.bool_],
-    limits: JointLimits | None,
-    table: NDArray[np.bool_] | None,
-) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """The ends within the tolerance (*ok*) and the limits, with their costs (rule 2).
-
-    *table* is :func:`_limits_table` (segments up to ``_WINDOW`` samples long)."""
-    cost = np.ones(ends.size, dtype=np.intp)
-    if limits is not None and table is not None:
-        if ends[-1] - i <= _WINDOW:
-            within = table[i, ends - i - 1]
-        else:
-            within = _within_limits(t, pos, vel, np.full(ends.size, i), ends, limits)
-        ok = ok.copy()
-        ok[1:] &= within[1:]
-        cost[0] = 1 if within[0] else t.size
-    return ends[ok], cost[ok]
-
-
-def _select(
-    t: FloatArray,
-    y: FloatArray,
-    pos: FloatArray,
-    vel: FloatArray,
-    tol: FloatArray,
-    limits: JointLimits | None,
-) -> list[int]:
+def _select(rec: _Recording, limits: JointLimits | None) -> list[int]:
     """Fewest knots (a shortest path through feasible segments), as sample indices."""
-    n = t.size
-    table = None if limits is None else _limits_table(t, pos, vel, limits)
+    n = rec.t.size
     dist = np.full(n, n * n + 1, dtype=np.intp)
     prev = np.zeros(n, dtype=np.intp)
     dist[0] = 0
-    for i in range(n - 1):
-        ends, cost = _feasible_ends(t, y, pos, vel, tol, i, limits, table)
-        better = dist[i] + cost < dist[ends]
-        dist[ends[better]] = dist[i] + cost[better]
-        prev[ends[better]] = i
+    for first in range(0, n - 1, _STARTS_PER_BLOCK):
+        starts = np.arange(first, min(first + _STARTS_PER_BLOCK, n - 1))
+        seg_starts, seg_ends, costs = _feasible_block(rec, starts, limits)
+        bounds = np.searchsorted(seg_starts, [*starts.tolist(), n]).tolist()
+        for b, i in enumerate(starts.tolist()):  # in order: dist[i] is final when i is reached
+            ends, cost = seg_ends[bounds[b] : bounds[b + 1]], costs[bounds[b] : bounds[b + 1]]
+            better = dist[i] + cost < dist[ends]
+            dist[ends[better]] = dist[i] + cost[better]
+            prev[ends[better]] = i
     path = [n - 1]
     while path[-1] != 0:
         path.append(int(prev[path[-1]]))
@@ -432,7 +426,7 @@ def fit_recording(
     pos, vel = _smoothed(t, y, tol)
     if limits is not None:  # nearer the (inside) sample than before: still within tol
         pos = np.clip(pos, limits.lower, limits.upper)
-    knots = _select(t, y, pos, vel, tol, limits)
+    knots = _select(_Recording(t, y, pos, vel, tol), limits)
     traj = CubicHermite(t[knots], pos[knots], vel[knots], joint_names=names)
     scale, stretched = 1.0, 0
     if limits is not None:

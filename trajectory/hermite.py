@@ -65,7 +65,14 @@ from trajectory._validate import (
 )
 from trajectory.errors import InvalidInput
 
-__all__ = ["CubicHermite", "HermiteSampler", "Motion", "Sampler", "hermite_coefficients"]
+__all__ = [
+    "CubicHermite",
+    "HermiteSampler",
+    "Motion",
+    "Sampler",
+    "hermite_coefficients",
+    "segment_coefficients",
+]
 
 FloatArray = NDArray[np.float64]
 
@@ -204,14 +211,44 @@ def hermite_coefficients(
     array([ 0.  ,  0.  ,  0.75, -0.25])
     """
     h = np.diff(times)[:, None]
-    p0, p1 = positions[:-1], positions[1:]
-    v0, v1 = velocities[:-1], velocities[1:]
+    return segment_coefficients(h, positions[:-1], velocities[:-1], positions[1:], velocities[1:])
+
+
+def segment_coefficients(
+    h: FloatArray, p0: FloatArray, v0: FloatArray, p1: FloatArray, v1: FloatArray
+) -> FloatArray:
+    """Power-basis coefficients of cubic Hermite segments from their end states: the one
+    place the Hermite basis is written (no validation).
+
+    Parameters
+    ----------
+    h : ndarray, shape (..., 1)
+        Segment durations, s (>= 0).
+    p0, v0, p1, v1 : ndarray, shape (..., J)
+        Position (rad) and velocity (rad/s) at each segment's start and end; broadcast
+        against each other and ``h``.
+
+    Returns
+    -------
+    ndarray, shape (..., 4, J)
+        ``c[..., n, :]`` multiplies ``tau**n``, ``tau`` = time since the segment's start, s.
+        A zero-length segment gets ``c2 = c3 = 0``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> segment_coefficients(np.array([[2.0]]), np.zeros((1, 1)), np.zeros((1, 1)),
+    ...                      np.ones((1, 1)), np.zeros((1, 1)))[0, :, 0]
+    array([ 0.  ,  0.  ,  0.75, -0.25])
+    """
     positive = h > 0
     safe_h = np.where(positive, h, 1.0)
     slope = (p1 - p0) / safe_h
     c2 = np.where(positive, (3.0 * slope - 2.0 * v0 - v1) / safe_h, 0.0)
     c3 = np.where(positive, (v0 + v1 - 2.0 * slope) / (safe_h * safe_h), 0.0)
-    return np.stack([p0, v0, c2, c3], axis=1)
+    shape = np.broadcast_shapes(p0.shape, v0.shape, c2.shape, c3.shape)
+    parts = [np.broadcast_to(c, shape) for c in (p0, v0, c2, c3)]
+    return np.stack(parts, axis=-2)
 
 
 def _require_finite_derivatives(times: FloatArray, coef: FloatArray) -> None:
