@@ -164,8 +164,11 @@ def positive_vector(
     return array
 
 
-def knots_and_positions(times: ArrayLike, positions: ArrayLike) -> tuple[FloatArray, FloatArray]:
-    """``times (K,)`` and ``positions (K, J)`` as float arrays, ``K >= 2`` and ``J >= 1``.
+def knots_and_positions(
+    times: ArrayLike, positions: ArrayLike, *, copy: bool = True
+) -> tuple[FloatArray, FloatArray]:
+    """``times (K,)`` and ``positions (K, J)`` as float arrays, ``K >= 2`` and ``J >= 1``
+    (``copy`` as in :func:`float_array`).
 
     The order of the times is not checked here (callers decide strict or non-decreasing).
 
@@ -175,10 +178,10 @@ def knots_and_positions(times: ArrayLike, positions: ArrayLike) -> tuple[FloatAr
         NaN/inf, ragged input, fewer than two knots, row count unlike ``len(times)``, no
         joint column.
     """
-    t = float_array(times, "times", ndim=1)
+    t = float_array(times, "times", ndim=1, copy=copy)
     if t.shape[0] < 2:
         raise InvalidInput(f"times must have at least 2 knots, got {t.shape[0]}")
-    p = float_array(positions, "positions", ndim=2)
+    p = float_array(positions, "positions", ndim=2, copy=copy)
     if p.shape[0] != t.shape[0]:
         raise InvalidInput(
             f"positions has {p.shape[0]} rows but times has {t.shape[0]} knots "

@@ -56,14 +56,17 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajectory._validate import (
-    float_array,
-    joint_names_or_default,
-    knots_and_positions,
-    nondecreasing_times,
-    readonly,
-)
+from trajectory._validate import float_array, joint_names_or_default, readonly
 from trajectory.errors import InvalidInput
+from trajectory.hermite_basis import (
+    check_order,
+    checked_coefficients,
+    checked_knots,
+    derivative_table,
+    hermite_coefficients,
+    sampler_tables,
+    segment_coefficients,
+)
 
 __all__ = [
     "CubicHermite",
@@ -91,14 +94,6 @@ _RUN_SAMPLES_PER_SEGMENT = 4
 # bucket's lower bound is more than _BUCKET_MAX_STEPS knots below its samples.
 _BUCKETS_PER_SEGMENT = 4
 _BUCKET_MAX_STEPS = 3
-
-# Derivative multipliers: row r of order n multiplies c_{n+r} by (n+r)!/r!.
-_DERIV_FACTORS = (
-    (1.0, 1.0, 1.0, 1.0),
-    (1.0, 2.0, 3.0),
-    (2.0, 6.0),
-    (6.0,),
-)
 
 
 @runtime_checkable
@@ -182,105 +177,6 @@ class Motion(Protocol):
     def sampler(self) -> Sampler:
         """A per-tick :class:`Sampler` for non-decreasing times."""
         ...
-
-
-def hermite_coefficients(
-    times: FloatArray, positions: FloatArray, velocities: FloatArray
-) -> FloatArray:
-    """Power-basis coefficients of the cubic Hermite segments (no validation).
-
-    Parameters
-    ----------
-    times : ndarray, shape (K,)
-        Non-decreasing knot times, s.
-    positions, velocities : ndarray, shape (K, J)
-        Knot positions (rad) and velocities (rad/s).
-
-    Returns
-    -------
-    ndarray, shape (K-1, 4, J)
-        ``c[k, n]`` multiplies ``tau**n`` with ``tau = t - times[k]``. Zero-length segments get
-        ``c2 = c3 = 0``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> c = hermite_coefficients(np.array([0.0, 2.0]), np.array([[0.0], [1.0]]),
-    ...                          np.zeros((2, 1)))
-    >>> c[0, :, 0]
-    array([ 0.  ,  0.  ,  0.75, -0.25])
-    """
-    h = np.diff(times)[:, None]
-    return segment_coefficients(h, positions[:-1], velocities[:-1], positions[1:], velocities[1:])
-
-
-def segment_coefficients(
-    h: FloatArray, p0: FloatArray, v0: FloatArray, p1: FloatArray, v1: FloatArray
-) -> FloatArray:
-    """Power-basis coefficients of cubic Hermite segments from their end states: the one
-    place the Hermite basis is written (no validation).
-
-    Parameters
-    ----------
-    h : ndarray, shape (..., 1)
-        Segment durations, s (>= 0).
-    p0, v0, p1, v1 : ndarray, shape (..., J)
-        Position (rad) and velocity (rad/s) at each segment's start and end; broadcast
-        against each other and ``h``.
-
-    Returns
-    -------
-    ndarray, shape (..., 4, J)
-        ``c[..., n, :]`` multiplies ``tau**n``, ``tau`` = time since the segment's start, s.
-        A zero-length segment gets ``c2 = c3 = 0``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> segment_coefficients(np.array([[2.0]]), np.zeros((1, 1)), np.zeros((1, 1)),
-    ...                      np.ones((1, 1)), np.zeros((1, 1)))[0, :, 0]
-    array([ 0.  ,  0.  ,  0.75, -0.25])
-    """
-    positive = h > 0
-    safe_h = np.where(positive, h, 1.0)
-    slope = (p1 - p0) / safe_h
-    c2 = np.where(positive, (3.0 * slope - 2.0 * v0 - v1) / safe_h, 0.0)
-    c3 = np.where(positive, (v0 + v1 - 2.0 * slope) / (safe_h * safe_h), 0.0)
-    shape = np.broadcast_shapes(p0.shape, v0.shape, c2.shape, c3.shape)
-    parts = [np.broadcast_to(c, shape) for c in (p0, v0, c2, c3)]
-    return np.stack(parts, axis=-2)
-
-
-def _require_finite_derivatives(times: FloatArray, coef: FloatArray) -> None:
-    """Raise InvalidInput if a segment's position or a derivative can overflow inside it.
-
-    Bounds ``|d^n p / dt^n|`` on ``[0, T]`` by the sum of the absolute terms (conservative:
-    finite for anything but absurd values, e.g. a velocity of 1e308 rad/s).
-    """
-    h = np.diff(times)[:, None]
-    a = np.abs(coef)
-    with np.errstate(over="ignore", invalid="ignore"):
-        bounds = (
-            a[:, 0] + h * (a[:, 1] + h * (a[:, 2] + h * a[:, 3])),
-            a[:, 1] + h * (2.0 * a[:, 2] + 3.0 * h * a[:, 3]),
-            2.0 * a[:, 2] + 6.0 * h * a[:, 3],
-            6.0 * a[:, 3],
-        )
-    for name, bound in zip(("position", "velocity", "acceleration", "jerk"), bounds, strict=True):
-        bad = ~np.isfinite(bound).all(axis=1)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise InvalidInput(
-                f"segment {k} (times[{k}] = {float(times[k])} to times[{k + 1}] = "
-                f"{float(times[k + 1])}): its {name} overflows floating point; the times, "
-                "positions or velocities are far too large (check their units)"
-            )
-
-
-def _derivative_table(coefficients: FloatArray, order: int) -> FloatArray:
-    """Coefficients ``(S, 4 - order, J)`` of the ``order``-th derivative in the power basis."""
-    factors = np.asarray(_DERIV_FACTORS[order])[None, :, None]
-    return np.ascontiguousarray(coefficients[:, order:, :] * factors)
 
 
 class _DerivativeMethods:
@@ -367,30 +263,12 @@ class CubicHermite(_DerivativeMethods):
         velocities: ArrayLike,
         joint_names: Sequence[str] | None = None,
     ) -> None:
-        t, p = knots_and_positions(times, positions)
-        v = float_array(velocities, "velocities", shape=(p.shape[0], p.shape[1]))
-        nondecreasing_times(t, "times")
-        for k in np.flatnonzero(np.diff(t) == 0).tolist():
-            if not (np.array_equal(p[k], p[k + 1]) and np.array_equal(v[k], v[k + 1])):
-                raise InvalidInput(
-                    f"times[{k}] == times[{k + 1}] = {float(t[k])} makes a zero-length segment, "
-                    f"which needs a repeated waypoint: positions[{k}] == positions[{k + 1}] and "
-                    f"velocities[{k}] == velocities[{k + 1}]"
-                )
+        t, p, v = checked_knots(times, positions, velocities)
         self._joint_names = joint_names_or_default(joint_names, p.shape[1])
         self._times = readonly(t)
         self._positions = readonly(p)
         self._velocities = readonly(v)
-        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-            coef = hermite_coefficients(t, p, v)
-        if not np.isfinite(coef).all():
-            k = int(np.flatnonzero(~np.isfinite(coef).all(axis=(1, 2)))[0])
-            raise InvalidInput(
-                f"segment {k} (times[{k}] = {float(t[k])} to times[{k + 1}] = {float(t[k + 1])}) "
-                "is too short for its change of position and velocity: its coefficients "
-                "overflow; spread the times or merge the waypoints"
-            )
-        _require_finite_derivatives(t, coef)
+        coef = checked_coefficients(t, p, v)
         self._coef = readonly(coef)
         # Evaluation uses only the segments of positive length (a zero-length segment's state
         # equals its neighbours' at that instant). If there is none, the single first segment.
@@ -403,11 +281,11 @@ class CubicHermite(_DerivativeMethods):
         self._search_knots = readonly(t[keep][1:].copy())
         self._t0 = float(t[0])
         self._t_end = float(t[-1])
-        self._deriv = tuple(readonly(_derivative_table(self._eval_coef, o)) for o in range(4))
+        self._deriv = tuple(readonly(derivative_table(self._eval_coef, o)) for o in range(4))
         self._rows = tuple(
             readonly(np.ascontiguousarray(d.transpose(1, 0, 2))) for d in self._deriv
         )
-        self._sampler_tables = _sampler_tables(self._eval_coef)
+        self._sampler_tables = sampler_tables(self._eval_coef)
         self._buckets = _bucket_table(self._eval_starts, float(t[-1]))
 
     # ----------------------------------------------------------------------------- properties
@@ -482,7 +360,7 @@ class CubicHermite(_DerivativeMethods):
         ndarray
             ``(J,)`` for scalar ``t``, ``(M, J)`` for ``(M,)``.
         """
-        return self._evaluate_orders(t, (_check_order(order),))[0]
+        return self._evaluate_orders(t, (check_order(order),))[0]
 
     def state(self, t: ArrayLike) -> tuple[FloatArray, FloatArray, FloatArray]:
         """Position, velocity and acceleration at ``t`` with one segment search.
@@ -629,12 +507,6 @@ class CubicHermite(_DerivativeMethods):
         )
 
 
-def _check_order(order: int) -> int:
-    if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or order < 0:
-        raise InvalidInput(f"order must be a non-negative integer, got {order!r}")
-    return int(order)
-
-
 def _bucket_table(
     starts: FloatArray, t_end: float
 ) -> tuple[NDArray[np.intp], float, FloatArray] | None:
@@ -663,14 +535,14 @@ def _bucket_table(
     return lookup, 1.0 / width, readonly(ends)
 
 
-def _sampler_tables(coef: FloatArray) -> FloatArray:
-    """Per segment a ``(4, 3J)`` matrix M with ``[1, tau, tau², tau³] @ M = [p, v, a]``."""
-    n_s, _, n_j = coef.shape
-    tables = np.zeros((n_s, 4, 3 * n_j))
-    tables[:, :, :n_j] = coef
-    tables[:, :3, n_j : 2 * n_j] = _derivative_table(coef, 1)
-    tables[:, :2, 2 * n_j :] = _derivative_table(coef, 2)
-    return readonly(tables)
+class SegmentTables(Protocol):
+    """Per evaluation segment ``k`` the ``(4, 3J)`` matrix of
+    :func:`trajectory.hermite_basis.sampler_tables` (an array of them, or something that makes
+    them on demand)."""
+
+    def __getitem__(self, k: int, /) -> FloatArray:
+        """The matrix of segment ``k``."""
+        ...
 
 
 class HermiteSampler:
@@ -685,7 +557,12 @@ class HermiteSampler:
     __slots__ = ("_k", "_last", "_n_j", "_starts", "_t0", "_t_end", "_tables")
 
     def __init__(
-        self, starts: list[float], tables: FloatArray, t0: float, t_end: float, n_joints: int
+        self,
+        starts: Sequence[float] | FloatArray,
+        tables: SegmentTables,
+        t0: float,
+        t_end: float,
+        n_joints: int,
     ) -> None:
         self._starts = starts
         self._tables = tables
