@@ -19,6 +19,7 @@ if TYPE_CHECKING:
     from drivers.run_log import RunTrace, TraceComparison
     from trajectory.config import RobotConfig
     from trajectory.hermite import CubicHermite
+    from trajectory.hermite_compact import CompactHermite
 
 __all__ = [
     "format_comparison",
@@ -118,7 +119,7 @@ def write_report(
     trace: RunTrace,
     *,
     tolerance: Any = None,
-    compare: dict[str, RunTrace] | None = None,
+    compare: dict[str, Any] | None = None,
     title: str,
     label: str = "measured",
 ) -> list[Path]:
@@ -134,8 +135,9 @@ def write_report(
         The run plotted as the measured trace.
     tolerance : float or array_like (J,), optional
         Path-tolerance band to draw, rad.
-    compare : dict of str to RunTrace, optional
-        Further measured traces to overlay, by label.
+    compare : dict of str to RunTrace or ndarray, optional
+        Further measured traces to overlay, by label (an array: already at the plotted
+        cycles, see :func:`drivers.run_log.plot_run`).
     title, label : str
         Figure title; legend label of ``trace``.
 
@@ -180,10 +182,12 @@ def run(args: argparse.Namespace) -> int:
     tolerance = tolerances.get("path_tolerance")
 
     out: Path | None = None if args.output is None else check_directory(args.output)
+    recorded: RunTrace | None = None
+    traj: CubicHermite | CompactHermite
     if args.source.suffix.lower() == ".csv":
         recorded, traj = _read_run_log(args, config)
     else:
-        recorded, traj = None, _read_trajectory(args, config)
+        traj = _read_trajectory(args, config)
         refusal = _limit_refusal(traj, config, args)
         if refusal:
             print(refusal)
@@ -248,7 +252,7 @@ def _limit_refusal(traj: CubicHermite, config: RobotConfig, args: argparse.Names
     return limit_refusal(traj, config, source=args.source, config_path=args.config, verb="replayed")
 
 
-def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTrace, CubicHermite]:
+def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTrace, CompactHermite]:
     """The recorded run (config joint order) and its reference as a trajectory."""
     from drivers.run_log import read_run_log, reference_trajectory
     from trajectory.errors import InvalidInput
@@ -300,12 +304,12 @@ def _replay_run_log(
     args: argparse.Namespace,
     config: RobotConfig,
     recorded: RunTrace,
-    traj: CubicHermite,
+    traj: CubicHermite | CompactHermite,
     options: dict[str, Any],
-) -> tuple[StreamResult, str, RunTrace, dict[str, RunTrace], str]:
+) -> tuple[StreamResult, str, RunTrace, dict[str, Any], str]:
     import numpy as np
 
-    from drivers.run_log import compare_traces, recorded_lookahead
+    from drivers.run_log import ReplayComparer, recorded_lookahead
     from sim.arm import replay
 
     rate = args.rate
@@ -320,18 +324,21 @@ def _replay_run_log(
         lookahead = f"lookahead {options['lookahead']:.3f} s (--lookahead)"
     # The recorded reference passed the limit check when it was streamed; the spline
     # re-fitted through its samples is not bit-identical, so it is not re-checked (the
-    # streamer's per-cycle clamp to the position and velocity limits still applies).
-    result = replay(traj, config, rate=rate, precheck=False, **options)
-    replayed = result.trace
-    assert replayed is not None  # sim.replay records every cycle
+    # streamer's per-cycle clamp to the position and velocity limits still applies). The
+    # replay is compared as it runs (no trace of it is kept: an hour is 720 000 cycles).
+    comparer = ReplayComparer(recorded)
+    result = replay(
+        traj, config, rate=rate, precheck=False, record=False, sinks=[comparer], **options
+    )
+    comparer.close()
     summary = "\n".join(
         [
             f"recorded run {args.source.name}: {recorded.n_cycles} cycles, stop "
             f"{recorded.stop_reason or 'unknown (log cut short)'}",
             lookahead,
             "replay on the simulator: " + result.summary(),
-            format_comparison(compare_traces(recorded, replayed)),
+            format_comparison(comparer.comparison()),
         ]
     )
     title = f"{args.source.name}: recorded vs replayed on the simulated {config.name}"
-    return result, summary, recorded, {"replay (sim)": replayed}, title
+    return result, summary, recorded, {"replay (sim)": comparer.resampled()}, title

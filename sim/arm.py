@@ -201,6 +201,7 @@ class SimulatedArm:
         options: dict[str, Any] = {
             "progress": False,
             "handle_signals": False,
+            "record": True,
             **tolerances_from_config(self.config),
             **streamer_options,
         }
@@ -210,7 +211,7 @@ class SimulatedArm:
 
             clock = PacedClock(self.clock)
         with self.bus(**dict(bus_options or {})) as bus:
-            streamer = Streamer(bus, clock, rate=rate, log=log, record=True, **options)
+            streamer = Streamer(bus, clock, rate=rate, log=log, **options)
             return streamer.run(traj)
 
 
@@ -251,7 +252,8 @@ def replay(
     **streamer_options
         Keyword arguments for :class:`drivers.Streamer` (``path_tolerance=``,
         ``goal_tolerance=``, ``approach=`` ...). The config's tolerances are the defaults;
-        the progress bar and the Ctrl-C handler are off.
+        the progress bar and the Ctrl-C handler are off; ``record=False`` keeps no trace
+        (for a long run whose rows go to ``sinks=`` instead).
 
     Returns
     -------

@@ -16,8 +16,13 @@ fact both sides read.
 
 The comparisons ``hermite replay RUN.csv`` reports live here too:
 :func:`reference_trajectory` (the reference a run played, as a trajectory),
-:func:`recorded_lookahead` and :func:`compare_traces`; :func:`plot_run` draws a trace
-(matplotlib, the ``plot`` extra, imported only there).
+:func:`recorded_lookahead` and :func:`compare_traces` (or, while a replay runs, the sink
+:class:`ReplayComparer`); :func:`plot_run` draws a trace (matplotlib, the ``plot`` extra,
+imported only there).
+
+Memory: a trace is numpy columns plus one small integer a cycle for its flags
+(:class:`FlagColumn`), and nothing in the replay pipeline keeps more than that per cycle
+(the reference is a knots-only motion, a replay is compared as it runs, plots are thinned).
 
 Examples
 --------
@@ -39,19 +44,23 @@ array([False, False,  True])
 from __future__ import annotations
 
 from drivers.run_log.compare import (
+    ReplayComparer,
     TraceComparison,
     compare_traces,
+    plot_cycles,
     plot_run,
     recorded_lookahead,
     reference_trajectory,
 )
 from drivers.run_log.rows import LogRow, LogSink, LogWriteFailed, RunLogWriter, TraceRecorder
-from drivers.run_log.trace import RunLogError, RunTrace, is_run_log, read_run_log
+from drivers.run_log.trace import FlagColumn, RunLogError, RunTrace, is_run_log, read_run_log
 
 __all__ = [
+    "FlagColumn",
     "LogRow",
     "LogSink",
     "LogWriteFailed",
+    "ReplayComparer",
     "RunLogError",
     "RunLogWriter",
     "RunTrace",
@@ -59,6 +68,7 @@ __all__ = [
     "TraceRecorder",
     "compare_traces",
     "is_run_log",
+    "plot_cycles",
     "plot_run",
     "read_run_log",
     "recorded_lookahead",

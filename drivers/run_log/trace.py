@@ -13,7 +13,7 @@ import os
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import IO
+from typing import IO, Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,8 +22,10 @@ from drivers.errors import DriverError
 from trajectory.errors import InvalidInput
 
 __all__ = [
+    "BLOCK_ROWS",
     "COLUMN_GROUPS",
     "STOPPING",
+    "FlagColumn",
     "RunLogError",
     "RunTrace",
     "is_run_log",
@@ -42,15 +44,102 @@ class RunLogError(DriverError, InvalidInput):
     """A run log CSV is malformed; the message names the file, the line and the column."""
 
 
-class _Columns:
-    """Rows of a trace gathered into growing numpy blocks (8 bytes a number)."""
+#: Rows per storage block of a trace whose length is not known in advance.
+BLOCK_ROWS = 16_384
 
-    def __init__(self, n_joints: int) -> None:
+
+class FlagColumn(Sequence[str]):
+    """The per-cycle flags of a trace, stored as one small integer a cycle.
+
+    Behaves as a tuple of the ``;``-joined flag strings (``""``, ``"read_failed"``,
+    ``"stopping;done"`` ...): indexing, iteration and ``==`` with a tuple or list work;
+    :meth:`has` tests every cycle for one flag at once.
+
+    Parameters
+    ----------
+    codes : ndarray of unsigned int, shape (N,)
+        Index into ``names`` per cycle.
+    names : tuple of str
+        The distinct flag strings.
+    """
+
+    __slots__ = ("codes", "names")
+
+    def __init__(self, codes: NDArray[np.unsignedinteger], names: tuple[str, ...]) -> None:
+        self.codes = codes
+        self.names = names
+
+    @classmethod
+    def of(cls, flags: Iterable[str]) -> FlagColumn:
+        """The column of the flag strings ``flags`` (one per cycle)."""
+        vocabulary: dict[str, int] = {}
+        codes = [vocabulary.setdefault(f, len(vocabulary)) for f in flags]
+        return cls(np.asarray(codes, dtype=_code_type(len(vocabulary))), tuple(vocabulary))
+
+    def has(self, flag: str) -> NDArray[np.bool_]:
+        """Per cycle, whether its flags include ``flag`` (one of the ``;``-separated words)."""
+        per_name = np.array([flag in name.split(";") for name in self.names], dtype=bool)
+        if not per_name.size:
+            return np.zeros(self.codes.shape[0], dtype=bool)
+        out: NDArray[np.bool_] = per_name[self.codes]
+        return out
+
+    def __len__(self) -> int:
+        return int(self.codes.shape[0])
+
+    @overload
+    def __getitem__(self, index: int) -> str: ...
+    @overload
+    def __getitem__(self, index: slice) -> FlagColumn: ...
+    def __getitem__(self, index: int | slice) -> str | FlagColumn:
+        if isinstance(index, slice):
+            return FlagColumn(self.codes[index], self.names)
+        return self.names[int(self.codes[index])]
+
+    def __iter__(self) -> Iterator[str]:
+        names = self.names
+        return (names[c] for c in self.codes.tolist())
+
+    def __eq__(self, other: object) -> bool:
+        if isinstance(other, FlagColumn | tuple | list):
+            return len(self) == len(other) and all(a == b for a, b in zip(self, other, strict=True))
+        return NotImplemented
+
+    __hash__ = None  # type: ignore[assignment]
+
+    def __repr__(self) -> str:
+        return f"FlagColumn({tuple(self)!r})" if len(self) <= 8 else f"FlagColumn(<{len(self)}>)"
+
+
+def _code_type(n_names: int) -> type[np.unsignedinteger]:
+    return np.uint8 if n_names <= 1 << 8 else np.uint16 if n_names <= 1 << 16 else np.uint32
+
+
+class _Columns:
+    """Rows of a trace gathered into numpy blocks (8 bytes a number, a small code a flag).
+
+    With ``capacity`` (the row count, when known) one block holds everything and the trace
+    is a view of it; otherwise blocks of :data:`BLOCK_ROWS` rows are joined once, by
+    :meth:`trace`, which then keeps the joined arrays as its only block.
+    """
+
+    def __init__(self, n_joints: int, capacity: int | None = None) -> None:
         self.n = n_joints
-        self.size = 0
-        self.time = np.empty(64)
-        self.data = np.empty((3, 64, n_joints))  # cmd, ref, meas
-        self.flags: list[str] = []
+        self.size = 0  # rows in all blocks
+        self._done: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[Any]]] = []
+        self._fill = 0
+        self._vocabulary: dict[str, int] = {}
+        self._new_block(max(1, capacity if capacity is not None else BLOCK_ROWS))
+
+    def _new_block(self, rows: int) -> None:
+        self._time = np.empty(rows)
+        self._cmd, self._ref, self._meas = (np.empty((rows, self.n)) for _ in range(3))
+        self._codes: NDArray[Any] = np.empty(rows, dtype=np.uint8)
+        self._fill = 0
+
+    def _block(self) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[Any]]:
+        n = self._fill
+        return self._time[:n], self._cmd[:n], self._ref[:n], self._meas[:n], self._codes[:n]
 
     def append(
         self,
@@ -60,28 +149,41 @@ class _Columns:
         measured: ArrayLike | None,
         flags: str,
     ) -> None:
-        if self.size == self.time.size:
-            self.time = np.resize(self.time, 2 * self.size)
-            grown = np.empty((3, 2 * self.size, self.n))
-            grown[:, : self.size] = self.data
-            self.data = grown
-        i = self.size
-        self.time[i] = time
-        for k, values in enumerate((command, reference, measured)):
-            self.data[k, i] = np.nan if values is None else values
-        self.flags.append(flags)
+        if self._fill == self._time.shape[0]:
+            self._done.append(self._block())
+            self._new_block(BLOCK_ROWS)
+        i = self._fill
+        code = self._vocabulary.setdefault(flags, len(self._vocabulary))
+        if code > np.iinfo(self._codes.dtype).max:
+            self._codes = self._codes.astype(_code_type(code + 1))
+        self._time[i] = time
+        self._cmd[i] = command
+        self._ref[i] = np.nan if reference is None else reference
+        self._meas[i] = np.nan if measured is None else measured
+        self._codes[i] = code
+        self._fill += 1
         self.size += 1
 
     def trace(self, joint_names: tuple[str, ...], stop_reason: str, truncated: bool) -> RunTrace:
-        n = self.size
+        blocks = [*self._done, self._block()]
+        if len(blocks) > 1:  # join once; the joined arrays become the only block
+            kind = _code_type(len(self._vocabulary))
+            joined = tuple(np.concatenate([b[k] for b in blocks]) for k in range(4))
+            codes = np.concatenate([b[4].astype(kind) for b in blocks])
+            self._done = []
+            self._time, self._cmd, self._ref, self._meas = joined
+            self._codes, self._fill = codes, codes.shape[0]
+            blocks = [self._block()]
+        time, cmd, ref, meas, codes = blocks[0]
+        flags = FlagColumn(codes, tuple(self._vocabulary))
         return RunTrace(
             joint_names=joint_names,
-            time=self.time[:n].copy(),
-            command=self.data[0, :n].copy(),
-            reference=self.data[1, :n].copy(),
-            measured=self.data[2, :n].copy(),
-            stopping=np.array([STOPPING in f.split(";") for f in self.flags], dtype=bool),
-            flags=tuple(self.flags),
+            time=time,
+            command=cmd,
+            reference=ref,
+            measured=meas,
+            stopping=flags.has(STOPPING),
+            flags=flags,
             stop_reason=stop_reason,
             truncated=truncated,
         )
@@ -105,8 +207,9 @@ class RunTrace:
         Read-back positions (rad); NaN where every read of the cycle failed.
     stopping : ndarray of bool, shape (N,)
         The cycle belongs to a controlled stop (tracking is not judged there).
-    flags : tuple of str, length N
-        The streamer's flags per cycle (``"clamped"``, ``"read_failed"``, ``"splice"``...).
+    flags : FlagColumn, length N
+        The streamer's flags per cycle (``"clamped"``, ``"read_failed"``, ``"splice"``...),
+        ``;``-joined, one small integer a cycle (a tuple of str is converted).
     stop_reason : str
         Why the run ended (a :class:`drivers.StopReason` value), or ``""`` if unknown (a
         log cut short).
@@ -121,9 +224,13 @@ class RunTrace:
     reference: FloatArray
     measured: FloatArray
     stopping: NDArray[np.bool_]
-    flags: tuple[str, ...] = ()
+    flags: FlagColumn = field(default_factory=lambda: FlagColumn.of(()))
     stop_reason: str = ""
     truncated: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.flags, FlagColumn):  # a tuple or list of str
+            object.__setattr__(self, "flags", FlagColumn.of(self.flags))
 
     @property
     def error(self) -> FloatArray:
@@ -233,8 +340,17 @@ def read_run_log(source: str | os.PathLike[str] | IO[str]) -> RunTrace:
     if isinstance(source, (str, os.PathLike)):
         path = Path(source)
         with open(path, newline="", encoding="utf-8") as f:
-            return _parse(f, str(path))
+            return _parse(f, str(path), _line_count(path))
     return _parse(source, getattr(source, "name", "<log>"))
+
+
+def _line_count(path: Path) -> int | None:
+    """Lines in the file (an upper bound of its rows, so the trace is one block), or None."""
+    try:
+        with open(path, "rb") as f:
+            return sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b"")) + 1
+    except OSError:
+        return None
 
 
 def is_run_log(path: str | os.PathLike[str]) -> bool:
@@ -312,12 +428,12 @@ def _layout(header: list[str] | None, where: str, line: int) -> _Layout:
     return layout
 
 
-def _parse(f: IO[str], where: str) -> RunTrace:
+def _parse(f: IO[str], where: str, lines_hint: int | None = None) -> RunTrace:
     lines = _Lines(f)
     reader = csv.reader(lines)
     header = next((row for row in reader if not _skipped(row)), None)
     layout = _layout(header, where, reader.line_num)
-    columns = _Columns(len(layout.names))
+    columns = _Columns(len(layout.names), None if lines_hint is None else lines_hint)
     stop = ""
     truncated = False
     for row in reader:
