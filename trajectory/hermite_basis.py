@@ -104,14 +104,19 @@ def segment_coefficients(
     ...                      np.ones((1, 1)), np.zeros((1, 1)))[0, :, 0]
     array([ 0.  ,  0.  ,  0.75, -0.25])
     """
+    shape = np.broadcast_shapes(h.shape, p0.shape, v0.shape, p1.shape, v1.shape)
+    out = np.empty((*shape[:-1], 4, shape[-1]))
+    out[..., 0, :] = p0
+    out[..., 1, :] = v0
     positive = h > 0
-    safe_h = np.where(positive, h, 1.0)
+    every = bool(positive.all())
+    safe_h = h if every else np.where(positive, h, 1.0)
     slope = (p1 - p0) / safe_h
-    c2 = np.where(positive, (3.0 * slope - 2.0 * v0 - v1) / safe_h, 0.0)
-    c3 = np.where(positive, (v0 + v1 - 2.0 * slope) / (safe_h * safe_h), 0.0)
-    shape = np.broadcast_shapes(p0.shape, v0.shape, c2.shape, c3.shape)
-    parts = [np.broadcast_to(c, shape) for c in (p0, v0, c2, c3)]
-    return np.stack(parts, axis=-2)
+    c2 = (3.0 * slope - 2.0 * v0 - v1) / safe_h
+    c3 = (v0 + v1 - 2.0 * slope) / (safe_h * safe_h)
+    out[..., 2, :] = c2 if every else np.where(positive, c2, 0.0)
+    out[..., 3, :] = c3 if every else np.where(positive, c3, 0.0)
+    return out
 
 
 def checked_knots(

@@ -213,8 +213,10 @@ class CompactHermite(_DerivativeMethods):
     def _coefficients(self, seg: NDArray[np.intp]) -> FloatArray:
         """Power-basis coefficients ``(M, 4, J)`` of the segments starting at knots ``seg``."""
         t, p, v = self._times, self._positions, self._velocities
-        h = (t[seg + 1] - t[seg])[:, None]
-        return segment_coefficients(h, p[seg], v[seg], p[seg + 1], v[seg + 1])
+        nxt = seg + 1
+        h = (np.take(t, nxt) - np.take(t, seg))[:, None]
+        p0, v0 = np.take(p, seg, axis=0), np.take(v, seg, axis=0)
+        return segment_coefficients(h, p0, v0, np.take(p, nxt, axis=0), np.take(v, nxt, axis=0))
 
     def sampler(self) -> HermiteSampler:
         """A per-tick :class:`~trajectory.HermiteSampler`; each segment's matrix is made when

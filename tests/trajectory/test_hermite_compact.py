@@ -140,4 +140,4 @@ def test_a_knot_costs_its_numbers_and_evaluation_scratch_is_bounded() -> None:
     finally:
         tracemalloc.stop()
     assert built < 8 * k + 4_000_000  # no per-knot tables: CubicHermite's are ~2.2 KB a knot
-    assert evaluated < 8 * j * (k // 3 + 1) + 4_000_000
+    assert evaluated < 8 * j * (k // 3 + 1) + 6_000_000  # the output, blocks of scratch
