@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -182,10 +183,9 @@ def run(args: argparse.Namespace) -> int:
     tolerance = tolerances.get("path_tolerance")
 
     out: Path | None = None if args.output is None else check_directory(args.output)
-    recorded: RunTrace | None = None
-    traj: CubicHermite | CompactHermite
+    recorded: _Recorded | None = None
     if args.source.suffix.lower() == ".csv":
-        recorded, traj = _read_run_log(args, config)
+        recorded = _read_run_log(args, config)
     else:
         traj = _read_trajectory(args, config)
         refusal = _limit_refusal(traj, config, args)
@@ -206,7 +206,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         if recorded is not None:
             result, summary, trace, compare, title = _replay_run_log(
-                args, config, recorded, traj, options
+                args, config, recorded, options
             )
             label = "recorded"
         else:
@@ -252,9 +252,26 @@ def _limit_refusal(traj: CubicHermite, config: RobotConfig, args: argparse.Names
     return limit_refusal(traj, config, source=args.source, config_path=args.config, verb="replayed")
 
 
-def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTrace, CompactHermite]:
-    """The recorded run (config joint order) and its reference as a trajectory."""
-    from drivers.run_log import read_run_log, reference_trajectory
+@dataclass(frozen=True)
+class _Recorded:
+    """A recorded run ready to replay: its trace (config joint order; the commands left
+    out once they have given the lookahead), its reference, cycle rate (Hz), and the
+    lookahead to replay with (s) and where it came from."""
+
+    trace: RunTrace
+    reference: CompactHermite
+    rate: float
+    lookahead: float
+    note: str
+
+
+def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> _Recorded:
+    """Read, check and prepare the recorded run of ``args.source``."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from drivers.run_log import read_run_log, recorded_lookahead, reference_trajectory
     from trajectory.errors import InvalidInput
 
     try:
@@ -270,7 +287,20 @@ def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> tuple[RunTra
     if recorded.truncated:
         print(f"note: the last line of {args.source} was cut off mid-row; it is left out")
     recorded = recorded.reorder(config.joint_names, what=str(args.source))
-    return recorded, reference_trajectory(recorded)
+    reference = reference_trajectory(recorded)
+    rate = args.rate
+    if rate is None:
+        rate = float(1.0 / np.median(np.diff(reference.times)))
+    if args.lookahead is None:
+        # sample as far ahead as the recorded run did, or the traces differ by its lead
+        lookahead = recorded_lookahead(recorded, 1.0 / rate, reference)
+        note = f"lookahead {lookahead:.3f} s (from the recorded commands; --lookahead overrides)"
+    else:
+        lookahead = args.lookahead
+        note = f"lookahead {lookahead:.3f} s (--lookahead)"
+    # nothing after this reads the commands: a long log's replay holds 3 columns, not 4
+    trace = replace(recorded, command=np.empty((0, len(recorded.joint_names))))
+    return _Recorded(trace, reference, rate, lookahead, note)
 
 
 def _is_waypoint_file(path: Path) -> bool:
@@ -301,44 +331,35 @@ def _remove_if_empty(directories: list[Path]) -> None:
 
 
 def _replay_run_log(
-    args: argparse.Namespace,
-    config: RobotConfig,
-    recorded: RunTrace,
-    traj: CubicHermite | CompactHermite,
-    options: dict[str, Any],
+    args: argparse.Namespace, config: RobotConfig, recorded: _Recorded, options: dict[str, Any]
 ) -> tuple[StreamResult, str, RunTrace, dict[str, Any], str]:
-    import numpy as np
-
-    from drivers.run_log import ReplayComparer, recorded_lookahead
+    from drivers.run_log import ReplayComparer
     from sim.arm import replay
 
-    rate = args.rate
-    if rate is None:
-        rate = float(1.0 / np.median(np.diff(traj.times)))
-    if args.lookahead is None:
-        # sample as far ahead as the recorded run did, or the traces differ by its lead
-        options = {**options, "lookahead": recorded_lookahead(recorded, 1.0 / rate, traj)}
-        lookahead = f"lookahead {options['lookahead']:.3f} s (from the recorded commands; "
-        lookahead += "--lookahead overrides)"
-    else:
-        lookahead = f"lookahead {options['lookahead']:.3f} s (--lookahead)"
     # The recorded reference passed the limit check when it was streamed; the spline
     # re-fitted through its samples is not bit-identical, so it is not re-checked (the
     # streamer's per-cycle clamp to the position and velocity limits still applies). The
     # replay is compared as it runs (no trace of it is kept: an hour is 720 000 cycles).
-    comparer = ReplayComparer(recorded)
+    trace = recorded.trace
+    comparer = ReplayComparer(trace)
     result = replay(
-        traj, config, rate=rate, precheck=False, record=False, sinks=[comparer], **options
+        recorded.reference,
+        config,
+        rate=recorded.rate,
+        precheck=False,
+        record=False,
+        sinks=[comparer],
+        **{**options, "lookahead": recorded.lookahead},
     )
     comparer.close()
     summary = "\n".join(
         [
-            f"recorded run {args.source.name}: {recorded.n_cycles} cycles, stop "
-            f"{recorded.stop_reason or 'unknown (log cut short)'}",
-            lookahead,
+            f"recorded run {args.source.name}: {trace.n_cycles} cycles, stop "
+            f"{trace.stop_reason or 'unknown (log cut short)'}",
+            recorded.note,
             "replay on the simulator: " + result.summary(),
             format_comparison(comparer.comparison()),
         ]
     )
     title = f"{args.source.name}: recorded vs replayed on the simulated {config.name}"
-    return result, summary, recorded, {"replay (sim)": comparer.resampled()}, title
+    return result, summary, trace, {"replay (sim)": comparer.resampled()}, title

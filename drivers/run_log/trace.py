@@ -1,8 +1,9 @@
 """The run log's format on the reading side: :class:`RunTrace` and :func:`read_run_log`.
 
-Rules: a trace is columns of numpy arrays (8 bytes a number, however long the run); the
-reader names the file, the line and the column of anything malformed, and leaves out a last
-line that has no newline (a writer stopped mid-row).
+Rules: a trace is columns of numpy arrays (8 bytes a number, one small integer a cycle for
+its flags, however long the run; no Python object per cycle); the reader sizes its columns
+from the file's line count, names the file, the line and the column of anything malformed,
+and leaves out a last line that has no newline (a writer stopped mid-row).
 """
 
 from __future__ import annotations
@@ -433,7 +434,7 @@ def _parse(f: IO[str], where: str, lines_hint: int | None = None) -> RunTrace:
     reader = csv.reader(lines)
     header = next((row for row in reader if not _skipped(row)), None)
     layout = _layout(header, where, reader.line_num)
-    columns = _Columns(len(layout.names), None if lines_hint is None else lines_hint)
+    columns = _Columns(len(layout.names), lines_hint)
     stop = ""
     truncated = False
     for row in reader:
