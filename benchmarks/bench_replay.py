@@ -25,8 +25,9 @@ ratio of each anchor. Target: ours under
 minutes (its per-cycle memory is measured by ``--sim-seconds S``, which runs the real
 ``hermite replay`` on an S-second log, tracemalloc on).
 
-Run: ``python benchmarks/bench_replay.py [--seconds 3600] [--sim-seconds 0]`` (about 3 min
-for an hour).
+Run: ``python benchmarks/bench_replay.py [--seconds 3600] [--sim-seconds 0]`` (six child
+runs; for an hour about 10 CPU minutes, most of it the two runs of ours under tracemalloc
+and not; ``--child ours LOG --tracemalloc`` runs one).
 """
 
 from __future__ import annotations

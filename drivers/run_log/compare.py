@@ -2,7 +2,9 @@
 trajectory, the lookahead it was streamed with, how a replay compares, and the plot.
 
 Rules: pure analysis of :class:`~drivers.run_log.trace.RunTrace` objects (no I/O but the
-figure matplotlib returns); every search bound is a named constant.
+figure matplotlib returns); every search bound is a named constant; memory per cycle is
+bounded: the reference is a knots-only motion, work on long runs goes in blocks of named
+size, and a replay is compared row by row (:class:`ReplayComparer`), not kept.
 """
 
 from __future__ import annotations
