@@ -42,13 +42,15 @@ from trajectory.errors import InvalidInput
 
 if TYPE_CHECKING:
     from drivers.clock import Clock
-    from trajectory.config import JointConfig
+    from trajectory.config import JointConfig, RobotConfig
 
 __all__ = [
     "JointCalibration",
     "RangeTracker",
     "RawReader",
+    "calibrate_bus",
     "calibrate_joint",
+    "calibrated_config",
     "calibrated_joints",
     "homing_for",
     "sweep",
@@ -298,3 +300,86 @@ class RawReader:
         state = self.bus.read_state()  # type: ignore[attr-defined]
         ticks = self.bus.units.ticks(state.position)  # type: ignore[attr-defined]
         return np.asarray(ticks, dtype=np.int64) % STEPS
+
+
+def calibrate_bus(
+    bus: object,
+    clock: Clock,
+    joints: Sequence[JointConfig],
+    *,
+    until: Callable[[RangeTracker], bool],
+    margin: float = 0.0,
+    period: float = 0.05,
+    on_sample: Callable[[RangeTracker], object] | None = None,
+) -> tuple[RangeTracker, list[JointCalibration]]:
+    """Switch an opened bus's torque off, :func:`sweep` it, calibrate its ``joints``.
+
+    A bus that stores homing offsets (Feetech) gets them written once every joint is
+    calibrated; nothing is written when one fails.
+
+    Parameters
+    ----------
+    bus : ServoBus
+        Opened (``configure=False`` is enough), its joints in the order of ``joints``.
+    clock : Clock
+    joints : sequence of JointConfig
+        The bus's joints, as configured.
+    until, period, on_sample
+        As for :func:`sweep`.
+    margin : float
+        As for :func:`calibrate_joint`, rad.
+
+    Returns
+    -------
+    tracker : RangeTracker
+        The ranges swept, steps.
+    calibrations : list of JointCalibration
+        One per joint, in joint order.
+
+    Raises
+    ------
+    InvalidInput
+        Naming every joint whose range is refused (see :func:`calibrate_joint`).
+    """
+    bus.set_torque(False)  # type: ignore[attr-defined]
+    read = RawReader(bus)
+    tracker = sweep(read, clock, len(joints), until=until, period=period, on_sample=on_sample)
+    cals = calibrated_joints(joints, tracker, homing=read.homing, margin=margin)
+    if read.homing:
+        bus.write_homing_offsets([c.homing_offset or 0 for c in cals])  # type: ignore[attr-defined]
+    return tracker, cals
+
+
+def calibrated_config(config: RobotConfig, cals: Sequence[JointCalibration]) -> RobotConfig:
+    """``config`` with each calibrated joint's ``offset``, ``min`` and ``max``; all else kept.
+
+    The robot's name, rate, buses and every other key of every joint (its bus, shadow IDs,
+    operating mode, current and torque limits, tolerances) stay as they are, so one bus of a
+    several-bus robot (``config.for_bus(name)``) is calibrated into the whole config.
+
+    Parameters
+    ----------
+    config : RobotConfig
+        The whole robot.
+    cals : sequence of JointCalibration
+        Joints named as in ``config`` (all of them or some).
+
+    Raises
+    ------
+    InvalidInput
+        When a calibration names a joint ``config`` does not have.
+    """
+    new = {c.joint.name: c.joint for c in cals}
+    unknown = sorted(set(new) - set(config.joint_names))
+    if unknown:
+        raise InvalidInput(
+            f"calibrated joints {unknown} are not joints of robot {config.name!r}",
+            argument="cals",
+        )
+    joints = tuple(
+        replace(j, offset=new[j.name].offset, min=new[j.name].min, max=new[j.name].max)
+        if j.name in new
+        else j
+        for j in config.joints
+    )
+    return replace(config, joints=joints)
