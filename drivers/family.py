@@ -28,6 +28,7 @@ __all__ = [
     "check_models",
     "check_one_turn",
     "check_operating_mode",
+    "check_shadows",
     "known_models",
     "make_bus",
     "operating_modes",
@@ -115,8 +116,9 @@ def known_models(family: str) -> tuple[str, ...]:
 
 def check_models(config: RobotConfig) -> None:
     """Refuse a joint its servo cannot serve: a model its bus's family does not know, an
-    operating mode the model lacks (:func:`check_operating_mode`), or position-mode limits
-    beyond one servo turn (:func:`check_one_turn`).
+    operating mode the model lacks (:func:`check_operating_mode`), a shadow servo the family
+    cannot make follow (:func:`check_shadows`), or position-mode limits beyond one servo
+    turn (:func:`check_one_turn`).
 
     Every command reads its config through this check (``hermite plan`` and ``check`` as
     well as ``stream`` and ``sim serve``), so a config one command accepts no other refuses
@@ -147,6 +149,7 @@ def check_models(config: RobotConfig) -> None:
             )
         try:
             check_operating_mode(joint, bus.family)
+            check_shadows(joint, bus.family)
             check_one_turn(joint, bus.family)
         except InvalidInput as exc:
             raise InvalidInput(f"{where}{exc}", argument=exc.argument) from None
@@ -183,6 +186,28 @@ def check_operating_mode(joint: JointConfig, family: str) -> None:
             f"joint {joint.name!r}: {joint.model} has no {joint.operating_mode} mode "
             f"(its modes: {', '.join(modes)})",
             argument="operating_mode",
+        )
+
+
+def check_shadows(joint: JointConfig, family: str) -> None:
+    """Refuse a dual-servo ``joint`` (``ids = [primary, shadow]``) of a family without one.
+
+    A shadow servo follows its primary through the Dynamixel Secondary ID; Feetech STS
+    servos have no such register, so their bus would drive the primary alone.
+
+    Raises
+    ------
+    InvalidInput
+        ``argument="ids"``, naming the joint, its IDs and what to do.
+    """
+    from trajectory.errors import InvalidInput
+
+    if family == "feetech" and joint.shadow_ids:
+        raise InvalidInput(
+            f"joint {joint.name!r}: ids = {list(joint.servo_ids)}, but Feetech STS servos "
+            "have no Secondary ID to make a shadow servo follow its primary; give the joint "
+            f"one servo (id = {joint.id}) and the other servo a joint of its own",
+            argument="ids",
         )
 
 

@@ -56,6 +56,19 @@ CASES = {
         HEAD + _joint(extra="shadow_reverse = true"),
         "joints[0] ('wrist'): shadow_reverse applies to a joint with a shadow servo",
     ),
+    "feetech shadow servo": (
+        HEAD + '[bus]\nfamily = "feetech"\n' + _joint(ids="ids = [1, 2]", model="STS3215"),
+        "joint 'wrist': ids = [1, 2], but Feetech STS servos have no Secondary ID",
+    ),
+    "feetech current limit": (
+        HEAD
+        + '[bus]\nfamily = "feetech"\n'
+        + _joint(
+            model="STS3215",
+            extra='operating_mode = "current_based_position"\ncurrent_limit = 0.5',
+        ),
+        "joint 'wrist': STS3215 has no current_based_position mode",
+    ),
     "three ids": (
         HEAD + _joint(ids="ids = [2, 3, 4]"),
         "joints[0] ('wrist'): ids [2, 3, 4] name 3 servos",

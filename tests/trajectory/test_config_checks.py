@@ -1,6 +1,6 @@
 """Config rules a servo imposes, refused when the config is read (library and CLI alike):
 one servo turn in position mode, an operating mode the model has, one adapter per bus, at
-most one shadow servo, ``shadow_reverse`` only with a shadow."""
+most one shadow servo (none on Feetech STS), ``shadow_reverse`` only with a shadow."""
 
 from __future__ import annotations
 
@@ -116,6 +116,31 @@ def test_feetech_has_position_mode_only() -> None:
     config = _config(_joint(model="STS3215", operating_mode="extended_position"), family="feetech")
     with pytest.raises(InvalidInput, match="STS3215 has no extended_position mode"):
         check_models(config)
+
+
+@pytest.mark.parametrize("reverse", [False, True])
+def test_feetech_has_no_shadow_servos(reverse: bool) -> None:
+    joint = _joint(model="STS3215", ids=[1, 2], shadow_reverse=reverse)
+    del joint["id"]
+    with pytest.raises(InvalidInput) as err:
+        check_models(_config(joint, family="feetech"))
+    assert str(err.value).startswith(
+        "arm.toml: joint 'wrist': ids = [1, 2], but Feetech STS servos have no Secondary ID"
+    )
+    assert err.value.argument == "ids"
+
+
+def test_a_dynamixel_shadow_servo_passes() -> None:
+    joint = _joint(ids=[1, 2], shadow_reverse=True)
+    del joint["id"]
+    check_models(_config(joint))
+
+
+@pytest.mark.parametrize("mode", ["position", "current_based_position"])
+def test_feetech_has_no_current_limit(mode: str) -> None:
+    joint = _joint(model="STS3215", current_limit=0.5, operating_mode=mode)
+    with pytest.raises(InvalidInput, match="current_based_position"):
+        check_models(_config(joint, family="feetech"))
 
 
 # ------------------------------------------------------------------ the file's own rules
