@@ -10,6 +10,8 @@ closing and every byte on the wire are each family's own.
 
 from __future__ import annotations
 
+import math
+from numbers import Integral, Real
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
 import numpy as np
@@ -26,9 +28,52 @@ if TYPE_CHECKING:
     from trajectory import JointLimits
     from trajectory.config import RobotConfig
 
-__all__ = ["FamilyBus"]
+__all__ = ["FamilyBus", "check_port_settings"]
 
 _B = TypeVar("_B", bound="FamilyBus")
+
+
+def check_port_settings(
+    baudrate: object = None, latency_ms: object = None
+) -> tuple[int | None, float | None]:
+    """``baudrate`` and ``latency_ms`` as a bus takes them, or the argument at fault.
+
+    Parameters
+    ----------
+    baudrate : int or None
+        Bit rate, bit/s: a positive integer (None: the config's).
+    latency_ms : float or None
+        The adapter's latency allowance, ms: finite and >= 0 (None: read from the adapter).
+
+    Returns
+    -------
+    baudrate : int or None
+    latency_ms : float or None
+
+    Raises
+    ------
+    InvalidInput
+        ``argument="baudrate"`` or ``argument="latency_ms"``, naming the rule.
+    """
+    baud: int | None = None
+    if baudrate is not None:
+        if isinstance(baudrate, bool) or not isinstance(baudrate, Integral) or baudrate <= 0:
+            raise InvalidInput(
+                f"baudrate must be a positive whole number of bit/s, got {baudrate!r}",
+                argument="baudrate",
+            )
+        baud = int(baudrate)
+    latency: float | None = None
+    if latency_ms is not None:
+        real = isinstance(latency_ms, Real) and not isinstance(latency_ms, bool)
+        latency = float(latency_ms) if real else math.nan  # type: ignore[arg-type]
+        if not (math.isfinite(latency) and latency >= 0):
+            raise InvalidInput(
+                "latency_ms must be a finite number of ms >= 0 (the adapter's latency timer, "
+                f"typically 1 to 16), got {latency_ms!r}",
+                argument="latency_ms",
+            )
+    return baud, latency
 
 
 class FamilyBus:
@@ -52,7 +97,14 @@ class FamilyBus:
         on_close: Literal["torque_off", "hold"],
         retries: int,
     ) -> None:
-        """Set the joints, limits, port settings and the closed-bus state from the arguments."""
+        """Set the joints, limits, port settings and the closed-bus state from the arguments.
+
+        Raises
+        ------
+        InvalidInput
+            A ``baudrate`` or ``latency_ms`` :func:`check_port_settings` refuses.
+        """
+        baudrate, latency_ms = check_port_settings(baudrate, latency_ms)
         self.config = config
         self._joints = tuple(config.joints)
         self._ids = tuple(j.id for j in self._joints)
@@ -60,7 +112,7 @@ class FamilyBus:
         self._lower = np.array([j.min for j in self._joints], dtype=float)
         self._upper = np.array([j.max for j in self._joints], dtype=float)
         self._port_arg = port if port is not None else config.bus.port
-        self._baudrate = int(baudrate) if baudrate is not None else config.bus.baudrate
+        self._baudrate = baudrate if baudrate is not None else config.bus.baudrate
         self._latency_ms = latency_ms
         self.clock: Clock = clock if clock is not None else MonotonicClock()
         self.on_close = on_close

@@ -283,17 +283,18 @@ def _build(
 ) -> tuple[DynamixelBus, Streamer, str]:
     """The bus (not opened yet), the streamer and where it streams to, from the options.
 
-    Every number is checked here by the object that uses it (the bus, the streamer,
-    :func:`drivers.tolerances_from_config`), before anything is opened or moved.
+    Every number is checked here by the object that uses it (the bus: ``--baud``,
+    ``--latency-ms``; the streamer; :func:`drivers.tolerances_from_config`), before anything
+    is opened or moved; their :class:`~trajectory.errors.InvalidInput` names the option.
     """
     from drivers import Streamer, tolerances_from_config
     from drivers.clock import MonotonicClock, PacedClock
     from drivers.family import make_bus
+    from trajectory.errors import InvalidInput
 
     ports = _ports(args, config)
     if (args.faults or args.virtual) and ports is not None:
-        raise ValueError("--faults and --virtual apply to the simulated chain only (drop --port)")
-    _check_bus_numbers(args)
+        raise InvalidInput("--faults and --virtual apply to the simulated chain only (drop --port)")
     bus_kwargs: dict[str, Any] = {
         "return_delay_zero": not args.keep_return_delay,
         "watchdog": None if args.watchdog == 0 else args.watchdog,
@@ -360,6 +361,8 @@ def _ports(args: argparse.Namespace, config: RobotConfig) -> dict[str, str] | No
     ``--port`` names one adapter: a robot on several buses takes its ports from its
     ``[[buses]]`` tables (all of them, or none for the simulated chains).
     """
+    from trajectory.errors import InvalidInput
+
     if args.sim:
         return None
     if not config.buses:
@@ -367,7 +370,7 @@ def _ports(args: argparse.Namespace, config: RobotConfig) -> dict[str, str] | No
         return None if port is None else {"": port}
     names = config.bus_names
     if args.port:
-        raise ValueError(
+        raise InvalidInput(
             f"--port names one adapter, but {args.config} has {len(names)} buses "
             f"({', '.join(names)}): set each bus's port in its [[buses]] table (port = ...), "
             "or pass --sim for the simulated chains"
@@ -377,42 +380,35 @@ def _ports(args: argparse.Namespace, config: RobotConfig) -> dict[str, str] | No
         return None  # no adapter named anywhere: the simulated chains
     missing = [name for name in names if name not in given]
     if missing:
-        raise ValueError(
+        raise InvalidInput(
             f"{args.config}: buses {', '.join(missing)} have no port while "
             f"{', '.join(given)} do: set a port in every [[buses]] table, or none (simulated)"
         )
     return {name: str(given[name]) for name in names}
 
 
-def _check_bus_numbers(args: argparse.Namespace) -> None:
-    """Raise ValueError for a ``--baud`` or ``--latency-ms`` that cannot work.
-
-    The bus takes these as given (a bad one fails only when the port opens), so the
-    command line checks them itself.
-    """
-    if args.baud is not None and not args.baud > 0:
-        raise ValueError(f"--baud must be a positive bit rate, got {args.baud}")
-    if args.latency_ms is not None and not args.latency_ms >= 0:
-        raise ValueError(f"--latency-ms must be a number of ms >= 0, got {args.latency_ms}")
-
-
 def _check_wire_time(args: argparse.Namespace, config: RobotConfig) -> None:
-    """Raise ValueError when one cycle needs more wire time than the period at this rate.
+    """Raise InvalidInput when one cycle needs more wire time than the period at this rate.
 
-    The buses of a ``[[buses]]`` robot work in parallel: the slowest one counts.
+    The buses of a ``[[buses]]`` robot work in parallel: the slowest one counts. ``--baud``
+    is checked as a bus checks it (the simulated chain runs at the config's rate).
     """
+    from drivers._bus_common import check_port_settings
     from drivers.family import wire_cycle_time
+    from trajectory.errors import InvalidInput
 
+    given, _ = check_port_settings(args.baud)
     delay = 0.0 if not args.keep_return_delay else 500e-6
     for name, sub in _bus_configs(config):
-        baud = args.baud if args.baud is not None else sub.bus.baudrate
+        baud = given if given is not None else sub.bus.baudrate
         wire = wire_cycle_time(sub, baud, return_delay=delay)
         if args.rate * wire > 1.0:
             on = "" if name == "" else f" on bus {name}"
-            raise ValueError(
-                f"--rate {args.rate:g} Hz is more than the bus allows: one cycle needs "
-                f"{wire * 1e3:.2f} ms on the wire for {sub.n_joints} servos{on} at {baud} "
-                f"baud (at most {1.0 / wire:.0f} Hz before any host latency)"
+            raise InvalidInput(
+                f"more than the bus allows: one cycle needs {wire * 1e3:.2f} ms on the wire "
+                f"for {sub.n_joints} servos{on} at {baud} baud (at most {1.0 / wire:.0f} Hz "
+                "before any host latency)",
+                argument="rate",
             )
 
 

@@ -168,9 +168,11 @@ def test_stream_bad_outputs_fail_before_the_bus_is_opened(
     [
         ("--watchdog", "-1", "watchdog must be in (0, 2.54] seconds"),  # was: silently off
         ("--watchdog", "nan", "watchdog must be in (0, 2.54] seconds"),
-        ("--baud", "0", "--baud must be a positive bit rate"),  # was: ignored
-        ("--baud", "-1", "--baud must be a positive bit rate"),
-        ("--latency-ms", "-1", "--latency-ms must be a number of ms >= 0"),
+        ("--baud", "0", "--baud 0: baudrate must be a positive whole number of bit/s"),
+        ("--baud", "-1", "--baud -1: baudrate must be a positive whole number of bit/s"),
+        ("--latency-ms", "-1", "--latency-ms -1: latency_ms must be a finite number of ms >= 0"),
+        ("--latency-ms", "nan", "--latency-ms nan: latency_ms must be a finite number of ms"),
+        ("--latency-ms", "inf", "--latency-ms inf: latency_ms must be a finite number of ms"),
         (
             "--start-tolerance",
             "nan",
@@ -204,6 +206,35 @@ def test_stream_bad_numbers_fail_before_the_bus_is_opened(
     assert code == 2
     assert captured.out == ""
     assert captured.err.startswith(f"hermite stream: error: {message}")
+    assert len(captured.err.splitlines()) == 1
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--baud", "0"], "--baud 0: baudrate must be a positive whole number of bit/s"),
+        (["--latency-ms", "nan"], "--latency-ms nan: latency_ms must be a finite number"),
+        (["--virtual"], "--faults and --virtual apply to the simulated chain only (drop --port)"),
+        (["--faults", "drop=0.1"], "--faults and --virtual apply to the simulated chain only"),
+        (["--rate", "2000"], "--rate 2000: more than the bus allows: one cycle needs"),
+    ],
+)
+def test_stream_to_a_port_refuses_bad_options_before_opening_it(
+    traj_file: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    extra: list[str],
+    message: str,
+) -> None:
+    def no_bus(*args: object, **kwargs: object) -> None:
+        raise AssertionError(f"the bus was opened with {extra}")
+
+    monkeypatch.setattr(DynamixelBus, "open", no_bus)
+    argv = ["stream", str(traj_file), "-c", str(CONFIG_PATH), "--port", "/dev/null", *extra]
+    code = main([*argv, "--watchdog", "0"])
+    captured = capsys.readouterr()
+    assert code == 2
+    assert captured.err.startswith(f"hermite stream: error: {message}"), captured.err
     assert len(captured.err.splitlines()) == 1
 
 
