@@ -1,0 +1,277 @@
+"""Mutation testing of the safety- and optimality-critical modules, one module at a time.
+
+Run from the repository root with the dev extra installed (not in CI: it takes minutes per
+module on a 2-core machine)::
+
+    nice -n 10 python tools/mutation.py                  # every module, default budgets
+    nice -n 10 python tools/mutation.py limits hermite   # some modules
+    python tools/mutation.py --report-only               # the report of the last runs
+
+Rules:
+
+- Each module has its own source files, its own test selection (the test files that aim at
+  it, so a mutant costs seconds, not the whole suite) and its own time budget in seconds of
+  wall time. When the budget is spent the run is interrupted; the mutants not reached are
+  reported as ``not checked`` and left out of the score, never counted as killed.
+- Each module runs mutmut in its own copy, ``mutants/<module>/`` (gitignored). The copy keeps
+  mutmut's cache: a second run only tests the mutants whose function or tests changed.
+- mutmut maps every test of the selection to the functions it calls, and runs a mutant
+  against only the tests that call the mutated function.
+- Score = (killed + timeout) / (killed + timeout + survived + no tests). A timeout is a
+  detected mutant (the mutant made the tests loop); ``no tests`` means no selected test
+  calls the function, which is a survivor.
+- The report lists every survivor as ``file:line`` with the mutated line of the diff. The
+  disposition of each (equivalent, or the test that kills it) lives in
+  ``benchmarks/results/mutation.md``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import glob
+import os
+import signal
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@dataclass(frozen=True)
+class Module:
+    """One unit of the mutation run.
+
+    Attributes
+    ----------
+    files : tuple of str
+        Source files to mutate, relative to the root (fnmatch patterns allowed).
+    tests : tuple of str
+        Test files that aim at these sources, relative to the root (glob patterns allowed,
+        so that a new ``test_<module>_mutants.py`` joins the selection on its own).
+    budget_s : int
+        Wall-time budget of the run, in seconds, mutant generation and stats included.
+    """
+
+    files: tuple[str, ...]
+    tests: tuple[str, ...]
+    budget_s: int
+
+
+MODULES: dict[str, Module] = {
+    "limits": Module(
+        ("trajectory/limits.py",),
+        ("tests/trajectory/test_limits*.py", "tests/trajectory/test_errors_math.py"),
+        600,
+    ),
+    "hermite": Module(
+        ("trajectory/hermite.py",),
+        ("tests/trajectory/test_hermite*.py", "tests/trajectory/test_motion_contract*.py"),
+        900,
+    ),
+    "run_log": Module(
+        ("drivers/run_log/*",),
+        ("tests/drivers/test_run_log*.py",),
+        900,
+    ),
+    "retime": Module(
+        (
+            "trajectory/retime/reach.py",
+            "trajectory/retime/rows.py",
+            "trajectory/retime/exact.py",
+            "trajectory/retime/stretch.py",
+        ),
+        ("tests/trajectory/test_retime_*.py",),
+        1800,
+    ),
+    "streamer": Module(
+        ("drivers/streamer.py", "drivers/_run.py"),
+        ("tests/drivers/test_streamer*.py",),
+        1800,
+    ),
+    "protocol": Module(
+        ("drivers/dynamixel/protocol.py",),
+        ("tests/drivers/test_dynamixel_protocol*.py", "tests/drivers/test_dynamixel_bus.py"),
+        900,
+    ),
+    "sim_dynamixel": Module(
+        ("sim/dynamixel/*",),
+        (
+            "tests/sim/test_conformance*.py",
+            "tests/sim/test_chain*.py",
+            "tests/sim/test_faults*.py",
+            "tests/sim/test_dynamixel*_mutants.py",
+        ),
+        1800,
+    ),
+}
+
+KILLED = ("killed", "timeout")
+SURVIVED = ("survived", "no tests")
+
+
+def _mutants_dir(name: str) -> Path:
+    return Path("mutants") / name
+
+
+def _configure(name: str) -> None:
+    """Point mutmut's configuration at one module (before mutmut's CLI module is imported)."""
+    from mutmut import configuration
+
+    module = MODULES[name]
+    base = configuration._load_config()
+    tests = sorted({t for pattern in module.tests for t in glob.glob(pattern)})
+    if not tests:
+        raise SystemExit(f"module {name}: no test file matches {module.tests}")
+    mutants_dir = _mutants_dir(name)
+    configuration._config = dataclasses.replace(
+        base,
+        only_mutate=list(module.files),
+        pytest_add_cli_args_test_selection=tests,
+        mutants_dir=mutants_dir,
+        resolved_mutated_source_paths=[(ROOT / mutants_dir / p).resolve() for p in base.source_paths],
+        log_file_path=str(mutants_dir / "mutmut-debug.log"),
+    )
+
+
+def _worker(name: str, max_children: int) -> None:
+    _configure(name)
+    from mutmut.__main__ import _run
+
+    _run((), max_children)
+
+
+def _run_module(name: str, max_children: int) -> float:
+    """Run one module in a child process within its budget; return the wall time in s."""
+    budget = MODULES[name].budget_s
+    cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
+    print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
+    start = time.monotonic()
+    log = (ROOT / _mutants_dir(name)).with_suffix(".log")
+    log.parent.mkdir(exist_ok=True)
+    with log.open("w") as out:
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            proc.wait(timeout=budget)
+        except subprocess.TimeoutExpired:
+            print(f"   budget spent, interrupting {name}", flush=True)
+            os.killpg(proc.pid, signal.SIGINT)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+    elapsed = time.monotonic() - start
+    print(f"   {name}: exit {proc.returncode} after {elapsed:.0f} s (log {log.relative_to(ROOT)})")
+    return elapsed
+
+
+@dataclass
+class Survivor:
+    """One mutant the tests did not kill."""
+
+    key: str
+    location: str
+    status: str
+    change: str
+
+
+def _mutated_line(diff: str) -> str:
+    minus = [ln[1:].strip() for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    plus = [ln[1:].strip() for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    return f"{' / '.join(minus)}  ->  {' / '.join(plus)}"
+
+
+def _collect(name: str) -> tuple[dict[str, int], list[Survivor]]:
+    """Counts per status and the survivors of one module's last run (in this process)."""
+    _configure(name)
+    from mutmut.mutation.data import SourceFileMutationData
+    from mutmut.mutation.diff_apply import get_diff_for_mutant
+    from mutmut.stats import status_by_exit_code
+    from mutmut.utils.file_utils import walk_mutatable_files
+
+    counts: dict[str, int] = {}
+    survivors: list[Survivor] = []
+    os.chdir(ROOT)
+    for path in walk_mutatable_files():
+        data = SourceFileMutationData(path=path)
+        data.load()
+        for key, code in data.exit_code_by_key.items():
+            status = status_by_exit_code[code]
+            counts[status] = counts.get(status, 0) + 1
+            if status in SURVIVED:
+                span = data.source_span_by_key.get(key)
+                line = span.start_line if span else 0
+                try:
+                    change = _mutated_line(get_diff_for_mutant(key, path=path))
+                except Exception as exc:  # the report must not die on one unreadable mutant
+                    change = f"(diff unavailable: {type(exc).__name__})"
+                survivors.append(Survivor(key, f"{path}:{line}", status, change))
+    return counts, survivors
+
+
+def _report_one(name: str) -> str:
+    """The report section of one module, computed in a child process (clean mutmut state)."""
+    proc = subprocess.run(
+        [sys.executable, __file__, "--collect", name], cwd=ROOT, capture_output=True, text=True
+    )
+    return proc.stdout if proc.returncode == 0 else f"## {name}\n\n(report failed)\n{proc.stderr}"
+
+
+def _print_collect(name: str) -> None:
+    counts, survivors = _collect(name)
+    killed = sum(counts.get(s, 0) for s in KILLED)
+    survived = sum(counts.get(s, 0) for s in SURVIVED)
+    checked = killed + survived
+    score = 100.0 * killed / checked if checked else float("nan")
+    other = {s: n for s, n in counts.items() if s not in KILLED + SURVIVED}
+    print(
+        f"| {name} | {sum(counts.values())} | {counts.get('killed', 0)} | "
+        f"{counts.get('timeout', 0)} | {survived} | {other or ''} | {score:.1f}% |"
+    )
+    for s in sorted(survivors, key=lambda s: (s.location.split(":")[0], int(s.location.split(":")[1]))):
+        print(f"|   | `{s.location}` {s.status}: `{s.change}` ({s.key}) |")
+
+
+def report(names: list[str]) -> str:
+    """The markdown table of the named modules' last runs, survivors listed under each."""
+    lines = [
+        "| module | mutants | killed | timeout | survived | other | score |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name in names:
+        lines.append(_report_one(name).rstrip("\n"))
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"of {', '.join(MODULES)}")
+    parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
+    parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
+    parser.add_argument("--worker", help=argparse.SUPPRESS)
+    parser.add_argument("--collect", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    os.chdir(ROOT)
+    if args.worker:
+        _worker(args.worker, args.max_children)
+        return 0
+    if args.collect:
+        _print_collect(args.collect)
+        return 0
+    names = args.modules or list(MODULES)
+    unknown = sorted(set(names) - set(MODULES))
+    if unknown:
+        parser.error(f"unknown module(s) {unknown}; choose from {', '.join(MODULES)}")
+    if not args.report_only:
+        for name in names:
+            _run_module(name, args.max_children)
+    print(report(names))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
