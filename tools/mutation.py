@@ -132,7 +132,9 @@ def _configure(name: str) -> None:
         only_mutate=list(module.files),
         pytest_add_cli_args_test_selection=tests,
         mutants_dir=mutants_dir,
-        resolved_mutated_source_paths=[(ROOT / mutants_dir / p).resolve() for p in base.source_paths],
+        resolved_mutated_source_paths=[
+            (ROOT / mutants_dir / p).resolve() for p in base.source_paths
+        ],
         log_file_path=str(mutants_dir / "mutmut-debug.log"),
     )
 
@@ -153,7 +155,9 @@ def _run_module(name: str, max_children: int) -> float:
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
     log.parent.mkdir(exist_ok=True)
     with log.open("w") as out:
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        proc = subprocess.Popen(
+            cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
+        )
         try:
             proc.wait(timeout=budget)
         except subprocess.TimeoutExpired:
@@ -180,8 +184,16 @@ class Survivor:
 
 
 def _mutated_line(diff: str) -> str:
-    minus = [ln[1:].strip() for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
-    plus = [ln[1:].strip() for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    minus = [
+        ln[1:].strip()
+        for ln in diff.splitlines()
+        if ln.startswith("-") and not ln.startswith("---")
+    ]
+    plus = [
+        ln[1:].strip()
+        for ln in diff.splitlines()
+        if ln.startswith("+") and not ln.startswith("+++")
+    ]
     return f"{' / '.join(minus)}  ->  {' / '.join(plus)}"
 
 
@@ -232,7 +244,9 @@ def _print_collect(name: str) -> None:
         f"| {name} | {sum(counts.values())} | {counts.get('killed', 0)} | "
         f"{counts.get('timeout', 0)} | {survived} | {other or ''} | {score:.1f}% |"
     )
-    for s in sorted(survivors, key=lambda s: (s.location.split(":")[0], int(s.location.split(":")[1]))):
+    for s in sorted(
+        survivors, key=lambda s: (s.location.split(":")[0], int(s.location.split(":")[1]))
+    ):
         print(f"|   | `{s.location}` {s.status}: `{s.change}` ({s.key}) |")
 
 

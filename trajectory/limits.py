@@ -274,8 +274,9 @@ class LimitEntry:
         exceeded = self.ratio > 1.0 + DEFAULT_TOL
         margin = self.margin if exceeded else max(self.margin, 0.0)
         if self.quantity is Quantity.POSITION:
-            # Inside the range the value is below the upper bound and above the lower one.
-            upper = (self.value <= self.limit) != exceeded
+            # Inside the range the value is below the upper bound and above the lower one;
+            # beyond it (even within tol) the other way round.
+            upper = (self.value <= self.limit) != (self.ratio > 1.0)
             where = "beyond" if exceeded else "inside"
             bound = "max" if upper else "min"
             return (
