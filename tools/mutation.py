@@ -161,10 +161,12 @@ def _run_module(name: str, max_children: int) -> float:
         try:
             proc.wait(timeout=budget)
         except subprocess.TimeoutExpired:
+            # mutmut stops its workers on ^C and keeps the verdicts it has; the mutants in
+            # flight get none (they stay "not checked"), so none is misread as survived.
             print(f"   budget spent, interrupting {name}", flush=True)
-            os.killpg(proc.pid, signal.SIGINT)
+            os.kill(proc.pid, signal.SIGINT)
             try:
-                proc.wait(timeout=30)
+                proc.wait(timeout=60)
             except subprocess.TimeoutExpired:
                 os.killpg(proc.pid, signal.SIGKILL)
                 proc.wait()
