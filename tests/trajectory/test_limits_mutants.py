@@ -169,3 +169,12 @@ def test_check_emits_no_floating_point_warnings(
         warnings.simplefilter("error")
         report = check(traj, limits)
     assert report.worst(Quantity.POSITION).value == pytest.approx(p1 * scale)
+
+
+def test_a_velocity_root_beyond_the_segment_is_not_sampled() -> None:
+    # p = 3τ - τ²/2 - τ³/3 on [0, 1] (p0 = 0, v0 = 3, p1 = 13/6, v1 = 1): v > 0 inside, so
+    # the maximum is p(1) = 13/6; v's root at τ ≈ 1.30, beyond the end, has p ≈ 2.32
+    traj = _one_segment(13.0 / 6.0, 3.0, 1.0)
+    entry = check(traj, JointLimits([[-5, 5]], 10.0, 100.0)).worst(Quantity.POSITION)
+    assert entry.time == 1.0
+    assert entry.value == pytest.approx(13.0 / 6.0, rel=1e-12)
