@@ -37,6 +37,7 @@ import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -65,12 +66,12 @@ MODULES: dict[str, Module] = {
     "limits": Module(
         ("trajectory/limits.py",),
         ("tests/trajectory/test_limits*.py", "tests/trajectory/test_errors_math.py"),
-        600,
+        900,
     ),
     "hermite": Module(
         ("trajectory/hermite.py",),
         ("tests/trajectory/test_hermite*.py", "tests/trajectory/test_motion_contract*.py"),
-        900,
+        1500,
     ),
     "run_log": Module(
         ("drivers/run_log/*",),
@@ -110,6 +111,8 @@ MODULES: dict[str, Module] = {
 }
 
 KILLED = ("killed", "timeout")
+#: Time the worker gets past its budget to finish the mutants in flight, s.
+_GRACE_S = 180
 SURVIVED = ("survived", "no tests")
 
 
@@ -139,17 +142,59 @@ def _configure(name: str) -> None:
     )
 
 
-def _worker(name: str, max_children: int) -> None:
-    _configure(name)
-    from mutmut.__main__ import _run
+def _atomic_saves() -> None:
+    """Make mutmut write its verdict files whole or not at all (a kill cannot tear one)."""
+    from mutmut.mutation.data import SourceFileMutationData
 
-    _run((), max_children)
+    write = SourceFileMutationData.save
+
+    def save(self: SourceFileMutationData) -> None:
+        final = self.meta_path
+        self.meta_path = final.with_name(final.name + ".tmp")
+        try:
+            write(self)
+        finally:
+            self.meta_path = final
+        os.replace(final.with_name(final.name + ".tmp"), final)
+
+    SourceFileMutationData.save = save  # type: ignore[method-assign]
+
+
+def _worker(name: str, max_children: int, deadline: float) -> None:
+    """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
+
+    At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
+    ^C would: mutmut stops its workers (the mutants in flight get no verdict, they stay
+    "not checked") and returns with every verdict so far saved.
+    """
+    _configure(name)
+    _atomic_saves()
+    import mutmut.__main__ as cli
+
+    make_runner = cli.get_mutant_runner
+
+    def runner_with_deadline(n: int) -> Any:
+        runner = make_runner(n)
+        submit = runner.submit
+
+        def submit_before_deadline(*args: Any, **kwargs: Any) -> Any:
+            if time.monotonic() > deadline:
+                raise KeyboardInterrupt
+            return submit(*args, **kwargs)
+
+        runner.submit = submit_before_deadline  # type: ignore[method-assign]
+        return runner
+
+    cli.get_mutant_runner = runner_with_deadline
+    cli._run((), max_children)
 
 
 def _run_module(name: str, max_children: int) -> float:
     """Run one module in a child process within its budget; return the wall time in s."""
     budget = MODULES[name].budget_s
+    deadline = time.monotonic() + budget  # CLOCK_MONOTONIC: the same clock in the child
     cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
+    cmd += ["--deadline", repr(deadline)]
     print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
     start = time.monotonic()
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
@@ -159,17 +204,13 @@ def _run_module(name: str, max_children: int) -> float:
             cmd, cwd=ROOT, stdout=out, stderr=subprocess.STDOUT, start_new_session=True
         )
         try:
-            proc.wait(timeout=budget)
+            proc.wait(timeout=budget + _GRACE_S)
         except subprocess.TimeoutExpired:
-            # mutmut stops its workers on ^C and keeps the verdicts it has; the mutants in
-            # flight get none (they stay "not checked"), so none is misread as survived.
-            print(f"   budget spent, interrupting {name}", flush=True)
-            os.kill(proc.pid, signal.SIGINT)
-            try:
-                proc.wait(timeout=60)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, signal.SIGKILL)
-                proc.wait()
+            # The worker stops itself at the deadline; this is the backstop. Verdict files
+            # are written atomically, so a kill loses only the mutants in flight.
+            print(f"   {name} overran its budget by {_GRACE_S} s, killing it", flush=True)
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
     elapsed = time.monotonic() - start
     print(f"   {name}: exit {proc.returncode} after {elapsed:.0f} s (log {log.relative_to(ROOT)})")
     return elapsed
@@ -270,10 +311,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
+    parser.add_argument("--deadline", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     os.chdir(ROOT)
     if args.worker:
-        _worker(args.worker, args.max_children)
+        _worker(args.worker, args.max_children, args.deadline)
         return 0
     if args.collect:
         _print_collect(args.collect)
