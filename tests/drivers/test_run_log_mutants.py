@@ -294,3 +294,157 @@ def test_recorded_lookahead_of_a_run_at_rest_is_zero() -> None:
     )
     ref = CubicHermite([0.0, 1.0], np.zeros((2, 2)), np.zeros((2, 2)))
     assert recorded_lookahead(trace, 0.01, reference=ref) == 0.0
+
+
+# --- second pass: what the first run of tools/mutation.py left alive -----------------------
+
+
+def test_a_failed_write_closes_the_file_even_when_close_fails_too() -> None:
+    class Broken(_Failing):
+        def close(self) -> None:
+            self.closed_once = True
+            raise OSError("close failed too")
+
+    f = Broken("write", OSError("write failed"))
+    writer = RunLogWriter("run.csv", ("a",), file=f)
+    with pytest.raises(LogWriteFailed, match="write failed"):
+        writer.write(LogRow(0, 0.0, 0.0, A([0.0])))
+    assert f.closed_once
+
+
+def test_a_failed_write_closes_the_file() -> None:
+    f = _Failing("write", OSError("write failed"))
+    writer = RunLogWriter("run.csv", ("a",), file=f)
+    with pytest.raises(LogWriteFailed):
+        writer.write(LogRow(0, 0.0, 0.0, A([0.0])))
+    assert f.closed
+
+
+def test_a_log_that_cannot_be_created_carries_its_path(tmp_path: Path) -> None:
+    path = tmp_path / "no" / "dir.csv"
+    with pytest.raises(LogWriteFailed) as info:
+        RunLogWriter(path, ("a",))
+    assert info.value.path == path
+    assert str(path) in str(info.value)
+
+
+def test_an_empty_recording_is_an_empty_trace_of_its_joints() -> None:
+    trace = TraceRecorder(("a", "b")).trace()
+    assert trace.joint_names == ("a", "b")
+    assert (trace.n_cycles, trace.stop_reason, trace.truncated) == (0, "", False)
+    assert trace.stopping.dtype == np.bool_
+    assert trace.command.shape == (0, 2)
+
+
+def test_reorder_with_a_missing_joint_names_the_log() -> None:
+    with pytest.raises(InvalidInput, match="the run log"):
+        _trace().reorder(("a", "c"))
+
+
+def test_measured_at_a_scalar_time() -> None:
+    np.testing.assert_allclose(_trace().measured_at(0.0), [[0.5, 9.0]])
+
+
+def test_from_rows_keeps_every_column() -> None:
+    trace = RunTrace.from_rows(
+        ("a",), [(0.0, [1.0], [2.0], [3.0], False), (1.0, [4.0], [5.0], [6.0], False)]
+    )
+    assert trace.joint_names == ("a",)
+    assert (trace.stop_reason, trace.stop_time) == ("", None)
+    np.testing.assert_array_equal(trace.command[:, 0], [1.0, 4.0])
+    np.testing.assert_array_equal(trace.reference[:, 0], [2.0, 5.0])
+    np.testing.assert_array_equal(trace.measured[:, 0], [3.0, 6.0])
+
+
+def test_a_log_without_a_stop_reason_reads_empty(tmp_path: Path) -> None:
+    trace = read_run_log(io.StringIO(HEADER + "0,0,5,,,1,1,1,0,0\n"))
+    assert trace.stop_reason == ""
+
+
+def test_an_open_file_is_named_by_its_name_in_errors(tmp_path: Path) -> None:
+    path = tmp_path / "named.csv"
+    path.write_text(HEADER + "0,0,5,,,1,1\n")
+    with path.open(newline="") as f, pytest.raises(RunLogError) as info:
+        read_run_log(f)
+    assert str(info.value).startswith(f"{path}: line 2:")
+
+
+@pytest.mark.parametrize("column", ["a:cmd", "a:meas"])
+def test_a_bad_cell_in_any_group_names_its_line(column: str) -> None:
+    cells = {"a:cmd": "0,0,5,,,x,1,1,0,0\n", "a:meas": "0,0,5,,,1,1,x,0,0\n"}[column]
+    with pytest.raises(RunLogError) as info:
+        read_run_log(io.StringIO(HEADER + "0,0,5,,,1,1,1,0,0\n" + cells))
+    assert str(info.value) == f"<log>: line 3, column {column!r}: 'x' is not a number"
+
+
+def test_a_log_with_carriage_return_line_ends_is_whole(tmp_path: Path) -> None:
+    path = tmp_path / "cr.csv"
+    path.write_bytes((HEADER + "0,0,5,,,1,1,1,0,0\n").replace("\n", "\r").encode())
+    trace = read_run_log(path)
+    assert (trace.n_cycles, trace.truncated) == (1, False)
+
+
+def test_reference_trajectory_of_exactly_two_cycles() -> None:
+    trace = _trace(reference=A([[0.0, 0.0], [1.0, 1.0], [np.nan, 2.0], [np.nan, 3.0]]))
+    assert reference_trajectory(trace).times.tolist() == [0.0, 1.0]
+    with pytest.raises(InvalidInput) as info:
+        reference_trajectory(_trace(reference=np.full((4, 2), np.nan)))
+    assert str(info.value) == "the run log has fewer than two cycles with a reference to replay"
+
+
+def test_compare_traces_subtracts_and_leaves_out_recorded_stops() -> None:
+    recorded = _trace(
+        measured=A([[1.0, 0.0], [1.0, 0.0], [1.0, 0.0], [1.0, 0.0]]),
+        stopping=A([False, True, False, False]),
+    )
+    replayed = _trace(
+        measured=A([[1.5, 0.0], [9.0, 0.0], [0.5, 0.0], [1.0, 0.0]]),
+        stopping=A([False, False, False, True]),
+    )
+    cmp = compare_traces(recorded, replayed)
+    # live: cycles 0 and 2 (1 is a recorded stop, 3 is the replay's stop): |diff| 0.5, 0.5
+    assert cmp.cycles == 2
+    np.testing.assert_allclose(cmp.rms, [0.5, 0.0])
+    np.testing.assert_allclose(cmp.max, [0.5, 0.0])
+
+
+def test_recorded_lookahead_ignores_stops_and_unknown_commands() -> None:
+    trace = _planted(0.02)
+    cmd = trace.command.copy()
+    cmd[trace.stopping] = 0.0  # a stop holds still: nothing like the reference ahead
+    cmd[10:12] = np.nan  # cycles without a command
+    trace = _trace(
+        time=trace.time,
+        command=cmd,
+        reference=trace.reference,
+        measured=trace.measured,
+        stopping=trace.stopping,
+        flags=trace.flags,
+    )
+    lead = recorded_lookahead(trace, 0.01)
+    assert lead == pytest.approx(0.02, abs=2e-4)
+    assert lead == round(lead, 4)  # reported to 0.1 ms
+
+
+def test_recorded_lookahead_of_a_short_run_searches_half_its_duration() -> None:
+    period = 0.005
+    t = np.arange(0.0, 0.4, period)
+    ref = np.stack([np.sin(3 * t), t**2], axis=1)
+    lead = t + period + 0.1
+    cmd = np.stack([np.sin(3 * lead), lead**2], axis=1)
+    trace = _trace(time=t, command=cmd, reference=ref, measured=ref, stopping=t < 0)
+    assert recorded_lookahead(trace, period) == pytest.approx(0.1, abs=5e-4)
+
+
+def test_recorded_lookahead_uses_a_given_reference_and_spreads_a_long_run() -> None:
+    period = 0.001
+    t = np.arange(0.0, 3.0, period)  # 3000 cycles: more than the fit takes
+    q = np.stack([np.sin(t), np.cos(t)], axis=1)
+    lead = t + period + 0.03
+    cmd = np.stack([np.sin(lead), np.cos(lead)], axis=1)
+    ref = CubicHermite(t, q, np.stack([np.cos(t), -np.sin(t)], axis=1))
+    # the trace's own reference column is unknown: only the given reference can be used
+    trace = _trace(
+        time=t, command=cmd, reference=np.full_like(q, np.nan), measured=q, stopping=t < 0
+    )
+    assert recorded_lookahead(trace, period, reference=ref) == pytest.approx(0.03, abs=2e-4)
