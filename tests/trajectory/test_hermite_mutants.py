@@ -122,8 +122,10 @@ def test_unsorted_large_arrays_match_scalar_evaluation(order: int) -> None:
     [
         np.linspace(9.0, 12.5, 200),  # sorted, only the start before the trajectory
         np.linspace(10.5, 14.0, 200),  # sorted, only the end after it
+        np.concatenate(([9.0], np.linspace(10.0, 12.5, 199))),  # only the first sample before
+        np.concatenate((np.linspace(10.5, 13.0, 199), [14.0])),  # only the last sample after
     ],
-    ids=["below", "above"],
+    ids=["below", "above", "first-below", "last-above"],
 )
 def test_sorted_arrays_past_one_end_are_clamped(t: np.ndarray) -> None:
     traj = _uneven()
