@@ -163,3 +163,28 @@ def test_an_overflowing_jerk_names_its_segment_without_warnings() -> None:
         f"segment 1 (times[1] = 0.0 to times[2] = {h}): its jerk overflows floating "
         "point; the times, positions or velocities are far too large (check their units)"
     )
+
+
+@pytest.mark.parametrize(
+    ("velocities", "message"),
+    [
+        (
+            [[0.0]],
+            "velocities must have shape (2, 1), got (1, 1) (axis 0 has length 1, expected 2)",
+        ),
+        (
+            [[0.0, 0.0], [0.0, 0.0]],
+            "velocities must have shape (2, 1), got (2, 2) (axis 1 has length 2, expected 1)",
+        ),
+    ],
+)
+def test_velocities_of_the_wrong_shape_are_named(velocities: list, message: str) -> None:
+    with pytest.raises(InvalidInput) as info:
+        CubicHermite([0.0, 1.0], [[0.0], [1.0]], velocities)
+    assert str(info.value) == message
+
+
+def test_decreasing_times_are_named() -> None:
+    with pytest.raises(InvalidInput) as info:
+        CubicHermite([1.0, 0.0], [[0.0], [1.0]], [[0.0], [0.0]])
+    assert str(info.value) == "times must be non-decreasing, but times[1] = 0.0 < times[0] = 1.0"
