@@ -160,7 +160,21 @@ def _atomic_saves() -> None:
     SourceFileMutationData.save = save  # type: ignore[method-assign]
 
 
-def _worker(name: str, max_children: int, deadline: float) -> None:
+def _survivor_keys() -> list[str]:
+    """The mutants of the configured module whose last verdict is a survivor."""
+    from mutmut.mutation.data import SourceFileMutationData
+    from mutmut.stats import status_by_exit_code
+    from mutmut.utils.file_utils import walk_mutatable_files
+
+    keys = []
+    for path in walk_mutatable_files():
+        data = SourceFileMutationData(path=path)
+        data.load()
+        keys += [k for k, c in data.exit_code_by_key.items() if status_by_exit_code[c] in SURVIVED]
+    return keys
+
+
+def _worker(name: str, max_children: int, deadline: float, survivors: bool) -> None:
     """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
 
     At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
@@ -186,15 +200,19 @@ def _worker(name: str, max_children: int, deadline: float) -> None:
         return runner
 
     cli.get_mutant_runner = runner_with_deadline
-    cli._run((), max_children)
+    names = _survivor_keys() if survivors else []
+    if survivors and not names:
+        print(f"{name}: no survivors to re-test")
+        return
+    cli._run(names, max_children)
 
 
-def _run_module(name: str, max_children: int) -> float:
+def _run_module(name: str, max_children: int, survivors: bool = False) -> float:
     """Run one module in a child process within its budget; return the wall time in s."""
     budget = MODULES[name].budget_s
     deadline = time.monotonic() + budget  # CLOCK_MONOTONIC: the same clock in the child
     cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
-    cmd += ["--deadline", repr(deadline)]
+    cmd += ["--deadline", repr(deadline)] + (["--survivors"] if survivors else [])
     print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
     start = time.monotonic()
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
@@ -309,13 +327,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"of {', '.join(MODULES)}")
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
     parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
+    parser.add_argument(
+        "--survivors", action="store_true", help="re-test only the last runs' survivors"
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
     parser.add_argument("--deadline", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     os.chdir(ROOT)
     if args.worker:
-        _worker(args.worker, args.max_children, args.deadline)
+        _worker(args.worker, args.max_children, args.deadline, args.survivors)
         return 0
     if args.collect:
         _print_collect(args.collect)
@@ -326,7 +347,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown module(s) {unknown}; choose from {', '.join(MODULES)}")
     if not args.report_only:
         for name in names:
-            _run_module(name, args.max_children)
+            _run_module(name, args.max_children, args.survivors)
     print(report(names))
     return 0
 
