@@ -279,9 +279,11 @@ def _planted(lookahead: float, period: float = 0.01) -> RunTrace:
     return _trace(time=t, command=cmd, reference=ref, measured=ref, stopping=t > 2.8, flags=flags)
 
 
-@pytest.mark.parametrize("lookahead", [0.0, 0.0123, 0.05])
+@pytest.mark.parametrize("lookahead", [0.0, 0.0123, 0.01234, 0.05])
 def test_recorded_lookahead_finds_the_planted_one(lookahead: float) -> None:
-    assert recorded_lookahead(_planted(lookahead), 0.01) == pytest.approx(lookahead, abs=2e-4)
+    found = recorded_lookahead(_planted(lookahead), 0.01)
+    assert found == pytest.approx(lookahead, abs=2e-4)
+    assert found == round(found, 4)  # reported to 0.1 ms
 
 
 def test_recorded_lookahead_of_a_run_at_rest_is_zero() -> None:
@@ -337,8 +339,9 @@ def test_an_empty_recording_is_an_empty_trace_of_its_joints() -> None:
 
 
 def test_reorder_with_a_missing_joint_names_the_log() -> None:
-    with pytest.raises(InvalidInput, match="the run log"):
+    with pytest.raises(InvalidInput) as info:
         _trace().reorder(("a", "c"))
+    assert str(info.value).startswith("the run log: joints do not match")
 
 
 def test_measured_at_a_scalar_time() -> None:
@@ -448,3 +451,67 @@ def test_recorded_lookahead_uses_a_given_reference_and_spreads_a_long_run() -> N
         time=t, command=cmd, reference=np.full_like(q, np.nan), measured=q, stopping=t < 0
     )
     assert recorded_lookahead(trace, period, reference=ref) == pytest.approx(0.03, abs=2e-4)
+
+
+def test_recorded_lookahead_needs_two_fitted_cycles() -> None:
+    trace = _planted(0.02)
+    n = trace.n_cycles
+    for keep in (2, 1):
+        flags = tuple("" if i in (100, 160)[:keep] else "clamped" for i in range(n))
+        clamped = _trace(
+            time=trace.time,
+            command=trace.command,
+            reference=trace.reference,
+            measured=trace.measured,
+            stopping=trace.stopping,
+            flags=flags,
+        )
+        expected = 0.02 if keep == 2 else 0.0
+        assert recorded_lookahead(clamped, 0.01) == pytest.approx(expected, abs=2e-4)
+
+
+def test_an_indented_comment_line_is_skipped() -> None:
+    trace = read_run_log(io.StringIO(HEADER + "   # a note\n" + "0,0,5,,,1,1,1,0,0\n"))
+    assert trace.n_cycles == 1
+
+
+def test_plot_run_hands_plot_tracking_the_decimated_run(monkeypatch: pytest.MonkeyPatch) -> None:
+    import trajectory.plot
+    from drivers.run_log import compare, plot_run
+
+    calls: list[tuple[tuple[object, ...], dict[str, object]]] = []
+    monkeypatch.setattr(
+        trajectory.plot, "plot_tracking", lambda *a, **k: calls.append((a, k)) or "figure"
+    )
+    n = 7
+    t = np.arange(n) * 0.5
+    q = np.stack([t, -t], axis=1)
+    trace = _trace(
+        time=t, command=q, reference=q, measured=q + 1.0, stopping=t >= 2.5, stop_reason="halt"
+    )
+    other = _trace(time=t, command=q, reference=q, measured=q + 2.0, stopping=t < 0)
+    monkeypatch.setattr(compare, "PLOT_POINTS", 3)  # 7 cycles: every 3rd is drawn
+    fig = plot_run(trace, tolerance=[0.1, 0.2], compare={"replay": other}, title="run")
+    assert fig == "figure"
+    (time, reference, measured), kw = calls[-1]
+    np.testing.assert_array_equal(time, [0.0, 1.5, 3.0])
+    np.testing.assert_array_equal(reference, q[::3])
+    assert list(measured) == ["measured", "replay"]  # type: ignore[call-overload]
+    np.testing.assert_array_equal(measured["measured"], q[::3] + 1.0)  # type: ignore[index]
+    np.testing.assert_allclose(measured["replay"], q[::3] + 2.0)  # type: ignore[index]
+    assert kw == {
+        "joint_names": ("a", "b"),
+        "tolerance": [0.1, 0.2],
+        "events": [(2.5, "controlled stop: halt")],
+        "title": "run",
+    }
+    monkeypatch.setattr(compare, "PLOT_POINTS", 100)  # short run: every cycle, default label
+    plot_run(_trace(stop_reason=""), label="sim")
+    (time, _, measured), kw = calls[-1]
+    np.testing.assert_array_equal(time, [0.0, 1.0, 2.0, 3.0])
+    assert list(measured) == ["sim"]  # type: ignore[call-overload]
+    assert kw["events"] == [(2.0, "controlled stop: stop")]
+    plot_run(_trace(stopping=np.zeros(4, dtype=bool)))
+    (_, _, measured), kw = calls[-1]
+    assert list(measured) == ["measured"]  # type: ignore[call-overload]
+    assert kw["events"] == []
