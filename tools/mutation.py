@@ -14,7 +14,9 @@ Rules:
   wall time. When the budget is spent the run is interrupted; the mutants not reached are
   reported as ``not checked`` and left out of the score, never counted as killed.
 - Each module runs mutmut in its own copy, ``mutants/<module>/`` (gitignored). The copy keeps
-  mutmut's cache: a second run only tests the mutants whose function or tests changed.
+  mutmut's cache: a second run re-tests the mutants whose function changed or whose tests
+  changed (after an edit of a test file that covers the module, most of them). A source
+  edit is picked up only if the copy is removed first (``rm -r mutants/<module>``).
 - mutmut maps every test of the selection to the functions it calls, and runs a mutant
   against only the tests that call the mutated function.
 - Score = (killed + timeout) / (killed + timeout + survived + no tests). A timeout is a
@@ -86,12 +88,12 @@ MODULES: dict[str, Module] = {
             "trajectory/retime/stretch.py",
         ),
         ("tests/trajectory/test_retime_*.py",),
-        1800,
+        900,
     ),
     "streamer": Module(
         ("drivers/streamer.py", "drivers/_run.py"),
         ("tests/drivers/test_streamer*.py",),
-        1800,
+        900,
     ),
     "protocol": Module(
         ("drivers/dynamixel/protocol.py",),
@@ -160,21 +162,7 @@ def _atomic_saves() -> None:
     SourceFileMutationData.save = save  # type: ignore[method-assign]
 
 
-def _survivor_keys() -> list[str]:
-    """The mutants of the configured module whose last verdict is a survivor."""
-    from mutmut.mutation.data import SourceFileMutationData
-    from mutmut.stats import status_by_exit_code
-    from mutmut.utils.file_utils import walk_mutatable_files
-
-    keys = []
-    for path in walk_mutatable_files():
-        data = SourceFileMutationData(path=path)
-        data.load()
-        keys += [k for k, c in data.exit_code_by_key.items() if status_by_exit_code[c] in SURVIVED]
-    return keys
-
-
-def _worker(name: str, max_children: int, deadline: float, survivors: bool) -> None:
+def _worker(name: str, max_children: int, deadline: float) -> None:
     """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
 
     At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
@@ -200,19 +188,15 @@ def _worker(name: str, max_children: int, deadline: float, survivors: bool) -> N
         return runner
 
     cli.get_mutant_runner = runner_with_deadline
-    names = _survivor_keys() if survivors else []
-    if survivors and not names:
-        print(f"{name}: no survivors to re-test")
-        return
-    cli._run(names, max_children)
+    cli._run((), max_children)
 
 
-def _run_module(name: str, max_children: int, survivors: bool = False) -> float:
+def _run_module(name: str, max_children: int) -> float:
     """Run one module in a child process within its budget; return the wall time in s."""
     budget = MODULES[name].budget_s
     deadline = time.monotonic() + budget  # CLOCK_MONOTONIC: the same clock in the child
     cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
-    cmd += ["--deadline", repr(deadline)] + (["--survivors"] if survivors else [])
+    cmd += ["--deadline", repr(deadline)]
     print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
     start = time.monotonic()
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
@@ -327,16 +311,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"of {', '.join(MODULES)}")
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
     parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
-    parser.add_argument(
-        "--survivors", action="store_true", help="re-test only the last runs' survivors"
-    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
     parser.add_argument("--deadline", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     os.chdir(ROOT)
     if args.worker:
-        _worker(args.worker, args.max_children, args.deadline, args.survivors)
+        _worker(args.worker, args.max_children, args.deadline)
         return 0
     if args.collect:
         _print_collect(args.collect)
@@ -347,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown module(s) {unknown}; choose from {', '.join(MODULES)}")
     if not args.report_only:
         for name in names:
-            _run_module(name, args.max_children, args.survivors)
+            _run_module(name, args.max_children)
     print(report(names))
     return 0
 
