@@ -15,8 +15,8 @@ Rules:
   reported as ``not checked`` and left out of the score, never counted as killed.
 - Each module runs mutmut in its own copy, ``mutants/<module>/`` (gitignored). The copy keeps
   mutmut's cache: a second run re-tests the mutants whose function changed or whose tests
-  changed (after an edit of a test file that covers the module, most of them). A source
-  edit is picked up only if the copy is removed first (``rm -r mutants/<module>``).
+  changed (after an edit of a test file that covers the module, most of them). After an
+  interrupted run that left it inconsistent, remove the copy (``rm -r mutants/<module>``).
 - mutmut maps every test of the selection to the functions it calls, and runs a mutant
   against only the tests that call the mutated function.
 - Score = (killed + timeout) / (killed + timeout + survived + no tests). A timeout is a
