@@ -7,6 +7,7 @@ from drivers.dynamixel.protocol import (
     InstructionPacket,
     PacketParser,
     build_instruction,
+    build_status,
     remove_stuffing,
 )
 
@@ -61,3 +62,12 @@ def test_stuffing_is_removed_and_the_length_fixed() -> None:
     ((_, parsed),) = PacketParser().feed(packet)
     assert isinstance(parsed, InstructionPacket)
     assert (parsed.id, parsed.instruction, parsed.params) == (3, 0x03, params)
+
+
+def test_the_e_manual_ping_packets_byte_for_byte() -> None:
+    # ROBOTIS e-Manual, Protocol 2.0, Ping example: instruction to ID 1 and the status of
+    # an XM430 (model 1030 = 0x0406, firmware 0x26)
+    assert build_instruction(1, 0x01).hex(" ") == "ff ff fd 00 01 03 00 01 19 4e"
+    assert build_status(1, 0, [0x06, 0x04, 0x26]).hex(" ") == (
+        "ff ff fd 00 01 07 00 55 00 06 04 26 65 5d"
+    )
