@@ -188,3 +188,28 @@ def test_decreasing_times_are_named() -> None:
     with pytest.raises(InvalidInput) as info:
         CubicHermite([1.0, 0.0], [[0.0], [1.0]], [[0.0], [0.0]])
     assert str(info.value) == "times must be non-decreasing, but times[1] = 0.0 < times[0] = 1.0"
+
+
+def test_a_zero_length_segment_without_a_repeated_waypoint_is_named() -> None:
+    with pytest.raises(InvalidInput) as info:
+        CubicHermite(
+            [0.0, 1.0, 1.0, 2.0], [[0.0], [1.0], [1.0], [0.0]], [[0.0], [0.0], [1.0], [0.0]]
+        )
+    assert str(info.value) == (
+        "times[1] == times[2] = 1.0 makes a zero-length segment, which needs a repeated "
+        "waypoint: positions[1] == positions[2] and velocities[1] == velocities[2]"
+    )
+
+
+def test_overflowing_coefficients_name_the_short_segment_without_warnings() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InvalidInput) as info:
+            CubicHermite([-1.0, 0.0, 1e-200], [[0.0], [0.0], [0.0]], [[0.0], [1.0], [1.0]])
+    assert str(info.value) == (
+        "segment 1 (times[1] = 0.0 to times[2] = 1e-200) is too short for its change of "
+        "position and velocity: its coefficients overflow; spread the times or merge the "
+        "waypoints"
+    )
