@@ -50,6 +50,14 @@ def _moving_ends() -> tj.CubicHermite:
     return tj.CubicHermite(times, p, v)
 
 
+def _compact() -> tj.Motion:
+    """The run-log reference form (knots only, evaluated per block) of the moving-ends motion."""
+    from trajectory.hermite_compact import CompactHermite
+
+    m = _moving_ends()
+    return CompactHermite(m.times, m.positions, m.velocities)
+
+
 def _braking() -> tj.CubicHermite:
     """Braking at t0 = 2 where joint 0 would overrun its limit (it brakes harder)."""
     braking = Braking.of(np.array([1.9, 0.0, -0.5]), np.array([1.2, -1.9, 0.4]), NO_JERK)
@@ -121,6 +129,7 @@ def _refit() -> tj.Motion:
 MOTIONS: dict[str, Callable[[], tj.Motion]] = {
     "plan": _planned,
     "hermite-moving-ends": _moving_ends,
+    "compact-hermite": _compact,
     "braking": _braking,
     "splice-blend": _blend,
     "timeline-blend": _timeline_blend,
@@ -135,8 +144,8 @@ MOTIONS: dict[str, Callable[[], tj.Motion]] = {
 
 def breakpoints(m: object) -> np.ndarray:
     """Times where a derivative of ``m`` may jump (knots, grid times, timeline joins)."""
-    if isinstance(m, tj.CubicHermite):
-        return np.asarray(m.times)
+    if isinstance(m, tj.CubicHermite) or type(m).__name__ == "CompactHermite":
+        return np.asarray(m.times)  # type: ignore[attr-defined]
     if isinstance(m, tj.PathMotion):
         return np.asarray(m.grid_times)
     assert isinstance(m, TimelineMotion)
@@ -254,7 +263,7 @@ def test_every_retimed_and_blended_motion_is_within_the_limits_by_finite_differe
     """The limit claim with an oracle independent of the motion's derivative code:
     velocity and acceleration from finite differences of dense positions."""
     name = request.node.callspec.params["motion"]
-    if name == "hermite-moving-ends":
+    if name in ("hermite-moving-ends", "compact-hermite"):
         return  # made by hand, not to respect the limits
     # The jerk-limited path NLP is verified on 65 samples per grid interval, not exactly:
     # it may exceed a limit by a few 1e-6 between them.
