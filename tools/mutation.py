@@ -71,7 +71,7 @@ MODULES: dict[str, Module] = {
         900,
     ),
     "hermite": Module(
-        ("trajectory/hermite.py",),
+        ("trajectory/hermite.py", "trajectory/hermite_basis.py", "trajectory/hermite_compact.py"),
         ("tests/trajectory/test_hermite*.py", "tests/trajectory/test_motion_contract*.py"),
         1500,
     ),
