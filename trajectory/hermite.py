@@ -206,89 +206,21 @@ class _DerivativeMethods:
         return self.evaluate(t, 3)
 
 
-class CubicHermite(_DerivativeMethods):
-    """Piecewise cubic Hermite trajectory of ``J`` joints through ``K`` knots.
+class _KnotMotion(_DerivativeMethods):
+    """The knot properties of a motion stored as ``times``, ``positions``, ``velocities``
+    (:class:`CubicHermite`, :class:`~trajectory.hermite_compact.CompactHermite`)."""
 
-    Parameters
-    ----------
-    times : array_like, shape (K,)
-        Knot times, s, non-decreasing (a repeated time needs a repeated waypoint and velocity;
-        see the module notes). ``K >= 2``.
-    positions : array_like, shape (K, J)
-        Knot positions, rad.
-    velocities : array_like, shape (K, J)
-        Knot velocities, rad/s.
-    joint_names : sequence of str, optional
-        ``J`` unique names; default ``("j0", "j1", ...)``.
+    __slots__ = ("_joint_names", "_positions", "_times", "_velocities")
 
-    Raises
-    ------
-    InvalidInput
-        NaN/inf values, ragged or mismatched shapes, fewer than two knots, decreasing times, a
-        repeated time without a repeated waypoint, bad joint names.
-
-    Examples
-    --------
-    >>> traj = CubicHermite([0, 1], [[0.0], [2.0]], [[0.0], [0.0]])
-    >>> traj.duration, traj.n_joints, traj.n_segments, traj.joint_names
-    (1.0, 1, 1, ('j0',))
-    >>> traj.evaluate([0.0, 0.5, 1.0], order=1)[:, 0]
-    array([0., 3., 0.])
-    >>> traj.coefficients()[0, :, 0]
-    array([ 0.,  0.,  6., -4.])
-    """
-
-    __slots__ = (
-        "_buckets",
-        "_coef",
-        "_deriv",
-        "_eval_coef",
-        "_eval_starts",
-        "_eval_starts_list",
-        "_joint_names",
-        "_positions",
-        "_rows",
-        "_sampler_tables",
-        "_search_knots",
-        "_t0",
-        "_t_end",
-        "_times",
-        "_velocities",
-    )
-
-    def __init__(
-        self,
-        times: ArrayLike,
-        positions: ArrayLike,
-        velocities: ArrayLike,
-        joint_names: Sequence[str] | None = None,
+    def _store_knots(
+        self, t: FloatArray, p: FloatArray, v: FloatArray, joint_names: Sequence[str] | None
     ) -> None:
-        t, p, v = checked_knots(times, positions, velocities)
+        """Keep the checked knots read-only, and the joint names (default ``j0, j1, ...``)."""
         self._joint_names = joint_names_or_default(joint_names, p.shape[1])
         self._times = readonly(t)
         self._positions = readonly(p)
         self._velocities = readonly(v)
-        coef = checked_coefficients(t, p, v)
-        self._coef = readonly(coef)
-        # Evaluation uses only the segments of positive length (a zero-length segment's state
-        # equals its neighbours' at that instant). If there is none, the single first segment.
-        keep = np.flatnonzero(np.diff(t) > 0)
-        if keep.size == 0:
-            keep = np.array([0])
-        self._eval_coef = readonly(np.ascontiguousarray(coef[keep]))
-        self._eval_starts = readonly(t[keep].copy())
-        self._eval_starts_list: list[float] = [float(x) for x in t[keep]]
-        self._search_knots = readonly(t[keep][1:].copy())
-        self._t0 = float(t[0])
-        self._t_end = float(t[-1])
-        self._deriv = tuple(readonly(derivative_table(self._eval_coef, o)) for o in range(4))
-        self._rows = tuple(
-            readonly(np.ascontiguousarray(d.transpose(1, 0, 2))) for d in self._deriv
-        )
-        self._sampler_tables = sampler_tables(self._eval_coef)
-        self._buckets = _bucket_table(self._eval_starts, float(t[-1]))
 
-    # ----------------------------------------------------------------------------- properties
     @property
     def times(self) -> FloatArray:
         """Knot times ``(K,)``, s (read-only)."""
@@ -333,6 +265,92 @@ class CubicHermite(_DerivativeMethods):
     def duration(self) -> float:
         """``times[-1] - times[0]``, s."""
         return float(self._times[-1] - self._times[0])
+
+    def __reduce__(self) -> tuple[object, ...]:
+        return (type(self), (self._times, self._positions, self._velocities, self._joint_names))
+
+    def __repr__(self) -> str:
+        return (
+            f"{type(self).__name__}(n_segments={self.n_segments}, "
+            f"joint_names={self.joint_names!r}, "
+            f"start_time={self.start_time!r}, end_time={self.end_time!r})"
+        )
+
+
+class CubicHermite(_KnotMotion):
+    """Piecewise cubic Hermite trajectory of ``J`` joints through ``K`` knots.
+
+    Parameters
+    ----------
+    times : array_like, shape (K,)
+        Knot times, s, non-decreasing (a repeated time needs a repeated waypoint and velocity;
+        see the module notes). ``K >= 2``.
+    positions : array_like, shape (K, J)
+        Knot positions, rad.
+    velocities : array_like, shape (K, J)
+        Knot velocities, rad/s.
+    joint_names : sequence of str, optional
+        ``J`` unique names; default ``("j0", "j1", ...)``.
+
+    Raises
+    ------
+    InvalidInput
+        NaN/inf values, ragged or mismatched shapes, fewer than two knots, decreasing times, a
+        repeated time without a repeated waypoint, bad joint names.
+
+    Examples
+    --------
+    >>> traj = CubicHermite([0, 1], [[0.0], [2.0]], [[0.0], [0.0]])
+    >>> traj.duration, traj.n_joints, traj.n_segments, traj.joint_names
+    (1.0, 1, 1, ('j0',))
+    >>> traj.evaluate([0.0, 0.5, 1.0], order=1)[:, 0]
+    array([0., 3., 0.])
+    >>> traj.coefficients()[0, :, 0]
+    array([ 0.,  0.,  6., -4.])
+    """
+
+    __slots__ = (
+        "_buckets",
+        "_coef",
+        "_deriv",
+        "_eval_coef",
+        "_eval_starts",
+        "_eval_starts_list",
+        "_rows",
+        "_sampler_tables",
+        "_search_knots",
+        "_t0",
+        "_t_end",
+    )
+
+    def __init__(
+        self,
+        times: ArrayLike,
+        positions: ArrayLike,
+        velocities: ArrayLike,
+        joint_names: Sequence[str] | None = None,
+    ) -> None:
+        t, p, v = checked_knots(times, positions, velocities)
+        self._store_knots(t, p, v, joint_names)
+        coef = checked_coefficients(t, p, v)
+        self._coef = readonly(coef)
+        # Evaluation uses only the segments of positive length (a zero-length segment's state
+        # equals its neighbours' at that instant). If there is none, the single first segment.
+        keep = np.flatnonzero(np.diff(t) > 0)
+        if keep.size == 0:
+            keep = np.array([0])
+        self._eval_coef = readonly(np.ascontiguousarray(coef[keep]))
+        self._eval_starts = readonly(t[keep].copy())
+        self._eval_starts_list: list[float] = [float(x) for x in t[keep]]
+        self._search_knots = readonly(t[keep][1:].copy())
+        self._t0 = float(t[0])
+        self._t_end = float(t[-1])
+        self._deriv = tuple(readonly(derivative_table(self._eval_coef, o)) for o in range(4))
+        self._rows = tuple(
+            readonly(np.ascontiguousarray(d.transpose(1, 0, 2))) for d in self._deriv
+        )
+        self._sampler_tables = sampler_tables(self._eval_coef)
+        self._buckets = _bucket_table(self._eval_starts, float(t[-1]))
 
     def coefficients(self) -> FloatArray:
         """Power-basis coefficients ``(K-1, 4, J)`` in local time ``tau = t - times[k]``.
@@ -492,18 +510,6 @@ class CubicHermite(_DerivativeMethods):
             self.start_time,
             self.end_time,
             self.n_joints,
-        )
-
-    def __reduce__(self) -> tuple[object, ...]:
-        return (
-            CubicHermite,
-            (self._times, self._positions, self._velocities, self._joint_names),
-        )
-
-    def __repr__(self) -> str:
-        return (
-            f"CubicHermite(n_segments={self.n_segments}, joint_names={self.joint_names!r}, "
-            f"start_time={self.start_time!r}, end_time={self.end_time!r})"
         )
 
 

@@ -36,8 +36,8 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from trajectory._validate import float_array, joint_names_or_default, readonly
-from trajectory.hermite import CubicHermite, HermiteSampler, _DerivativeMethods
+from trajectory._validate import float_array, readonly
+from trajectory.hermite import CubicHermite, HermiteSampler, _KnotMotion
 from trajectory.hermite_basis import (
     check_order,
     checked_coefficients,
@@ -55,7 +55,7 @@ FloatArray = NDArray[np.float64]
 BLOCK = 4096
 
 
-class CompactHermite(_DerivativeMethods):
+class CompactHermite(_KnotMotion):
     """Piecewise cubic Hermite motion of ``J`` joints through ``K`` knots, stored as its knots.
 
     Parameters
@@ -86,15 +86,7 @@ class CompactHermite(_DerivativeMethods):
     array([0.3125])
     """
 
-    __slots__ = (
-        "_joint_names",
-        "_keep",
-        "_positions",
-        "_search",
-        "_starts",
-        "_times",
-        "_velocities",
-    )
+    __slots__ = ("_keep", "_search", "_starts")
 
     def __init__(
         self,
@@ -109,10 +101,7 @@ class CompactHermite(_DerivativeMethods):
         for a in range(0, t.shape[0] - 1, BLOCK):  # coefficients checked, never stored
             b = min(a + BLOCK, t.shape[0] - 1) + 1
             checked_coefficients(t[a:b], p[a:b], v[a:b], first=a)
-        self._joint_names = joint_names_or_default(joint_names, p.shape[1])
-        self._times = readonly(t)
-        self._positions = readonly(p)
-        self._velocities = readonly(v)
+        self._store_knots(t, p, v, joint_names)
         # Evaluation segments: those of positive length (all, unless times repeat); if there
         # is none, the first. ``_keep`` maps them to knot indices (None: the identity).
         positive = np.diff(t) > 0
@@ -123,52 +112,6 @@ class CompactHermite(_DerivativeMethods):
         self._keep = keep
         self._starts = self._times[:-1] if keep is None else readonly(t[keep])
         self._search = self._starts[1:]
-
-    # ----------------------------------------------------------------------------- properties
-    @property
-    def times(self) -> FloatArray:
-        """Knot times ``(K,)``, s (read-only)."""
-        return self._times
-
-    @property
-    def positions(self) -> FloatArray:
-        """Knot positions ``(K, J)``, rad (read-only)."""
-        return self._positions
-
-    @property
-    def velocities(self) -> FloatArray:
-        """Knot velocities ``(K, J)``, rad/s (read-only)."""
-        return self._velocities
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        """Joint names, ``J`` strings."""
-        return self._joint_names
-
-    @property
-    def n_joints(self) -> int:
-        """Number of joints ``J``."""
-        return int(self._positions.shape[1])
-
-    @property
-    def n_segments(self) -> int:
-        """Number of segments ``K - 1`` (zero-length ones included)."""
-        return int(self._times.shape[0] - 1)
-
-    @property
-    def start_time(self) -> float:
-        """``times[0]``, s."""
-        return float(self._times[0])
-
-    @property
-    def end_time(self) -> float:
-        """``times[-1]``, s."""
-        return float(self._times[-1])
-
-    @property
-    def duration(self) -> float:
-        """``times[-1] - times[0]``, s."""
-        return float(self._times[-1] - self._times[0])
 
     # ----------------------------------------------------------------------------- evaluation
     def evaluate(self, t: ArrayLike, order: int = 0) -> FloatArray:
@@ -228,18 +171,6 @@ class CompactHermite(_DerivativeMethods):
     def to_cubic_hermite(self) -> CubicHermite:
         """The same curve as a :class:`~trajectory.CubicHermite` (its tables cost ~2 KB a knot)."""
         return CubicHermite(self._times, self._positions, self._velocities, self._joint_names)
-
-    def __reduce__(self) -> tuple[object, ...]:
-        return (
-            CompactHermite,
-            (self._times, self._positions, self._velocities, self._joint_names),
-        )
-
-    def __repr__(self) -> str:
-        return (
-            f"CompactHermite(n_segments={self.n_segments}, joint_names={self.joint_names!r}, "
-            f"start_time={self.start_time!r}, end_time={self.end_time!r})"
-        )
 
 
 class _OnDemandTables:
