@@ -225,6 +225,89 @@ def virtual_cycle(n_buses: int, cycles: int = 50) -> float:
         return (arm.clock.now() - t0) / cycles
 
 
+def rate_section(args: argparse.Namespace, path: str, config: Any) -> None:
+    """Section 1: the highest sustained cycle rate, raw port and DynamixelBus, ours and stock."""
+    print("\n1. highest sustained cycle rate, 6 servos (sync write goal + read present position)")
+    print(
+        f"   {'handler':<8}{'read':<20}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}"
+        f"{'CPU/cycle':>11}{'fails':>6}"
+    )
+    for kind in ("ours", "stock"):
+        port = open_port(kind, path, args.latency_ms)
+        try:
+            for fast in (True, False):
+
+                def raw(fast: bool = fast, port: Any = port) -> tuple[float, float, int]:
+                    return raw_cycle_rate(port, fast=fast, seconds=args.rate_seconds)
+
+                best = median_trial(raw, args.repeat)
+                print_rate_row(kind, READ_NAMES[fast], best, wire_limit_hz(6, 4, fast=fast))
+        finally:
+            port.closePort()
+    print("   (wire limits from reference §5: 833 Hz fast sync read, 649 Hz sync read)")
+    for kind in ("ours", "stock"):
+        port = open_port(kind, path, args.latency_ms)
+        for fast in (True, False):
+
+            def bus_rate(fast: bool = fast, port: Any = port) -> Any:
+                with DynamixelBus(config, port=port, fast_read=fast) as bus:
+                    cycle = write_read_cycle(bus, config.n_joints)
+                    return median_trial(lambda: timed_cycles(cycle, args.rate_seconds), args.repeat)
+
+            on_bus = attempt(f"{kind} bus {READ_NAMES[fast]}", bus_rate)
+            if on_bus is not None:
+                wire = wire_limit_hz(6, 10, fast=fast)
+                note = "   (DynamixelBus, 10-byte state block)"
+                print_rate_row(kind, "bus " + READ_NAMES[fast], on_bus, wire, note)
+        port.closePort()
+
+
+def stream_section(args: argparse.Namespace, path: str, config: Any, duration: float) -> None:
+    """Section 2: the Streamer at ``args.rate`` for ``duration`` s, stock PortHandler vs ours."""
+    print(
+        f"\n2. Streamer at {args.rate:g} Hz for {duration:g} s (fast sync read), "
+        "stock PortHandler vs ours, same server"
+    )
+    traj = long_move_n(config, duration, seed=2024)
+    print(f"   trajectory: {traj.n_segments} segments, {traj.duration:.1f} s")
+    print("   period error |actual - nominal| p50/p99/max; 'late99' = wake after the deadline")
+    print(stream_header("handler"))
+    cpu_per: dict[str, float] = {}
+    for kind in ("stock", "ours"):
+
+        def streamed(kind: str = kind) -> Any:
+            return stream_on(
+                lambda: open_port(kind, path, args.latency_ms),
+                lambda port, clock: DynamixelBus(config, port=port, clock=clock),
+                traj,
+                args.rate,
+                args.failure_window,
+            )
+
+        r = attempt(kind, streamed)
+        if r is not None:
+            cpu_per[kind] = r.cpu_time / max(r.cycles, 1)
+            print(stream_row(kind, r))
+    if len(cpu_per) == 2:
+        print(
+            f"   CPU per cycle ours / stock = {cpu_per['ours'] / cpu_per['stock']:.2f}; "
+            "target p99 period error <= 0.3 ms"
+        )
+
+
+def timeout_section(args: argparse.Namespace, path: str) -> None:
+    """Section 3: the cost of one timeout (a servo that does not answer)."""
+    print("\n3. a servo that does not answer (ping ID 99, 10 times): cost of one timeout")
+    for kind in ("stock", "ours"):
+        port = open_port(kind, path, args.latency_ms)
+        wall, cpu = timeout_cost(port, 10)
+        port.closePort()
+        print(
+            f"   {kind:<8}{wall * 1e3:7.2f} ms wall, {cpu * 1e3:6.2f} ms CPU per timeout "
+            f"(CPU/wall {cpu / wall:.2f})"
+        )
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
@@ -269,84 +352,9 @@ def main() -> int:
             f"pty server: {path} (6 x XM430-W350, {BAUD} bps, return delay 0, wire time "
             f"emulated), {load()}"
         )
-        print(
-            "\n1. highest sustained cycle rate, 6 servos (sync write goal + read present position)"
-        )
-        print(
-            f"   {'handler':<8}{'read':<20}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}"
-            f"{'CPU/cycle':>11}{'fails':>6}"
-        )
-        for kind in ("ours", "stock"):
-            port = open_port(kind, path, args.latency_ms)
-            try:
-                for fast in (True, False):
-                    best = median_trial(
-                        lambda fast=fast, port=port: raw_cycle_rate(
-                            port, fast=fast, seconds=args.rate_seconds
-                        ),
-                        args.repeat,
-                    )
-                    print_rate_row(kind, READ_NAMES[fast], best, wire_limit_hz(6, 4, fast=fast))
-            finally:
-                port.closePort()
-        print("   (wire limits from reference §5: 833 Hz fast sync read, 649 Hz sync read)")
-        for kind in ("ours", "stock"):
-            port = open_port(kind, path, args.latency_ms)
-            for fast in (True, False):
-
-                def bus_rate(fast: bool = fast, port: Any = port) -> Any:
-                    with DynamixelBus(config, port=port, fast_read=fast) as bus:
-                        cycle = write_read_cycle(bus, config.n_joints)
-                        return median_trial(
-                            lambda: timed_cycles(cycle, args.rate_seconds), args.repeat
-                        )
-
-                best = attempt(f"{kind} bus {READ_NAMES[fast]}", bus_rate)
-                if best is not None:
-                    wire = wire_limit_hz(6, 10, fast=fast)
-                    note = "   (DynamixelBus, 10-byte state block)"
-                    print_rate_row(kind, "bus " + READ_NAMES[fast], best, wire, note)
-            port.closePort()
-
-        print(
-            f"\n2. Streamer at {args.rate:g} Hz for {duration:g} s (fast sync read), "
-            "stock PortHandler vs ours, same server"
-        )
-        traj = long_move_n(config, duration, seed=2024)
-        print(f"   trajectory: {traj.n_segments} segments, {traj.duration:.1f} s")
-        print("   period error |actual - nominal| p50/p99/max; 'late99' = wake after the deadline")
-        print(stream_header("handler"))
-        cpu_per: dict[str, float] = {}
-        for kind in ("stock", "ours"):
-
-            def streamed(kind: str = kind) -> Any:
-                return stream_on(
-                    lambda: open_port(kind, path, args.latency_ms),
-                    lambda port, clock: DynamixelBus(config, port=port, clock=clock),
-                    traj,
-                    args.rate,
-                    args.failure_window,
-                )
-
-            r = attempt(kind, streamed)
-            if r is not None:
-                cpu_per[kind] = r.cpu_time / max(r.cycles, 1)
-                print(stream_row(kind, r))
-        if len(cpu_per) == 2:
-            print(
-                f"   CPU per cycle ours / stock = {cpu_per['ours'] / cpu_per['stock']:.2f}; "
-                "target p99 period error <= 0.3 ms"
-            )
-
-        print("\n3. a servo that does not answer (ping ID 99, 10 times): cost of one timeout")
-        for kind in ("stock", "ours"):
-            port = open_port(kind, path, args.latency_ms)
-            wall, cpu = timeout_cost(port, 10)
-            port.closePort()
-            print(
-                f"   {kind:<8}{wall * 1e3:7.2f} ms wall, {cpu * 1e3:6.2f} ms CPU per timeout "
-                f"(CPU/wall {cpu / wall:.2f})"
-            )
+        rate_section(args, path, config)
+        stream_section(args, path, config, duration)
+        timeout_section(args, path)
         with tempfile.TemporaryDirectory() as tmp:
             multibus_section(args, Path(tmp))
     return 0
