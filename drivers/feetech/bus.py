@@ -59,6 +59,7 @@ from drivers.errors import (
     SetpointOutOfRange,
     UnexpectedStatus,
 )
+from drivers.family import check_operating_mode, check_shadows
 from drivers.feetech import protocol as p
 from drivers.feetech.control_table import (
     ERROR_BITS,
@@ -153,6 +154,9 @@ class FeetechBus(FamilyBus):
             )
         self._init_common(config, port, clock, baudrate, latency_ms, on_close, retries)
         self._models = tuple(self._model_of(j.name, j.model) for j in self._joints)
+        for joint in self._joints:  # the rules every command's config load applies
+            check_operating_mode(joint, "feetech")
+            check_shadows(joint, "feetech")
         self.units = FeetechUnits.for_joints(
             [(m, j.offset, j.direction) for m, j in zip(self._models, self._joints, strict=True)]
         )

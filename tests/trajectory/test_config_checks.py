@@ -130,6 +130,19 @@ def test_feetech_has_no_shadow_servos(reverse: bool) -> None:
     assert err.value.argument == "ids"
 
 
+def test_a_feetech_bus_built_directly_applies_the_same_rules() -> None:
+    """A library user who builds the bus without ``check_models`` gets the same refusals."""
+    from drivers.feetech.bus import FeetechBus
+
+    joint = _joint(model="STS3215", ids=[1, 2])
+    del joint["id"]
+    with pytest.raises(InvalidInput, match="Feetech STS servos have no Secondary ID"):
+        FeetechBus(_config(joint, family="feetech"), port="/dev/null-never-opened")
+    moded = _joint(model="STS3215", operating_mode="extended_position")
+    with pytest.raises(InvalidInput, match="STS3215 has no extended_position mode"):
+        FeetechBus(_config(moded, family="feetech"), port="/dev/null-never-opened")
+
+
 def test_a_dynamixel_shadow_servo_passes() -> None:
     joint = _joint(ids=[1, 2], shadow_reverse=True)
     del joint["id"]
