@@ -58,7 +58,6 @@ class MonotonicClock:
     def __init__(self, spin: float = 0.0) -> None:
         if not spin >= 0.0:
             raise InvalidInput(f"spin must be >= 0 seconds, got {spin!r}", argument="spin")
-        self._spin = float(spin)
 
     def now(self) -> float:
         """Return :func:`time.monotonic` in seconds."""
