@@ -12,42 +12,24 @@ import pytest
 
 from hermite import main
 from sim.clock import VirtualClock
+from tests._helpers import joint_table
 from trajectory import plan
-from trajectory.config import load_config
+from trajectory.config import config_to_toml, load_config, parse_config
 from trajectory.trajectory_json import write_trajectory
 
-TOML = """\
-[robot]
-name = "pair"
-rate = 40
 
-[[joints]]
-name = "a"
-id = 1
-model = "XM430-W350"
-min = -2.0
-max = 2.0
-max_velocity = 0.8
-max_acceleration = 3.0
-path_tolerance = 0.1
-
-[[joints]]
-name = "b"
-id = 2
-model = "XM430-W350"
-min = -2.0
-max = 2.0
-max_velocity = 0.8
-max_acceleration = 3.0
-path_tolerance = 0.1
-"""
+def _pair_toml() -> str:
+    """Two like joints (XM430-W350, ±2 rad, 0.8 rad/s, 3 rad/s², tolerance 0.1 rad), 40 Hz."""
+    limits = {"min": -2.0, "max": 2.0, "max_velocity": 0.8, "max_acceleration": 3.0}
+    joints = [joint_table(n, id=i, path_tolerance=0.1, **limits) for i, n in ((1, "a"), (2, "b"))]
+    return config_to_toml(parse_config({"robot": {"name": "pair", "rate": 40}, "joints": joints}))
 
 
 @pytest.fixture
 def files(tmp_path: Path) -> tuple[Path, Path, Path]:
     """(config with rate = 40, a 2.5 s trajectory, its waypoints CSV)."""
     config = tmp_path / "pair.toml"
-    config.write_text(TOML)
+    config.write_text(_pair_toml())
     robot = load_config(config)
     points = np.array([[0.0, 0.0], [1.0, -0.8], [0.2, 0.1]])
     traj_path = tmp_path / "move.json"
