@@ -68,7 +68,11 @@ def test_four_ptys_stream_together_and_the_period_holds(tmp_path: Path) -> None:
                 progress=False,
                 handle_signals=False,
                 approach=True,
-                failure_window=0.05 * load,
+                # what this test judges is the period; the 50 ms default failure window is
+                # tested on virtual time. Here the four chains share one server process on a
+                # shared machine, which can be descheduled for tens of ms (as in
+                # benchmarks/bench_stream.py): a gap that long is not what is measured.
+                failure_window=0.25 * load,
             )
             result = streamer.run(traj)
         assert result.ok, (result.message, load)
