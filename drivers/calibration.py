@@ -38,6 +38,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from drivers.errors import BusTimeout, CorruptPacket, UnexpectedStatus
 from trajectory.errors import InvalidInput
 
 if TYPE_CHECKING:
@@ -226,8 +227,15 @@ def sweep(
     until: Callable[[RangeTracker], bool],
     period: float = 0.05,
     on_sample: Callable[[RangeTracker], object] | None = None,
+    patience: float = 1.0,
 ) -> RangeTracker:
     """Read raw positions every ``period`` s until ``until(tracker)`` says stop.
+
+    A read the servos do not answer in time, or answer corrupted (a
+    :class:`~drivers.errors.BusTimeout`, :class:`~drivers.errors.CorruptPacket` or
+    :class:`~drivers.errors.UnexpectedStatus`, common while a hand moves the cables), is
+    skipped; only when no read has succeeded for ``patience`` s is the last such error
+    raised. A lost port (:class:`~drivers.errors.PortError`) ends the sweep at once.
 
     Parameters
     ----------
@@ -243,15 +251,35 @@ def sweep(
         s between reads.
     on_sample : callable, optional
         Called after each sample (the live table).
+    patience : float
+        s without a successful read before the sweep gives up.
+
+    Raises
+    ------
+    BusTimeout, CorruptPacket, UnexpectedStatus
+        No read succeeded for ``patience`` s (the last error).
+    PortError
+        The port was lost.
     """
     if not period > 0.0:
         raise InvalidInput(f"period must be > 0 s, got {period!r}", argument="period")
+    if not 0.0 <= patience < math.inf:
+        raise InvalidInput(
+            f"patience must be a finite number of s >= 0, got {patience!r}", argument="patience"
+        )
     tracker = RangeTracker(n_joints)
-    deadline = clock.now()
+    deadline = last_read = clock.now()
     while True:
-        tracker.update(read())
-        if on_sample is not None:
-            on_sample(tracker)
+        try:
+            raw = read()
+        except (BusTimeout, CorruptPacket, UnexpectedStatus):
+            if clock.now() - last_read >= patience:
+                raise
+        else:
+            last_read = clock.now()
+            tracker.update(raw)
+            if on_sample is not None:
+                on_sample(tracker)
         if until(tracker):
             return tracker
         deadline += period
