@@ -15,11 +15,17 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from typing import TYPE_CHECKING, Any
 
+from trajectory.errors import InvalidInput
+
 if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
     from drivers.bus import ServoBus, ServoInfo
+    from drivers.units import UnitConverter
     from trajectory.config import JointConfig, RobotConfig
 
 __all__ = [
@@ -31,6 +37,7 @@ __all__ = [
     "make_bus",
     "operating_modes",
     "scan",
+    "tick_ranges",
     "wire_cycle_time",
 ]
 
@@ -135,7 +142,6 @@ def check_models(config: RobotConfig) -> None:
         ticks the limits map to).
     """
     from trajectory.config_sources import UNKNOWN_MODEL
-    from trajectory.errors import InvalidInput
 
     families = dict(config.buses)
     where = f"{config.source}: " if config.source else ""
@@ -180,7 +186,6 @@ def check_operating_mode(joint: JointConfig, family: str) -> None:
     InvalidInput
         ``argument="operating_mode"``, naming the joint, the model and its modes.
     """
-    from trajectory.errors import InvalidInput
 
     modes = operating_modes(family, joint.model)
     if joint.operating_mode not in modes:
@@ -202,7 +207,6 @@ def check_shadows(joint: JointConfig, family: str) -> None:
     InvalidInput
         ``argument="ids"``, naming the joint, its IDs and what to do.
     """
-    from trajectory.errors import InvalidInput
 
     if family == "feetech" and joint.shadow_ids:
         raise InvalidInput(
@@ -216,41 +220,110 @@ def check_shadows(joint: JointConfig, family: str) -> None:
 def check_one_turn(joint: JointConfig, family: str) -> None:
     """Refuse a position-mode ``joint`` whose limits leave one servo turn.
 
-    In position mode (operating mode 3, and always on Feetech STS) the Goal Position is a
-    tick of one turn, 0..4095 (tick 2048 is servo angle 0, ``servo angle = direction *
-    joint angle + offset``): the limits must map inside it, i.e. within ±π of the joint angle
-    whose servo angle is 0. The same rule the bus applies when it writes the limits.
+    The config-load side of :func:`tick_ranges` (other modes are the bus's to check: their
+    Goal Position range depends on nothing a config can get wrong short of ±256 turns).
 
     Raises
     ------
     InvalidInput
         Naming the joint, its limits and the ticks they map to.
     """
+    if joint.operating_mode == "position":
+        tick_ranges([joint], family)
+
+
+def tick_ranges(
+    joints: Sequence[JointConfig],
+    family: str,
+    units: UnitConverter | None = None,
+    *,
+    argument: str | None = None,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """Goal Position ticks ``(lo, hi)`` per joint lying inside its limits; refused when the
+    servo cannot go there.
+
+    In position mode (operating mode 3, and always on Feetech STS) the Goal Position is a
+    tick of one turn, 0..4095 (tick 2048 is servo angle 0, ``servo angle = direction *
+    joint angle + offset``): the limits must map inside it, i.e. within ±π of the joint angle
+    whose servo angle is 0. In the Dynamixel multi-turn modes they must map inside the Goal
+    Position register's range. Both the config load (:func:`check_one_turn`) and each
+    family's bus apply this one rule.
+
+    Parameters
+    ----------
+    joints : sequence of JointConfig
+        ``J`` joints of one ``family`` bus, with known models.
+    family : {"dynamixel", "feetech"}
+    units : UnitConverter, optional
+        The bus's converter of the ``J`` joints; default the 4096-tick turn centred on 2048.
+    argument : str, optional
+        The :attr:`InvalidInput.argument` of the error (a bus names its ``"config"``).
+
+    Returns
+    -------
+    lo, hi : ndarray of int64, shape (J,)
+        Every tick in ``lo[k]..hi[k]`` decodes to an angle within joint ``k``'s limits.
+
+    Raises
+    ------
+    InvalidInput
+        Naming the joint, its limits, the ticks they map to and the servo's range.
+    """
     import numpy as np
 
     from drivers.units import JointUnits, UnitConverter
-    from trajectory.errors import InvalidInput
 
-    if joint.operating_mode != "position":
-        return
+    if units is None:
+        units = UnitConverter([JointUnits(offset=j.offset, direction=j.direction) for j in joints])
+    lo, hi = units.tick_limits(
+        np.array([j.min for j in joints], dtype=float),
+        np.array([j.max for j in joints], dtype=float),
+    )
+    for k, joint in enumerate(joints):
+        first, last = _goal_ticks(joint, family)
+        if lo[k] < first or hi[k] > last:
+            message = _outside(joint, family, (first, last), (int(lo[k]), int(hi[k])))
+            raise InvalidInput(message, argument=argument)
+    return lo, hi
+
+
+def _goal_ticks(joint: JointConfig, family: str) -> tuple[int, int]:
+    """The Goal Position ticks ``joint``'s servo can go to in its operating mode."""
     if family == "feetech":
         from drivers.feetech.control_table import MODELS as FEETECH
 
         sts = FEETECH[joint.model]["max_angle_limit"]
-        first, last = int(sts.min), int(sts.max)
-        extended = "the STS servos have no multi-turn mode"
-    else:
-        from drivers.dynamixel.models import MODELS as DYNAMIXEL
+        return int(sts.min), int(sts.max)
+    from drivers.dynamixel.models import MODELS as DYNAMIXEL
 
-        x = DYNAMIXEL[joint.model].items["max_position_limit"]
-        first, last = int(x.min), int(x.max)
-        extended = "or, for a multi-turn joint, operating_mode = 'extended_position'"
-    units = UnitConverter([JointUnits(offset=joint.offset, direction=joint.direction)])
-    lo, hi = units.tick_limits(np.array([joint.min]), np.array([joint.max]))
-    if lo[0] < first or hi[0] > last:
-        raise InvalidInput(
-            f"joint {joint.name!r}: in position mode the servo turns once (ticks "
-            f"{first}..{last}, ±π rad around the offset), but limits "
-            f"[{joint.min}, {joint.max}] rad with offset {joint.offset} map to ticks "
-            f"{lo[0]}..{hi[0]}; narrow min/max or move the offset ({extended})"
+    one_turn = joint.operating_mode == "position"
+    x = DYNAMIXEL[joint.model].items["max_position_limit" if one_turn else "goal_position"]
+    return int(x.min), int(x.max)
+
+
+def _outside(
+    joint: JointConfig, family: str, servo: tuple[int, int], ticks: tuple[int, int]
+) -> str:
+    """The message of :func:`tick_ranges` for ``joint`` mapping to ``ticks``, outside ``servo``."""
+    mapped = (
+        f"limits [{joint.min}, {joint.max}] rad with offset {joint.offset} map to ticks "
+        f"{ticks[0]}..{ticks[1]}"
+    )
+    if joint.operating_mode != "position":
+        return (
+            f"joint {joint.name!r}: {mapped}, outside the {joint.model}'s Goal Position range "
+            f"{servo[0]}..{servo[1]} in {joint.operating_mode} mode; narrow min/max or move "
+            "the offset"
         )
+    if family == "feetech":
+        extended = (
+            "the STS servos have no multi-turn mode: the range must not cross the 0/4095 "
+            "wrap; hermite calibrate sets an offset that keeps it inside"
+        )
+    else:
+        extended = "or, for a multi-turn joint, operating_mode = 'extended_position'"
+    return (
+        f"joint {joint.name!r}: in position mode the servo turns once (ticks "
+        f"{servo[0]}..{servo[1]}, ±π rad around the offset), but {mapped}; narrow min/max "
+        f"or move the offset ({extended})"
+    )

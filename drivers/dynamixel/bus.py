@@ -48,7 +48,7 @@ from dynamixel_sdk import (
     COMM_SUCCESS,
     PacketHandler,
 )
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from drivers._bus_common import FamilyBus, open_or_adopt
 from drivers.bus import JointState, ServoInfo
@@ -65,8 +65,8 @@ from drivers.dynamixel._cycle import (
     sync_write_goal,
     sync_write_profile_goal,
 )
-from drivers.dynamixel._joints import JointServos, joint_servos
-from drivers.dynamixel.control_table import WATCHDOG_TRIPPED, OperatingMode, ServoModel
+from drivers.dynamixel._joints import joint_servos
+from drivers.dynamixel.control_table import WATCHDOG_TRIPPED, ServoModel
 from drivers.dynamixel.models import MODELS
 from drivers.dynamixel.port import SerialPortHandler
 from drivers.dynamixel.protocol import ERROR_MASK, StatusErrorCode
@@ -80,6 +80,7 @@ from drivers.errors import (
     UnexpectedStatus,
     WatchdogTripped,
 )
+from drivers.family import tick_ranges
 from drivers.port import TRANSPORT_ERRORS, settle
 from drivers.units import JointUnits, UnitConverter, to_signed
 from trajectory.errors import InvalidInput
@@ -111,29 +112,6 @@ def _models(config: RobotConfig) -> tuple[ServoModel, ...]:
                 f"joint {j.name!r}: unknown servo model {j.model!r}; known: {', '.join(MODELS)}"
             )
     return tuple(MODELS[j.model] for j in config.joints)
-
-
-def _tick_range(
-    config: RobotConfig,
-    models: tuple[ServoModel, ...],
-    units: UnitConverter,
-    servos: tuple[JointServos, ...],
-) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-    """Goal Position range per joint inside its limits; refused when the servo cannot go there
-    (one turn in position mode, the Goal Position register's range in the other modes)."""
-    lower = np.array([j.min for j in config.joints], dtype=float)
-    upper = np.array([j.max for j in config.joints], dtype=float)
-    lo, hi = units.tick_limits(lower, upper)
-    for k, (j, m) in enumerate(zip(config.joints, models, strict=True)):
-        one_turn = servos[k].mode is OperatingMode.POSITION
-        item = m.items["max_position_limit" if one_turn else "goal_position"]
-        if lo[k] < item.min or hi[k] > item.max:
-            raise InvalidInput(
-                f"joint {j.name!r}: limits [{j.min}, {j.max}] rad map to ticks "
-                f"[{lo[k]}, {hi[k]}], outside the servo's position "
-                f"range {item.min}..{item.max}; adjust min/max or offset"
-            )
-    return lo, hi
 
 
 class DynamixelBus(FamilyBus):
@@ -220,7 +198,9 @@ class DynamixelBus(FamilyBus):
                 for m, j in zip(self._models, self._joints, strict=True)
             ]
         )
-        self._tick_lo, self._tick_hi = _tick_range(config, self._models, self.units, self._servos)
+        self._tick_lo, self._tick_hi = tick_ranges(
+            config.joints, "dynamixel", self.units, argument="config"
+        )
         self._blocks = tuple(read_block(m) for m in self._all_models)
         self._uniform = not bulk_read and len({(b.address, b.length) for b in self._blocks}) == 1
         self.return_delay_zero = return_delay_zero

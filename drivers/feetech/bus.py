@@ -59,7 +59,7 @@ from drivers.errors import (
     SetpointOutOfRange,
     UnexpectedStatus,
 )
-from drivers.family import check_operating_mode, check_shadows
+from drivers.family import check_operating_mode, check_shadows, tick_ranges
 from drivers.feetech import protocol as p
 from drivers.feetech.control_table import (
     ERROR_BITS,
@@ -160,7 +160,9 @@ class FeetechBus(FamilyBus):
         self.units = FeetechUnits.for_joints(
             [(m, j.offset, j.direction) for m, j in zip(self._models, self._joints, strict=True)]
         )
-        self._tick_lo, self._tick_hi = self._angle_limits()
+        self._tick_lo, self._tick_hi = tick_ranges(
+            config.joints, "feetech", self.units, argument="config"
+        )
         vel = np.array([j.max_velocity for j in self._joints]) * profile_scale
         acc = np.array([j.max_acceleration for j in self._joints]) * profile_scale
         self._speed_raw = self.units.goal_speed_raw(vel)
@@ -180,21 +182,6 @@ class FeetechBus(FamilyBus):
         self.stats = {"reads": 0, "read_failures": 0, "writes": 0}
         self._goal_template: p.SyncWriteTemplate | None = None  # built at the first write
         self._read_packet: bytes | None = None  # the cycle's SYNC READ, built at the first read
-
-    def _angle_limits(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """Steps ``(lo, hi)`` inside the joint limits; each range must lie in one turn."""
-        tick_lo, tick_hi = self.units.tick_limits(self._lower, self._upper)
-        for k, (j, m) in enumerate(zip(self._joints, self._models, strict=True)):
-            lo, hi = m["min_angle_limit"], m["max_angle_limit"]
-            if tick_lo[k] < lo.min or tick_hi[k] > hi.max:
-                raise InvalidInput(
-                    f"joint {j.name!r}: limits [{j.min}, {j.max}] rad map to steps "
-                    f"[{tick_lo[k]}, {tick_hi[k]}], outside one turn "
-                    f"{lo.min}..{hi.max} (the range crosses the 0/4095 wrap); change the "
-                    "offset so it does not (hermite calibrate does), or the limits",
-                    argument="config",
-                )
-        return tick_lo, tick_hi
 
     @staticmethod
     def _model_of(joint: str, name: str) -> ServoModel:
