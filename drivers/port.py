@@ -13,8 +13,8 @@
   injected clock; :func:`settle`: what a retry does first (wait, drop a late reply).
 - :class:`PolledPort`: the timing half of the SDK port interface (latency allowance,
   packet deadlines on the monotonic clock, fd-waiting ``readPort``, ``writePort``,
-  ``closePort``) that
-  each family's port class mixes in.
+  ``closePort``) and the constructor with its timing options, the base of each family's port
+  class.
 
 Examples
 --------
@@ -234,14 +234,34 @@ def settle(port: Any, clock: Clock, seconds: float = SETTLE_TIME) -> int:
 
 
 class PolledPort:
-    """The SDK port methods on timing and reading that every family's port shares (a mixin).
+    """The SDK port methods on timing and reading that every family's port shares (a base).
 
     ``setPacketTimeout(n) = n · t_byte + 2 · latency_ms + margin_ms`` on
     :func:`time.monotonic` in ms; ``readPort(n)`` waits on the descriptor (:func:`read_until`)
-    until ``n`` bytes arrived or that deadline passed. The port class calls
-    :meth:`_init_timing` in ``__init__``, :meth:`_device_opened` once its device is open,
+    until ``n`` bytes arrived or that deadline passed. The family's port class sets its own
+    attributes in :meth:`_init_port`, calls :meth:`_device_opened` once its device is open,
     and sets ``tx_time_per_byte`` (ms) from the baud rate. Names are the SDK's (camelCase),
     as the SDKs call them.
+
+    Parameters
+    ----------
+    port_name : str
+        Device path, e.g. ``/dev/ttyUSB0`` or a pty slave from ``hermite sim serve``.
+    latency_ms : float, optional
+        Allowance (ms) for the adapter/host latency, counted twice per packet timeout
+        (the SDKs hard-code 16). Default: the adapter's sysfs ``latency_timer`` (read again
+        after opening in low-latency mode, which sets FTDI adapters to 1 ms), else 1 ms.
+        With an FTDI adapter left at 16 ms, replies can wait that long: ``echo 1 >
+        /sys/bus/usb-serial/devices/ttyUSB0/latency_timer`` (root) if the mode did not take.
+    margin_ms : float
+        Constant added to every packet timeout, ms (the SDKs use 2).
+    exclusive : bool
+        Lock the device so a second program cannot open it concurrently (POSIX).
+
+    Raises
+    ------
+    trajectory.errors.InvalidInput
+        ``latency_ms`` or ``margin_ms`` negative.
     """
 
     port_name: str
@@ -251,16 +271,15 @@ class PolledPort:
     packet_start_time: float
     packet_timeout: float
 
-    def _init_timing(
-        self, port_name: str, latency_ms: float | None, margin_ms: float, exclusive: bool
+    def __init__(
+        self,
+        port_name: str,
+        *,
+        latency_ms: float | None = None,
+        margin_ms: float = 2.0,
+        exclusive: bool = True,
     ) -> None:
-        """Latency allowance (default: the adapter's sysfs timer, else 1 ms), margin, lock.
-
-        Raises
-        ------
-        trajectory.errors.InvalidInput
-            ``latency_ms`` or ``margin_ms`` negative.
-        """
+        self._init_port(port_name)
         self._latency_auto = latency_ms is None
         if latency_ms is None:
             latency_ms = adapter_latency_ms(port_name)
@@ -274,6 +293,10 @@ class PolledPort:
         self.exclusive = bool(exclusive)
         self._poller: Any = None
         self._fd = -1
+
+    def _init_port(self, port_name: str) -> None:
+        """Set the family's own port attributes, closed (first thing the constructor does)."""
+        raise NotImplementedError
 
     def _device_opened(self, baudrate: int) -> None:
         """Open the device at ``baudrate``; re-read the latency timer if it was not given."""

@@ -46,32 +46,14 @@ class SerialPortHandler(PolledPort, PortHandler):
 
     Parameters
     ----------
-    port_name : str
-        Device path, e.g. ``/dev/ttyUSB0`` or a pty slave from ``hermite sim serve``.
-    latency_ms : float, optional
-        Allowance (ms) for the adapter/host latency, counted twice per packet timeout
-        (the SDK hard-codes 16). Default: the adapter's sysfs ``latency_timer`` (read again
-        after opening in low-latency mode, which sets FTDI adapters to 1 ms), else 1 ms.
-        With an FTDI adapter left at 16 ms, replies can wait that long: ``echo 1 >
-        /sys/bus/usb-serial/devices/ttyUSB0/latency_timer`` (root) if the mode did not take.
-    margin_ms : float
-        Constant added to every packet timeout (the SDK uses 2 ms).
-    exclusive : bool
-        Lock the device so a second program cannot open it concurrently (POSIX).
+    port_name, latency_ms, margin_ms, exclusive
+        As :class:`drivers.port.PolledPort`.
     """
 
-    def __init__(
-        self,
-        port_name: str,
-        *,
-        latency_ms: float | None = None,
-        margin_ms: float = 2.0,
-        exclusive: bool = True,
-    ) -> None:
-        super().__init__(port_name)
+    def _init_port(self, port_name: str) -> None:
+        PortHandler.__init__(self, port_name)  # the SDK's own attributes
         self.ser: Any = None
         self.is_open: bool = False
-        self._init_timing(port_name, latency_ms, margin_ms, exclusive)
 
     # -- opening -----------------------------------------------------------------------
     def open(self, baudrate: int | None = None) -> None:

@@ -37,27 +37,13 @@ class FeetechPort(PolledPort):
 
     Parameters
     ----------
-    port_name : str
-        Device path, e.g. ``/dev/ttyACM0`` or a pty from ``hermite sim serve``.
-    latency_ms : float, optional
-        Allowance for the adapter's latency, counted twice per timeout (default: the
-        adapter's sysfs ``latency_timer``, else 1 ms).
-    margin_ms : float
-        Constant added to every packet timeout, ms.
-    exclusive : bool
-        Lock the device against a second program (POSIX).
+    port_name, latency_ms, margin_ms, exclusive
+        As :class:`drivers.port.PolledPort` (e.g. ``/dev/ttyACM0`` or a pty from ``hermite
+        sim serve``).
     """
 
-    def __init__(
-        self,
-        port_name: str,
-        *,
-        latency_ms: float | None = None,
-        margin_ms: float = 2.0,
-        exclusive: bool = True,
-    ) -> None:
+    def _init_port(self, port_name: str) -> None:
         self.port_name = port_name
-        self._init_timing(port_name, latency_ms, margin_ms, exclusive)
         self.baudrate = 1_000_000
         self.is_open = False
         self.ser: Any = None
