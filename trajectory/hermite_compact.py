@@ -60,14 +60,9 @@ class CompactHermite(_KnotMotion):
 
     Parameters
     ----------
-    times : array_like, shape (K,)
-        Knot times, s, non-decreasing (see :mod:`trajectory.hermite`). ``K >= 2``.
-    positions : array_like, shape (K, J)
-        Knot positions, rad.
-    velocities : array_like, shape (K, J)
-        Knot velocities, rad/s.
-    joint_names : sequence of str, optional
-        ``J`` unique names; default ``("j0", "j1", ...)``.
+    times, positions, velocities, joint_names
+        The knots, as :class:`~trajectory.CubicHermite` takes them: times ``(K,)`` s,
+        positions ``(K, J)`` rad, velocities ``(K, J)`` rad/s, ``J`` names.
     copy : bool
         Copy the arrays (default). False takes float64 input as it is (no copy; it is marked
         read-only): for arrays of millions of knots that the caller made for this motion.
