@@ -13,6 +13,7 @@ by ``tests/sim/test_multibus_pty.py`` (:func:`multibus_config`). Rules:
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import os
 import statistics
@@ -26,6 +27,7 @@ import numpy as np
 
 from drivers import MonotonicClock, Streamer
 from drivers.errors import DriverError
+from drivers.family import make_bus
 from sim import ServeProcess, spawn_server
 from sim.errors import PtyError
 from trajectory import plan
@@ -33,6 +35,7 @@ from trajectory.config import RobotConfig, parse_config
 
 __all__ = [
     "ALOHA_BUSES",
+    "ROOT",
     "Trial",
     "attempt",
     "load",
@@ -48,6 +51,8 @@ __all__ = [
 ]
 
 _T = TypeVar("_T")
+#: The repository (``configs/`` is below it).
+ROOT = Path(__file__).resolve().parents[1]
 #: Bus names of an ALOHA-sized robot (four arms, four adapters).
 ALOHA_BUSES = ("left_leader", "left_follower", "right_leader", "right_follower")
 #: (rate Hz, CPU s per cycle, failed cycles) of one back-to-back trial.
@@ -187,19 +192,15 @@ def stream(bus: Any, clock: Any, traj: Any, rate: float, failure_window: float) 
 
 
 def stream_on(
-    open_port: Callable[[], Any],
-    make_bus: Callable[[Any, Any], Any],
-    traj: Any,
-    rate: float,
-    failure_window: float,
+    open_port: Callable[[], Any], config: RobotConfig, traj: Any, args: argparse.Namespace
 ) -> Any:
-    """:func:`stream` on a bus ``make_bus(port, clock)`` over ``open_port()``; the port is
-    closed afterwards (the bus does not own it)."""
+    """:func:`stream` at ``args.rate`` (``args.failure_window``) on ``config``'s family bus
+    over ``open_port()``; the port is closed afterwards (the bus does not own it)."""
     port = open_port()
     clock = MonotonicClock()
     try:
-        with make_bus(port, clock) as bus:
-            return stream(bus, clock, traj, rate, failure_window)
+        with make_bus(config, port=port, clock=clock) as bus:
+            return stream(bus, clock, traj, args.rate, args.failure_window)
     finally:
         port.closePort()
 

@@ -40,6 +40,7 @@ from typing import Any
 
 from _common import (
     ALOHA_BUSES,
+    ROOT,
     attempt,
     load,
     long_move_n,
@@ -68,7 +69,6 @@ from drivers.dynamixel.port import SerialPortHandler
 from drivers.multibus import MultiBus
 from trajectory.config import config_to_toml, load_config
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIG_PATH = ROOT / "configs" / "arm6.toml"
 BAUD = 1_000_000
 READ_NAMES = {True: "fast sync read", False: "sync read"}
@@ -276,13 +276,7 @@ def stream_section(args: argparse.Namespace, path: str, config: Any, duration: f
     for kind in ("stock", "ours"):
 
         def streamed(kind: str = kind) -> Any:
-            return stream_on(
-                lambda: open_port(kind, path, args.latency_ms),
-                lambda port, clock: DynamixelBus(config, port=port, clock=clock),
-                traj,
-                args.rate,
-                args.failure_window,
-            )
+            return stream_on(lambda: open_port(kind, path, args.latency_ms), config, traj, args)
 
         r = attempt(kind, streamed)
         if r is not None:

@@ -21,11 +21,11 @@ machine is shared: every row carries the load average; the ratios are the point.
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 from typing import Any
 
 import scservo_sdk as scs
 from _common import (
+    ROOT,
     attempt,
     load,
     long_move_n,
@@ -43,7 +43,6 @@ from drivers.feetech.link import wire_cycle_time
 from drivers.feetech.port import FeetechPort
 from trajectory.config import load_config
 
-ROOT = Path(__file__).resolve().parents[1]
 CONFIG_PATH = ROOT / "configs" / "so101.toml"
 BAUD = 1_000_000
 
@@ -70,13 +69,7 @@ def max_rate(kind: str, path: str, config: Any, args: argparse.Namespace) -> Any
 
 
 def streamed(kind: str, path: str, config: Any, traj: Any, args: argparse.Namespace) -> Any:
-    return stream_on(
-        lambda: open_port(kind, path, args.latency_ms),
-        lambda port, clock: FeetechBus(config, port=port, clock=clock),
-        traj,
-        args.rate,
-        args.failure_window,
-    )
+    return stream_on(lambda: open_port(kind, path, args.latency_ms), config, traj, args)
 
 
 def main() -> int:
