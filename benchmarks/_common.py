@@ -46,7 +46,9 @@ __all__ = [
     "stream",
     "stream_header",
     "stream_on",
+    "stream_parser",
     "stream_row",
+    "stream_seconds",
     "timed_cycles",
 ]
 
@@ -174,6 +176,35 @@ def multibus_config(
     ]
     buses = [{"name": b, "baudrate": baudrate} for b in ALOHA_BUSES[:n_buses]]
     return parse_config({"robot": {"name": name}, "buses": buses, "joints": joints})
+
+
+def stream_parser(doc: str | None, port_class: str) -> argparse.ArgumentParser:
+    """The options both streaming benchmarks take (``port_class`` names the port whose
+    latency allowance ``--latency-ms`` sets); each adds its own."""
+    ap = argparse.ArgumentParser(
+        description=doc, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("--full", action="store_true", help="200 Hz run for the full 30 s")
+    ap.add_argument("--duration", type=float, default=None, help="200 Hz run length, s (default 5)")
+    ap.add_argument("--rate-seconds", type=float, default=1.0, help="per max-rate trial, s")
+    ap.add_argument(
+        "--repeat", type=int, default=5, help="max-rate trials; the median counts (noise)"
+    )
+    ap.add_argument("--latency-ms", type=float, default=1.0, help=f"{port_class} latency allowance")
+    ap.add_argument("--rate", type=float, default=200.0, help="streaming rate, Hz")
+    ap.add_argument(
+        "--failure-window",
+        type=float,
+        default=0.25,
+        help="streamer failure window, s (default 0.25: on shared cores the pty server "
+        "process itself is sometimes descheduled for tens of ms; the product default is 0.05)",
+    )
+    return ap
+
+
+def stream_seconds(args: argparse.Namespace) -> float:
+    """How long the streaming section runs, s: ``--duration``, else 30 with ``--full``, else 5."""
+    return float(args.duration or (30.0 if args.full else 5.0))
 
 
 def stream(bus: Any, clock: Any, traj: Any, rate: float, failure_window: float) -> Any:

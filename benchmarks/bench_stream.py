@@ -51,7 +51,9 @@ from _common import (
     stream,
     stream_header,
     stream_on,
+    stream_parser,
     stream_row,
+    stream_seconds,
     timed_cycles,
     write_read_cycle,
 )
@@ -303,26 +305,7 @@ def timeout_section(args: argparse.Namespace, path: str) -> None:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--full", action="store_true", help="200 Hz run for the full 30 s")
-    ap.add_argument("--duration", type=float, default=None, help="200 Hz run length, s (default 5)")
-    ap.add_argument("--rate-seconds", type=float, default=1.0, help="per max-rate attempt, s")
-    ap.add_argument(
-        "--repeat", type=int, default=5, help="max-rate trials; the median counts (noise)"
-    )
-    ap.add_argument(
-        "--latency-ms", type=float, default=1.0, help="SerialPortHandler latency allowance"
-    )
-    ap.add_argument("--rate", type=float, default=200.0, help="streaming rate, Hz")
-    ap.add_argument(
-        "--failure-window",
-        type=float,
-        default=0.25,
-        help="streamer failure window, s (default 0.25: on shared cores the pty server "
-        "process itself is sometimes descheduled for tens of ms; the product default is 0.05)",
-    )
+    ap = stream_parser(__doc__, "SerialPortHandler")
     ap.add_argument(
         "--only-multibus", action="store_true", help="run section 4 (several buses) only"
     )
@@ -338,7 +321,7 @@ def main() -> int:
         with tempfile.TemporaryDirectory() as tmp:
             multibus_section(args, Path(tmp))
         return 0
-    duration = args.duration or (30.0 if args.full else 5.0)
+    duration = stream_seconds(args)
     config = load_config(CONFIG_PATH)
     with served(CONFIG_PATH, "--return-delay", "0") as server:
         path = server.path

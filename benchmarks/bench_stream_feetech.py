@@ -33,7 +33,9 @@ from _common import (
     served,
     stream_header,
     stream_on,
+    stream_parser,
     stream_row,
+    stream_seconds,
     timed_cycles,
     write_read_cycle,
 )
@@ -73,19 +75,10 @@ def streamed(kind: str, path: str, config: Any, traj: Any, args: argparse.Namesp
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
-    ap.add_argument("--full", action="store_true", help="200 Hz run for the full 30 s")
-    ap.add_argument("--duration", type=float, default=None, help="200 Hz run length, s (default 5)")
-    ap.add_argument("--rate-seconds", type=float, default=1.0, help="per max-rate trial, s")
-    ap.add_argument("--repeat", type=int, default=5, help="max-rate trials; the median counts")
-    ap.add_argument("--latency-ms", type=float, default=1.0, help="FeetechPort latency allowance")
-    ap.add_argument("--rate", type=float, default=200.0, help="streaming rate, Hz")
-    ap.add_argument("--failure-window", type=float, default=0.25, help="streamer, s")
+    ap = stream_parser(__doc__, "FeetechPort")
     ap.add_argument("--skip-stock", action="store_true", help="measure our port only")
     args = ap.parse_args()
-    duration = args.duration or (30.0 if args.full else 5.0)
+    duration = stream_seconds(args)
     config = load_config(CONFIG_PATH)
     wire = 1.0 / wire_cycle_time(6, BAUD)
     kinds = ("ours",) if args.skip_stock else ("ours", "stock")
