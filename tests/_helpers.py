@@ -2,7 +2,8 @@
 packages): for the retime tests the seeded hard cases, the limits without jerk, dense-sample
 limit ratios and the strategies of a generated case; for the import-cost tests, which
 top-level packages a statement loads in a fresh interpreter; for the pty tests, stopping a
-served simulator; for config tests, a joint table."""
+served simulator; for config and unit tests, a joint table and the strategies of a joint's
+limits and mounting."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import signal
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from hypothesis import strategies as st
@@ -145,3 +147,17 @@ def joint_table(name: str = "a", **keys: object) -> dict[str, object]:
         "max_acceleration": 5.0,
     }
     return {**table, **keys}
+
+
+def mounted_limits(
+    lo: tuple[float, float], width: float, offset: float
+) -> dict[str, st.SearchStrategy[Any]]:
+    """Hypothesis strategies of one joint's limits and mounting, for ``@given(**...)``:
+    ``lo`` (rad) within ``lo``, ``width`` (rad) in ``[0.01, width]`` (so ``max = lo +
+    width``), ``offset`` (rad) within ``±offset`` and ``direction`` ±1."""
+    return {
+        "lo": st.floats(*lo),
+        "width": st.floats(0.01, width),
+        "offset": st.floats(-offset, offset),
+        "direction": st.sampled_from([1, -1]),
+    }

@@ -24,6 +24,7 @@ from drivers.errors import (
     decode_hardware_error,
 )
 from drivers.units import JointUnits, UnitConverter, to_signed, to_unsigned
+from tests._helpers import mounted_limits
 
 
 def test_tick_2048_is_zero_rad_and_4096_ticks_per_turn() -> None:
@@ -53,12 +54,7 @@ def test_round_trip_within_half_a_tick(q: float, offset: float, direction: int) 
     assert abs(back - q) <= 0.5 * 2 * math.pi / 4096 + 1e-12
 
 
-@given(
-    lo=st.floats(-2.5, 0.0),
-    width=st.floats(0.01, 2.5),
-    offset=st.floats(-0.3, 0.3),
-    direction=st.sampled_from([1, -1]),
-)
+@given(**mounted_limits(lo=(-2.5, 0.0), width=2.5, offset=0.3))
 def test_tick_limits_decode_inside_the_joint_limits(
     lo: float, width: float, offset: float, direction: int
 ) -> None:

@@ -10,12 +10,11 @@ from typing import Any
 import numpy as np
 import pytest
 from hypothesis import given, settings
-from hypothesis import strategies as st
 
 from drivers.dynamixel.models import MODELS
 from drivers.family import check_models
 from drivers.units import JointUnits, UnitConverter
-from tests._helpers import joint_table
+from tests._helpers import joint_table, mounted_limits
 from trajectory.config import parse_config
 from trajectory.errors import InvalidInput
 
@@ -72,12 +71,7 @@ def test_feetech_limits_beyond_one_turn_are_refused() -> None:
 
 
 @settings(max_examples=200, deadline=None)
-@given(
-    lo=st.floats(-7.0, 7.0),
-    width=st.floats(0.01, 7.0),
-    offset=st.floats(-2.0, 2.0),
-    direction=st.sampled_from([1, -1]),
-)
+@given(**mounted_limits(lo=(-7.0, 7.0), width=7.0, offset=2.0))
 def test_the_rule_is_what_ticks_0_to_4095_represent(
     lo: float, width: float, offset: float, direction: int
 ) -> None:
