@@ -84,7 +84,8 @@ class FamilyBus:
     """Base of the family buses: shared state, properties and ``with`` lifecycle.
 
     Subclasses call :meth:`_init_common` first in ``__init__`` (after checking their
-    arguments), set ``_tick_lo``/``_tick_hi``, and define ``open`` and ``close``.
+    arguments), set ``_tick_lo``/``_tick_hi`` (from :func:`drivers.family.tick_ranges`), and
+    define ``open`` and ``close``.
     """
 
     config: RobotConfig
