@@ -37,6 +37,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -57,11 +58,15 @@ class Module:
         so that a new ``test_<module>_mutants.py`` joins the selection on its own).
     budget_s : int
         Wall-time budget of the run, in seconds, mutant generation and stats included.
+    pytest_args : tuple of str
+        Extra pytest arguments of this module's runs (e.g. ``--deselect`` of a slow seeded
+        sweep whose cases the faster tests of the selection cover).
     """
 
     files: tuple[str, ...]
     tests: tuple[str, ...]
     budget_s: int
+    pytest_args: tuple[str, ...] = ()
 
 
 MODULES: dict[str, Module] = {
@@ -89,6 +94,36 @@ MODULES: dict[str, Module] = {
         ),
         ("tests/trajectory/test_retime_*.py",),
         900,
+    ),
+    "retime_path": Module(
+        (
+            "trajectory/retime/reach.py",
+            "trajectory/retime/path.py",
+            "trajectory/retime/grid.py",
+        ),
+        (
+            "tests/trajectory/test_retime_path*.py",
+            "tests/trajectory/test_retime_reach*.py",
+            "tests/trajectory/test_retime_optimality.py",
+        ),
+        2400,
+        (
+            "--deselect",
+            "tests/trajectory/test_retime_path.py::test_robustness_200_seeded_cases",
+            "--deselect",
+            "tests/trajectory/test_retime_path.py::test_adaptive_grid_robustness_200_seeded_cases",
+        ),
+    ),
+    "sim_instructions": Module(
+        ("sim/dynamixel/instructions.py", "sim/dynamixel/registers.py"),
+        (
+            "tests/sim/test_conformance*.py",
+            "tests/sim/test_faults.py",
+            "tests/sim/test_chain.py",
+            "tests/drivers/test_dynamixel_bus.py",
+            "tests/sim/test_dynamixel*_mutants.py",
+        ),
+        1800,
     ),
     "streamer": Module(
         ("drivers/streamer.py", "drivers/_run.py"),
@@ -136,6 +171,7 @@ def _configure(name: str) -> None:
         base,
         only_mutate=list(module.files),
         pytest_add_cli_args_test_selection=tests,
+        pytest_add_cli_args=[*base.pytest_add_cli_args, *module.pytest_args],
         mutants_dir=mutants_dir,
         resolved_mutated_source_paths=[
             (ROOT / mutants_dir / p).resolve() for p in base.source_paths
@@ -162,8 +198,11 @@ def _atomic_saves() -> None:
     SourceFileMutationData.save = save  # type: ignore[method-assign]
 
 
-def _worker(name: str, max_children: int, deadline: float) -> None:
+def _worker(name: str, max_children: int, deadline: float, sample: int = 1) -> None:
     """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
+
+    With ``sample > 1`` only the mutants :func:`in_sample` are run (the others stay
+    "not checked").
 
     At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
     ^C would: mutmut stops its workers (the mutants in flight get no verdict, they stay
@@ -188,15 +227,29 @@ def _worker(name: str, max_children: int, deadline: float) -> None:
         return runner
 
     cli.get_mutant_runner = runner_with_deadline
+    if sample > 1:
+        collect = cli.collect_source_file_mutation_data
+
+        def collect_sample(*, mutant_names: Any) -> Any:
+            mutants, by_path = collect(mutant_names=mutant_names)
+            return [m for m in mutants if in_sample(m[1], sample)], by_path
+
+        cli.collect_source_file_mutation_data = collect_sample
     cli._run((), max_children)
 
 
-def _run_module(name: str, max_children: int) -> float:
+def in_sample(key: str, sample: int) -> bool:
+    """Whether mutant ``key`` is in the 1-in-``sample`` sample (a fixed hash of its name, so
+    the same mutants on every run and machine)."""
+    return zlib.crc32(key.encode()) % sample == 0
+
+
+def _run_module(name: str, max_children: int, sample: int = 1) -> float:
     """Run one module in a child process within its budget; return the wall time in s."""
     budget = MODULES[name].budget_s
     deadline = time.monotonic() + budget  # CLOCK_MONOTONIC: the same clock in the child
     cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
-    cmd += ["--deadline", repr(deadline)]
+    cmd += ["--deadline", repr(deadline), "--sample", str(sample)]
     print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
     start = time.monotonic()
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
@@ -242,8 +295,9 @@ def _mutated_line(diff: str) -> str:
     return f"{' / '.join(minus)}  ->  {' / '.join(plus)}"
 
 
-def _collect(name: str) -> tuple[dict[str, int], list[Survivor]]:
-    """Counts per status and the survivors of one module's last run (in this process)."""
+def _collect(name: str, sample: int = 1) -> tuple[dict[str, int], list[Survivor]]:
+    """Counts per status and the survivors of one module's last run (in this process); with
+    ``sample > 1`` of the mutants :func:`in_sample` only."""
     _configure(name)
     from mutmut.mutation.data import SourceFileMutationData
     from mutmut.mutation.diff_apply import get_diff_for_mutant
@@ -257,6 +311,8 @@ def _collect(name: str) -> tuple[dict[str, int], list[Survivor]]:
         data = SourceFileMutationData(path=path)
         data.load()
         for key, code in data.exit_code_by_key.items():
+            if not in_sample(key, sample):
+                continue
             status = status_by_exit_code[code]
             counts[status] = counts.get(status, 0) + 1
             if status in SURVIVED:
@@ -270,16 +326,15 @@ def _collect(name: str) -> tuple[dict[str, int], list[Survivor]]:
     return counts, survivors
 
 
-def _report_one(name: str) -> str:
+def _report_one(name: str, sample: int = 1) -> str:
     """The report section of one module, computed in a child process (clean mutmut state)."""
-    proc = subprocess.run(
-        [sys.executable, __file__, "--collect", name], cwd=ROOT, capture_output=True, text=True
-    )
+    cmd = [sys.executable, __file__, "--collect", name, "--sample", str(sample)]
+    proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
     return proc.stdout if proc.returncode == 0 else f"## {name}\n\n(report failed)\n{proc.stderr}"
 
 
-def _print_collect(name: str) -> None:
-    counts, survivors = _collect(name)
+def _print_collect(name: str, sample: int = 1) -> None:
+    counts, survivors = _collect(name, sample)
     killed = sum(counts.get(s, 0) for s in KILLED)
     survived = sum(counts.get(s, 0) for s in SURVIVED)
     checked = killed + survived
@@ -295,14 +350,15 @@ def _print_collect(name: str) -> None:
         print(f"|   | `{s.location}` {s.status}: `{s.change}` ({s.key}) |")
 
 
-def report(names: list[str]) -> str:
-    """The markdown table of the named modules' last runs, survivors listed under each."""
+def report(names: list[str], sample: int = 1) -> str:
+    """The markdown table of the named modules' last runs, survivors listed under each (of
+    the 1-in-``sample`` sample only, with ``sample > 1``)."""
     lines = [
         "| module | mutants | killed | timeout | survived | other | score |",
         "|---|---|---|---|---|---|---|",
     ]
     for name in names:
-        lines.append(_report_one(name).rstrip("\n"))
+        lines.append(_report_one(name, sample).rstrip("\n"))
     return "\n".join(lines)
 
 
@@ -311,16 +367,23 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"of {', '.join(MODULES)}")
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
     parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
+    parser.add_argument(
+        "--sample",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run only a fixed 1-in-N sample of the mutants (the rest stay 'not checked')",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
     parser.add_argument("--deadline", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     os.chdir(ROOT)
     if args.worker:
-        _worker(args.worker, args.max_children, args.deadline)
+        _worker(args.worker, args.max_children, args.deadline, args.sample)
         return 0
     if args.collect:
-        _print_collect(args.collect)
+        _print_collect(args.collect, args.sample)
         return 0
     names = args.modules or list(MODULES)
     unknown = sorted(set(names) - set(MODULES))
@@ -328,8 +391,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown module(s) {unknown}; choose from {', '.join(MODULES)}")
     if not args.report_only:
         for name in names:
-            _run_module(name, args.max_children)
-    print(report(names))
+            _run_module(name, args.max_children, args.sample)
+    print(report(names, args.sample))
     return 0
 
 
