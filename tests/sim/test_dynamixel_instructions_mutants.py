@@ -351,3 +351,96 @@ def test_a_protocol_1_config_is_refused_with_the_rule() -> None:
         "config 'koch': bus protocol 1 is not simulated; the simulated chain speaks "
         "Dynamixel Protocol 2.0 only"
     )
+
+
+# ----------------------------------------------------------------------------- sync/bulk, more
+def send_only(port: InProcessPort, sid: int, inst: int, params: list[int]) -> None:
+    """Send one instruction with any parameters through the SDK, waiting for nothing."""
+    txpacket = [0] * (10 + len(params))
+    txpacket[sdk.PKT_ID] = sid
+    txpacket[sdk.PKT_LENGTH_L] = (len(params) + 3) & 0xFF
+    txpacket[sdk.PKT_LENGTH_H] = (len(params) + 3) >> 8
+    txpacket[sdk.PKT_INSTRUCTION] = inst
+    txpacket[sdk.PKT_PARAMETER0 : sdk.PKT_PARAMETER0 + len(params)] = params
+    port.clearPort()
+    assert sdk.PacketHandler(2.0).txPacket(port, txpacket) == OK
+    port.is_using = False  # (the SDK frees the port when a reply is read; none is)
+
+
+def test_sync_write_parts_are_read_at_their_stride(port, ph) -> None:
+    # Homing Offset (20, 4 bytes, signed): servo 1 gets 65541 = 05 00 01 00, servo 2 gets 0.
+    # Read at any other stride, the bytes from servo 1's data on (01 00 02 00 ...) would
+    # make a part for servo 1 with the value 512.
+    sw = sdk.GroupSyncWrite(port, ph, 20, 4)
+    assert sw.addParam(1, [5, 0, 1, 0])
+    assert sw.addParam(2, [0, 0, 0, 0])
+    assert sw.txPacket() == OK
+    assert ph.read4ByteTxRx(port, 1, 20) == (65541, OK, 0)
+    assert ph.read4ByteTxRx(port, 2, 20) == (0, OK, 0)
+
+
+def test_sync_write_above_address_255(port, ph) -> None:
+    sw = sdk.GroupSyncWrite(port, ph, INDIRECT_ADDRESS_29, 2)
+    assert sw.addParam(1, [600 & 0xFF, 600 >> 8])
+    assert sw.addParam(2, [601 & 0xFF, 601 >> 8])
+    assert sw.txPacket() == OK
+    assert ph.read2ByteTxRx(port, 1, INDIRECT_ADDRESS_29) == (600, OK, 0)
+    assert ph.read2ByteTxRx(port, 2, INDIRECT_ADDRESS_29) == (601, OK, 0)
+    assert ph.read1ByteTxRx(port, 1, INDIRECT_ADDRESS_29 - 256) == (0, OK, 0)
+
+
+def test_a_sync_write_with_a_stray_byte_is_ignored_whole(port) -> None:
+    # LED (65), length 1: a whole part for servo 1, then one byte more
+    send_only(port, sdk.BROADCAST_ID, 0x83, [LED, 0, 1, 0, 1, 1, 2])
+    ph = sdk.PacketHandler(2.0)
+    assert ph.read1ByteTxRx(port, 1, LED) == (0, OK, 0)
+
+
+def test_sync_write_through_a_secondary_id_reaches_address_64(port, ph) -> None:
+    assert ph.write1ByteTxRx(port, 3, 12, 7) == (OK, 0)  # Secondary ID 7
+    sw = sdk.GroupSyncWrite(port, ph, 64, 1)  # Torque Enable, the first RAM address
+    assert sw.addParam(7, [1])
+    assert sw.txPacket() == OK
+    assert ph.read1ByteTxRx(port, 3, 64) == (1, OK, 0)
+
+
+def test_a_bulk_read_with_a_stray_byte_gets_no_answer(port) -> None:
+    send_only(port, sdk.BROADCAST_ID, 0x92, [1, LED, 0, 1, 0, 2, 0])
+    chain = port.chain
+    chain.clock.advance(0.01)
+    assert port.getBytesAvailable() == 0
+
+
+def test_group_reads_above_address_255_and_of_more_than_255_bytes(port, ph) -> None:
+    sr = sdk.GroupSyncRead(port, ph, INDIRECT_ADDRESS_29, 2)
+    assert sr.addParam(1)
+    assert sr.txRxPacket() == OK
+    assert sr.getData(1, INDIRECT_ADDRESS_29, 2) == 634
+    sr = sdk.GroupSyncRead(port, ph, 168, 300)
+    assert sr.addParam(1)
+    assert sr.txRxPacket() == OK
+    assert sr.getData(1, 168, 2) == 224  # Indirect Address 1
+    assert sr.getData(1, 466, 2) == 0
+    br = sdk.GroupBulkRead(port, ph)
+    assert br.addParam(1, INDIRECT_ADDRESS_29, 2)
+    assert br.addParam(2, 168, 300)
+    assert br.txRxPacket() == OK
+    assert br.getData(1, INDIRECT_ADDRESS_29, 2) == 634
+    assert br.getData(2, 168, 2) == 224
+
+
+def test_status_return_level_0_keeps_a_servo_silent_in_a_sync_read(port, ph) -> None:
+    assert ph.write1ByteTxRx(port, 2, 68, 0) == (OK, 0)  # takes effect after this reply
+    assert ph.ping(port, 2)[1] == OK  # PING always answers
+    sr = sdk.GroupSyncRead(port, ph, LED, 1)
+    assert sr.addParam(2)
+    assert sr.txRxPacket() == TIMEOUT
+
+
+def test_a_baud_rate_the_model_lacks_is_a_range_error(port, ph) -> None:
+    # XL330: baud rates 0-6 (no 4.5 Mbaud); the item's range 0-7 alone would allow 7
+    chain = SimulatedChain([SimServo(4, "XL330-M288")], baudrate=1_000_000)
+    p = InProcessPort(chain)
+    assert p.openPort()
+    assert ph.write1ByteTxRx(p, 4, 8, 7) == (OK, StatusError.DATA_RANGE)
+    assert ph.read1ByteTxRx(p, 4, 8) == (3, OK, 0)
