@@ -180,6 +180,43 @@ def _configure(name: str) -> None:
     )
 
 
+def _keep_selection_baseline(name: str) -> None:
+    """Let test files join a module's selection without a full re-run.
+
+    mutmut fingerprints the expanded list of test files; any new file (a new
+    ``test_*_mutants.py``) would reset every verdict. The list the verdicts were made with
+    is kept in ``mutants/<module>/selection.json``; while the current list only adds files
+    to it, mutmut is shown that list's fingerprint, so it treats the new files' tests as new
+    tests (their stats are collected, and the survivors of the functions they cover are
+    re-tested, as mutmut does for new tests). A removed file starts a new baseline.
+    """
+    import json
+
+    from mutmut import configuration
+
+    cfg = configuration._config
+    assert cfg is not None
+    path = _mutants_dir(name) / "selection.json"
+    current = list(cfg.pytest_add_cli_args_test_selection)
+    try:
+        baseline = json.loads(path.read_text())
+    except (OSError, ValueError):
+        baseline = None
+    if not isinstance(baseline, list) or not set(baseline) <= set(current):
+        baseline = current
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(baseline))
+    fingerprint = type(cfg).config_fingerprint
+    shown = dataclasses.replace(cfg, pytest_add_cli_args_test_selection=baseline)
+
+    def baseline_fingerprint(self: Any) -> dict[str, str]:
+        out = dict(fingerprint(self))
+        out["test_selection"] = fingerprint(shown)["test_selection"]
+        return out
+
+    type(cfg).config_fingerprint = baseline_fingerprint  # type: ignore[method-assign]
+
+
 def _atomic_saves() -> None:
     """Make mutmut write its verdict files whole or not at all (a kill cannot tear one)."""
     from mutmut.mutation.data import SourceFileMutationData
@@ -209,6 +246,7 @@ def _worker(name: str, max_children: int, deadline: float, sample: int = 1) -> N
     "not checked") and returns with every verdict so far saved.
     """
     _configure(name)
+    _keep_selection_baseline(name)
     _atomic_saves()
     import mutmut.__main__ as cli
 
