@@ -444,3 +444,49 @@ def test_a_baud_rate_the_model_lacks_is_a_range_error(port, ph) -> None:
     assert p.openPort()
     assert ph.write1ByteTxRx(p, 4, 8, 7) == (OK, StatusError.DATA_RANGE)
     assert ph.read1ByteTxRx(p, 4, 8) == (3, OK, 0)
+
+
+# ----------------------------------------------------------------------------- indirect data
+INDIRECT_ADDRESS_1, INDIRECT_DATA_1 = 168, 224
+INDIRECT_ADDRESS_56, INDIRECT_DATA_56 = 632, 661  # the last byte of the control table
+
+
+def test_a_write_to_indirect_data_goes_to_the_address_it_holds(port, ph) -> None:
+    assert ph.write2ByteTxRx(port, 1, INDIRECT_ADDRESS_1, LED) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 1, INDIRECT_DATA_1, 1) == (OK, 0)
+    assert ph.read1ByteTxRx(port, 1, LED) == (1, OK, 0)
+    assert ph.read1ByteTxRx(port, 1, INDIRECT_DATA_1) == (1, OK, 0)
+
+
+def test_the_last_byte_of_the_control_table_is_writable(port, ph) -> None:
+    assert ph.write2ByteTxRx(port, 1, INDIRECT_ADDRESS_56, LED) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 1, INDIRECT_DATA_56, 1) == (OK, 0)
+    assert ph.read1ByteTxRx(port, 1, LED) == (1, OK, 0)
+
+
+def test_one_byte_of_a_wider_item_may_be_written_through_indirect_data(port, ph) -> None:
+    # Goal Position (116, 4 bytes) = 2048 = 00 08 00 00 after power-on; byte 0 alone -> 0x10
+    goal, _, _ = ph.read4ByteTxRx(port, 1, 116)
+    assert ph.write2ByteTxRx(port, 1, INDIRECT_ADDRESS_1, 116) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 1, INDIRECT_DATA_1, 0x10) == (OK, 0)
+    assert ph.read4ByteTxRx(port, 1, 116) == ((goal & ~0xFF) | 0x10, OK, 0)
+
+
+@pytest.mark.parametrize(
+    ("target", "why"),
+    [(150, "no item at 150"), (INDIRECT_DATA_1 + 1, "indirect data to indirect data")],
+)
+def test_indirect_data_that_leads_nowhere_is_an_access_error(port, ph, target, why) -> None:
+    assert ph.write2ByteTxRx(port, 1, INDIRECT_ADDRESS_1, target) == (OK, 0), why
+    assert ph.write1ByteTxRx(port, 1, INDIRECT_DATA_1, 1) == (OK, StatusError.ACCESS), why
+
+
+@pytest.mark.parametrize(("goal", "error"), [(1000, 0), (3000, 0), (999, 6), (3001, 6)])
+def test_a_goal_at_a_position_limit_is_accepted(port, ph, goal, error) -> None:
+    # Position mode: Goal Position within [Min, Max Position Limit] (52 / 48), both
+    # inclusive; one tick beyond is a Data Limit Error (6)
+    assert ph.write4ByteTxRx(port, 1, 52, 1000) == (OK, 0)
+    assert ph.write4ByteTxRx(port, 1, 48, 3000) == (OK, 0)
+    assert ph.write1ByteTxRx(port, 1, 64, 1) == (OK, 0)
+    assert ph.write4ByteTxRx(port, 1, 116, goal) == (OK, error)
+    assert ph.read4ByteTxRx(port, 1, 116)[0] == (2048 if error else goal)
