@@ -104,3 +104,18 @@ def test_default_gridpoints_follows_the_waypoints_by_its_documented_rule() -> No
     assert default_gridpoints(n) == tuning.GRID_PER_SEGMENT * n + 1
     assert default_gridpoints(n, jerk=False) == tuning.GRID_PER_SEGMENT * n + 1
     assert default_gridpoints(n, jerk=True) == tuning.JERK_GRID_PER_SEGMENT * n + 1
+
+
+# --- a path with nothing to retime -------------------------------------------------------
+def test_a_path_of_zero_length_is_returned_as_it_is() -> None:
+    import trajectory as tj
+
+    traj = tj.CubicHermite([2.0, 2.0], [[1.0], [1.0]], [[0.0], [0.0]])
+    limits = tj.JointLimits(position=[[-3.0, 3.0]], velocity=[1.0], acceleration=[2.0])
+    result = tj.retime(traj, limits, mode="path")
+    assert result.trajectory is traj
+    assert result.duration == 0.0
+    assert result.mode == "path"
+    assert (result.stats.iterations, result.stats.status) == (0, "nothing to do")
+    assert (result.stats.solver, result.stats.stretch) == ("none", 1.0)
+    assert 0.0 <= result.stats.solve_time < 3600.0  # a wall time of this call, s
