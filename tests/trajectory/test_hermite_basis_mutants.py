@@ -89,3 +89,13 @@ def test_the_compact_form_converts_with_its_joint_names() -> None:
     full = compact.to_cubic_hermite()
     assert full.joint_names == ("a", "b")
     np.testing.assert_array_equal(full.position(0.5), compact.position(0.5))
+
+
+def test_a_fresh_compact_sampler_may_start_in_any_segment() -> None:
+    # the on-demand table of the first segment asked for must be made, whichever it is
+    times, p, v = [0.0, 1.0, 2.0, 3.0], [0.0, 1.0, -1.0, 0.5], [0.0, 2.0, 0.5, 0.0]
+    scipy_spline = CubicHermiteSpline(times, p, v)
+    for t in (1.5, 0.5, 2.5):
+        sampler = CompactHermite(times, np.array(p)[:, None], np.array(v)[:, None]).sampler()
+        np.testing.assert_allclose(sampler.position(t), [scipy_spline(t)], rtol=1e-12)
+        np.testing.assert_allclose(sampler.velocity(t), [scipy_spline(t, 1)], rtol=1e-12)
