@@ -99,3 +99,28 @@ def test_a_fresh_compact_sampler_may_start_in_any_segment() -> None:
         sampler = CompactHermite(times, np.array(p)[:, None], np.array(v)[:, None]).sampler()
         np.testing.assert_allclose(sampler.position(t), [scipy_spline(t)], rtol=1e-12)
         np.testing.assert_allclose(sampler.velocity(t), [scipy_spline(t, 1)], rtol=1e-12)
+
+
+def test_segments_next_to_a_zero_length_one_keep_their_own_duration() -> None:
+    # times 0, 2, 2, 5: segments of 2 s and 3 s around a repeated waypoint; each positive
+    # segment is scipy's two-knot spline of its own ends
+    times = [0.0, 2.0, 2.0, 5.0]
+    p = [0.0, 1.0, 1.0, -0.5]
+    v = [0.5, -1.0, -1.0, 0.25]
+    traj = CubicHermite(times, np.array(p)[:, None], np.array(v)[:, None])
+    for a, b in ((0, 1), (2, 3)):
+        ref = CubicHermiteSpline([times[a], times[b]], [p[a], p[b]], [v[a], v[b]])
+        t = np.linspace(times[a], times[b], 7)[:-1] + 1e-9
+        for order in range(4):
+            np.testing.assert_allclose(
+                traj.evaluate(t, order)[:, 0], ref(t, order), rtol=1e-9, atol=1e-9
+            )
+
+
+def test_overflowing_coefficients_raise_without_an_overflow_warning() -> None:
+    # h = 1e-160: h² = 1e-320 is still a (subnormal) number, so c3 = 2 v / h² overflows
+    # (an overflow, not a division by zero)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InvalidInput, match="its coefficients overflow"):
+            CubicHermite([0.0, 1e-160], [[0.0], [0.0]], [[1.0], [1.0]])

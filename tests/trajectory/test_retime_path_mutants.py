@@ -11,6 +11,7 @@ from __future__ import annotations
 import warnings
 
 import numpy as np
+import pytest
 
 import trajectory as tj
 from trajectory.retime.reach import solve_reach
@@ -23,6 +24,7 @@ def test_the_solve_time_of_a_path_retime_is_the_calls_own_wall_time() -> None:
     result = tj.retime(traj, limits, mode="path", gridpoints=50)
     assert 0.0 < result.stats.solve_time < 3600.0  # s; not a clock reading
     assert result.stats.solver == "reach"
+    assert result.mode == "path"
 
 
 def test_splitting_crossing_rows_raises_no_floating_point_warnings() -> None:
@@ -45,3 +47,31 @@ def test_splitting_crossing_rows_raises_no_floating_point_warnings() -> None:
     assert np.all(b >= 0.0)
     assert np.all(b <= problem.ubx + 1e-12)
     assert b[2] + b[3] > 0.5  # not collapsed to zero
+
+
+_ROW = [[1.0, 1.0]]  # b_i + b_{i+1} <= 1: a crossing row
+_NONE = [[0.0, 0.0]]  # no row on this interval
+
+
+@pytest.mark.parametrize(
+    ("coeff", "lbx", "ubx", "expected"),
+    [
+        # start speed fixed at 0.8, the row on the first interval: b_1 <= 0.2, b_2 free
+        ([_ROW, _NONE], [0.8, 0.0, 0.0], [0.8, 4.0, 4.0], [0.8, 0.2, 4.0]),
+        # end speed fixed at 0.8, the row on the last interval: b_1 <= 0.2
+        ([_NONE, _ROW], [0.0, 0.0, 0.8], [4.0, 4.0, 0.8], [0.0, 0.2, 0.8]),
+    ],
+)
+def test_a_crossing_row_at_a_fixed_end_node_is_split_through_that_nodes_value(
+    coeff, lbx, ubx, expected
+) -> None:
+    # by hand, the greatest profile meeting the rows and bounds (b_0 is the start value)
+    problem = SpeedProblem(
+        coeff=np.array(coeff),
+        lower=np.array([-np.inf]),
+        lbx=np.array(lbx),
+        ubx=np.array(ubx),
+        scale=1.0,
+    )
+    b, _exact = solve_reach(problem)
+    np.testing.assert_allclose(b, expected, rtol=1e-12, atol=1e-12)
