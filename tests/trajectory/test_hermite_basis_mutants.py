@@ -55,12 +55,14 @@ def test_each_overflowing_derivative_is_named(quantity: str) -> None:
 @pytest.mark.parametrize("quantity", list(CASES))
 def test_a_segment_just_below_each_overflow_is_accepted(quantity: str) -> None:
     t_len, p, v = CASES[quantity]
-    bound = {
-        "position": p + 6 * v * t_len,
-        "velocity": 13 * v,
-        "acceleration": 18 * v / t_len,
+    # the bound over BIG, computed without overflowing (the bound itself is above BIG)
+    ratio = {
+        "position": p / BIG + 6 * t_len * (v / BIG),
+        "velocity": 13 * (v / BIG),
+        "acceleration": 18 * (v / BIG) / t_len,
     }[quantity]
-    scale = 0.99 * BIG / bound
+    scale = 0.99 / ratio
+    assert 0.97 < scale < 0.99  # the segment stays within 3 % of the overflowing one
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         traj = _segment(t_len, p * scale, v * scale)
