@@ -10,6 +10,8 @@ instruction table: FACTORY_RESET options 0xFF / 0x01 / 0x02, BULK WRITE
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import dynamixel_sdk as sdk
 import pytest
 
@@ -22,6 +24,7 @@ LED, RETURN_DELAY = 65, 9
 INDIRECT_ADDRESS_29 = 578  # an item above address 255 (XM430)
 FACTORY_RESET = 0x06
 BOOT_S = 0.5  # more than a reboot takes
+KOCH = Path(__file__).resolve().parents[2] / "configs" / "koch.toml"
 
 
 @pytest.fixture
@@ -326,7 +329,7 @@ def test_status_return_level_1_answers_a_fast_sync_read(port, ph) -> None:
 def test_a_chain_from_a_config_has_each_joints_model() -> None:
     from trajectory.config import load_config
 
-    config = load_config("configs/koch.toml")
+    config = load_config(KOCH)
     chain = SimulatedChain.from_config(config)
     assert [chain.servo(j.id).model.name for j in config.joints] == [
         "XL430-W250",
@@ -344,7 +347,7 @@ def test_a_protocol_1_config_is_refused_with_the_rule() -> None:
     from sim.errors import SimConfigError
     from trajectory.config import load_config
 
-    config = load_config("configs/koch.toml")
+    config = load_config(KOCH)
     with pytest.raises(SimConfigError) as info:
         SimulatedChain.from_config(replace(config, bus=replace(config.bus, protocol=1)))
     assert str(info.value) == (
