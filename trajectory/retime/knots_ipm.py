@@ -193,6 +193,25 @@ def _rows_at(rows: _Rows, sigma: FloatArray, u: FloatArray, derivs: bool) -> lis
     return out
 
 
+def _in_log_time(row: _Row, t: FloatArray) -> _Row:
+    """The row's derivatives on ``log T`` instead of ``T`` (the chain rule: ``∂/∂log T = T
+    ∂/∂T``), ``t`` ``(K − 1, 1)``. Newton steps on ``log T`` keep ``T > 0`` and follow the
+    rows' ``1 / T^n`` shape, so a segment whose optimum is many times shorter than its start
+    gets there in a few steps instead of crawling toward ``T = 0``."""
+    g_t = row.grad[1]
+    live = not (isinstance(g_t, float) and g_t == 0.0)
+    hess = {}
+    for key, value in row.hess.items():
+        if key == (1, 1):
+            hess[key] = t * t * value + t * g_t
+        else:
+            hess[key] = t * value if 1 in key else value
+    if live and (1, 1) not in hess:
+        hess[(1, 1)] = t * g_t
+    grad = (row.grad[0], t * g_t if live else g_t, row.grad[2])
+    return _Row(row.c, grad, hess, row.cols, row.c_w, row.c_ww)
+
+
 class _Newton:
     """The primal-dual Newton system of the barrier problem at one point: arrowhead blocks per
     segment (core ``(σ_k, T_k, σ_{k+1})`` and its slacks), summed over the rows.
@@ -261,8 +280,10 @@ class _Barrier:
         return sf, self.cap - sf
 
     def values(self, sigma: FloatArray, u: FloatArray) -> list[FloatArray]:
-        """Every row family's values."""
-        return [row.c for row in _rows_at(self.rows, sigma, u, False)]
+        """Every row family's values (a trial ``T`` near 0 may overflow: not finite, so the
+        line search shortens that segment's step)."""
+        with np.errstate(over="ignore", invalid="ignore"):
+            return [row.c for row in _rows_at(self.rows, sigma, u, False)]
 
     def at(self, sigma: FloatArray, u: FloatArray, mu: float) -> float:
         """The barrier function (``inf`` outside the strictly feasible set)."""
@@ -295,12 +316,15 @@ class _Barrier:
 
     def prepare(self, sigma: FloatArray, u: FloatArray, lam: list[FloatArray], mu: float) -> _Point:
         """The rows and the Newton system at one point (for :meth:`direction`)."""
-        rows = _rows_at(self.rows, sigma, u, True)
+        t = u[:, :1]
+        rows = [_in_log_time(row, t) for row in _rows_at(self.rows, sigma, u, True)]
         sys = _Newton(u.shape[0], u.shape[1] - 1)
         for row, la in zip(rows, lam, strict=True):
             sys.add(row, la, mu)
-        sys.g[1] += 1.0 / self.t_bar
-        sys.lag[1] += 1.0 / self.t_bar
+        share = u[:, 0] / self.t_bar  # Σ T / T̄ = Σ exp(log T) / T̄: gradient = Hessian
+        sys.g[1] += share
+        sys.lag[1] += share
+        sys.h[1, 1] += share
         lo, hi = self._gaps(sigma)
         g_knot = np.zeros(sigma.size)
         h_knot = np.zeros(sigma.size)
@@ -310,7 +334,7 @@ class _Barrier:
         return _Point(rows, sys, g_knot, h_knot, err)
 
     def direction(
-        self, point: _Point, lam: list[FloatArray], mu: float, shift: float, damping: float
+        self, point: _Point, lam: list[FloatArray], mu: float, shift: float, damping: FloatArray
     ) -> _Step | None:
         """The primal-dual Newton step, the Hessian's diagonal scaled by ``1 + damping`` and
         shifted by ``shift`` (or more, until it is positive definite); None if no shift did."""
@@ -377,14 +401,14 @@ def _arrowhead_step(
     h_knot: FloatArray,
     free: NDArray[np.bool_],
     shift: float,
-    damping: float,
+    damping: FloatArray,
 ) -> tuple[FloatArray, FloatArray, float] | None:
     """The Newton step ``(Δσ, Δu, gᵀΔ)`` by block elimination: every slack (a diagonal block
     coupled to its segment's core only), then every ``T_k``, leaves a tridiagonal system in
     ``σ``. None when a pivot is not positive (the shifted Hessian is not positive definite)."""
     g = sys.g
     h = sys.h
-    h_ww = sys.h_ww + shift + damping * np.abs(sys.h_ww)
+    h_ww = sys.h_ww + shift + damping[:, None] * np.abs(sys.h_ww)
     if not np.all(h_ww > 0):
         return None
     g_w, h_wc = sys.g_w, sys.h_wc
@@ -409,7 +433,8 @@ def _arrowhead_step(
     full = h_knot.copy()  # the σ diagonal of the full Hessian
     full[:-1] += h[0, 0]
     full[1:] += h[2, 2]
-    diag = h_knot + shift + damping * np.abs(full)
+    knot_damping = np.maximum(np.append(damping, 0.0), np.insert(damping, 0, 0.0))
+    diag = h_knot + shift + knot_damping * np.abs(full)
     diag[:-1] += h_aa
     diag[1:] += h_bb
     rhs = -g_knot.copy()
@@ -489,6 +514,7 @@ def _barrier_loop(
         return sigma, u, 0, False, "start not strictly feasible"
     lam = [mu / c for c in barrier.values(sigma, u)]
     shift = 0.0
+    damping = np.zeros(u.shape[0])
     acceptable = 0
     for steps in range(1, tuning.IPM_MAX_STEPS + 1):
         point = barrier.prepare(sigma, u, lam, mu)
@@ -501,13 +527,18 @@ def _barrier_loop(
                 return sigma, u, steps, True, "Solve_Succeeded"
             mu = max(tuning.IPM_MU_FINAL, min(tuning.IPM_MU_FACTOR * mu, mu**1.5))
             continue  # the system was for the old μ
-        step = barrier.direction(point, lam, mu, shift / 3.0, 0.0)
+        step = barrier.direction(point, lam, mu, shift / 3.0, damping)
         if step is None:
             return sigma, u, steps, False, "no positive definite Newton system"
         moved = _segment_line_search(barrier, sigma, u, step, mu)
         if moved is None:
             return sigma, u, steps, False, "line search failed"
         sigma, u, alpha = moved
+        # Levenberg-Marquardt per segment: a segment whose step was cut short gets a damped
+        # (shorter, better predicted) Newton step next time; one that went far, less damping.
+        short = alpha < tuning.IPM_DAMP_BELOW
+        damping = np.where(short, np.maximum(tuning.IPM_DAMP_MIN, 10.0 * damping), damping / 10.0)
+        damping[damping < tuning.IPM_DAMP_MIN] = 0.0
         shift = step.shift
         d_lam = [dl * alpha[:, None] for dl in step.d_lam]
         lam = _dual_update(lam, d_lam, barrier.values(sigma, u), mu)
@@ -536,6 +567,7 @@ def _segment_line_search(
         a_knot = np.minimum(np.append(lengths, lengths[-1]), np.insert(lengths, 0, lengths[0]))
         s_try = sigma + a_knot * step.d_sigma
         u_try = u + lengths[:, None] * step.d_u
+        u_try[:, 0] = u[:, 0] * np.exp(lengths * step.d_u[:, 0])  # the step is on log T
         return s_try, u_try, barrier.per_segment(s_try, u_try, mu)
 
     for _ in range(tuning.IPM_BACKTRACKS):

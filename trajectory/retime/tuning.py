@@ -79,6 +79,10 @@ IPM_ACCEPTABLE = 1e-6
 IPM_ACCEPTABLE_STEPS = 10
 #: Multipliers are kept within this factor of μ / c (IPOPT's κ_Σ).
 IPM_DUAL_SPREAD = 1e10
+#: A segment whose step length fell below this gets its Hessian diagonal scaled by 1 + d,
+#: d = max(this minimum, 10 d) (Levenberg-Marquardt per segment); a longer step: d / 10.
+IPM_DAMP_BELOW = 0.1
+IPM_DAMP_MIN = 1e-2
 #: Hessian shifts tried (each 10× the last) until the Newton system is positive definite.
 IPM_SHIFTS = 40
 #: Newton steps in all.
