@@ -26,13 +26,15 @@ the same cubic path, a uniform grid of N points, best of 5) against ours
 with a fresh solver cache): time ratios, duration ratio, dense v/a maxima of both (20 001
 samples, per-joint limits) and our duration against the converged one (the same path at
 20 000 points); then the automatic grid (``gridpoints`` not given). Knots mode on a 6-joint
-move of 100, 1000 and 10 000 waypoints, each in a fresh process: time and peak memory (RSS).
+move of 100, 1000, 3000 and 10 000 waypoints, each in a fresh process: time, peak memory (RSS)
+and the solver's steps.
 Targets (issue 13): warm ≤ 0.5× toppra, cold ≤ 1.0× toppra, automatic grid within 0.3% of
 converged, no overshoot (≤ 0.1%); knots 1000 waypoints ≤ 2 s, 10 000 ≤ 30 s and ≤ 1 GB (or
 refused before allocating).
 
 Run: ``python benchmarks/bench_timescale.py`` (a few minutes); ``--only issue13`` runs the
-issue-13 tables alone. The machine may be shared: compare ratios measured in the same run.
+issue-13 tables alone, ``--only knots13`` the knots-mode table alone. The machine may be
+shared: compare ratios measured in the same run.
 """
 
 from __future__ import annotations
@@ -379,7 +381,7 @@ def bench_issue13_knots() -> None:
     load = " ".join(f"{x:.2f}" for x in __import__("os").getloadavg())
     print(f"(load {load}; the first call in each process: nothing is cached)")
     print(row("waypoints", "wall s", "CPU s", "peak RSS MB", "outcome"))
-    for n_k in (100, 1000, 10_000):
+    for n_k in (100, 1000, 3000, 10_000):
         proc = subprocess.run(
             [sys.executable, "-c", KNOTS_CHILD, str(n_k)],
             capture_output=True,
@@ -397,6 +399,9 @@ def bench_issue13_knots() -> None:
 def main() -> None:
     logging.getLogger("toppra").setLevel(logging.ERROR)
     only_issue13 = "--only" in sys.argv and "issue13" in sys.argv
+    if "--only" in sys.argv and "knots13" in sys.argv:
+        bench_issue13_knots()  # the knots-mode table alone (no toppra)
+        return
     print("Time scaling benchmark (best of 7 after a warm-up; ratios ours/toppra, < 1 is better)")
     print(f"(machine load at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
     if not only_issue13:

@@ -19,7 +19,9 @@ times up, velocities down, the Bézier hull points unchanged), primal-dual Hessi
 ``Σ (λ_i / c_i) ∇c_i ∇c_iᵀ − λ_i ∇²c_i``, ``μ`` lowered when the barrier problem's error is
 below ``tuning.IPM_CENTRED μ``. Every iterate stays feasible; the line search gives each
 segment its own step length (:func:`_segment_line_search`) and each multiplier its own
-fraction to the boundary.
+fraction to the boundary. Newton steps are taken on ``log T`` (the rows go as ``1 / T^n``;
+``T`` stays positive), and a segment whose last step was cut short gets its Hessian diagonal
+damped (Levenberg-Marquardt per segment, ``tuning.IPM_DAMP_*``).
 
 Rules: never raises for solver trouble: ``success`` False (start not strictly feasible, no
 positive definite system, iteration limit) and the caller falls back.
@@ -53,11 +55,10 @@ def solve_knots_c1(problem: KnotProblem) -> KnotSolution:
         cap = np.min(np.where(norm > 0, problem.vmax / norm, np.inf), axis=1)
     free = np.isfinite(cap)
     free[[0, -1]] = False
+    barrier = _Barrier(problem, free, np.where(free, cap, 1.0))
     sigma = np.where(free, 1.0 / c, 0.0)
     sigma[[0, -1]] = 1.0
-    t0 = problem.durations * c
-    barrier = _Barrier(problem, free, np.where(free, cap, 1.0))
-    u = _start(problem, t0, sigma)
+    u = _start(problem, problem.durations * c, sigma)
     sigma, u, iterations, ok, status = _barrier_loop(sigma, u, barrier)
     vel = sigma[:, None] * v_in
     vel[[0, -1]] = v_in[[0, -1]]
@@ -230,25 +231,33 @@ class _Newton:
         self.h_wc = np.zeros((3, n_seg, n_w))
 
     def add(self, row: _Row, lam: FloatArray, mu: float) -> None:
-        """Add one row family with its multipliers ``lam`` (the shape of ``row.c``)."""
+        """Add one row family with its multipliers ``lam`` (the shape of ``row.c``); a
+        derivative that is the literal ``0.0`` (the row does not depend on that variable)
+        adds nothing and is skipped."""
         inv = 1.0 / row.c
         weight = lam * inv
-        grads = [np.broadcast_to(x, row.c.shape) for x in row.grad]
-        for i in range(3):
-            self.g[i] -= mu * np.sum(grads[i] * inv, axis=1)
-            self.lag[i] -= np.sum(grads[i] * lam, axis=1)
-            for j in range(i, 3):
-                term = weight * grads[i] * grads[j]
-                if (i, j) in row.hess:
-                    term = term - lam * row.hess[(i, j)]
-                self.h[i, j] += np.sum(term, axis=1)
+        live = [i for i in range(3) if not _is_zero(row.grad[i])]
+        for i in live:
+            grad = row.grad[i]
+            self.g[i] -= mu * np.sum(grad * inv, axis=1)
+            self.lag[i] -= np.sum(grad * lam, axis=1)
+            for j in live:
+                if j >= i:
+                    self.h[i, j] += np.sum(weight * grad * row.grad[j], axis=1)
+        for (i, j), second in row.hess.items():
+            self.h[i, j] -= np.sum(lam * second, axis=1)
         if row.cols is not None:
-            c_w = np.broadcast_to(row.c_w, row.c.shape)
+            c_w = row.c_w
             self.g_w[:, row.cols] -= mu * c_w * inv
             self.lag_w[:, row.cols] -= lam * c_w
             self.h_ww[:, row.cols] += weight * c_w * c_w - lam * row.c_ww
-            for i in range(3):
-                self.h_wc[i][:, row.cols] += weight * grads[i] * c_w
+            for i in live:
+                self.h_wc[i][:, row.cols] += weight * row.grad[i] * c_w
+
+
+def _is_zero(x: Any) -> bool:
+    """True for the literal ``0.0`` a row uses for a variable it does not depend on."""
+    return isinstance(x, float) and x == 0.0
 
 
 def _directional(row: _Row, d_s: FloatArray, d_u: FloatArray) -> FloatArray:
