@@ -34,7 +34,7 @@ def _problem(seed: int, n_k: int, n_j: int, jerk: bool) -> tuple[KnotProblem, tj
 
 def test_barrier_reaches_ipopts_optimum() -> None:
     # Oracle: IPOPT on the same NLP (knots_nlp), from the same feasible guess, on seeded
-    # problems; the barrier method stalls on a few tiny ones (retime then runs IPOPT).
+    # problems (the barrier method may stall on a tiny one: retime then runs IPOPT).
     outcomes = {"same": 0, "stalled": 0}
     for seed in range(40):
         rng = np.random.default_rng(seed)
@@ -57,7 +57,7 @@ def test_barrier_reaches_ipopts_optimum() -> None:
         worst = tj.check(traj, used).worst()
         assert worst.ratio <= 1.0 + 1e-7, (seed, worst)  # feasible up to the last μ
         outcomes["same"] += 1
-    assert outcomes["same"] >= 32, outcomes
+    assert outcomes["same"] >= 38, outcomes
 
 
 def test_row_derivatives_match_central_differences() -> None:
