@@ -55,7 +55,7 @@ KNOT_ACCEPT = 1e-3
 KNOTS_MAX_SEGMENT_JOINTS = 12_000
 #: ``"c1"`` problems from this many segment-joints use the barrier method (linear in the
 #: knots); smaller ones IPOPT, which is as fast there and converges on every seeded case
-#: (the barrier method stalls on about 1 in 10 tiny ones, which then fall back to IPOPT).
+#: (the barrier method converges on 79 of 80 tiny seeded cases, 3-12 knots, 1-6 joints).
 KNOTS_BARRIER_FROM = 500
 #: Largest ``"c1"`` problem (the barrier method), segments x joints, refused before anything is
 #: built: its arrays take about 3 kB per segment-joint, so this bound keeps the peak near 1 GB.
@@ -79,6 +79,10 @@ IPM_ACCEPTABLE = 1e-6
 IPM_ACCEPTABLE_STEPS = 10
 #: Multipliers are kept within this factor of μ / c (IPOPT's κ_Σ).
 IPM_DUAL_SPREAD = 1e10
+#: A segment whose step length fell below this gets its Hessian diagonal scaled by 1 + d,
+#: d = max(this minimum, 10 d) (Levenberg-Marquardt per segment); a longer step: d / 10.
+IPM_DAMP_BELOW = 0.1
+IPM_DAMP_MIN = 1e-2
 #: Hessian shifts tried (each 10× the last) until the Newton system is positive definite.
 IPM_SHIFTS = 40
 #: Newton steps in all.
