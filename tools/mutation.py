@@ -6,6 +6,7 @@ module on a 2-core machine)::
     nice -n 10 python tools/mutation.py                  # every module, default budgets
     nice -n 10 python tools/mutation.py limits hermite   # some modules
     python tools/mutation.py --report-only               # the report of the last runs
+    nice -n 10 python tools/mutation.py --survivors protocol  # re-test the last survivors
 
 Rules:
 
@@ -95,9 +96,25 @@ MODULES: dict[str, Module] = {
         ("tests/drivers/test_streamer*.py",),
         900,
     ),
+    # the streamer's own code with the fast virtual-clock tests only (no simulated chain, no
+    # property tests over the sim): a complete run fits in about an hour on the loaded machine
+    "streamer_core": Module(
+        ("drivers/streamer.py", "drivers/stream_checks.py"),
+        (
+            "tests/drivers/test_streamer_logic.py",
+            "tests/drivers/test_streamer_shutdown.py",
+            "tests/drivers/test_streamer*_mutants.py",
+        ),
+        3600,
+    ),
     "protocol": Module(
         ("drivers/dynamixel/protocol.py",),
         ("tests/drivers/test_dynamixel_protocol*.py", "tests/drivers/test_dynamixel_bus.py"),
+        1800,
+    ),
+    "feetech_protocol": Module(
+        ("drivers/feetech/protocol.py",),
+        ("tests/drivers/feetech/test_feetech_protocol*.py",),
         900,
     ),
     "sim_dynamixel": Module(
@@ -162,13 +179,19 @@ def _atomic_saves() -> None:
     SourceFileMutationData.save = save  # type: ignore[method-assign]
 
 
-def _worker(name: str, max_children: int, deadline: float) -> None:
+def _worker(name: str, max_children: int, deadline: float, survivors: bool = False) -> None:
     """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
+
+    With ``survivors``, only the survivors of the last run are re-tested (after new tests
+    were written for them); every other verdict stands.
 
     At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
     ^C would: mutmut stops its workers (the mutants in flight get no verdict, they stay
     "not checked") and returns with every verdict so far saved.
     """
+    names = tuple(s.key for s in _collect(name)[1]) if survivors else ()
+    if survivors and not names:
+        return
     _configure(name)
     _atomic_saves()
     import mutmut.__main__ as cli
@@ -188,15 +211,15 @@ def _worker(name: str, max_children: int, deadline: float) -> None:
         return runner
 
     cli.get_mutant_runner = runner_with_deadline
-    cli._run((), max_children)
+    cli._run(names, max_children)
 
 
-def _run_module(name: str, max_children: int) -> float:
+def _run_module(name: str, max_children: int, survivors: bool = False) -> float:
     """Run one module in a child process within its budget; return the wall time in s."""
     budget = MODULES[name].budget_s
     deadline = time.monotonic() + budget  # CLOCK_MONOTONIC: the same clock in the child
     cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
-    cmd += ["--deadline", repr(deadline)]
+    cmd += ["--deadline", repr(deadline)] + (["--survivors"] if survivors else [])
     print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
     start = time.monotonic()
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
@@ -311,13 +334,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("modules", nargs="*", metavar="MODULE", help=f"of {', '.join(MODULES)}")
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
     parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
+    parser.add_argument(
+        "--survivors", action="store_true", help="re-test only the last run's survivors"
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
     parser.add_argument("--deadline", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     os.chdir(ROOT)
     if args.worker:
-        _worker(args.worker, args.max_children, args.deadline)
+        _worker(args.worker, args.max_children, args.deadline, args.survivors)
         return 0
     if args.collect:
         _print_collect(args.collect)
@@ -328,7 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown module(s) {unknown}; choose from {', '.join(MODULES)}")
     if not args.report_only:
         for name in names:
-            _run_module(name, args.max_children)
+            _run_module(name, args.max_children, args.survivors)
     print(report(names))
     return 0
 
