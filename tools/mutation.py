@@ -58,11 +58,15 @@ class Module:
         so that a new ``test_<module>_mutants.py`` joins the selection on its own).
     budget_s : int
         Wall-time budget of the run, in seconds, mutant generation and stats included.
+    deselect : tuple of str
+        Test node IDs of the selection to leave out (slow ones whose checks other tests of
+        the selection make too).
     """
 
     files: tuple[str, ...]
     tests: tuple[str, ...]
     budget_s: int
+    deselect: tuple[str, ...] = ()
 
 
 MODULES: dict[str, Module] = {
@@ -96,8 +100,8 @@ MODULES: dict[str, Module] = {
         ("tests/drivers/test_streamer*.py",),
         900,
     ),
-    # the streamer's own code with the fast virtual-clock tests only (no simulated chain, no
-    # property tests over the sim): a complete run fits in about an hour on the loaded machine
+    # the streamer's own code with the fast virtual-clock tests only (no simulated chain;
+    # the two property tests, 70 % of the selection's time, are left out)
     "streamer_core": Module(
         ("drivers/streamer.py", "drivers/stream_checks.py"),
         (
@@ -106,6 +110,10 @@ MODULES: dict[str, Module] = {
             "tests/drivers/test_streamer*_mutants.py",
         ),
         3600,
+        deselect=(
+            "tests/drivers/test_streamer_logic.py::test_property_replace_stays_within_the_limits",
+            "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
+        ),
     ),
     "protocol": Module(
         ("drivers/dynamixel/protocol.py",),
@@ -153,6 +161,10 @@ def _configure(name: str) -> None:
         base,
         only_mutate=list(module.files),
         pytest_add_cli_args_test_selection=tests,
+        pytest_add_cli_args=[
+            *base.pytest_add_cli_args,
+            *(arg for node in module.deselect for arg in ("--deselect", node)),
+        ],
         mutants_dir=mutants_dir,
         resolved_mutated_source_paths=[
             (ROOT / mutants_dir / p).resolve() for p in base.source_paths

@@ -16,12 +16,14 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike, NDArray
 
-from drivers import StopReason, Streamer, StreamRefused, tolerances_from_config
+from drivers import CycleInfo, StopReason, Streamer, StreamRefused, tolerances_from_config
+from drivers.clock import MonotonicClock, PacedClock
 from drivers.errors import BusError, PortError, WatchdogTripped
 from drivers.stream_checks import check_motion
 from drivers.streamer import _source
 from sim import VirtualClock
 from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus, move, read_log
+from trajectory import JointLimits
 from trajectory.errors import InvalidInput
 
 FloatArray = NDArray[np.float64]
@@ -235,3 +237,86 @@ def test_a_stop_request_after_a_signal_in_the_same_cycle_is_named_as_the_request
 )
 def test_the_source_of_a_stop_is_named(reason: StopReason, signum: int | None, text: str) -> None:
     assert _source(reason, signum) == text
+
+
+def test_a_refused_replace_says_why_in_full() -> None:
+    clock = VirtualClock()
+    streamer = Streamer(FakeBus(clock, LIMITS), clock, progress=False)
+    other = move([[0.9, -1.8], [0.0, 0.0]])
+    with pytest.raises(StreamRefused) as info:
+        streamer.replace(other)
+    assert str(info.value) == (
+        "replace(): no run in progress (it has ended or not started); pass the trajectory "
+        "to run() instead"
+    )
+    refused: list[str] = []
+
+    def on_cycle(info: CycleInfo) -> None:
+        if info.time >= 0.5 and not info.stopping:
+            streamer.stop()
+        elif info.stopping and not refused:
+            with pytest.raises(StreamRefused) as exc:
+                streamer.replace(other)
+            refused.append(str(exc.value))
+
+    streamer.run(move([[0.0, 0.0], [0.9, -1.8]]), on_cycle=on_cycle)
+    assert refused == [
+        "replace(): the run is in a controlled stop (stop_requested: Streamer.stop()); "
+        "nothing was replaced"
+    ]
+
+
+# ----------------------------------------------------------------------- the options
+@pytest.mark.parametrize("window", [0.0, -0.01, float("nan"), float("inf")])
+def test_a_failure_window_that_is_not_a_positive_number_is_refused(window: float) -> None:
+    clock = VirtualClock()
+    with pytest.raises(InvalidInput) as info:
+        Streamer(FakeBus(clock, LIMITS), clock, failure_window=window)
+    assert info.value.argument == "failure_window"
+    assert str(info.value).startswith(f"failure_window must be > 0 s and finite, got {window!r}")
+
+
+def test_on_fault_takes_the_two_documented_values_only() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    assert Streamer(bus, clock, on_fault="hold").on_fault == "hold"
+    assert Streamer(bus, clock).on_fault == "torque_off"
+    with pytest.raises(InvalidInput) as info:
+        Streamer(bus, clock, on_fault="off")  # type: ignore[arg-type]
+    assert info.value.argument == "on_fault"
+    assert str(info.value) == "on_fault must be 'torque_off' or 'hold', got 'off'"
+
+
+def test_limits_for_another_number_of_joints_are_refused() -> None:
+    clock = VirtualClock()
+    one = JointLimits([[-1.0, 1.0]], 1.0, 4.0)
+    with pytest.raises(InvalidInput) as info:
+        Streamer(FakeBus(clock, LIMITS), clock, limits=one)
+    assert info.value.argument == "limits"
+    assert str(info.value) == "limits have 1 joints, the bus has 2"
+
+
+def test_the_defaults_the_docs_state() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    s = Streamer(bus, clock)
+    assert (s.rate, s.period) == (100.0, 0.01)
+    assert s.limits is bus.limits
+    assert s.joint_names == NAMES
+    assert s.path_tolerance is None
+    np.testing.assert_array_equal(s.goal_tolerance, [0.05, 0.05])
+    assert (s.goal_time_tolerance, s.start_tolerance, s.failure_window) == (1.0, 0.05, 0.05)
+    assert (s.approach, s.record, s.precheck, s.handle_signals) == (False, False, True, True)
+    assert (s.log_path, s.progress, s.sinks, s.lookahead) == (None, None, (), 0.0)
+    assert s.timing_clock is clock
+    plain = Streamer(bus)
+    assert isinstance(plain.clock, MonotonicClock)
+    assert plain.timing_clock is plain.clock
+    paced = PacedClock(clock)
+    timing = Streamer(bus, paced).timing_clock  # a new view each time: compare the type
+    assert timing is not paced
+    assert type(timing) is type(paced.wall_timeline)
+    s = Streamer(bus, clock, rate=40, goal_tolerance=[0.1, float("nan")], log="x.csv")
+    assert s.period == 0.025
+    assert s.log_path == Path("x.csv")
+    np.testing.assert_array_equal(s.goal_tolerance, [0.1, np.nan])
