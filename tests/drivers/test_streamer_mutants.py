@@ -9,6 +9,7 @@ docs promise), never the streamer's own evaluation.
 from __future__ import annotations
 
 import signal
+import time
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -17,13 +18,21 @@ import pytest
 from numpy.typing import ArrayLike, NDArray
 
 from drivers import CycleInfo, StopReason, Streamer, StreamRefused, tolerances_from_config
+from drivers.bus import JointState
 from drivers.clock import MonotonicClock, PacedClock
-from drivers.errors import BusError, PortError, WatchdogTripped
-from drivers.stream_checks import check_motion
+from drivers.errors import BusError, BusTimeout, PortError, StartMismatch, WatchdogTripped
+from drivers.run_log import LogRow, LogWriteFailed
+from drivers.stream_checks import (
+    check_lookahead,
+    check_motion,
+    check_rate,
+    check_watchdog,
+    joint_array,
+)
 from drivers.streamer import _source
 from sim import VirtualClock
 from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus, move, read_log
-from trajectory import JointLimits
+from trajectory import CubicHermite, JointLimits
 from trajectory.errors import InvalidInput
 
 FloatArray = NDArray[np.float64]
@@ -320,3 +329,411 @@ def test_the_defaults_the_docs_state() -> None:
     assert s.period == 0.025
     assert s.log_path == Path("x.csv")
     np.testing.assert_array_equal(s.goal_tolerance, [0.1, np.nan])
+
+
+# ----------------------------------------------------------------------- rows and cycles
+class Rows:
+    """A sink that keeps every row it is handed."""
+
+    def __init__(self, fail_on_close: bool = False) -> None:
+        self.rows: list[LogRow] = []
+        self.closed = 0
+        self.fail_on_close = fail_on_close
+
+    def write(self, row: LogRow) -> None:
+        self.rows.append(row)
+
+    def close(self) -> None:
+        self.closed += 1
+        if self.fail_on_close:
+            raise LogWriteFailed(Path("/mnt/usb/run.csv"), OSError(28, "No space left"))
+
+
+class Moving(FakeBus):
+    """Reports a velocity that differs from every position (to tell the columns apart)."""
+
+    def read_state(self) -> JointState:
+        s = super().read_state()
+        return JointState(s.time, s.position, np.array([0.1, -0.2]), s.current, s.hardware_error)
+
+
+def test_every_row_and_callback_is_the_cycle_as_the_bus_saw_it() -> None:
+    clock = VirtualClock()
+    bus = Moving(clock, LIMITS)
+    sink = Rows()
+    infos: list[CycleInfo] = []
+    traj = move([[0, 0], [0.4, -0.3]])
+    result = Streamer(bus, clock, sinks=[sink]).run(traj, on_cycle=infos.append)
+    assert result.ok
+    rows = sink.rows
+    n = result.cycles
+    assert len(rows) == len(infos) == len(bus.writes) == n
+    assert sink.closed == 1
+    for k, (row, info, (t_write, q)) in enumerate(zip(rows, infos, bus.writes, strict=True)):
+        assert row.cycle == info.index == k
+        assert row.time == pytest.approx(0.01 * k, abs=1e-12) == info.time
+        assert row.clock == pytest.approx(t_write + 0.0005, abs=1e-12)  # after the read
+        np.testing.assert_array_equal(row.command, q)
+        np.testing.assert_array_equal(info.command, q)
+        np.testing.assert_array_equal(row.measured, q)  # the FakeBus is where it was sent
+        assert info.state is not None
+        np.testing.assert_array_equal(info.state.position, q)
+        np.testing.assert_array_equal(row.velocity, [0.1, -0.2])
+        assert row.reference is not None
+        np.testing.assert_allclose(row.reference, traj.position(min(row.time, traj.duration)))
+        np.testing.assert_array_equal(info.reference, row.reference)
+        assert not info.stopping
+    assert [r.stop for r in rows] == [""] * (n - 1) + ["completed"]
+    assert "done" in rows[-1].flags
+    assert not any("done" in r.flags for r in rows[:-1])
+
+
+def test_a_sink_that_fails_to_close_fails_a_completed_run_only() -> None:
+    clock = VirtualClock()
+    traj = move([[0, 0], [0.3, 0.2]])
+    result = Streamer(FakeBus(clock, LIMITS), clock, sinks=[Rows(fail_on_close=True)]).run(traj)
+    assert result.reason is StopReason.LOG_FAILED
+    assert result.message == "cannot write the run log /mnt/usb/run.csv: No space left"
+    streamer = Streamer(FakeBus(clock, LIMITS), clock, sinks=[Rows(fail_on_close=True)])
+
+    def stop(info: CycleInfo) -> None:
+        if info.time >= 0.2:
+            streamer.stop()
+
+    result = streamer.run(traj, on_cycle=stop)
+    assert (result.reason, result.message) == (StopReason.STOP_REQUESTED, "Streamer.stop()")
+
+
+class Stalling(VirtualClock):
+    """The host stalls ``stall`` s once, in the sleep that reaches ``at``."""
+
+    def __init__(self, at: float, stall: float) -> None:
+        super().__init__()
+        self.at, self.stall, self.done = at, stall, False
+
+    def sleep_until(self, deadline: float) -> None:
+        super().sleep_until(deadline)
+        if not self.done and self.now() >= self.at:
+            self.done = True
+            self.advance(self.stall)
+
+
+def test_a_stall_skips_whole_periods_and_the_timeline_waits() -> None:
+    # the sleep for deadline d wakes at d + 0.035: three periods are skipped (the next
+    # deadline is d + 0.04), the cycle runs 5 ms late, the timeline does not jump
+    clock = Stalling(at=0.3, stall=0.035)
+    sink = Rows()
+    result = Streamer(FakeBus(clock, LIMITS), clock, sinks=[sink]).run(move([[0, 0], [0.4, -0.3]]))
+    assert result.ok
+    assert (result.missed_deadlines, result.overruns) == (3, 0)
+    times = np.array([r.time for r in sink.rows])
+    np.testing.assert_allclose(np.diff(times), 0.01, atol=1e-12)
+    clocks = np.array([r.clock for r in sink.rows])
+    gaps = np.diff(clocks)
+    k = int(np.argmax(gaps))
+    assert gaps[k] == pytest.approx(0.045, abs=1e-12)  # 0.01 + the 0.035 stall
+    assert gaps[k + 1] == pytest.approx(0.005, abs=1e-12)  # back on the grid
+    np.testing.assert_allclose(np.delete(gaps, [k, k + 1]), 0.01, atol=1e-12)
+    late = np.asarray(result.lateness)
+    assert late[k + 1] == pytest.approx(0.005, abs=1e-12)
+    np.testing.assert_allclose(np.delete(late, k + 1), 0.0, atol=1e-12)
+    periods = np.asarray(result.periods)  # wake to wake
+    assert len(periods) == result.cycles - 1
+    np.testing.assert_allclose(periods[k : k + 2], [0.045, 0.005], atol=1e-12)
+
+
+def test_a_cycle_that_overruns_its_period_is_counted() -> None:
+    clock = VirtualClock()
+    slow = {"at": 0.3}
+
+    def once(t: float) -> BaseException | None:
+        if slow["at"] is not None and t >= slow["at"]:
+            slow["at"] = None  # type: ignore[assignment]
+            clock.advance(0.012)  # this cycle's read takes more than a period
+        return None
+
+    result = Streamer(FakeBus(clock, LIMITS, read_fault=once), clock).run(
+        move([[0, 0], [0.4, -0.3]])
+    )
+    assert result.ok
+    # it ends 12.5 ms after its deadline: an overrun; the next cycle wakes 2.5 ms late (less
+    # than a period: nothing skipped)
+    assert (result.overruns, result.missed_deadlines) == (1, 0)
+    assert float(np.max(result.lateness)) == pytest.approx(0.0025, abs=1e-12)
+
+
+# ----------------------------------------------------------------------- start and reads
+class FailsFirst(FakeBus):
+    """The first ``k`` reads raise ``exc``."""
+
+    def __init__(self, clock: VirtualClock, k: int, exc: BaseException, **kw: object) -> None:
+        super().__init__(clock, LIMITS, **kw)  # type: ignore[arg-type]
+        self.k, self.exc, self.reads = k, exc, 0
+
+    def read_state(self) -> JointState:
+        self.reads += 1
+        if self.reads <= self.k:
+            raise self.exc
+        return super().read_state()
+
+
+def test_the_first_read_is_tried_five_times() -> None:
+    clock = VirtualClock()
+    traj = move([[0, 0], [0.3, 0.2]])
+    timeout = BusTimeout([1], joints=["a"], operation="sync read")
+    bus = FailsFirst(clock, 4, timeout)
+    assert Streamer(bus, clock).run(traj).ok
+    bus = FailsFirst(clock, 5, timeout)
+    with pytest.raises(BusTimeout) as info:
+        Streamer(bus, clock).run(traj)
+    assert info.value is timeout
+    assert (bus.reads, bus.writes) == (5, [])
+    lost = PortError("/dev/ttyUSB0", "lost")
+    bus = FailsFirst(clock, 1, lost)
+    with pytest.raises(PortError):
+        Streamer(bus, clock).run(traj)
+    assert bus.reads == 1  # a lost port is not retried
+
+
+def test_a_watchdog_tripped_while_idle_is_released_before_the_run() -> None:
+    clock = VirtualClock()
+    bus = FailsFirst(clock, 2, WatchdogTripped([1, 2]))
+    assert Streamer(bus, clock).run(move([[0, 0], [0.3, 0.2]])).ok
+    assert bus.held == 2  # once per tripped read
+
+
+@pytest.mark.parametrize(
+    ("exc", "reason", "flag"),
+    [
+        (PortError("/dev/ttyUSB0", "lost"), StopReason.PORT_LOST, "port_lost"),
+        (WatchdogTripped([2]), StopReason.WATCHDOG, "watchdog"),
+    ],
+)
+def test_a_read_that_loses_the_port_or_meets_a_trip_ends_at_once(
+    exc: BaseException, reason: StopReason, flag: str
+) -> None:
+    clock = VirtualClock()
+
+    def fault(t: float) -> BaseException | None:
+        return exc if t > 0.3 else None
+
+    bus = FakeBus(clock, LIMITS, read_fault=fault)
+    sink = Rows()
+    result = Streamer(bus, clock, sinks=[sink]).run(move([[0, 0], [0.9, -1.8]]))
+    assert result.reason is reason
+    assert (result.read_failures, result.retries) == (0, 0)  # not a failed read: the end
+    assert sink.rows[-1].flags == (flag,)
+    assert sink.rows[-1].measured is None
+    assert len(sink.rows) == len(bus.writes) == result.cycles
+
+
+def test_failed_reads_are_retried_while_a_good_read_still_fits_the_cycle() -> None:
+    # a good read costs 0.5 ms, a timeout 4.5 ms; the budget ends 9 ms after the deadline.
+    # After one timeout (4.5 ms) a good read still fits: one retry, which times out too
+    # (9.0 ms): no third attempt. Every failing cycle: two attempts, one retry.
+    clock = VirtualClock()
+
+    def fault(t: float) -> BaseException | None:
+        return BusTimeout([1], joints=["a"], operation="sync read") if t > 0.3 else None
+
+    bus = FakeBus(clock, LIMITS, read_fault=fault)
+    sink = Rows()
+    result = Streamer(bus, clock, sinks=[sink]).run(move([[0, 0], [0.9, -1.8]]))
+    assert result.reason is StopReason.COMMUNICATION
+    failed = sum("read_failed" in r.flags for r in sink.rows)
+    assert failed > 3
+    assert (result.read_failures, result.retries) == (2 * failed, failed)
+
+
+def test_reads_failing_at_no_cost_stop_after_eight_attempts_a_cycle() -> None:
+    clock = VirtualClock()
+
+    class Instant(FakeBus):
+        attempts = 0
+
+        def read_state(self) -> JointState:
+            if self.clock.now() < 0.3:
+                return super().read_state()
+            self.attempts += 1
+            raise BusTimeout([1], joints=["a"], operation="sync read")
+
+    bus = Instant(clock, LIMITS, read_cost=0.0)
+    sink = Rows()
+    result = Streamer(bus, clock, sinks=[sink]).run(move([[0, 0], [0.9, -1.8]]))
+    failed = sum("read_failed" in r.flags for r in sink.rows)
+    assert bus.attempts == result.read_failures == 8 * failed
+    assert result.retries == 7 * failed
+
+
+def test_a_start_exactly_at_the_tolerance_is_accepted_and_the_worst_joint_named() -> None:
+    clock = VirtualClock()
+    traj = move([[0, 0], [0.3, 0.2]])
+    assert Streamer(FakeBus(clock, LIMITS, start=[0.05, 0.0]), clock).run(traj).ok
+    with pytest.raises(StartMismatch) as info:
+        Streamer(FakeBus(clock, LIMITS, start=[0.02, -0.07]), clock).run(traj)
+    assert (info.value.joint, info.value.deviation) == ("b", pytest.approx(0.07))
+
+
+def test_an_approach_starts_from_the_clipped_position_and_the_motion_follows_it() -> None:
+    clock = VirtualClock()
+    traj = move([[0.5, 0.0], [0.2, -0.3]])
+    bus = FakeBus(clock, LIMITS, start=[1.3, 0.0])  # beyond a's upper limit (1.0)
+    sink = Rows()
+    result = Streamer(bus, clock, approach=True, sinks=[sink]).run(traj)
+    assert result.ok, result.summary()
+    approach = move([[1.0, 0.0], [0.5, 0.0]])  # the same plan, made here
+    q = np.array([w for _, w in bus.writes])
+    assert np.all(q[:, 0] <= 1.0)
+    for row in sink.rows:
+        assert row.reference is not None
+        if row.time <= approach.duration:
+            expected = approach.position(row.time)
+        else:
+            expected = traj.position(min(row.time - approach.duration, traj.duration))
+        np.testing.assert_allclose(row.reference, expected, atol=1e-9)
+    assert sink.rows[-1].time >= approach.duration + traj.duration - 1e-9
+
+
+def test_a_streamer_run_twice_starts_afresh() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    streamer = Streamer(bus, clock)
+    there = move([[0, 0], [0.9, -1.8]])
+    sent = {"n": 0}
+
+    def first(info: CycleInfo) -> None:
+        if info.time >= 0.5 and not sent["n"]:
+            sent["n"] = 1
+            streamer.replace(there)  # a splice in the first run
+            signal.raise_signal(signal.SIGINT)
+
+    result = streamer.run(there, on_cycle=first)
+    assert result.reason is StopReason.INTERRUPTED
+    assert len(streamer.splices) == 0  # the stop won over the pending replacement
+    bus.q = np.array([w for _, w in bus.writes][-1])
+    streamer.stop()  # a request between runs is not the next run's
+    start = move([bus.q.tolist(), [0.9, -1.8]])
+    result = streamer.run(start)
+    assert result.ok, result.summary()
+    assert (result.signal, result.forced, streamer.splices) == (None, False, [])
+
+
+def test_a_replacement_moves_the_goal_and_flags_its_row() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    streamer = Streamer(bus, clock, sinks=[sink := Rows()])
+    second = move([[0.5, -1.0], [-0.4, 0.3]])
+
+    def on_cycle(info: CycleInfo) -> None:
+        if info.time >= 0.5 and not streamer.splices:
+            streamer.replace(second)
+
+    result = streamer.run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
+    assert result.ok, result.summary()
+    assert sum("splice" in r.flags for r in sink.rows) == 1
+    np.testing.assert_allclose(result.final_error, 0.0, atol=1e-9)  # against the new goal
+    np.testing.assert_allclose(bus.q, [-0.4, 0.3], atol=1e-9)
+
+
+def test_without_signal_handling_the_handlers_are_left_alone() -> None:
+    clock = VirtualClock()
+    before = signal.getsignal(signal.SIGINT)
+    seen: list[object] = []
+
+    def on_cycle(info: CycleInfo) -> None:
+        seen.append(signal.getsignal(signal.SIGINT))
+
+    streamer = Streamer(FakeBus(clock, LIMITS), clock, handle_signals=False)
+    streamer.run(move([[0, 0], [0.3, 0.2]]), on_cycle=on_cycle)
+    assert seen
+    assert all(h is before for h in seen)
+    handled: list[object] = []
+    streamer = Streamer(FakeBus(clock, LIMITS), clock)
+    streamer.run(
+        move([[0, 0], [0.3, 0.2]]),
+        on_cycle=lambda i: handled.append(signal.getsignal(signal.SIGINT)),
+    )
+    assert handled
+    assert all(h is not before for h in handled)
+
+
+def test_the_result_carries_the_options_it_was_judged_by() -> None:
+    clock = VirtualClock()
+    cpu0 = time.process_time()
+    result = Streamer(FakeBus(clock, LIMITS), clock, path_tolerance=[0.2, float("nan")]).run(
+        move([[0, 0], [0.3, 0.2]])
+    )
+    np.testing.assert_array_equal(result.path_tolerance, [0.2, np.nan])
+    assert 0.0 <= result.cpu_time <= time.process_time() - cpu0
+
+
+# ----------------------------------------------------------------------- option checks
+def test_lookahead_bounds() -> None:
+    assert check_lookahead(0.1, 0.01) == 0.1  # MAX_LOOKAHEAD at 100 Hz
+    assert check_lookahead(0.3, 0.1) == 0.3  # three periods at 10 Hz
+    for lookahead, period in ((0.11, 0.01), (0.31, 0.1)):
+        with pytest.raises(InvalidInput) as info:
+            check_lookahead(lookahead, period)
+        assert info.value.argument == "lookahead"
+    for bad in (-0.01, float("nan"), float("inf")):
+        with pytest.raises(InvalidInput) as info:
+            check_lookahead(bad, 0.01)
+        assert info.value.argument == "lookahead"
+        assert str(info.value) == f"lookahead must be >= 0 s, got {bad!r}"
+    assert type(check_lookahead(0, 0.01)) is float
+
+
+def test_rate_bounds() -> None:
+    assert check_rate(250) == 250.0
+    assert type(check_rate(250)) is float
+    for bad in (0.0, -5.0, float("nan"), float("inf")):
+        with pytest.raises(InvalidInput) as info:
+            check_rate(bad)
+        assert info.value.argument == "rate"
+        assert str(info.value) == f"rate must be a positive number of Hz, got {bad!r}"
+
+
+def test_joint_arrays() -> None:
+    assert joint_array(None, 2, "goal_tolerance") is None
+    np.testing.assert_array_equal(joint_array(0.1, 2, "goal_tolerance"), [0.1, 0.1])
+    np.testing.assert_array_equal(joint_array([0.1, np.nan], 2, "x"), [0.1, np.nan])
+    for bad in (0.0, [0.1, -0.1]):
+        with pytest.raises(InvalidInput) as info:
+            joint_array(bad, 2, "goal_tolerance")
+        assert info.value.argument == "goal_tolerance"
+
+
+def test_a_watchdog_of_zero_or_none_refuses_no_rate() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    for watchdog in (0, 0.0, None):
+        bus.watchdog = watchdog  # type: ignore[attr-defined]
+        check_watchdog(bus, 10.0)
+    bus.watchdog = 1  # type: ignore[attr-defined]  # an int, in s
+    check_watchdog(bus, 0.5)
+    with pytest.raises(InvalidInput) as info:
+        check_watchdog(bus, 0.51)
+    assert info.value.argument == "rate"
+
+
+def test_joint_names_rules_of_check_motion() -> None:
+    plain = CubicHermite([0.0, 1.0], [[0.0, 0.0], [0.1, 0.1]], np.zeros((2, 2)))
+    assert plain.joint_names == ("j0", "j1")
+    check_motion(plain, NAMES, LIMITS)  # default names, as many joints: accepted
+    three = CubicHermite([0.0, 1.0], np.zeros((2, 3)), np.zeros((2, 3)))
+    with pytest.raises(StreamRefused) as info:
+        check_motion(three, NAMES, LIMITS)
+    assert (
+        str(info.value) == "trajectory joints ('j0', 'j1', 'j2') do not match the bus's ('a', 'b')"
+    )
+    swapped = CubicHermite([0.0, 1.0], np.zeros((2, 2)), np.zeros((2, 2)), joint_names=("b", "a"))
+    with pytest.raises(StreamRefused, match="different order"):
+        check_motion(swapped, NAMES, LIMITS)
+    fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)))
+    with pytest.raises(StreamRefused) as info:
+        check_motion(fast, NAMES, LIMITS)  # default names against named limits: checked
+    assert info.value.report is not None
+    assert not info.value.report.ok
+    check_motion(fast, NAMES, LIMITS, precheck=False)
+    beyond = Quadratic(0.5, [-1.5, 0.0], [0.0, 0.0], [0.0, 0.0])
+    check_motion(beyond, NAMES, LIMITS, precheck=False)  # type: ignore[arg-type]
