@@ -91,6 +91,15 @@ def test_a_sampled_motion_exactly_at_its_limits_is_accepted(motion: Quadratic) -
     _check(motion)
 
 
+def test_a_sampled_motion_at_the_checks_slack_is_accepted() -> None:
+    # the dense check allows 1e-9 rad beyond a position limit and 1e-6 of a velocity or
+    # acceleration limit (rounding of the evaluation); exactly that much passes
+    _check(Quadratic(0.5, [-1.0 - 1e-9, 0.5 + 1e-9], [0.0, 0.0], [0.0, 0.0]))
+    _check(Quadratic(0.5, [-0.5, 0.0], [1.0 * (1 + 1e-6), 0.0], [0.0, 0.0]))
+    with pytest.raises(StreamRefused, match="position limit of joint 'a'"):
+        _check(Quadratic(0.5, [-1.0 - 3e-9, 0.0], [0.0, 0.0], [0.0, 0.0]))
+
+
 @pytest.mark.parametrize(
     ("motion", "message"),
     [
