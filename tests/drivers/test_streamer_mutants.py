@@ -746,3 +746,58 @@ def test_joint_names_rules_of_check_motion() -> None:
     check_motion(fast, NAMES, LIMITS, precheck=False)
     beyond = Quadratic(0.5, [-1.5, 0.0], [0.0, 0.0], [0.0, 0.0])
     check_motion(beyond, NAMES, LIMITS, precheck=False)  # type: ignore[arg-type]
+
+
+class InterruptAt(VirtualClock):
+    """A virtual clock whose sleep raises KeyboardInterrupt once it reaches ``at``."""
+
+    def __init__(self, at: float) -> None:
+        super().__init__()
+        self.at = at
+
+    def sleep_until(self, deadline: float) -> None:
+        super().sleep_until(deadline)
+        if self.now() >= self.at:
+            raise KeyboardInterrupt
+
+
+def test_a_hard_interrupt_holds_even_when_hold_fails_and_logs_the_last_goal() -> None:
+    clock = InterruptAt(0.5)
+    bus = HoldFails(clock, LIMITS)
+    sink = Rows()
+    streamer = Streamer(bus, clock, handle_signals=False, sinks=[sink])
+    with pytest.raises(KeyboardInterrupt):
+        streamer.run(move([[0, 0], [0.9, -1.8]]))
+    assert bus.held == 1
+    last = sink.rows[-1]
+    assert (last.flags, last.stop) == (("interrupted",), "interrupted")
+    np.testing.assert_array_equal(last.command, bus.writes[-1][1])
+    assert last.cycle == len(sink.rows) - 1 == len(bus.writes)
+    assert sink.closed == 1
+    with pytest.raises(StreamRefused, match="no run in progress"):
+        streamer.replace(move([[0, 0], [0.1, 0.1]]))  # the run is over
+
+
+def test_replace_checks_the_new_motion_first() -> None:
+    clock = VirtualClock()
+    streamer = Streamer(FakeBus(clock, LIMITS), clock)
+    fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
+    errors: list[StreamRefused] = []
+    seen_stopping: list[bool] = []
+
+    def on_cycle(info: CycleInfo) -> None:
+        seen_stopping.append(info.stopping)
+        if info.time >= 0.3 and not errors:
+            with pytest.raises(StreamRefused) as exc:
+                streamer.replace(fast)
+            errors.append(exc.value)
+            streamer.stop()
+
+    result = streamer.run(move([[0, 0], [0.9, -1.8]]), on_cycle=on_cycle)
+    assert result.reason is StopReason.STOP_REQUESTED
+    assert errors[0].report is not None
+    assert not errors[0].report.ok
+    assert streamer.splices == []
+    k = seen_stopping.index(True)  # the stop shows in the callbacks from its first cycle on
+    assert all(seen_stopping[k:])
+    assert not any(seen_stopping[:k])
