@@ -143,6 +143,7 @@ def _run(status: bool, feeds: list[bytes]) -> tuple[list[object], int, int]:
         (False, b"\xff\xff\xff\x02\x01", 1, 4),  # ID 0xFF: FF FF 02 01 may start one
         (True, b"\xff\xff\x01\x02\x80", 5, 0),  # ERR with bit 7: not a status
         (True, b"", 0, 0),
+        (False, b"\xff\xff\xff\x02\x01\xfd", 6, 0),  # ID 0xFF, LEN and checksum fine
     ],
 )
 def test_short_inputs_are_waited_for_or_dropped(
@@ -156,6 +157,11 @@ def test_the_edge_values_the_sdk_accepts_are_frames() -> None:
     assert _run(True, [longest]) == ([p.Frame(0xFD, 0x7F, bytes(248))], 0, 0)
     empty = bytes((0xFF, 0xFF, 1, 2, 0x83, _chk(1, 2, 0x83)))  # LEN 2, code with bit 7
     assert _run(False, [empty]) == ([p.Frame(1, 0x83, b"")], 0, 0)
+
+
+def test_a_status_after_bytes_with_bit_7_is_a_status() -> None:
+    frame = p.build_status(2, 0x01, b"\x05")
+    assert _run(True, [b"\x80\x81\x00\x00" + frame]) == ([p.Frame(2, 1, b"\x05")], 4, 0)
 
 
 def test_nothing_is_kept_after_a_frame_whose_checksum_is_ff() -> None:
@@ -192,6 +198,7 @@ def test_end_indices_are_per_feed_and_a_bad_checksum_keeps_id_code_and_length() 
     bad = bytearray(p.build_status(4, 0x20, b"\x01\x02"))
     bad[-1] ^= 0x01
     d = p.FrameDecoder(status=True)
+    assert (d.end_indices, d.discarded, d.pending) == ([], 0, 0)  # no feed yet
     assert d.feed(b"\x00" + bytes(bad[:3])) == []
     assert d.end_indices == []
     (frame,) = d.feed(bytes(bad[3:]) + b"\x05")
@@ -210,3 +217,5 @@ def test_decode_status_returns_the_first_complete_status() -> None:
     a, b = p.build_status(1, 0, b"\x01"), p.build_status(2, 0, b"\x02")
     assert p.decode_status(b"\x00" + a + b) == p.Frame(1, 0, b"\x01")
     assert p.decode_status(a[:-1]) is None
+    broadcast = bytes((0xFF, 0xFF, 0xFE, 2, 0, _chk(0xFE, 2, 0)))
+    assert p.decode_status(broadcast) is None  # no status has ID 0xFE (it is an instruction)
