@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import signal
 import time
+from collections.abc import Callable
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -17,7 +18,14 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike, NDArray
 
-from drivers import CycleInfo, StopReason, Streamer, StreamRefused, tolerances_from_config
+from drivers import (
+    CycleInfo,
+    StopReason,
+    Streamer,
+    StreamRefused,
+    StreamResult,
+    tolerances_from_config,
+)
 from drivers.bus import JointState
 from drivers.clock import MonotonicClock, PacedClock
 from drivers.errors import BusError, BusTimeout, PortError, StartMismatch, WatchdogTripped
@@ -801,3 +809,84 @@ def test_replace_checks_the_new_motion_first() -> None:
     k = seen_stopping.index(True)  # the stop shows in the callbacks from its first cycle on
     assert all(seen_stopping[k:])
     assert not any(seen_stopping[:k])
+
+
+@pytest.mark.parametrize(("timeout", "retried"), [(0.0075, True), (0.0079, False)])
+def test_a_retry_is_made_only_when_a_good_read_still_fits(timeout: float, retried: bool) -> None:
+    # a good read costs 0.5 ms; the budget ends 9 ms after the deadline. One read of the
+    # cycle at 0.3 s times out after `timeout` (+0.5 ms): 1 ms or 0.6 ms are left. A good
+    # read plus its 50 % margin (0.75 ms) fits the first, not the second.
+    clock = VirtualClock()
+    state = {"left": 1}
+
+    def once(t: float) -> BaseException | None:
+        if t > 0.3 and state["left"]:
+            state["left"] = 0
+            clock.advance(timeout - 0.004)  # FakeBus adds 4 ms to a failed read
+            return BusTimeout([1], joints=["a"], operation="sync read")
+        return None
+
+    sink = Rows()
+    result = Streamer(FakeBus(clock, LIMITS, read_fault=once), clock, sinks=[sink]).run(
+        move([[0, 0], [0.4, -0.3]])
+    )
+    assert result.ok, result.summary()
+    assert (result.read_failures, result.retries) == (1, int(retried))
+    assert sum("read_failed" in r.flags for r in sink.rows) == int(not retried)
+
+
+def test_a_watchdog_trip_on_every_first_read_is_raised_after_five() -> None:
+    clock = VirtualClock()
+    trip = WatchdogTripped([1, 2])
+    bus = FailsFirst(clock, 5, trip)
+    with pytest.raises(WatchdogTripped) as info:
+        Streamer(bus, clock).run(move([[0, 0], [0.3, 0.2]]))
+    assert info.value is trip
+    assert (bus.reads, bus.held, bus.writes) == (5, 5, [])
+
+
+def test_a_replacement_in_the_last_cycle_leaves_no_message_and_then_refuses() -> None:
+    first = move([[0.0, 0.0], [0.9, -1.8]])
+    second = move([[0.9, -1.8], [0.2, 0.1]])
+
+    def play(on_cycle: Callable[[CycleInfo], None] | None) -> tuple[Streamer, StreamResult]:
+        clock = VirtualClock()
+        streamer = Streamer(FakeBus(clock, LIMITS), clock, progress=False)
+        return streamer, streamer.run(first, on_cycle=on_cycle)
+
+    _, plain = play(None)  # virtual time: the same run again ends at the same cycle
+    last = plain.cycles - 1
+    holder: dict[str, Streamer] = {}
+    refused: list[str] = []
+
+    def in_last(info: CycleInfo) -> None:
+        if info.index == last and not holder["s"].splices:
+            try:
+                holder["s"].replace(second)
+            except StreamRefused as exc:
+                refused.append(str(exc))
+
+    clock = VirtualClock()
+    holder["s"] = streamer = Streamer(FakeBus(clock, LIMITS), clock, progress=False)
+    result = streamer.run(first, on_cycle=in_last)
+    # the run had ended with that cycle: its callback can no longer replace
+    assert (result.cycles, result.reason, streamer.splices) == (plain.cycles, plain.reason, [])
+    assert refused == [
+        "replace(): no run in progress (it has ended or not started); pass the trajectory "
+        "to run() instead"
+    ]
+
+    def late(t: float) -> BaseException | None:
+        # another thread replaces while the cycle that reaches the goal is reading back
+        if t >= first.duration and not holder["s"].splices and "sent" not in holder:
+            holder["sent"] = holder["s"]
+            holder["s"].replace(second)
+        return None
+
+    clock = VirtualClock()
+    holder.pop("sent", None)
+    holder["s"] = streamer = Streamer(FakeBus(clock, LIMITS, read_fault=late), clock)
+    result = streamer.run(first)
+    assert result.ok
+    assert len(streamer.splices) == 1
+    assert result.message == ""  # the goal reached before the splice leaves no trace
