@@ -110,11 +110,18 @@ def test_statuses_in_order_accept_the_edge_values() -> None:
         b"\xff\x00" + _status(3, 0, b"\x01\x02")[2:],  # second header byte
         _status(3, 0, b"\x01\x02", length=5),  # LEN that is not length + 2
         _status(3, 0x80, b"\x01\x02"),  # ERR with bit 7
+        _status(4, 0, b"\x01\x02"),  # a well-formed status of another servo
     ],
 )
 def test_statuses_in_order_check_every_byte_of_every_frame(second: bytes) -> None:
     data = _status(1, 0, b"\x01\x02") + second
     assert p.statuses_in_order(data, [1, 3], 2) is None
+
+
+def test_statuses_in_order_read_the_err_byte_of_each_frame_only() -> None:
+    # parameters with bit 7 set (0x90 four bytes before the end) are not an ERR byte
+    one = _status(1, 0, b"\x90\x91\x92")
+    assert p.statuses_in_order(one, [1], 3) == [p.Frame(1, 0, b"\x90\x91\x92")]
 
 
 def test_statuses_in_order_refuse_an_id_a_status_cannot_have() -> None:
@@ -192,6 +199,12 @@ def test_every_byte_outside_a_frame_is_counted_once(
     out, disc, pend = _run(False, [bytes([b]) for b in b"\x11" + PING + tail])
     assert out == [p.Frame(1, 1, b"")]
     assert (disc, pend) == (discarded, pending)
+
+
+def test_frames_after_discarded_bytes_are_counted_from_where_the_last_ended() -> None:
+    out, disc, pend = _run(False, [b"\x11" + PING + b"\x22\x33" + PING + b"\x44" + PING])
+    assert out == [p.Frame(1, 1, b"")] * 3
+    assert (disc, pend) == (4, 0)
 
 
 def test_end_indices_are_per_feed_and_a_bad_checksum_keeps_id_code_and_length() -> None:
