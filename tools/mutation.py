@@ -194,8 +194,10 @@ def _atomic_saves() -> None:
 def _worker(name: str, max_children: int, deadline: float, survivors: bool = False) -> None:
     """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
 
-    With ``survivors``, only the survivors of the last run are re-tested (after new tests
-    were written for them); every other verdict stands.
+    With ``survivors``, only the survivors of the last run are re-tested, for use after tests
+    were *added* (none edited or removed: then a killed mutant stays killed). mutmut drops
+    the verdicts of every mutant whose tests changed; the ones it did not re-test get their
+    verdict of the last run back.
 
     At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
     ^C would: mutmut stops its workers (the mutants in flight get no verdict, they stay
@@ -204,6 +206,7 @@ def _worker(name: str, max_children: int, deadline: float, survivors: bool = Fal
     names = tuple(s.key for s in _collect(name)[1]) if survivors else ()
     if survivors and not names:
         return
+    before = _verdicts() if survivors else {}
     _configure(name)
     _atomic_saves()
     import mutmut.__main__ as cli
@@ -223,7 +226,41 @@ def _worker(name: str, max_children: int, deadline: float, survivors: bool = Fal
         return runner
 
     cli.get_mutant_runner = runner_with_deadline
-    cli._run(names, max_children)
+    try:
+        cli._run(names, max_children)
+    finally:
+        if survivors:
+            _restore_verdicts(before, set(names))
+
+
+def _verdicts() -> dict[Path, dict[str, int | None]]:
+    """Exit code per mutant key, per mutated file, of the configured module's last run."""
+    from mutmut.mutation.data import SourceFileMutationData
+    from mutmut.utils.file_utils import walk_mutatable_files
+
+    out: dict[Path, dict[str, int | None]] = {}
+    for path in walk_mutatable_files():
+        data = SourceFileMutationData(path=path)
+        data.load()
+        out[path] = dict(data.exit_code_by_key)
+    return out
+
+
+def _restore_verdicts(before: dict[Path, dict[str, int | None]], rerun: set[str]) -> None:
+    """Give the mutants outside ``rerun`` that now have no verdict their verdict of before."""
+    from mutmut.mutation.data import SourceFileMutationData
+
+    for path, codes in before.items():
+        data = SourceFileMutationData(path=path)
+        data.load()
+        lost = {
+            key: code
+            for key, code in codes.items()
+            if key not in rerun and code is not None and data.exit_code_by_key.get(key) is None
+        }
+        if lost:
+            data.exit_code_by_key.update(lost)
+            data.save()
 
 
 def _run_module(name: str, max_children: int, survivors: bool = False) -> float:
@@ -347,7 +384,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--max-children", type=int, default=2, help="parallel mutants (default 2)")
     parser.add_argument("--report-only", action="store_true", help="print the last runs' report")
     parser.add_argument(
-        "--survivors", action="store_true", help="re-test only the last run's survivors"
+        "--survivors",
+        action="store_true",
+        help="re-test only the last run's survivors (after adding tests; others keep theirs)",
     )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
