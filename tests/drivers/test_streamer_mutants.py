@@ -890,3 +890,40 @@ def test_a_replacement_in_the_last_cycle_leaves_no_message_and_then_refuses() ->
     assert result.ok
     assert len(streamer.splices) == 1
     assert result.message == ""  # the goal reached before the splice leaves no trace
+
+
+class FailsOnLastRow(Rows):
+    """A sink whose disk fills up exactly at the run's last row."""
+
+    def write(self, row: LogRow) -> None:
+        if row.stop:
+            raise LogWriteFailed(Path("/mnt/usb/run.csv"), OSError(28, "No space left"))
+        super().write(row)
+
+
+def test_a_log_that_fails_on_the_last_row_is_the_reason_the_run_ended() -> None:
+    clock = VirtualClock()
+    traj = move([[0, 0], [0.3, 0.2]])
+    result = Streamer(FakeBus(clock, LIMITS), clock, sinks=[FailsOnLastRow()]).run(traj)
+    assert result.reason is StopReason.LOG_FAILED
+    assert result.message == "cannot write the run log /mnt/usb/run.csv: No space left"
+    streamer = Streamer(FakeBus(clock, LIMITS), clock, sinks=[FailsOnLastRow()])
+
+    def stop(info: CycleInfo) -> None:
+        if info.time >= 0.2:
+            streamer.stop()
+
+    result = streamer.run(traj, on_cycle=stop)  # a controlled stop whose last row is lost
+    assert result.reason is StopReason.LOG_FAILED
+
+
+def test_a_trace_only_when_recorded_and_the_log_path_given(tmp_path: Path) -> None:
+    clock = VirtualClock()
+    traj = move([[0, 0], [0.3, 0.2]])
+    result = Streamer(FakeBus(clock, LIMITS), clock).run(traj)
+    assert (result.trace, result.log_path) == (None, None)
+    log = tmp_path / "run.csv"
+    result = Streamer(FakeBus(clock, LIMITS), clock, record=True, log=log).run(traj)
+    assert result.trace is not None
+    assert len(result.trace.time) == result.cycles
+    assert result.log_path == log
