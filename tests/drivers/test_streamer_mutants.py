@@ -927,3 +927,42 @@ def test_a_trace_only_when_recorded_and_the_log_path_given(tmp_path: Path) -> No
     assert result.trace is not None
     assert len(result.trace.time) == result.cycles
     assert result.log_path == log
+
+
+def test_the_progress_bar_shows_the_spliced_total(capsys: pytest.CaptureFixture[str]) -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    streamer = Streamer(bus, clock, progress=True, sinks=[sink := Rows()])
+    first = move([[0, 0], [0.9, -1.8]])  # about 2 s
+    short = move([[0.05, -0.1], [0.1, -0.15]])  # a fraction of a second
+
+    def on_cycle(info: CycleInfo) -> None:
+        if info.time >= 0.2 and not streamer.splices:
+            streamer.replace(short)
+
+    result = streamer.run(first, on_cycle=on_cycle)
+    assert result.ok, result.summary()
+    last = capsys.readouterr().err.rstrip("\n").rsplit("\r", 1)[-1]
+    total = float(last.split("/", 1)[1].split(" s", 1)[0])
+    end = sink.rows[-1].time  # the first cycle at or after the timeline's end
+    assert end < 1.0 < first.duration
+    assert end - 0.06 <= total <= end + 0.05
+
+
+def test_writes_failing_for_the_failure_window_stop_the_run_naming_the_error() -> None:
+    # the writes recover after 0.15 s: a run whose writes never recover does not end (the
+    # controlled stop waits for a command to reach the bus; noted for the lead)
+    clock = VirtualClock()
+
+    def fault(t: float) -> BaseException | None:
+        return BusError("sync write failed: no echo") if 0.3 < t < 0.45 else None
+
+    bus = FakeBus(clock, LIMITS, write_fault=fault)
+    result = Streamer(bus, clock).run(move([[0, 0], [0.9, -1.8]]))
+    assert result.reason is StopReason.COMMUNICATION
+    assert result.message.endswith(": sync write failed: no echo")
+
+
+def test_a_new_streamer_has_applied_no_splice() -> None:
+    clock = VirtualClock()
+    assert Streamer(FakeBus(clock, LIMITS), clock).splices == []
