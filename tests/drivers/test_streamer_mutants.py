@@ -541,6 +541,7 @@ def test_a_read_that_loses_the_port_or_meets_a_trip_ends_at_once(
     assert (result.read_failures, result.retries) == (0, 0)  # not a failed read: the end
     assert sink.rows[-1].flags == (flag,)
     assert sink.rows[-1].measured is None
+    np.testing.assert_array_equal(sink.rows[-1].command, bus.writes[-1][1])  # it was sent
     assert len(sink.rows) == len(bus.writes) == result.cycles
 
 
@@ -966,3 +967,26 @@ def test_writes_failing_for_the_failure_window_stop_the_run_naming_the_error() -
 def test_a_new_streamer_has_applied_no_splice() -> None:
     clock = VirtualClock()
     assert Streamer(FakeBus(clock, LIMITS), clock).splices == []
+
+
+class StallsTwice(VirtualClock):
+    """The host stalls 35 ms in the sleep that reaches 0.3 s and 25 ms in the one at 0.6 s."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.stalls = [(0.3, 0.035), (0.6, 0.025)]
+
+    def sleep_until(self, deadline: float) -> None:
+        super().sleep_until(deadline)
+        if self.stalls and self.now() >= self.stalls[0][0]:
+            self.advance(self.stalls.pop(0)[1])
+
+
+def test_skipped_periods_add_up_over_stalls() -> None:
+    clock = StallsTwice()
+    sink = Rows()
+    result = Streamer(FakeBus(clock, LIMITS), clock, sinks=[sink]).run(move([[0, 0], [0.5, -0.6]]))
+    assert result.ok
+    assert result.missed_deadlines == 3 + 2
+    times = np.array([r.time for r in sink.rows])
+    np.testing.assert_allclose(np.diff(times), 0.01, atol=1e-12)  # the timeline waited both times
