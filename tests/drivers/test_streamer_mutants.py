@@ -990,3 +990,19 @@ def test_skipped_periods_add_up_over_stalls() -> None:
     assert result.missed_deadlines == 3 + 2
     times = np.array([r.time for r in sink.rows])
     np.testing.assert_allclose(np.diff(times), 0.01, atol=1e-12)  # the timeline waited both times
+
+
+def test_the_progress_bar_shows_the_total_after_a_rejoin(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    clock = Stalling(at=0.5, stall=0.3)  # the servos rest: the run rejoins from rest
+    sink = Rows()
+    result = Streamer(FakeBus(clock, LIMITS), clock, progress=True, sinks=[sink]).run(
+        move([[0, 0], [0.9, -1.8]])
+    )
+    assert result.ok, result.summary()
+    assert sum("rejoin" in r.flags for r in sink.rows) == 1
+    last = capsys.readouterr().err.rstrip("\n").rsplit("\r", 1)[-1]
+    total = float(last.split("/", 1)[1].split(" s", 1)[0])
+    end = sink.rows[-1].time  # the first cycle at or after the (longer) timeline's end
+    assert end - 0.06 <= total <= end + 0.05
