@@ -1,9 +1,11 @@
 """The streamer's rules, pinned where mutation testing found them loose (tools/mutation.py,
 module ``streamer_core``).
 
-Virtual time and the in-test bus of ``test_streamer_logic``; the oracles are hand-computed
-(sample times of a dense check, counts of cycles and log rows, the exact stop messages the
-docs promise), never the streamer's own evaluation.
+Virtual time and the in-test bus of ``test_streamer_logic``; the oracles are the bus's own
+record of every write, counts of cycles and log rows, stall and lateness figures worked out
+from the clock, and the exact stop messages the docs promise, never the streamer's own
+evaluation. The option checks of ``drivers.stream_checks`` are in
+``test_streamer_checks_mutants.py``.
 """
 
 from __future__ import annotations
@@ -12,11 +14,10 @@ import signal
 import time
 from collections.abc import Callable
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 import pytest
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import NDArray
 
 from drivers import (
     CycleInfo,
@@ -24,135 +25,26 @@ from drivers import (
     Streamer,
     StreamRefused,
     StreamResult,
-    tolerances_from_config,
 )
 from drivers.bus import JointState
 from drivers.clock import MonotonicClock, PacedClock
 from drivers.errors import BusError, BusTimeout, PortError, StartMismatch, WatchdogTripped
 from drivers.run_log import LogRow, LogWriteFailed
-from drivers.stream_checks import (
-    check_lookahead,
-    check_motion,
-    check_rate,
-    check_watchdog,
-    joint_array,
-)
 from drivers.streamer import _source
 from sim import VirtualClock
-from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus, move, read_log
+from tests.drivers.test_streamer_logic import (
+    LIMITS,
+    NAMES,
+    FakeBus,
+    InterruptingClock,
+    move,
+    read_log,
+)
+from tests.drivers.test_streamer_shutdown import StallingClock
 from trajectory import CubicHermite, JointLimits
 from trajectory.errors import InvalidInput
 
 FloatArray = NDArray[np.float64]
-
-
-class Quadratic:
-    """A motion that is not a Hermite spline: ``q_j(t) = c0 + c1 t + c2 t²`` per joint, on
-    ``[0, duration]`` (the exact derivatives are the oracle)."""
-
-    def __init__(self, duration: float, c0: ArrayLike, c1: ArrayLike, c2: ArrayLike) -> None:
-        self._duration = duration
-        self.c = [np.asarray(c, dtype=float) for c in (c0, c1, c2)]
-
-    joint_names = NAMES
-    n_joints = len(NAMES)
-    start_time = 0.0
-
-    @property
-    def duration(self) -> float:
-        return self._duration
-
-    @property
-    def end_time(self) -> float:
-        return self._duration
-
-    def _t(self, t: ArrayLike) -> FloatArray:
-        return np.asarray(t, dtype=float)[..., None]
-
-    def position(self, t: ArrayLike) -> FloatArray:
-        s = self._t(t)
-        return self.c[0] + self.c[1] * s + self.c[2] * s**2
-
-    def velocity(self, t: ArrayLike) -> FloatArray:
-        s = self._t(t)
-        return self.c[1] + 2 * self.c[2] * s + 0 * s
-
-    def acceleration(self, t: ArrayLike) -> FloatArray:
-        return 2 * self.c[2] + 0 * self._t(t)
-
-
-def _check(motion: Quadratic) -> None:
-    check_motion(motion, NAMES, LIMITS)  # type: ignore[arg-type]
-
-
-# LIMITS: position a [-1, 1], b [-2, 0.5]; velocity [1, 2]; acceleration [4, 8]
-@pytest.mark.parametrize(
-    "motion",
-    [
-        Quadratic(1.0, [-0.5, 0.4], [1.0, -2.0], [0.0, 0.0]),  # both at the velocity limit
-        Quadratic(0.25, [0.0, 0.0], [0.0, 0.0], [2.0, 4.0]),  # at the acceleration limit
-        Quadratic(0.5, [-1.0, -2.0], [0.0, 0.0], [0.0, 0.0]),  # on the lower position limit
-        Quadratic(0.5, [1.0, 0.5], [0.0, 0.0], [0.0, 0.0]),  # on the upper position limit
-    ],
-)
-def test_a_sampled_motion_exactly_at_its_limits_is_accepted(motion: Quadratic) -> None:
-    _check(motion)
-
-
-def test_a_sampled_motion_at_the_checks_slack_is_accepted() -> None:
-    # the dense check allows 1e-9 rad beyond a position limit and 1e-6 of a velocity or
-    # acceleration limit (rounding of the evaluation); exactly that much passes
-    _check(Quadratic(0.5, [-1.0 - 1e-9, 0.5 + 1e-9], [0.0, 0.0], [0.0, 0.0]))
-    _check(Quadratic(0.5, [-0.5, 0.0], [1.0 * (1 + 1e-6), 0.0], [0.0, 0.0]))
-    with pytest.raises(StreamRefused, match="position limit of joint 'a'"):
-        _check(Quadratic(0.5, [-1.0 - 3e-9, 0.0], [0.0, 0.0], [0.0, 0.0]))
-
-
-@pytest.mark.parametrize(
-    ("motion", "message"),
-    [
-        # a at 0.75 + t crosses 1.0 at t = 0.25; 1000 samples on [0, 1]: the first beyond is
-        # sample 250, t = 250/999 = 0.25025 s
-        (
-            Quadratic(1.0, [0.75, 0.0], [1.0, 0.0], [0.0, 0.0]),
-            "position limit of joint 'a' at t = 0.250 s",
-        ),
-        (
-            Quadratic(0.5, [-1.5, 0.0], [0.0, 0.0], [0.0, 0.0]),
-            "position limit of joint 'a' at t = 0.000 s",
-        ),
-        (
-            Quadratic(0.5, [0.0, 1.0], [0.0, 0.0], [0.0, 0.0]),
-            "position limit of joint 'b' at t = 0.000 s",
-        ),
-        (
-            Quadratic(0.5, [-0.5, 0.0], [1.5, 0.0], [0.0, 0.0]),
-            "velocity limit of joint 'a' at t = 0.000 s",
-        ),
-        (
-            Quadratic(0.1, [0.0, 0.0], [0.0, 0.0], [0.0, 5.0]),
-            "acceleration limit of joint 'b' at t = 0.000 s",
-        ),
-    ],
-)
-def test_a_sampled_motion_beyond_a_limit_is_refused_where_it_first_is(
-    motion: Quadratic, message: str
-) -> None:
-    with pytest.raises(StreamRefused) as info:
-        _check(motion)
-    assert str(info.value) == f"trajectory violates the {message}; refusing to stream it"
-
-
-def test_tolerances_from_config_names_the_argument_and_returns_floats() -> None:
-    config = SimpleNamespace(joints=(SimpleNamespace(path_tolerance=1, goal_tolerance=None),))
-    with pytest.raises(InvalidInput) as info:
-        tolerances_from_config(config, path_tolerance=-1.0)  # type: ignore[arg-type]
-    assert info.value.argument == "path_tolerance"
-    with pytest.raises(InvalidInput) as info:
-        tolerances_from_config(config, goal_tolerance=0.0)  # type: ignore[arg-type]
-    assert info.value.argument == "goal_tolerance"
-    tol = tolerances_from_config(config)  # type: ignore[arg-type]
-    assert tol["path_tolerance"].dtype == np.float64  # an int in the config: still rad floats
 
 
 def test_a_watchdog_trip_is_the_run_message(tmp_path: Path) -> None:
@@ -421,24 +313,10 @@ def test_a_sink_that_fails_to_close_fails_a_completed_run_only() -> None:
     assert (result.reason, result.message) == (StopReason.STOP_REQUESTED, "Streamer.stop()")
 
 
-class Stalling(VirtualClock):
-    """The host stalls ``stall`` s once, in the sleep that reaches ``at``."""
-
-    def __init__(self, at: float, stall: float) -> None:
-        super().__init__()
-        self.at, self.stall, self.done = at, stall, False
-
-    def sleep_until(self, deadline: float) -> None:
-        super().sleep_until(deadline)
-        if not self.done and self.now() >= self.at:
-            self.done = True
-            self.advance(self.stall)
-
-
 def test_a_stall_skips_whole_periods_and_the_timeline_waits() -> None:
     # the sleep for deadline d wakes at d + 0.035: three periods are skipped (the next
     # deadline is d + 0.04), the cycle runs 5 ms late, the timeline does not jump
-    clock = Stalling(at=0.3, stall=0.035)
+    clock = StallingClock(at=0.3, stall=0.035)
     sink = Rows()
     result = Streamer(FakeBus(clock, LIMITS), clock, sinks=[sink]).run(move([[0, 0], [0.4, -0.3]]))
     assert result.ok
@@ -685,93 +563,8 @@ def test_the_result_carries_the_options_it_was_judged_by() -> None:
     assert 0.0 <= result.cpu_time <= time.process_time() - cpu0
 
 
-# ----------------------------------------------------------------------- option checks
-def test_lookahead_bounds() -> None:
-    assert check_lookahead(0.1, 0.01) == 0.1  # MAX_LOOKAHEAD at 100 Hz
-    assert check_lookahead(0.3, 0.1) == 0.3  # three periods at 10 Hz
-    for lookahead, period in ((0.11, 0.01), (0.31, 0.1)):
-        with pytest.raises(InvalidInput) as info:
-            check_lookahead(lookahead, period)
-        assert info.value.argument == "lookahead"
-    for bad in (-0.01, float("nan"), float("inf")):
-        with pytest.raises(InvalidInput) as info:
-            check_lookahead(bad, 0.01)
-        assert info.value.argument == "lookahead"
-        assert str(info.value) == f"lookahead must be >= 0 s, got {bad!r}"
-    assert type(check_lookahead(0, 0.01)) is float
-
-
-def test_rate_bounds() -> None:
-    assert check_rate(250) == 250.0
-    assert type(check_rate(250)) is float
-    for bad in (0.0, -5.0, float("nan"), float("inf")):
-        with pytest.raises(InvalidInput) as info:
-            check_rate(bad)
-        assert info.value.argument == "rate"
-        assert str(info.value) == f"rate must be a positive number of Hz, got {bad!r}"
-
-
-def test_joint_arrays() -> None:
-    assert joint_array(None, 2, "goal_tolerance") is None
-    np.testing.assert_array_equal(joint_array(0.1, 2, "goal_tolerance"), [0.1, 0.1])
-    np.testing.assert_array_equal(joint_array([0.1, np.nan], 2, "x"), [0.1, np.nan])
-    for bad in (0.0, [0.1, -0.1]):
-        with pytest.raises(InvalidInput) as info:
-            joint_array(bad, 2, "goal_tolerance")
-        assert info.value.argument == "goal_tolerance"
-
-
-def test_a_watchdog_of_zero_or_none_refuses_no_rate() -> None:
-    clock = VirtualClock()
-    bus = FakeBus(clock, LIMITS)
-    for watchdog in (0, 0.0, None):
-        bus.watchdog = watchdog  # type: ignore[attr-defined]
-        check_watchdog(bus, 10.0)
-    bus.watchdog = 1  # type: ignore[attr-defined]  # an int, in s
-    check_watchdog(bus, 0.5)
-    with pytest.raises(InvalidInput) as info:
-        check_watchdog(bus, 0.51)
-    assert info.value.argument == "rate"
-
-
-def test_joint_names_rules_of_check_motion() -> None:
-    plain = CubicHermite([0.0, 1.0], [[0.0, 0.0], [0.1, 0.1]], np.zeros((2, 2)))
-    assert plain.joint_names == ("j0", "j1")
-    check_motion(plain, NAMES, LIMITS)  # default names, as many joints: accepted
-    three = CubicHermite([0.0, 1.0], np.zeros((2, 3)), np.zeros((2, 3)))
-    with pytest.raises(StreamRefused) as info:
-        check_motion(three, NAMES, LIMITS)
-    assert (
-        str(info.value) == "trajectory joints ('j0', 'j1', 'j2') do not match the bus's ('a', 'b')"
-    )
-    swapped = CubicHermite([0.0, 1.0], np.zeros((2, 2)), np.zeros((2, 2)), joint_names=("b", "a"))
-    with pytest.raises(StreamRefused, match="different order"):
-        check_motion(swapped, NAMES, LIMITS)
-    fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)))
-    with pytest.raises(StreamRefused) as info:
-        check_motion(fast, NAMES, LIMITS)  # default names against named limits: checked
-    assert info.value.report is not None
-    assert not info.value.report.ok
-    check_motion(fast, NAMES, LIMITS, precheck=False)
-    beyond = Quadratic(0.5, [-1.5, 0.0], [0.0, 0.0], [0.0, 0.0])
-    check_motion(beyond, NAMES, LIMITS, precheck=False)  # type: ignore[arg-type]
-
-
-class InterruptAt(VirtualClock):
-    """A virtual clock whose sleep raises KeyboardInterrupt once it reaches ``at``."""
-
-    def __init__(self, at: float) -> None:
-        super().__init__()
-        self.at = at
-
-    def sleep_until(self, deadline: float) -> None:
-        super().sleep_until(deadline)
-        if self.now() >= self.at:
-            raise KeyboardInterrupt
-
-
 def test_a_hard_interrupt_holds_even_when_hold_fails_and_logs_the_last_goal() -> None:
-    clock = InterruptAt(0.5)
+    clock = InterruptingClock(at=0.5)
     bus = HoldFails(clock, LIMITS)
     sink = Rows()
     streamer = Streamer(bus, clock, handle_signals=False, sinks=[sink])
@@ -995,7 +788,7 @@ def test_skipped_periods_add_up_over_stalls() -> None:
 def test_the_progress_bar_shows_the_total_after_a_rejoin(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
-    clock = Stalling(at=0.5, stall=0.3)  # the servos rest: the run rejoins from rest
+    clock = StallingClock(at=0.5, stall=0.3)  # the servos rest: the run rejoins from rest
     sink = Rows()
     result = Streamer(FakeBus(clock, LIMITS), clock, progress=True, sinks=[sink]).run(
         move([[0, 0], [0.9, -1.8]])
