@@ -799,3 +799,36 @@ def test_the_progress_bar_shows_the_total_after_a_rejoin(
     total = float(last.split("/", 1)[1].split(" s", 1)[0])
     end = sink.rows[-1].time  # the first cycle at or after the (longer) timeline's end
     assert end - 0.06 <= total <= end + 0.05
+
+
+def test_an_approach_from_below_the_lower_limit_starts_on_the_limit() -> None:
+    clock = VirtualClock()
+    traj = move([[-0.5, 0.0], [-0.2, -0.3]])
+    bus = FakeBus(clock, LIMITS, start=[-1.4, 0.0])  # below a's lower limit (-1.0)
+    result = Streamer(bus, clock, approach=True).run(traj)
+    assert result.ok, result.summary()
+    q = np.array([w for _, w in bus.writes])
+    assert np.all(q[:, 0] >= -1.0)
+
+
+def test_a_callback_failing_in_the_last_cycle_of_a_stop_is_the_reason() -> None:
+    traj = move([[0, 0], [0.9, -1.8]])
+
+    def play(fail_at: int | None) -> StreamResult:
+        clock = VirtualClock()
+        streamer = Streamer(FakeBus(clock, LIMITS), clock)
+
+        def on_cycle(info: CycleInfo) -> None:
+            if info.time >= 0.3:
+                streamer.stop()
+            if info.index == fail_at:
+                raise RuntimeError("plot window closed")
+
+        return streamer.run(traj, on_cycle=on_cycle)
+
+    plain = play(None)  # virtual time: the same run ends at the same cycle again
+    assert plain.reason is StopReason.STOP_REQUESTED
+    result = play(plain.cycles - 1)
+    assert result.cycles == plain.cycles
+    assert result.reason is StopReason.CALLBACK_FAILED
+    assert result.message == "the on_cycle callback raised RuntimeError: plot window closed"
