@@ -208,3 +208,21 @@ def test_joint_names_rules_of_check_motion() -> None:
     check_motion(fast, NAMES, LIMITS, precheck=False)
     beyond = Quadratic(0.5, [-1.5, 0.0], [0.0, 0.0], [0.0, 0.0])
     check_motion(beyond, NAMES, LIMITS, precheck=False)  # type: ignore[arg-type]
+
+
+def test_the_watchdog_and_lookahead_refusals_in_full() -> None:
+    bus = FakeBus(VirtualClock(), LIMITS)
+    bus.watchdog = 1  # type: ignore[attr-defined]
+    with pytest.raises(InvalidInput) as info:
+        check_watchdog(bus, 0.51)
+    assert str(info.value) == (
+        "rate 1.96078 Hz: a period of 510 ms would trip the servos' Bus Watchdog (1000 ms) "
+        "between cycles; stream at 2 Hz or more, or open the bus with a longer watchdog"
+    )
+    with pytest.raises(InvalidInput) as info:
+        check_lookahead(0.11, 0.01)
+    assert str(info.value) == (
+        "lookahead 0.11 s is more than 0.1 s: the servos lag their goal by tens of ms, and "
+        "commands sampled further ahead run ahead of the reference the tolerances judge (the "
+        "run could complete without the arm following); use about the servos' lag, e.g. 0.03 s"
+    )
