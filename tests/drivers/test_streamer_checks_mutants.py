@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.typing import ArrayLike, NDArray
 
-from drivers import StreamRefused, tolerances_from_config
+from drivers import Streamer, StreamRefused, tolerances_from_config
 from drivers.stream_checks import (
     check_lookahead,
     check_motion,
@@ -225,4 +225,25 @@ def test_the_watchdog_and_lookahead_refusals_in_full() -> None:
         "lookahead 0.11 s is more than 0.1 s: the servos lag their goal by tens of ms, and "
         "commands sampled further ahead run ahead of the reference the tolerances judge (the "
         "run could complete without the arm following); use about the servos' lag, e.g. 0.03 s"
+    )
+
+
+def test_tolerance_and_rate_edges_and_their_messages() -> None:
+    clock = VirtualClock()
+    bus = FakeBus(clock, LIMITS)
+    for option in ("path_tolerance", "goal_tolerance"):
+        with pytest.raises(InvalidInput) as info:
+            Streamer(bus, clock, **{option: 0.0})  # type: ignore[arg-type]
+        assert info.value.argument == option
+        assert str(info.value) == (
+            f"{option} must be positive (rad) or NaN to disable, got [0. 0.]"
+        )
+    zero = Streamer(bus, clock, start_tolerance=0.0, goal_time_tolerance=0.0)  # 0 is allowed
+    assert (zero.start_tolerance, zero.goal_time_tolerance) == (0.0, 0.0)
+    assert check_rate(0.5) == 0.5  # slow rates are rates too
+    fast = CubicHermite([0.0, 0.2], [[0.0, 0.0], [0.9, 0.0]], np.zeros((2, 2)), joint_names=NAMES)
+    with pytest.raises(StreamRefused) as refused:
+        check_motion(fast, NAMES, LIMITS)
+    assert str(refused.value).endswith(
+        "; refusing to stream it (the full report is on the exception's .report)"
     )
