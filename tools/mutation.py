@@ -6,6 +6,7 @@ module on a 2-core machine)::
     nice -n 10 python tools/mutation.py                  # every module, default budgets
     nice -n 10 python tools/mutation.py limits hermite   # some modules
     python tools/mutation.py --report-only               # the report of the last runs
+    nice -n 10 python tools/mutation.py --survivors protocol  # re-test the last survivors
 
 Rules:
 
@@ -58,15 +59,15 @@ class Module:
         so that a new ``test_<module>_mutants.py`` joins the selection on its own).
     budget_s : int
         Wall-time budget of the run, in seconds, mutant generation and stats included.
-    pytest_args : tuple of str
-        Extra pytest arguments of this module's runs (e.g. ``--deselect`` of a slow seeded
-        sweep whose cases the faster tests of the selection cover).
+    deselect : tuple of str
+        Test node IDs of the selection to leave out (slow ones whose checks other tests of
+        the selection make too).
     """
 
     files: tuple[str, ...]
     tests: tuple[str, ...]
     budget_s: int
-    pytest_args: tuple[str, ...] = ()
+    deselect: tuple[str, ...] = ()
 
 
 MODULES: dict[str, Module] = {
@@ -107,10 +108,8 @@ MODULES: dict[str, Module] = {
             "tests/trajectory/test_retime_optimality.py",
         ),
         2400,
-        (
-            "--deselect",
+        deselect=(
             "tests/trajectory/test_retime_path.py::test_robustness_200_seeded_cases",
-            "--deselect",
             "tests/trajectory/test_retime_path.py::test_adaptive_grid_robustness_200_seeded_cases",
         ),
     ),
@@ -130,9 +129,29 @@ MODULES: dict[str, Module] = {
         ("tests/drivers/test_streamer*.py",),
         900,
     ),
+    # the streamer's own code with the fast virtual-clock tests only (no simulated chain;
+    # the two property tests, 70 % of the selection's time, are left out)
+    "streamer_core": Module(
+        ("drivers/streamer.py", "drivers/stream_checks.py"),
+        (
+            "tests/drivers/test_streamer_logic.py",
+            "tests/drivers/test_streamer_shutdown.py",
+            "tests/drivers/test_streamer*_mutants.py",
+        ),
+        3600,
+        deselect=(
+            "tests/drivers/test_streamer_logic.py::test_property_replace_stays_within_the_limits",
+            "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
+        ),
+    ),
     "protocol": Module(
         ("drivers/dynamixel/protocol.py",),
         ("tests/drivers/test_dynamixel_protocol*.py", "tests/drivers/test_dynamixel_bus.py"),
+        1800,
+    ),
+    "feetech_protocol": Module(
+        ("drivers/feetech/protocol.py",),
+        ("tests/drivers/feetech/test_feetech_protocol*.py",),
         900,
     ),
     "sim_dynamixel": Module(
@@ -171,7 +190,10 @@ def _configure(name: str) -> None:
         base,
         only_mutate=list(module.files),
         pytest_add_cli_args_test_selection=tests,
-        pytest_add_cli_args=[*base.pytest_add_cli_args, *module.pytest_args],
+        pytest_add_cli_args=[
+            *base.pytest_add_cli_args,
+            *(arg for node in module.deselect for arg in ("--deselect", node)),
+        ],
         mutants_dir=mutants_dir,
         resolved_mutated_source_paths=[
             (ROOT / mutants_dir / p).resolve() for p in base.source_paths
@@ -235,16 +257,25 @@ def _atomic_saves() -> None:
     SourceFileMutationData.save = save  # type: ignore[method-assign]
 
 
-def _worker(name: str, max_children: int, deadline: float, sample: int = 1) -> None:
+def _worker(
+    name: str, max_children: int, deadline: float, sample: int = 1, survivors: bool = False
+) -> None:
     """Run mutmut on one module; past ``deadline`` (time.monotonic) submit no more mutants.
 
     With ``sample > 1`` only the mutants :func:`in_sample` are run (the others stay
-    "not checked").
+    "not checked"). With ``survivors``, only the survivors of the last run are re-tested, for
+    use after tests were *added* (none edited or removed: then a killed mutant stays killed).
+    mutmut drops the verdicts of every mutant whose tests changed; the ones it did not
+    re-test get their verdict of the last run back.
 
     At the deadline the next submission raises KeyboardInterrupt in mutmut's main loop, as
     ^C would: mutmut stops its workers (the mutants in flight get no verdict, they stay
     "not checked") and returns with every verdict so far saved.
     """
+    names = tuple(s.key for s in _collect(name)[1]) if survivors else ()
+    if survivors and not names:
+        return
+    before = _verdicts() if survivors else {}
     _configure(name)
     _keep_selection_baseline(name)
     _atomic_saves()
@@ -264,7 +295,7 @@ def _worker(name: str, max_children: int, deadline: float, sample: int = 1) -> N
         runner.submit = submit_before_deadline  # type: ignore[method-assign]
         return runner
 
-    cli.get_mutant_runner = runner_with_deadline
+    cli.get_mutant_runner = runner_with_deadline  # type: ignore[assignment]
     if sample > 1:
         collect = cli.collect_source_file_mutation_data
 
@@ -273,7 +304,41 @@ def _worker(name: str, max_children: int, deadline: float, sample: int = 1) -> N
             return [m for m in mutants if in_sample(m[1], sample)], by_path
 
         cli.collect_source_file_mutation_data = collect_sample
-    cli._run((), max_children)
+    try:
+        cli._run(names, max_children)
+    finally:
+        if survivors:
+            _restore_verdicts(before, set(names))
+
+
+def _verdicts() -> dict[Path, dict[str, int | None]]:
+    """Exit code per mutant key, per mutated file, of the configured module's last run."""
+    from mutmut.mutation.data import SourceFileMutationData
+    from mutmut.utils.file_utils import walk_mutatable_files
+
+    out: dict[Path, dict[str, int | None]] = {}
+    for path in walk_mutatable_files():
+        data = SourceFileMutationData(path=path)
+        data.load()
+        out[path] = dict(data.exit_code_by_key)
+    return out
+
+
+def _restore_verdicts(before: dict[Path, dict[str, int | None]], rerun: set[str]) -> None:
+    """Give the mutants outside ``rerun`` that now have no verdict their verdict of before."""
+    from mutmut.mutation.data import SourceFileMutationData
+
+    for path, codes in before.items():
+        data = SourceFileMutationData(path=path)
+        data.load()
+        lost = {
+            key: code
+            for key, code in codes.items()
+            if key not in rerun and code is not None and data.exit_code_by_key.get(key) is None
+        }
+        if lost:
+            data.exit_code_by_key.update(lost)
+            data.save()
 
 
 def in_sample(key: str, sample: int) -> bool:
@@ -282,12 +347,13 @@ def in_sample(key: str, sample: int) -> bool:
     return zlib.crc32(key.encode()) % sample == 0
 
 
-def _run_module(name: str, max_children: int, sample: int = 1) -> float:
+def _run_module(name: str, max_children: int, sample: int = 1, survivors: bool = False) -> float:
     """Run one module in a child process within its budget; return the wall time in s."""
     budget = MODULES[name].budget_s
     deadline = time.monotonic() + budget  # CLOCK_MONOTONIC: the same clock in the child
     cmd = [sys.executable, __file__, "--worker", name, "--max-children", str(max_children)]
     cmd += ["--deadline", repr(deadline), "--sample", str(sample)]
+    cmd += ["--survivors"] if survivors else []
     print(f"== {name}: budget {budget} s, tests {MODULES[name].tests}", flush=True)
     start = time.monotonic()
     log = (ROOT / _mutants_dir(name)).with_suffix(".log")
@@ -412,13 +478,18 @@ def main(argv: list[str] | None = None) -> int:
         metavar="N",
         help="run only a fixed 1-in-N sample of the mutants (the rest stay 'not checked')",
     )
+    parser.add_argument(
+        "--survivors",
+        action="store_true",
+        help="re-test only the last run's survivors (after adding tests; others keep theirs)",
+    )
     parser.add_argument("--worker", help=argparse.SUPPRESS)
     parser.add_argument("--collect", help=argparse.SUPPRESS)
     parser.add_argument("--deadline", type=float, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     os.chdir(ROOT)
     if args.worker:
-        _worker(args.worker, args.max_children, args.deadline, args.sample)
+        _worker(args.worker, args.max_children, args.deadline, args.sample, args.survivors)
         return 0
     if args.collect:
         _print_collect(args.collect, args.sample)
@@ -429,7 +500,7 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"unknown module(s) {unknown}; choose from {', '.join(MODULES)}")
     if not args.report_only:
         for name in names:
-            _run_module(name, args.max_children, args.sample)
+            _run_module(name, args.max_children, args.sample, args.survivors)
     print(report(names, args.sample))
     return 0
 
