@@ -69,12 +69,22 @@ from sim._servo_base import FaultSubject, servo_model
 from sim.dynamics import Motor, MotorParams, Profile, hold_profile, velocity_based_profile
 from sim.errors import SimConfigError
 from sim.faults import Faults
+from sim.feetech.memory import WritePlan, apply_write, codec, compile_write, value_at
 
 __all__ = ["StsServo", "sts_motor_params"]
 
-_PLAN_ITEMS = frozenset({"acceleration", "goal_position", "goal_speed"})
 # register addresses (every STS model shares the STS3215 layout; the servo checks)
 _STS = MODELS["STS3215"]
+_ACCELERATION = _STS["acceleration"].address
+_GOAL_POSITION = _STS["goal_position"].address
+_GOAL_SPEED = _STS["goal_speed"].address
+_MAX_ANGLE_LIMIT = _STS["max_angle_limit"].address
+_MIN_ANGLE_LIMIT = _STS["min_angle_limit"].address
+_PROTECTION_CURRENT = _STS["protection_current"].address
+_TORQUE_LIMIT = _STS["torque_limit"].address
+_GOAL_SIGN = codec(_STS["goal_position"])[1]
+_SPEED_SIGN = codec(_STS["goal_speed"])[1]
+_HOMING_SIGN = codec(_STS["homing_offset"])[1]
 _BAUD_RATE = _STS["baud_rate"].address
 _FIRMWARE_MAJOR = _STS["firmware_major"].address
 _FIRMWARE_MINOR = _STS["firmware_minor"].address
@@ -97,6 +107,13 @@ _STATUS_RETURN_LEVEL = _STS["status_return_level"].address
 _TORQUE_ENABLE = _STS["torque_enable"].address
 _UNLOAD_CONDITION = _STS["unload_condition"].address
 _LATCHED = int(ErrorBit.OVERLOAD | ErrorBit.OVERCURRENT)
+_OVERLOAD = int(ErrorBit.OVERLOAD)
+_OVERCURRENT = int(ErrorBit.OVERCURRENT)
+_OVERHEAT = int(ErrorBit.OVERHEAT)
+_VOLTAGE = int(ErrorBit.VOLTAGE)
+_MULTI_TURN = int(Phase.MULTI_TURN_FEEDBACK)
+#: How a read refreshes one present value: (address, size, sign, min, max, its value now).
+_Refresh = tuple[int, int, int, int, int, "Callable[[], int]"]
 #: The registers the servo itself updates: refreshed from the motor before a read covers them.
 _PRESENT_NAMES = (
     "present_position",
@@ -195,6 +212,11 @@ class StsServo(FaultSubject):
         self.uid = servo_id
         self._items = model.items
         self._present_items = tuple(model.items[name] for name in _PRESENT_NAMES)
+        self._unit = model.position_unit
+        # compiled register access per (address, length) / (lo, hi) (sim.feetech.memory)
+        self._write_plans: dict[tuple[int, int], WritePlan] = {}
+        self._refresh_plans: dict[tuple[int, int], tuple[_Refresh, ...]] = {}
+        self._wn_of = (-1, 0.0)  # (Position P it was computed for, loop frequency rad/s)
         self.speed_unit = float(speed_unit)
         self.baud_rates = dict(baud_rates)
         self.return_delay_override = return_delay
@@ -210,14 +232,14 @@ class StsServo(FaultSubject):
             self.set("phase", phase)
         if baudrate is not None:
             self.set_baudrate(baudrate)
-        self._eeprom = bytes(self.memory[:EEPROM_END])  # what survives a power cycle
+        self._eeprom = bytearray(self.memory[:EEPROM_END])  # what survives a power cycle
         self.motor = Motor(self.params, position=(initial_position - 2048.0) * model.position_unit)
         self._init_faults()
         self._t = 0.0
         self._boot_t = 0.0
         self._last_heard = 0.0
         self._registered: tuple[int, bytes] | None = None
-        self._over_time = {"overload": 0.0, "overcurrent": 0.0}
+        self._overload_s = self._overcurrent_s = 0.0  # how long each condition has held, s
         self._onsets_done: set[float] = set()
         self._power_on()
 
@@ -312,9 +334,11 @@ class StsServo(FaultSubject):
 
     def _quiescent(self) -> bool:
         m = self.motor
-        if m.velocity != 0.0 or m.blocked or self._fault_kinds or any(self._over_time.values()):
+        if m.velocity != 0.0 or m.blocked or self._fault_kinds:
             return False
-        if not self.torque_enabled:
+        if self._overload_s or self._overcurrent_s:
+            return False
+        if self.memory[_TORQUE_ENABLE] != 1:
             return True
         if not self._profile.done(self._t):
             return False
@@ -329,20 +353,23 @@ class StsServo(FaultSubject):
 
     # ------------------------------------------------------------------ frames
     def _shaft_steps(self) -> float:
-        return self.motor.position / self.model.position_unit + 2048.0
+        return self.motor.position / self._unit + 2048.0
+
+    def _homing(self) -> int:
+        return value_at(self.memory, _HOMING_OFFSET, 2, _HOMING_SIGN)
 
     def _present_unwrapped(self) -> float:
-        return self._shaft_steps() - self._u("homing_offset")
+        return self._shaft_steps() - self._homing()
 
     def present_steps(self) -> float:
         """Present Position (steps, unrounded) as the register reports it."""
         x = self._present_unwrapped()
-        return x if self.memory[_PHASE] & Phase.MULTI_TURN_FEEDBACK else x % 4096.0
+        return x if self.memory[_PHASE] & _MULTI_TURN else x % 4096.0
 
     def _ref_rad(self, ref: float) -> float:
         """A reference in the planner's (register) frame -> shaft angle, rad."""
-        steps = ref + self._turn_base + self._u("homing_offset")
-        return (steps - 2048.0) * self.model.position_unit
+        steps = ref + self._turn_base + self._homing()
+        return (steps - 2048.0) * self._unit
 
     # ------------------------------------------------------------------ motion
     def _hold(self, t: float) -> None:
@@ -351,15 +378,16 @@ class StsServo(FaultSubject):
         self._profile: Profile = hold_profile(t, present)
 
     def _plan(self, t: float) -> None:
-        goal = float(self._u("goal_position"))
-        lo, hi = self._u("min_angle_limit"), self._u("max_angle_limit")
+        mem = self.memory
+        goal = float(value_at(mem, _GOAL_POSITION, 2, _GOAL_SIGN))
+        lo, hi = value_at(mem, _MIN_ANGLE_LIMIT, 2), value_at(mem, _MAX_ANGLE_LIMIT, 2)
         if lo or hi:
             goal = min(max(goal, lo), hi)
         # the planner continues from its own reference (position and speed), so a goal
         # streamed every few ms blends into the move instead of restarting it
         p0, v0, _ = self._profile.state(t)
-        speed = abs(self._u("goal_speed")) * self.speed_unit
-        acc = self._u("acceleration") * ACCEL_UNIT_STEPS
+        speed = abs(value_at(mem, _GOAL_SPEED, 2, _SPEED_SIGN)) * self.speed_unit
+        acc = mem[_ACCELERATION] * ACCEL_UNIT_STEPS
         vmax = speed if speed > 0 else math.inf
         amax = acc if acc > 0 else math.inf
         if math.isinf(vmax) and math.isfinite(amax):
@@ -369,12 +397,14 @@ class StsServo(FaultSubject):
     @property
     def _wn(self) -> float:
         kp = self.memory[_POSITION_P]
-        default = self._items["position_p"].default or 1
-        return 2.0 * math.pi * self.params.bandwidth * math.sqrt(kp / default)
+        if kp != self._wn_of[0]:
+            default = self._items["position_p"].default or 1
+            self._wn_of = kp, 2.0 * math.pi * self.params.bandwidth * math.sqrt(kp / default)
+        return self._wn_of[1]
 
     def _torque_cap(self) -> float:
-        limit = self._u("torque_limit") * 1e-3 * self.params.stall_torque
-        if self.status & ErrorBit.OVERLOAD:
+        limit = value_at(self.memory, _TORQUE_LIMIT, 2) * 1e-3 * self.params.stall_torque
+        if self.memory[_STATUS] & _OVERLOAD:
             limit = min(limit, self.memory[_PROTECTIVE_TORQUE] * 0.01 * self.params.stall_torque)
         return limit
 
@@ -390,44 +420,46 @@ class StsServo(FaultSubject):
 
     def _step(self, t: float, dt: float) -> None:
         self._t = t
-        m = self.motor
-        if self._fault_kinds:
+        m, p, mem = self.motor, self.params, self.memory
+        faulted = bool(self._fault_kinds)
+        if faulted:
             m.blocked = self._fault("stall", t)
-        u_max = self._supply_voltage(t) / self.params.nominal_voltage
-        if self.torque_enabled and self.memory[_OPERATING_MODE] == 0:
+        supply = self._supply_voltage(t) if faulted else p.supply_voltage
+        u_max = supply / p.nominal_voltage
+        if mem[_TORQUE_ENABLE] == 1 and mem[_OPERATING_MODE] == 0:
             ref_p, ref_v, _ = self._profile.state(t)
-            ref_v *= self.model.position_unit
+            ref_v *= self._unit
             m.step(dt, 1, self._ref_rad(ref_p), ref_v, self._wn, u_max, self._torque_cap())
         else:
             m.step(dt, 0, 0.0, 0.0, 0.0, u_max, math.inf)
-        small = abs(m.velocity) < 1e-4 and abs(m.torque) <= self.params.coulomb_friction
+        small = abs(m.velocity) < 1e-4 and abs(m.torque) <= p.coulomb_friction
         if small and not m.blocked:
             m.velocity = 0.0
-        self._protect(t, dt)
+        self._protect(t, dt, supply)
 
-    def _over(self, kind: str, over: bool, limit_s: float, dt: float) -> bool:
-        self._over_time[kind] = self._over_time[kind] + dt if over else 0.0
-        return over and self._over_time[kind] >= limit_s
-
-    def _protect(self, t: float, dt: float) -> None:
+    def _protect(self, t: float, dt: float, supply: float) -> None:
+        """Update Status (65) after a step at ``t`` with the supply at ``supply`` V."""
         m, mem = self.motor, self.memory
         live = 0
-        volts = self._supply_voltage(t) * 10.0
+        volts = supply * 10.0
         if not mem[_MIN_VOLTAGE] <= volts <= mem[_MAX_VOLTAGE]:
-            live |= ErrorBit.VOLTAGE
-        if self._temperature(t) > mem[_MAX_TEMPERATURE]:
-            live |= ErrorBit.OVERHEAT
+            live |= _VOLTAGE
+        temperature = self._temperature(t) if self._fault_kinds else m.temperature
+        if temperature > mem[_MAX_TEMPERATURE]:
+            live |= _OVERHEAT
         latched = mem[_STATUS] & _LATCHED
         overload = abs(m.torque) > mem[_OVERLOAD_TORQUE] * 0.01 * self.params.stall_torque
-        if self._over("overload", overload, mem[_PROTECTION_TIME] * 0.01, dt):
-            latched |= ErrorBit.OVERLOAD
-        over_current = abs(m.current) > self._u("protection_current") * 6.5e-3
-        if self._over("overcurrent", over_current, mem[_OVERCURRENT_TIME] * 0.01, dt):
-            latched |= ErrorBit.OVERCURRENT
+        self._overload_s = self._overload_s + dt if overload else 0.0
+        if overload and self._overload_s >= mem[_PROTECTION_TIME] * 0.01:
+            latched |= _OVERLOAD
+        over_current = abs(m.current) > value_at(mem, _PROTECTION_CURRENT, 2) * 6.5e-3
+        self._overcurrent_s = self._overcurrent_s + dt if over_current else 0.0
+        if over_current and self._overcurrent_s >= mem[_OVERCURRENT_TIME] * 0.01:
+            latched |= _OVERCURRENT
         for onset in self._faults.onsets("overload", self.uid) if self._fault_kinds else ():
             if onset <= t - self.fault_epoch and onset not in self._onsets_done:
                 self._onsets_done.add(onset)
-                latched |= ErrorBit.OVERLOAD
+                latched |= _OVERLOAD
         bits = live | latched
         new = bits & ~mem[_STATUS]
         mem[_STATUS] = bits
@@ -437,31 +469,41 @@ class StsServo(FaultSubject):
 
     def _refresh(self, lo: int = 0, hi: int = EEPROM_END + 256) -> None:
         """Write the present values whose bytes overlap ``[lo, hi)`` into the memory."""
+        plan = self._refresh_plans.get((lo, hi))
+        if plan is None:
+            plan = self._refresh_plans[lo, hi] = tuple(
+                (item.address, item.size, codec(item)[1], item.min, item.max, self._now[item.name])
+                for item in self._present_items
+                if item.address < hi and item.end > lo
+            )
         mem = self.memory
-        for item in self._present_items:
-            if item.address < hi and item.end > lo:
-                value = min(max(self._present(item.name), item.min), item.max)
-                mem[item.address : item.end] = item.encode(value)
+        for address, size, sign, vlo, vhi, now in plan:
+            value = now()
+            value = vlo if value < vlo else vhi if value > vhi else value
+            raw = -value | sign if value < 0 else value
+            mem[address] = raw & 0xFF
+            if size == 2:
+                mem[address + 1] = raw >> 8
 
-    def _present(self, name: str) -> int:
-        """The decoded value of one of :data:`_PRESENT_NAMES` at the servo's time."""
-        m, t = self.motor, self._t
-        if name == "present_position":
-            return round(self.present_steps())
-        if name == "present_speed":
-            return round(m.velocity / self.model.position_unit / self.speed_unit)
-        if name == "present_load":
-            return round(m.torque / self.params.stall_torque * 1000.0)
-        if name == "present_voltage":
-            return round(self._supply_voltage(t) * 10.0)
-        if name == "present_temperature":
-            return round(self._temperature(t))
-        if name == "registered":
-            return 1 if self._registered is not None else 0
-        if name == "moving":
-            moving = (self.torque_enabled and not self._profile.done(t)) or m.velocity
-            return 1 if moving else 0
-        return round(m.current / 6.5e-3)  # present_current
+    @property
+    def _now(self) -> dict[str, Callable[[], int]]:
+        """Per name of :data:`_PRESENT_NAMES`: its decoded value at the servo's time."""
+
+        def moving() -> int:
+            m = self.motor
+            busy = (self.torque_enabled and not self._profile.done(self._t)) or m.velocity
+            return 1 if busy else 0
+
+        return {
+            "present_position": lambda: round(self.present_steps()),
+            "present_speed": lambda: round(self.motor.velocity / self._unit / self.speed_unit),
+            "present_load": lambda: round(self.motor.torque / self.params.stall_torque * 1e3),
+            "present_voltage": lambda: round(self._supply_voltage(self._t) * 10.0),
+            "present_temperature": lambda: round(self._temperature(self._t)),
+            "registered": lambda: 1 if self._registered is not None else 0,
+            "moving": moving,
+            "present_current": lambda: round(self.motor.current / 6.5e-3),
+        }
 
     # ------------------------------------------------------------------ instructions
     def read(self, address: int, length: int, t: float) -> bytes:
@@ -471,66 +513,50 @@ class StsServo(FaultSubject):
         data = bytes(self.memory[address : address + length])
         return data + bytes(max(0, length - len(data)))
 
-    def write(self, address: int, data: bytes, t: float) -> Callable[[float], None] | None:
-        """WRITE ``data`` at ``address`` at ``t``; return what applies after the reply."""
+    def write(
+        self, address: int, data: bytes | bytearray, t: float
+    ) -> Callable[[float], None] | None:
+        """WRITE ``data`` at ``address`` at ``t``; return what applies after the reply.
+
+        What the write touches is compiled once per ``(address, length)``
+        (:func:`sim.feetech.memory.compile_write`).
+        """
         self.advance(t)
-        touched = self._touched(address, bytes(data))
+        plan = self._write_plans.get((address, len(data)))
+        if plan is None:
+            plan = self._write_plans[address, len(data)] = compile_write(
+                self.model, address, len(data)
+            )
+        # Lock (55) lies after every EEPROM item: the value before this write decides
+        persist = self.memory[_LOCK] == 0
         later: Callable[[float], None] | None = None
-        for name, buf in touched.items():
-            item = self._items[name]
-            value = min(max(item.decode(buf), item.min), item.max)
-            raw = item.encode(value)
-            if name in ("id", "baud_rate"):
-                later = self._deferred(item.address, raw, later)
-                continue
-            self.memory[item.address : item.end] = raw
-            if item.address < EEPROM_END and self.memory[_LOCK] == 0:
-                eeprom = bytearray(self._eeprom)
-                eeprom[item.address : item.end] = raw
-                self._eeprom = bytes(eeprom)
-        if "torque_enable" in touched:
+        for item_address, size, deferred, raw in apply_write(plan, self.memory, data):
+            if deferred:
+                later = self._deferred(item_address, raw, persist, later)
+            elif persist:
+                self._eeprom[item_address] = raw & 0xFF
+                if size == 2:
+                    self._eeprom[item_address + 1] = raw >> 8
+        if plan.torque:
             if self.torque_enabled:
                 self._goal_here(t)
             else:
                 self._hold(t)
-        if touched.keys() & _PLAN_ITEMS and self.torque_enabled:
+        if plan.plans and self.torque_enabled:
             self._plan(t)
         return later
 
-    def _touched(self, address: int, data: bytes) -> dict[str, bytes | bytearray]:
-        """The writable items ``data`` at ``address`` touches, each with its new bytes (the
-        bytes it does not cover kept from the memory); read-only and reserved bytes dropped."""
-        touched: dict[str, bytes | bytearray] = {}
-        k, n = 0, len(data)
-        while k < n:
-            item = self.model.item_at(address + k)
-            if item is None or item.access is not Access.RW:
-                k += 1
-                continue
-            first = address + k - item.address  # the item's first byte this write covers
-            take = min(item.size - first, n - k)
-            if first == 0 and take == item.size:
-                touched[item.name] = data[k : k + take]
-            else:
-                buf = bytearray(self.memory[item.address : item.end])
-                buf[first : first + take] = data[k : k + take]
-                touched[item.name] = buf
-            k += take
-        return touched
-
     def _deferred(
-        self, address: int, raw: bytes, before: Callable[[float], None] | None
+        self, address: int, raw: int, persist: bool, before: Callable[[float], None] | None
     ) -> Callable[[float], None]:
-        persist = self.memory[_LOCK] == 0
+        """Store the 1-byte ``raw`` at ``address`` after the reply (saved if ``persist``)."""
 
         def apply(_: float) -> None:
             if before is not None:
                 before(_)
-            self.memory[address] = raw[0]
+            self.memory[address] = raw
             if persist:
-                eeprom = bytearray(self._eeprom)
-                eeprom[address] = raw[0]
-                self._eeprom = bytes(eeprom)
+                self._eeprom[address] = raw
 
         return apply
 
@@ -555,7 +581,7 @@ class StsServo(FaultSubject):
         """RESET (0x0A): clear the latched protection bits and the multi-turn count."""
         self.advance(t)
         self.memory[_STATUS] &= ~_LATCHED
-        self._over_time = dict.fromkeys(self._over_time, 0.0)
+        self._overload_s = self._overcurrent_s = 0.0
         turns = math.floor(self._present_unwrapped() / 4096.0)
         self.motor.position -= turns * 4096.0 * self.model.position_unit
         self._goal_here(t)
@@ -574,9 +600,7 @@ class StsServo(FaultSubject):
         homing = max(-2047, min(2047, homing))
         raw = self._items["homing_offset"].encode(homing)
         self.memory[_HOMING_OFFSET : _HOMING_OFFSET + 2] = raw
-        eeprom = bytearray(self._eeprom)
-        eeprom[_HOMING_OFFSET : _HOMING_OFFSET + 2] = raw
-        self._eeprom = bytes(eeprom)
+        self._eeprom[_HOMING_OFFSET : _HOMING_OFFSET + 2] = raw
         self._goal_here(t)
 
     def recovery(self, t: float) -> None:
@@ -587,7 +611,7 @@ class StsServo(FaultSubject):
             if item.address < EEPROM_END and item.access is Access.RW:
                 self.memory[item.address : item.end] = item.encode(item.default)
         self.memory[_ID], self.memory[_BAUD_RATE] = keep
-        self._eeprom = bytes(self.memory[:EEPROM_END])
+        self._eeprom = bytearray(self.memory[:EEPROM_END])
         self._hold(t)
 
     def power_cycle(self, t: float) -> None:
@@ -597,7 +621,7 @@ class StsServo(FaultSubject):
         self.motor.velocity = 0.0
         self._boot_t = t
         self._registered = None
-        self._over_time = dict.fromkeys(self._over_time, 0.0)
+        self._overload_s = self._overcurrent_s = 0.0
         self._power_on()
 
     def _power_on(self) -> None:
