@@ -299,6 +299,7 @@ class SimulatedChain:
             self._rngs[s.uid] = fault_rng(self.seed, f"servo:{s.uid}")
         self._wire_rng = fault_rng(self.seed, "wire")
         self._baudrate = int(baudrate)
+        self._t_byte = 10.0 / self._baudrate
         self._parser = family.new_parser()
         self._outbox: deque[_Segment] = deque()
         self._host_free = -math.inf
@@ -407,12 +408,13 @@ class SimulatedChain:
         if baudrate <= 0:
             raise SimConfigError(f"baudrate must be positive, got {baudrate!r}")
         self._baudrate = int(baudrate)
+        self._t_byte = 10.0 / self._baudrate
         self._parser.reset()
 
     @property
     def byte_time(self) -> float:
         """Seconds per byte on the wire (10 bit times)."""
-        return 10.0 / self._baudrate
+        return self._t_byte
 
     @property
     def rx_idle_timeout(self) -> float:
@@ -521,6 +523,10 @@ class SimulatedChain:
         return end
 
     def _collide(self, start: float) -> None:
+        self._bus_free = min(self._bus_free, start)
+        outbox = self._outbox
+        if not outbox or outbox[-1].arrival(len(outbox[-1].data) - 1) <= start:
+            return  # every reply is on the host's side of the wire already (the usual case)
         kept: deque[_Segment] = deque()
         for seg in self._outbox:
             if seg.arrival(len(seg.data) - 1) <= start:
@@ -535,7 +541,6 @@ class SimulatedChain:
                 seg.data = seg.data[:k]
                 kept.append(seg)
         self._outbox = kept
-        self._bus_free = min(self._bus_free, start)
 
     def _corrupt(self, data: bytes, p: float, rng: random.Random) -> bytes:
         out = bytearray(data)
@@ -574,7 +579,8 @@ class SimulatedChain:
         if self.faults:
             start += self.faults.delay(uid, after - self._epoch, rng)
         start = max(start, self._bus_free)
-        end = start + len(packet) * self.byte_time
+        t_byte = self._t_byte
+        end = start + len(packet) * t_byte
         self._bus_free = end
         if self.faults:
             if rng.random() < self.faults.probability("drop", uid, after - self._epoch):
@@ -583,9 +589,10 @@ class SimulatedChain:
             p = self.faults.probability("corrupt", uid, after - self._epoch)
             if p > 0.0:
                 packet = self._corrupt(packet, p, rng)
-        self._outbox.append(_Segment(start, self.byte_time, packet))
-        self.stats.status_packets += 1
-        self.stats.servo_bytes += len(packet)
+        self._outbox.append(_Segment(start, t_byte, packet))
+        stats = self.stats
+        stats.status_packets += 1
+        stats.servo_bytes += len(packet)
         return end
 
     def send_frame(self, head: bytes, parts: Sequence[tuple[SimDevice, bytes]], t: float) -> None:

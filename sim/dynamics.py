@@ -67,7 +67,8 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
+from functools import cached_property
 
 from drivers.dynamixel.control_table import ServoModel
 from drivers.dynamixel.models import MODELS
@@ -94,9 +95,12 @@ PROFILE_TRIANGLE = 2
 PROFILE_TRAPEZOID = 3
 
 
-@dataclass(frozen=True)
 class Profile:
     """A planned reference: piecewise-constant acceleration from ``(t0, p0, v_start)``.
+
+    Immutable by contract (a servo replans by building a new one); a plain slotted class
+    rather than a frozen dataclass because servos build one per goal write. Equal when
+    all the parameters are.
 
     Parameters
     ----------
@@ -112,19 +116,51 @@ class Profile:
         Profile type code (``PROFILE_*``).
     p_end, v_end : float
         State after the last phase; afterwards the reference moves at ``v_end``.
+
+    Attributes
+    ----------
+    end_time : float
+        ``t0`` plus the phases' durations, s.
     """
 
-    t0: float
-    p0: float
-    v_start: float
-    phases: tuple[tuple[float, float], ...]
-    kind: int
-    p_end: float
-    v_end: float
-    end_time: float = field(init=False, repr=False, compare=False)
+    __slots__ = ("end_time", "kind", "p0", "p_end", "phases", "t0", "v_end", "v_start")
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "end_time", self.t0 + sum(d for d, _ in self.phases))
+    def __init__(
+        self,
+        t0: float,
+        p0: float,
+        v_start: float,
+        phases: tuple[tuple[float, float], ...],
+        kind: int,
+        p_end: float,
+        v_end: float,
+    ) -> None:
+        self.t0 = t0
+        self.p0 = p0
+        self.v_start = v_start
+        self.phases = phases
+        self.kind = kind
+        self.p_end = p_end
+        self.v_end = v_end
+        self.end_time = t0 + sum([d for d, _ in phases])
+
+    def _key(self) -> tuple[object, ...]:
+        return (self.t0, self.p0, self.v_start, self.phases, self.kind, self.p_end, self.v_end)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Profile):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def __repr__(self) -> str:
+        t0, p0, v_start, phases, kind, p_end, v_end = self._key()
+        return (
+            f"Profile(t0={t0!r}, p0={p0!r}, v_start={v_start!r}, phases={phases!r}, "
+            f"kind={kind!r}, p_end={p_end!r}, v_end={v_end!r})"
+        )
 
     def done(self, t: float) -> bool:
         """Whether the profile has finished at time ``t``."""
@@ -311,12 +347,12 @@ class MotorParams:
         )
         return replace(base, **overrides) if overrides else base
 
-    @property
+    @cached_property
     def torque_constant(self) -> float:
         """N·m per A."""
         return self.stall_torque / self.stall_current
 
-    @property
+    @cached_property
     def winding_resistance(self) -> float:
         """Ω, from nominal voltage over stall current."""
         return self.nominal_voltage / self.stall_current

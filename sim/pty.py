@@ -8,7 +8,9 @@ follow each other within ``hand_over`` (default 1 ms, a USB adapter's latency ti
 1 ms) go to the client in one write when the last of them is complete: no byte reaches the
 client before its wire time, and the server wakes once per burst, not once per packet. The
 servos' dynamics are brought up to date with every instruction and, while the line is idle,
-every :data:`_POLL` s. It follows the baud
+every :data:`_POLL` s. On Linux the serving thread runs with a 1 µs timer slack
+(:data:`TIMER_SLACK`, restored when it returns) so a timed wake-up for a status packet is
+not deferred by the kernel's default 50 µs. It follows the baud
 rate the client sets on the slave (``termios`` input speed), so ``setBaudRate`` on the
 client behaves as on a USB adapter. The server keeps its own slave descriptor open so a
 client may close and reopen the port.
@@ -64,6 +66,9 @@ if TYPE_CHECKING:
 __all__ = ["OUTPUT_LIMIT", "PtyServer", "PtyStats", "ServeProcess", "serve_pty", "spawn_server"]
 
 _POLL = 0.05  # s: longest sleep, so stop requests are seen promptly
+#: Timer slack of the serving thread, ns (Linux ``PR_SET_TIMERSLACK``; the default is 50 µs).
+TIMER_SLACK = 1000
+_PR_SET_TIMERSLACK, _PR_GET_TIMERSLACK = 29, 30
 #: Writes whose hand-over lateness :class:`PtyStats` keeps (the most recent ones).
 HANDOVER_SAMPLES = 100_000
 #: Status bytes the server keeps for a client that is not reading (the pty itself holds only
@@ -117,6 +122,24 @@ def _custom_speed(fd: int) -> int | None:
         return None
     speed = int(buf[10])  # c_ospeed, after c_iflag..c_lflag, c_line + c_cc[19], c_ispeed
     return speed if speed > 0 else None
+
+
+def _set_timer_slack(ns: int) -> int | None:
+    """Set the calling thread's timer slack to ``ns``; return the previous one (None when
+    the platform has no such setting or refuses it)."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import ctypes
+
+    try:
+        prctl = ctypes.CDLL(None, use_errno=True).prctl
+    except (OSError, AttributeError):
+        return None
+    zero = ctypes.c_ulong(0)
+    old = int(prctl(_PR_GET_TIMERSLACK, zero, zero, zero, zero))
+    if old <= 0 or prctl(_PR_SET_TIMERSLACK, ctypes.c_ulong(ns), zero, zero, zero) != 0:
+        return None
+    return old
 
 
 @dataclass
@@ -234,6 +257,7 @@ class PtyServer:
         master = self._master
         hand_over = self.hand_over
         advanced = clock.now()
+        slack = _set_timer_slack(TIMER_SLACK)
         try:
             while not self._stop.is_set():
                 due = chain.next_packet_arrival(hand_over)
@@ -273,6 +297,8 @@ class PtyServer:
                     stats.writes += 1
                     stats.bytes_out += len(out)
         finally:
+            if slack is not None:
+                _set_timer_slack(slack)
             stats.cpu_time += time.thread_time() - cpu0
             stats.wall_time += time.monotonic() - wall0
             self.close()

@@ -36,8 +36,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from drivers.feetech import protocol as p
 from drivers.feetech.control_table import MODELS
@@ -51,8 +50,7 @@ if TYPE_CHECKING:
 __all__ = ["FeetechFamily", "Reply", "StsDevices", "run", "sts_chain"]
 
 
-@dataclass(frozen=True)
-class Reply:
+class Reply(NamedTuple):
     """A status packet a servo puts on the wire.
 
     Attributes

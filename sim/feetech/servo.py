@@ -319,7 +319,7 @@ class StsServo(FaultSubject):
 
     def listening(self, t: float) -> bool:
         """Whether the servo hears the bus at ``t`` (not silenced by a fault)."""
-        return not self._fault("silent", t)
+        return not (self._fault_kinds and self._fault("silent", t))
 
     def advance(self, t: float) -> None:
         """Integrate up to ``t`` (s); earlier times are ignored."""
