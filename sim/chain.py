@@ -205,11 +205,11 @@ class _Segment:
 
     def arrived(self, t: float) -> int:
         """How many bytes have fully arrived by ``t`` (consistent with :meth:`arrival`)."""
-        n = len(self.data)
-        k = min(n, max(0, math.floor((t - self.start) / self.t_byte)))
-        while k < n and self.arrival(k) <= t:
+        n, start, t_byte = len(self.data), self.start, self.t_byte
+        k = min(n, max(0, math.floor((t - start) / t_byte)))
+        while k < n and start + (k + 1) * t_byte <= t:  # arrival(k) <= t
             k += 1
-        while k > 0 and self.arrival(k - 1) > t:
+        while k > 0 and start + k * t_byte > t:  # arrival(k - 1) > t
             k -= 1
         return k
 

@@ -76,12 +76,12 @@ def run(
 ) -> list[Reply]:
     """Execute one decoded frame at ``t`` on the listening ``servos``; return the replies.
 
-    ``byte_time`` (s per byte at the bus rate) spaces the broadcast-PING slots.
+    The servos must have heard the frame (:meth:`StsServo.heard`, or the chain integrated
+    them up to ``t``). ``byte_time`` (s per byte at the bus rate) spaces the broadcast-PING
+    slots.
     """
     if isinstance(frame, p.BadChecksum):
         return []
-    for s in servos:
-        s.heard(t)
     inst, params = frame.instruction, frame.params
     if frame.id == p.BROADCAST_ID:
         return _broadcast(inst, params, t, servos, byte_time)
@@ -298,7 +298,11 @@ class StsDevices:
         """Decode ``data`` (whole packets) and run each at ``t``; return the replies."""
         out: list[Reply] = []
         for frame in self._decoder.feed(data):
-            out += run(frame, t, [s for s in self.servos if s.listening(t)], self.byte_time)
+            servos = [s for s in self.servos if s.listening(t)]
+            if not isinstance(frame, p.BadChecksum):
+                for s in servos:
+                    s.heard(t)
+            out += run(frame, t, servos, self.byte_time)
         return out
 
 

@@ -237,7 +237,6 @@ class StsServo(FaultSubject):
         self._init_faults()
         self._t = 0.0
         self._boot_t = 0.0
-        self._last_heard = 0.0
         self._registered: tuple[int, bytes] | None = None
         self._overload_s = self._overcurrent_s = 0.0  # how long each condition has held, s
         self._onsets_done: set[float] = set()
@@ -309,13 +308,12 @@ class StsServo(FaultSubject):
         """Join a chain at ``t0`` (s) subject to ``faults`` (their windows count from ``t0``)."""
         self.faults = faults
         self.fault_epoch = t0
-        self._t = self._boot_t = self._last_heard = t0
+        self._t = self._boot_t = t0
         self._hold(t0)
 
     def heard(self, t: float) -> None:
         """An instruction arrived at ``t`` (STS has no bus watchdog: only time passes)."""
         self.advance(t)
-        self._last_heard = t
 
     def listening(self, t: float) -> bool:
         """Whether the servo hears the bus at ``t`` (not silenced by a fault)."""
