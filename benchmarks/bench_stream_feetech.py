@@ -9,7 +9,8 @@ drives the same cycle in the same run, next to :class:`drivers.feetech.port.Feet
 1. Highest sustained rate of the driver's cycle (SYNC WRITE of the 7-byte goal block +
    SYNC READ of position and speed), back to back, next to the wire limit computed for the
    same packets (:func:`drivers.feetech.link.wire_cycle_time`: 130 bytes, 769 Hz) as a
-   ratio; the median of ``--repeat`` trials. Target >= 85 %.
+   ratio; the median of ``--repeat`` trials. Target >= 85 %. ``srv CPU`` is the server
+   process's CPU time per cycle over all the trials (Linux ``/proc``; ``?`` elsewhere).
 2. ``Streamer`` at 200 Hz (default 5 s; ``--full`` 30 s): p50/p99/max period error,
    missed deadlines, CPU per cycle, stock handler vs ours. Target p99 <= 0.3 ms, no missed
    deadline.
@@ -21,6 +22,7 @@ machine is shared: every row carries the load average; the ratios are the point.
 from __future__ import annotations
 
 import argparse
+import os
 from pathlib import Path
 from typing import Any
 
@@ -59,14 +61,38 @@ def open_port(kind: str, path: str, latency_ms: float) -> Any:
     return port
 
 
-def max_rate(kind: str, path: str, config: Any, args: argparse.Namespace) -> Any:
+def process_cpu(pid: int) -> float | None:
+    """CPU seconds (user + system) process ``pid`` has used, from ``/proc`` (None elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def max_rate(
+    kind: str, path: str, config: Any, args: argparse.Namespace, server_pid: int
+) -> tuple[Any, float | None]:
+    """The median trial, and the server's CPU seconds per cycle over all the trials."""
     port = open_port(kind, path, args.latency_ms)
     try:
         with FeetechBus(config, port=port) as bus:
             cycle = write_read_cycle(bus, config.n_joints)
-            return median_trial(lambda: timed_cycles(cycle, args.rate_seconds), args.repeat)
+            count = [0]
+
+            def counted() -> bool:
+                count[0] += 1
+                return cycle()
+
+            cpu0 = process_cpu(server_pid)
+            trial = median_trial(lambda: timed_cycles(counted, args.rate_seconds), args.repeat)
+            cpu1 = process_cpu(server_pid)
     finally:
         port.closePort()
+    if cpu0 is None or cpu1 is None or not count[0]:
+        return trial, None
+    return trial, (cpu1 - cpu0) / count[0]
 
 
 def streamed(kind: str, path: str, config: Any, traj: Any, args: argparse.Namespace) -> Any:
@@ -101,16 +127,18 @@ def main() -> int:
         print(f"pty server: {path} (6 x STS3215, {BAUD} bps, wire time emulated), {load()}")
         print("\n1. highest sustained FeetechBus cycle rate (SYNC WRITE 7 B + SYNC READ 4 B)")
         print(
-            f"   {'port':<8}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}{'CPU/cycle':>11}{'fails':>6}"
-            "  load"
+            f"   {'port':<8}{'rate Hz':>9}{'wire Hz':>9}{'ratio':>7}{'CPU/cycle':>11}"
+            f"{'srv CPU':>11}{'fails':>6}  load"
         )
+        pid = server.process.pid
         for kind in kinds:
-            got = attempt(kind, lambda kind=kind: max_rate(kind, path, config, args))
+            got = attempt(kind, lambda kind=kind: max_rate(kind, path, config, args, pid))
             if got is not None:
-                rate, cpu, fails = got
+                (rate, cpu, fails), srv = got
+                srv_text = "?" if srv is None else f"{srv * 1e3:.3f} ms"
                 print(
                     f"   {kind:<8}{rate:9.0f}{wire:9.0f}{rate / wire:7.2f}{cpu * 1e3:9.3f} ms"
-                    f"{fails:6d}  {load()}"
+                    f"{srv_text:>11}{fails:6d}  {load()}"
                 )
 
         print(f"\n2. Streamer at {args.rate:g} Hz for {duration:g} s, stock PortHandler vs ours")
