@@ -8,7 +8,9 @@ are silent or disagree (each a parameter or a documented rule, to be checked on 
 Writes and reads
     STS has no instruction or range error numbers: a write to a read-only or reserved byte
     is dropped byte by byte, a value outside an item's range is clipped into it
-    (unconfirmed), a READ past the table reads zeros.
+    (unconfirmed), a READ past the table reads zeros. What a write of ``(address, length)``
+    touches is worked out once per servo (:mod:`sim.feetech.memory`), and a read refreshes
+    only the present values it covers.
 EEPROM and Lock (55)
     An EEPROM write takes effect at once; it survives :meth:`StsServo.power_cycle` only
     when Lock was 0 (juxitech). Lock is 1 after power-up. ID and baud rate changes apply
