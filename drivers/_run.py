@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from drivers._samples import Samples
 from drivers.bus import JointState
 from drivers.errors import BusError, decode_hardware_error
 from drivers.stream_result import StopReason, StreamResult
@@ -152,7 +153,7 @@ class Run:
         self.last_cmd = np.clip(state0.position, self.lower, self.upper)
         self.prev_cmd = self.last_cmd.copy()
         self.last_cmd_time = 0.0  # timeline time the last command was meant for
-        self.stats = {"retries": 0, "read_failures": 0}
+        self.stats = {"retries": 0, "read_failures": 0, "write_failures": 0}
         self.sq_err = np.zeros(n)
         self.max_err = np.zeros(n)
         self.n_err = 0
@@ -166,8 +167,8 @@ class Run:
         self.braking: Braking | None = None
         self.stop_begin = 0.0
         self.stop_end = 0.0
-        self.periods: list[float] = []
-        self.lateness: list[float] = []
+        self.periods = Samples()  # wake-to-wake periods on the timing clock, s
+        self.lateness = Samples()  # wake-up after the deadline on the timing clock, s
         self.missed = 0
         self.overruns = 0
         self.cycles = 0
@@ -347,8 +348,10 @@ class Run:
 
     def result(self, cpu: float, log_path: Path | None) -> StreamResult:
         """The :class:`StreamResult` of this run."""
-        per = np.asarray(self.periods, dtype=float)
-        perr = np.abs(per - self.period) if per.size else np.zeros(1)
+        nominal = self.period
+        perr = self.periods.mapped(lambda p: np.abs(p - nominal))
+        if not perr.size:
+            perr.append(0.0)
         if self.reason is None:  # pragma: no cover - every exit path sets a reason
             raise RuntimeError("stream ended without a stop reason")
         margin = self.margin
@@ -362,17 +365,18 @@ class Run:
             max_error=self.max_err,
             path_margin=None if margin is None else np.where(np.isinf(margin), np.nan, margin),
             final_error=self.final_err,
-            period_p50=float(np.percentile(perr, 50)),
-            period_p99=float(np.percentile(perr, 99)),
-            period_max=float(perr.max()),
+            period_p50=perr.percentile(50),
+            period_p99=perr.percentile(99),
+            period_max=perr.max(),
             missed_deadlines=self.missed,
             overruns=self.overruns,
             retries=self.stats["retries"],
             read_failures=self.stats["read_failures"],
+            write_failures=self.stats["write_failures"],
             cpu_time=cpu,
             rate=self.s.rate,
             log_path=log_path,
-            periods=per,
-            lateness=np.asarray(self.lateness, dtype=float),
+            periods=self.periods,
+            lateness=self.lateness,
             holding=tuple(self.holding),
         )

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from drivers._samples import Samples
 from drivers.bus import JointState
 
 if TYPE_CHECKING:
@@ -116,6 +117,9 @@ class StreamResult:
         Extra read attempts.
     read_failures : int
         Failed read attempts (retried or not).
+    write_failures : int
+        Cycles whose goal write failed (the run goes on; such a cycle has no read-back and
+        is flagged ``read_failed`` in the log).
     cpu_time : float
         Process CPU seconds spent in the loop.
     log_path : Path or None
@@ -129,11 +133,13 @@ class StreamResult:
     forced : bool
         A repeated signal ended the run before its controlled stop was over: the servos
         were told to hold where they were (torque left on), not braked to rest.
-    periods : ndarray
-        Measured wake-to-wake periods on the timing clock, s.
-    lateness : ndarray
+    periods : Samples
+        Measured wake-to-wake periods on the timing clock, s: an exact multiset
+        (:class:`drivers._samples.Samples`: ``percentile``, ``median``, ``max``, ``size``;
+        ``numpy.asarray`` gives them sorted), bounded in memory on a virtual clock.
+    lateness : Samples
         How late each cycle woke after its deadline on the timing clock, s (after
-        skipping missed ones).
+        skipping missed ones), the same kind of multiset.
     holding : tuple of bool
         Per joint, at the last good read: holding an object at its current cap (a
         current-limited gripper); such a joint is not judged by its path or goal tolerance.
@@ -159,13 +165,14 @@ class StreamResult:
     cpu_time: float
     rate: float
     log_path: Path | None = None
-    periods: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
-    lateness: FloatArray = field(default_factory=lambda: np.zeros(0), repr=False)
+    periods: Samples = field(default_factory=Samples, repr=False)
+    lateness: Samples = field(default_factory=Samples, repr=False)
     trace: RunTrace | None = field(default=None, repr=False)
     path_tolerance: FloatArray | None = field(default=None, repr=False)
     signal: int | None = None
     forced: bool = False
     holding: tuple[bool, ...] = ()
+    write_failures: int = 0
 
     @property
     def ok(self) -> bool:
@@ -230,7 +237,8 @@ class StreamResult:
             f"period error p50 {self.period_p50 * 1e3:.3f} ms, p99 {self.period_p99 * 1e3:.3f}"
             f" ms, max {self.period_max * 1e3:.3f} ms; missed deadlines {self.missed_deadlines}"
             f", overruns {self.overruns}; read retries {self.retries}, failures "
-            f"{self.read_failures}",
+            f"{self.read_failures}"
+            + (f"; write failures {self.write_failures}" if self.write_failures else ""),
         ]
         if not self.kept_rate:
             lines.append(self._lateness())

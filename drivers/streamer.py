@@ -618,7 +618,8 @@ class Streamer:
             self._emit(sinks, run, t, cmd, None, None, flags, run.reason)
             run.cycles += 1
             return True
-        except BusError as exc:  # a write failed (rare): counted like a read
+        except BusError as exc:  # a write failed (rare): counted, no read-back this cycle
+            run.stats["write_failures"] += 1
             state, err_text = None, str(exc)
         ref = run.observe(t, state, err_text, flags)
         done = run.finished(t, state) and self._ends(run)

@@ -646,6 +646,8 @@ def test_bus_write_error_is_counted_not_fatal(tmp_path: Path) -> None:
     assert failed == [4]
     assert rows[4]["a:meas"] == rows[4]["b:meas"] == ""
     assert result.read_failures == 0  # no read was attempted: the count is the log's flag
+    assert result.write_failures == 1
+    assert "write failures 1" in result.summary().splitlines()[1]
     _assert_within(bus, LIMITS, 0.01)
 
 
@@ -784,17 +786,18 @@ def test_paced_run_reports_wall_clock_lateness_and_plays_the_same() -> None:
         assert tp == tv
         np.testing.assert_array_equal(qp, qv)
     # the statistics are the wall clock's: 0.1 / 0.5 ms late, so periods off by 0.4 ms
-    late = paced.lateness
-    assert late[0] == 0.0  # the first deadline is the pacing's anchor
-    steady = np.r_[late[1 : stall_at + 1], late[stall_at + 5 :]]
+    late = np.asarray(paced.lateness)  # every cycle's lateness, sorted (an exact multiset)
+    assert late.size == paced.cycles
+    assert late[0] == 0.0 and late[1] > 0.0  # the first deadline (only) is the pacing's anchor
+    steady = late[1:-3]
     assert set(np.round(steady * 1e6).astype(int)) <= {100, 500}
     assert paced.period_p50 == pytest.approx(0.0004, abs=1e-9)
     # after the stall, cycles stall_at+1 and +2 ran more than one period late (25, 15 ms),
-    # back to back; +3 was 5 ms late; the stall cycle and those two overran
-    l0 = late[stall_at]
-    np.testing.assert_allclose(
-        late[stall_at + 1 : stall_at + 4], l0 + np.array([0.025, 0.015, 0.005])
-    )
+    # back to back; +3 was 5 ms late (each on top of the stall cycle's own lateness l0);
+    # the stall cycle and those two overran
+    l0 = late[-3:] - np.array([0.005, 0.015, 0.025])
+    np.testing.assert_allclose(l0, l0[0])
+    assert round(l0[0] * 1e6) in {100, 500}
     assert paced.missed_deadlines == 2
     assert paced.overruns == 3
     assert paced.period_max == pytest.approx(0.025, abs=1e-9)  # 35 ms wake to wake
