@@ -91,10 +91,11 @@ class Samples:
     def __len__(self) -> int:
         return self.size
 
-    def __array__(self, dtype: object = None, copy: object = None) -> FloatArray:
+    def __array__(self, dtype: None = None, copy: bool | None = None) -> FloatArray:
         """Every sample, sorted (``n`` floats: for inspection, not for long runs)."""
         values, counts = self._sorted()
-        return np.repeat(values, counts).astype(dtype or np.float64)
+        out: FloatArray = np.repeat(values, counts)
+        return out
 
     def mapped(self, func: Callable[[FloatArray], FloatArray]) -> Samples:
         """The samples with the elementwise ``func`` applied (e.g. ``abs(x - nominal)``)."""

@@ -788,7 +788,8 @@ def test_paced_run_reports_wall_clock_lateness_and_plays_the_same() -> None:
     # the statistics are the wall clock's: 0.1 / 0.5 ms late, so periods off by 0.4 ms
     late = np.asarray(paced.lateness)  # every cycle's lateness, sorted (an exact multiset)
     assert late.size == paced.cycles
-    assert late[0] == 0.0 and late[1] > 0.0  # the first deadline (only) is the pacing's anchor
+    assert late[0] == 0.0  # the first deadline (only) is the pacing's anchor
+    assert late[1] > 0.0
     steady = late[1:-3]
     assert set(np.round(steady * 1e6).astype(int)) <= {100, 500}
     assert paced.period_p50 == pytest.approx(0.0004, abs=1e-9)
