@@ -43,6 +43,7 @@ array([False, False,  True])
 
 from __future__ import annotations
 
+from drivers.run_log.chunks import LogChunk, is_run_log, iter_chunks, read_run_log
 from drivers.run_log.compare import (
     ReplayComparer,
     TraceComparison,
@@ -53,10 +54,11 @@ from drivers.run_log.compare import (
     reference_trajectory,
 )
 from drivers.run_log.rows import LogRow, LogSink, LogWriteFailed, RunLogWriter, TraceRecorder
-from drivers.run_log.trace import FlagColumn, RunLogError, RunTrace, is_run_log, read_run_log
+from drivers.run_log.trace import FlagColumn, RunLogError, RunTrace
 
 __all__ = [
     "FlagColumn",
+    "LogChunk",
     "LogRow",
     "LogSink",
     "LogWriteFailed",
@@ -68,6 +70,7 @@ __all__ = [
     "TraceRecorder",
     "compare_traces",
     "is_run_log",
+    "iter_chunks",
     "plot_cycles",
     "plot_run",
     "read_run_log",

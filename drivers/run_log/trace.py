@@ -1,20 +1,15 @@
-"""The run log's format on the reading side: :class:`RunTrace` and :func:`read_run_log`.
+"""A run in memory: :class:`RunTrace`, its columns and flags.
 
 Rules: a trace is columns of numpy arrays (8 bytes a number, one small integer a cycle for
-its flags, however long the run; no Python object per cycle); the reader sizes its columns
-from the file's line count, names the file, the line and the column of anything malformed,
-and leaves out a last line that has no newline (a writer stopped mid-row).
+its flags, however long the run; no Python object per cycle). The CSV reader is
+:mod:`drivers.run_log.chunks`.
 """
 
 from __future__ import annotations
 
-import csv
-import math
-import os
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
-from pathlib import Path
-from typing import IO, Any, overload
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -22,16 +17,7 @@ from numpy.typing import ArrayLike, NDArray
 from drivers.errors import DriverError
 from trajectory.errors import InvalidInput
 
-__all__ = [
-    "BLOCK_ROWS",
-    "COLUMN_GROUPS",
-    "STOPPING",
-    "FlagColumn",
-    "RunLogError",
-    "RunTrace",
-    "is_run_log",
-    "read_run_log",
-]
+__all__ = ["BLOCK_ROWS", "COLUMN_GROUPS", "STOPPING", "FlagColumn", "RunLogError", "RunTrace"]
 
 FloatArray = NDArray[np.float64]
 
@@ -124,12 +110,15 @@ class _Columns:
     :meth:`trace`, which then keeps the joined arrays as its only block.
     """
 
-    def __init__(self, n_joints: int, capacity: int | None = None) -> None:
+    def __init__(
+        self, n_joints: int, capacity: int | None = None, vocabulary: dict[str, int] | None = None
+    ) -> None:
         self.n = n_joints
         self.size = 0  # rows in all blocks
         self._done: list[tuple[FloatArray, FloatArray, FloatArray, FloatArray, NDArray[Any]]] = []
         self._fill = 0
-        self._vocabulary: dict[str, int] = {}
+        # flag string -> code; shared by the chunks of one log, so their codes agree
+        self._vocabulary: dict[str, int] = {} if vocabulary is None else vocabulary
         self._new_block(max(1, capacity if capacity is not None else BLOCK_ROWS))
 
     def _new_block(self, rows: int) -> None:
@@ -164,6 +153,29 @@ class _Columns:
         self._codes[i] = code
         self._fill += 1
         self.size += 1
+
+    @property
+    def full(self) -> bool:
+        """The current block is full (a chunk of its capacity is complete)."""
+        return self._fill == self._time.shape[0]
+
+    def extend(self, chunk: RunTrace) -> None:
+        """Append the rows of ``chunk``: the next chunk of one log (its flag names extend
+        this vocabulary, in order, so its codes are this vocabulary's)."""
+        for name in chunk.flags.names[len(self._vocabulary) :]:
+            self._vocabulary[name] = len(self._vocabulary)
+        n = chunk.n_cycles
+        if self._fill + n > self._time.shape[0]:
+            self._done.append(self._block())
+            self._new_block(max(n, BLOCK_ROWS))
+        a, b = self._fill, self._fill + n
+        self._time[a:b], self._cmd[a:b] = chunk.time, chunk.command
+        self._ref[a:b], self._meas[a:b] = chunk.reference, chunk.measured
+        codes = chunk.flags.codes
+        if codes.dtype.itemsize > self._codes.dtype.itemsize:
+            self._codes = self._codes.astype(codes.dtype)
+        self._codes[a:b] = codes
+        self._fill, self.size = b, self.size + n
 
     def trace(self, joint_names: tuple[str, ...], stop_reason: str, truncated: bool) -> RunTrace:
         blocks = [*self._done, self._block()]
@@ -308,154 +320,3 @@ class RunTrace:
         for time, command, reference, measured, stopping in rows:
             columns.append(time, command, reference, measured, STOPPING if stopping else "")
         return columns.trace(names, stop_reason, False)
-
-
-def read_run_log(source: str | os.PathLike[str] | IO[str]) -> RunTrace:
-    """Read the streamer's CSV log into a :class:`RunTrace`.
-
-    Parameters
-    ----------
-    source : path or text file
-        The log (``hermite stream --log RUN.csv``).
-
-    Returns
-    -------
-    RunTrace
-
-    Raises
-    ------
-    RunLogError
-        Missing columns, a non-numeric cell or a ragged row; the message names the file,
-        the line and the column. A last line with no newline after it is not read (the
-        writer was stopped mid-row, and a number in it may be cut short): that row is left
-        out and ``truncated`` is set.
-
-    Examples
-    --------
-    >>> import io
-    >>> log = "time,flags,stop,a:cmd,a:ref,a:meas,a:vel,a:err\\n0,,,0,0,0,0,0\\n0.01,,,0.1,0"
-    >>> trace = read_run_log(io.StringIO(log))
-    >>> trace.time.size, trace.truncated
-    (1, True)
-    """
-    if isinstance(source, (str, os.PathLike)):
-        path = Path(source)
-        with open(path, newline="", encoding="utf-8") as f:
-            return _parse(f, str(path), _line_count(path))
-    return _parse(source, getattr(source, "name", "<log>"))
-
-
-def _line_count(path: Path) -> int | None:
-    """Lines in the file (an upper bound of its rows, so the trace is one block), or None."""
-    try:
-        with open(path, "rb") as f:
-            return sum(chunk.count(b"\n") for chunk in iter(lambda: f.read(1 << 20), b"")) + 1
-    except OSError:
-        return None
-
-
-def is_run_log(path: str | os.PathLike[str]) -> bool:
-    """Whether the file at ``path`` starts with a run log's header (comments skipped)."""
-    try:
-        with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.reader(f)
-            header = next((row for row in reader if not _skipped(row)), None)
-            _layout(header, os.fspath(path), reader.line_num)
-    except (OSError, UnicodeDecodeError, RunLogError, csv.Error):
-        return False
-    return True
-
-
-def _skipped(row: list[str]) -> bool:
-    """A blank line or a ``#`` comment line (no cell of a run log starts with ``#``)."""
-    return not row or row[0].lstrip().startswith("#")
-
-
-class _Lines:
-    """A text file's lines, remembering whether the last one read ended with a newline."""
-
-    def __init__(self, f: IO[str]) -> None:
-        self._f = f
-        self.ended = True
-
-    def __iter__(self) -> Iterator[str]:
-        for line in self._f:
-            self.ended = line.endswith(("\n", "\r"))
-            yield line
-
-
-@dataclass
-class _Layout:
-    """Where a log's columns are (from its header)."""
-
-    where: str
-    header: list[str]
-    names: tuple[str, ...]
-    index: dict[str, int]
-    cols: dict[str, list[int]] = field(default_factory=dict)
-
-    def cell(self, row: list[str], i: int, lineno: int) -> float:
-        text = row[i].strip()
-        if not text:
-            return math.nan
-        try:
-            return float(text)
-        except ValueError:
-            raise RunLogError(
-                f"{self.where}: line {lineno}, column {self.header[i]!r}: {text!r} is not a number"
-            ) from None
-
-    def values(self, row: list[str], kind: str, lineno: int) -> list[float]:
-        return [self.cell(row, i, lineno) for i in self.cols[kind]]
-
-
-def _layout(header: list[str] | None, where: str, line: int) -> _Layout:
-    if not header:
-        raise RunLogError(f"{where}: empty file; expected the streamer's CSV log header")
-    at = f"{where}: line {line}"  # the header's line, comment lines counted
-    index = {name: i for i, name in enumerate(header)}
-    for key in ("time", "flags", "stop"):
-        if key not in index:
-            raise RunLogError(f"{at}: no {key!r} column; is this a run log?")
-    names = tuple(h[: -len(":cmd")] for h in header if h.endswith(":cmd"))
-    if not names:
-        raise RunLogError(f"{at}: no '<joint>:cmd' columns; is this a run log?")
-    layout = _Layout(where, header, names, index)
-    for kind in ("cmd", "ref", "meas"):
-        missing = [f"{n}:{kind}" for n in names if f"{n}:{kind}" not in index]
-        if missing:
-            raise RunLogError(f"{at}: missing column(s) {', '.join(missing)}")
-        layout.cols[kind] = [index[f"{n}:{kind}"] for n in names]
-    return layout
-
-
-def _parse(f: IO[str], where: str, lines_hint: int | None = None) -> RunTrace:
-    lines = _Lines(f)
-    reader = csv.reader(lines)
-    header = next((row for row in reader if not _skipped(row)), None)
-    layout = _layout(header, where, reader.line_num)
-    columns = _Columns(len(layout.names), lines_hint)
-    stop = ""
-    truncated = False
-    for row in reader:
-        lineno = reader.line_num
-        if _skipped(row):
-            continue
-        if not lines.ended:
-            # The streamer ends every row with a newline: a line without one is the file's
-            # last, cut off mid-row (its last number may be cut short too), so it is left out.
-            truncated = True
-            break
-        if len(row) != len(layout.header):
-            raise RunLogError(
-                f"{where}: line {lineno}: {len(row)} cells, the header has {len(layout.header)}"
-            )
-        columns.append(
-            layout.cell(row, layout.index["time"], lineno),
-            layout.values(row, "cmd", lineno),
-            layout.values(row, "ref", lineno),
-            layout.values(row, "meas", lineno),
-            row[layout.index["flags"]],
-        )
-        stop = row[layout.index["stop"]] or stop
-    return columns.trace(layout.names, stop, truncated)
