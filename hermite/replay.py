@@ -18,9 +18,10 @@ from hermite._common import (
 if TYPE_CHECKING:
     from drivers import StreamResult
     from drivers.run_log import RunTrace, TraceComparison
+    from drivers.run_log.compare import PlotRows
+    from drivers.run_log.window import LogReference, LogScan
     from trajectory.config import RobotConfig
     from trajectory.hermite import CubicHermite
-    from trajectory.hermite_compact import CompactHermite
 
 __all__ = [
     "format_comparison",
@@ -120,7 +121,7 @@ def format_comparison(comparison: TraceComparison) -> str:
 def write_report(
     directory: Path,
     summary: str,
-    trace: RunTrace,
+    trace: RunTrace | PlotRows,
     *,
     tolerance: Any = None,
     compare: dict[str, Any] | None = None,
@@ -135,8 +136,8 @@ def write_report(
         An existing directory.
     summary : str
         Text of ``summary.txt``.
-    trace : RunTrace
-        The run plotted as the measured trace.
+    trace : RunTrace or PlotRows
+        The run plotted as the measured trace (or its plotted cycles).
     tolerance : float or array_like (J,), optional
         Path-tolerance band to draw, rad.
     compare : dict of str to RunTrace or ndarray, optional
@@ -205,7 +206,7 @@ def run(args: argparse.Namespace) -> int:
         **tolerances,
     }
     created = _make_directory(out)
-    trace: RunTrace | None
+    trace: RunTrace | PlotRows | None
     try:
         if recorded is not None:
             result, summary, trace, compare, title = _replay_run_log(
@@ -257,28 +258,25 @@ def _limit_refusal(traj: CubicHermite, config: RobotConfig, args: argparse.Names
 
 @dataclass(frozen=True)
 class _Recorded:
-    """A recorded run ready to replay: its trace (config joint order; the commands left
-    out once they have given the lookahead), its reference, cycle rate (Hz), and the
-    lookahead to replay with (s) and where it came from."""
+    """A recorded run ready to replay, read in chunks (never held whole): its scan (config
+    joint order), its reference, cycle rate (Hz), and the lookahead to replay with (s) and
+    where it came from."""
 
-    trace: RunTrace
-    reference: CompactHermite
+    scan: LogScan
+    reference: LogReference
     rate: float
     lookahead: float
     note: str
 
 
 def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> _Recorded:
-    """Read, check and prepare the recorded run of ``args.source``."""
-    from dataclasses import replace
-
-    import numpy as np
-
-    from drivers.run_log import read_run_log, recorded_lookahead, reference_trajectory
+    """Read (every row, checked), and prepare the recorded run of ``args.source``."""
+    from drivers.run_log.compare import logged_lookahead
+    from drivers.run_log.window import LogReference, scan_run_log
     from trajectory.errors import InvalidInput
 
     try:
-        recorded = read_run_log(args.source)
+        scan = scan_run_log(args.source, config.joint_names)
     except ValueError as exc:
         if _is_waypoint_file(args.source):
             raise InvalidInput(
@@ -287,23 +285,19 @@ def _read_run_log(args: argparse.Namespace, config: RobotConfig) -> _Recorded:
                 f"and replay traj.json"
             ) from exc
         raise
-    if recorded.truncated:
+    if scan.truncated:
         print(f"note: the last line of {args.source} was cut off mid-row; it is left out")
-    recorded = recorded.reorder(config.joint_names, what=str(args.source))
-    reference = reference_trajectory(recorded)
     rate = args.rate
     if rate is None:
-        rate = float(1.0 / np.median(np.diff(reference.times)))
+        rate = float(1.0 / scan.step)
     if args.lookahead is None:
         # sample as far ahead as the recorded run did, or the traces differ by its lead
-        lookahead = recorded_lookahead(recorded, 1.0 / rate, reference)
+        lookahead = logged_lookahead(scan, 1.0 / rate)
         note = f"lookahead {lookahead:.3f} s (from the recorded commands; --lookahead overrides)"
     else:
         lookahead = args.lookahead
         note = f"lookahead {lookahead:.3f} s (--lookahead)"
-    # nothing after this reads the commands: a long log's replay holds 3 columns, not 4
-    trace = replace(recorded, command=np.empty((0, len(recorded.joint_names))))
-    return _Recorded(trace, reference, rate, lookahead, note)
+    return _Recorded(scan, LogReference(scan), rate, lookahead, note)
 
 
 def _is_waypoint_file(path: Path) -> bool:
@@ -335,16 +329,17 @@ def _remove_if_empty(directories: list[Path]) -> None:
 
 def _replay_run_log(
     args: argparse.Namespace, config: RobotConfig, recorded: _Recorded, options: dict[str, Any]
-) -> tuple[StreamResult, str, RunTrace, dict[str, Any], str]:
+) -> tuple[StreamResult, str, PlotRows, dict[str, Any], str]:
     from drivers.run_log import ReplayComparer
     from sim.arm import replay
 
     # The recorded reference passed the limit check when it was streamed; the spline
     # re-fitted through its samples is not bit-identical, so it is not re-checked (the
     # streamer's per-cycle clamp to the position and velocity limits still applies). The
-    # replay is compared as it runs (no trace of it is kept: an hour is 720 000 cycles).
-    trace = recorded.trace
-    comparer = ReplayComparer(trace)
+    # replay is compared as it runs (no trace of it is kept: an hour is 720 000 cycles),
+    # the recorded log read alongside it, a chunk at a time.
+    scan = recorded.scan
+    comparer = ReplayComparer(scan)
     result = replay(
         recorded.reference,
         config,
@@ -355,14 +350,16 @@ def _replay_run_log(
         **{**options, "lookahead": recorded.lookahead},
     )
     comparer.close()
+    comparison = comparer.comparison()
     summary = "\n".join(
         [
-            f"recorded run {args.source.name}: {trace.n_cycles} cycles, stop "
-            f"{trace.stop_reason or 'unknown (log cut short)'}",
+            f"recorded run {args.source.name}: {scan.n_cycles} cycles, stop "
+            f"{scan.stop_reason or 'unknown (log cut short)'}",
             recorded.note,
             "replay on the simulator: " + result.summary(),
-            format_comparison(comparer.comparison()),
+            format_comparison(comparison),
         ]
     )
     title = f"{args.source.name}: recorded vs replayed on the simulated {config.name}"
-    return result, summary, trace, {"replay (sim)": comparer.resampled()}, title
+    plotted = comparer.recorded_plot()
+    return result, summary, plotted, {"replay (sim)": comparer.resampled()}, title

@@ -10,15 +10,24 @@ size, and a replay is compared row by row (:class:`ReplayComparer`), not kept.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from drivers.run_log.chunks import CHUNK_ROWS, LogChunk
 from drivers.run_log.rows import LogRow
 from drivers.run_log.trace import STOPPING, RunTrace
+from drivers.run_log.window import (
+    LogScan,
+    knot_blocks,
+    lead_span,
+    live_rows,
+    reference_rows,
+    reordered_chunks,
+)
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -57,7 +66,7 @@ def reference_trajectory(trace: RunTrace) -> CompactHermite:
     from trajectory.errors import InvalidInput
     from trajectory.hermite_compact import CompactHermite
 
-    keep = ~trace.stopping & np.isfinite(trace.reference).all(axis=1)
+    keep = reference_rows(trace)
     n_keep = int(keep.sum())
     if keep[:n_keep].all():  # the cycles before a stop: views, no copies
         times, q = trace.time[:n_keep], trace.reference[:n_keep]
@@ -90,8 +99,6 @@ def _catmull_rom(times: FloatArray, q: FloatArray) -> FloatArray:
     return v
 
 
-#: Longest lookahead :func:`recorded_lookahead` searches for, s.
-MAX_RECORDED_LEAD = 0.5
 #: Cycles of a long run :func:`recorded_lookahead` fits on (spread over it).
 LEAD_FIT_CYCLES = 2000
 #: Grid step of the lookahead search before its golden-section refinement, s.
@@ -125,17 +132,37 @@ def recorded_lookahead(trace: RunTrace, period: float, reference: Motion | None 
         The lookahead, s (>= 0, to 0.1 ms).
     """
     ref = reference_trajectory(trace) if reference is None else reference
-    live = ~trace.stopping & np.isfinite(trace.command).all(axis=1)
-    if len(trace.flags) == live.shape[0]:
-        live &= ~trace.flags.has("clamped")
-    max_lead = min(MAX_RECORDED_LEAD, 0.5 * ref.duration)
+    live = live_rows(trace)
+    max_lead = lead_span(ref.start_time, ref.end_time)
     live &= trace.time + max_lead <= ref.end_time
     t, cmd = trace.time[live], trace.command[live]
     if t.size < 2 or max_lead <= 0.0:
         return 0.0
     if t.size > LEAD_FIT_CYCLES:  # a long run: cycles spread over it are plenty for one number
-        pick = np.linspace(0, t.size - 1, LEAD_FIT_CYCLES).round().astype(int)
+        pick = _lead_picks(t.size)
         t, cmd = t[pick], cmd[pick]
+    return _fit_lead(t, cmd, ref, max_lead, period)
+
+
+def _lead_picks(n_live: int) -> NDArray[np.intp]:
+    """Which of ``n_live`` candidate cycles the lookahead is fitted on (spread evenly)."""
+    if n_live <= LEAD_FIT_CYCLES:
+        return np.arange(n_live)
+    out: NDArray[np.intp] = np.linspace(0, n_live - 1, LEAD_FIT_CYCLES).round().astype(np.intp)
+    return out
+
+
+def _lead_grid(max_lead: float) -> FloatArray:
+    """The leads tried before the golden-section refinement, s."""
+    step = LEAD_GRID_STEP
+    out: FloatArray = np.arange(0.0, max_lead + 0.5 * step, step)
+    return out
+
+
+def _fit_lead(t: FloatArray, cmd: FloatArray, ref: Motion, max_lead: float, period: float) -> float:
+    """The lead in ``[0, max_lead]`` that best maps ``ref`` at ``t`` onto ``cmd``, minus the
+    period, rounded to 0.1 ms; ``ref`` is only evaluated in ``[t, t + max_lead]`` (and up to
+    the last grid lead)."""
 
     def cost(leads: Any) -> Any:
         leads = np.atleast_1d(np.asarray(leads, dtype=float))
@@ -143,7 +170,7 @@ def recorded_lookahead(trace: RunTrace, period: float, reference: Motion | None 
         return np.mean((q - cmd[None]) ** 2, axis=(1, 2))
 
     step = LEAD_GRID_STEP
-    grid = np.arange(0.0, max_lead + 0.5 * step, step)
+    grid = _lead_grid(max_lead)
     per_chunk = max(1, LEAD_QUERIES // t.size)  # leads evaluated together (bounded scratch)
     costs = np.concatenate([cost(grid[a : a + per_chunk]) for a in range(0, grid.size, per_chunk)])
     best = float(grid[int(np.argmin(costs))])
@@ -155,6 +182,91 @@ def recorded_lookahead(trace: RunTrace, period: float, reference: Motion | None 
         lo, hi = (lo, b) if ca <= cb else (a, hi)
     lead = 0.5 * (lo + hi)
     return max(0.0, round(lead - period, 4))
+
+
+def logged_lookahead(scan: LogScan, period: float, *, chunk_rows: int = CHUNK_ROWS) -> float:
+    """:func:`recorded_lookahead` of a run log too long to hold, from its scan: the same
+    value, from one more pass over the log.
+
+    The pass keeps the fitted cycles (at most :data:`LEAD_FIT_CYCLES`) and the reference
+    knots within their reach (``max_lead`` after each, about ``max_lead x rate + 3`` knots
+    a cycle: for a long 200 Hz log of ``J`` joints, ``2000 x 103 x 8 (1 + 2J)`` bytes, 21 MB
+    at six joints), whatever the length of the log.
+    """
+    max_lead = scan.max_lead
+    if scan.n_live < 2 or max_lead <= 0.0:
+        return 0.0
+    picks = _lead_picks(scan.n_live)
+    reach = max(float(_lead_grid(max_lead)[-1]), max_lead)
+    near = _NearKnots(scan.n_knots, reach)
+    seen = 0  # live cycles before this chunk
+    chunks = reordered_chunks(scan.source, scan.joint_names, chunk_rows)
+    for chunk, index, kt, kq, kv in knot_blocks(chunks):
+        tr = chunk.trace
+        live = np.flatnonzero(live_rows(tr) & (tr.time + max_lead <= scan.end_time))
+        a, b = np.searchsorted(picks, [seen, seen + live.size])
+        rows = live[picks[a:b] - seen]
+        near.picks(tr.time[rows], tr.command[rows])
+        seen += live.size
+        near.knots(index, kt, kq, kv)
+    t, cmd, ref = near.finish(scan.joint_names)
+    return _fit_lead(t, cmd, ref, max_lead, period)
+
+
+class _NearKnots:
+    """The fitted cycles of :func:`logged_lookahead` and the knots their queries need.
+
+    A query ``x`` in ``[t_p, t_p + reach]`` of pick ``p`` evaluates the segment of ``x``:
+    knot ``k`` is kept when some pick has ``s(t_p) <= k <= s(t_p + reach) + 1`` (``s`` the
+    segment of a time), that is ``t_p < times[k+1]`` (or ``k >= K-2``) and
+    ``times[k-1] <= t_p + reach`` (or ``k <= 1``); a knot is decided once the next one is
+    read (every pick before it is known then).
+    """
+
+    def __init__(self, n_knots: int, reach: float) -> None:
+        self.n_knots, self.reach = n_knots, reach
+        self._pick_t: list[FloatArray] = []
+        self._pick_cmd: list[FloatArray] = []
+        self._kept: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+        self._undecided: tuple[int, FloatArray, FloatArray, FloatArray] | None = None
+        self._before = -math.inf  # time of the knot before the undecided ones
+
+    def picks(self, t: FloatArray, cmd: FloatArray) -> None:
+        self._pick_t.append(t)
+        self._pick_cmd.append(cmd)
+
+    def knots(self, index: int, t: FloatArray, q: FloatArray, v: FloatArray) -> None:
+        if not t.size:
+            return
+        if self._undecided is not None:
+            self._decide(float(t[0]))
+        self._undecided = (index, t, q, v)
+
+    def _decide(self, next_time: float) -> None:
+        if self._undecided is None:
+            return
+        index, t, q, v = self._undecided
+        k = index + np.arange(t.size)
+        after = np.where(k >= self.n_knots - 2, math.inf, np.r_[t[1:], next_time])
+        before = np.r_[self._before, t[:-1]]
+        pick_t = np.concatenate(self._pick_t) if self._pick_t else np.zeros(0)
+        self._pick_t = [pick_t]
+        n_before = np.searchsorted(pick_t, after, side="left")  # picks with t_p < times[k+1]
+        reach_of_last = np.where(n_before > 0, pick_t[np.maximum(n_before - 1, 0)], -math.inf)
+        keep = (n_before > 0) & ((k <= 1) | (before <= reach_of_last + self.reach))
+        if keep.any():
+            self._kept.append((t[keep], q[keep], v[keep]))
+        self._before = float(t[-1])
+        self._undecided = None
+
+    def finish(self, names: tuple[str, ...]) -> tuple[FloatArray, FloatArray, CompactHermite]:
+        self._decide(math.inf)
+        t = np.concatenate(self._pick_t) if self._pick_t else np.zeros(0)
+        cmd = np.concatenate(self._pick_cmd) if self._pick_cmd else np.zeros((0, len(names)))
+        from trajectory.hermite_compact import CompactHermite
+
+        kt, kq, kv = (np.concatenate([k[i] for k in self._kept]) for i in range(3))
+        return t, cmd, CompactHermite(kt, kq, kv, joint_names=names, copy=False)
 
 
 @dataclass(frozen=True)
@@ -200,6 +312,112 @@ def compare_traces(recorded: RunTrace, replayed: RunTrace) -> TraceComparison:
 COMPARE_BLOCK = 4096
 
 
+@dataclass(frozen=True)
+class PlotRows:
+    """The cycles of a run :func:`plot_run` draws (every :func:`plot_step`-th), and where
+    its controlled stop began: all a plot needs of a run too long to hold.
+
+    Attributes
+    ----------
+    joint_names : tuple of str
+    time : ndarray (P,)
+        s.
+    reference, measured : ndarray (P, J)
+        rad.
+    stop_time : float or None
+        The first cycle of a controlled stop (not necessarily a plotted one), s.
+    stop_reason : str
+    """
+
+    joint_names: tuple[str, ...]
+    time: FloatArray
+    reference: FloatArray
+    measured: FloatArray
+    stop_time: float | None
+    stop_reason: str
+
+    @classmethod
+    def of(cls, trace: RunTrace) -> PlotRows:
+        """The plotted cycles of a whole trace."""
+        cycles = plot_cycles(trace)
+        return cls(
+            trace.joint_names,
+            trace.time[cycles],
+            trace.reference[cycles],
+            trace.measured[cycles],
+            trace.stop_time,
+            trace.stop_reason,
+        )
+
+
+class _RecordedRows:
+    """Rows ``[base, base + n)`` of a recorded run, read forward chunk by chunk; the
+    plotted rows are copied out as they pass, the stopping-free ones counted as they go."""
+
+    def __init__(
+        self, chunks: Iterator[LogChunk], n_cycles: int, n_joints: int, scan: LogScan | None
+    ) -> None:
+        self._chunks: Iterator[LogChunk] | None = chunks
+        self.base = 0
+        self.time = np.zeros(0)
+        self.measured = np.zeros((0, n_joints))
+        self.stopping = np.zeros(0, dtype=bool)
+        self.step = plot_step(n_cycles)
+        n_plot = len(range(0, n_cycles, self.step))
+        self.plot_time = np.full(n_plot, np.nan)
+        self.plot_ref, self.plot_meas = (
+            np.full((n_plot, n_joints), np.nan),
+            np.full((n_plot, n_joints), np.nan),
+        )
+        self.counted = 0  # rows dropped that count as compared cycles
+        self.names: tuple[str, ...] = ()
+        self.stop_reason = "" if scan is None else scan.stop_reason
+
+    def read_past(self, x: float) -> None:
+        """Read until the last row held is later than ``x`` (or the log ends)."""
+        while not (self.time.size and self.time[-1] > x) and self._read_one():
+            pass
+
+    def _read_one(self) -> bool:
+        """Read the next chunk; False at the log's end."""
+        chunk = None if self._chunks is None else next(self._chunks, None)
+        if chunk is None:
+            self._chunks = None
+            return False
+        self._append(chunk)
+        return True
+
+    def _append(self, chunk: LogChunk) -> None:
+        tr = chunk.trace
+        self.names, self.stop_reason = tr.joint_names, tr.stop_reason or self.stop_reason
+        plotted = np.arange(-(-chunk.start // self.step) * self.step, chunk.end, self.step)
+        rows, at = plotted - chunk.start, plotted // self.step
+        self.plot_time[at] = tr.time[rows]
+        self.plot_ref[at], self.plot_meas[at] = tr.reference[rows], tr.measured[rows]
+        self.time = np.r_[self.time, tr.time]
+        self.measured = np.vstack([self.measured, tr.measured])
+        self.stopping = np.r_[self.stopping, tr.stopping]
+
+    def drop_before(self, index: int, stop: float) -> None:
+        """Forget rows before ``index``, counting those not stopping and before ``stop``."""
+        n = index - self.base
+        if n <= 0:
+            return
+        self.counted += int((~self.stopping[:n] & (self.time[:n] < stop)).sum())
+        self.time, self.measured, self.stopping = (
+            self.time[n:],
+            self.measured[n:],
+            self.stopping[n:],
+        )
+        self.base = index
+
+    def drain(self, stop: float) -> None:
+        """Read and count every row left, a chunk at a time."""
+        self.drop_before(self.base + self.time.size, stop)
+        while self._read_one():
+            self.drop_before(self.base + self.time.size, stop)
+
+
 class ReplayComparer:
     """Compares a replay with a recorded run while the replay runs: a run-log sink.
 
@@ -213,21 +431,35 @@ class ReplayComparer:
 
     Parameters
     ----------
-    recorded : RunTrace
-        The recorded run, cycle times non-decreasing (as a run log's are).
+    recorded : RunTrace or LogScan
+        The recorded run, cycle times non-decreasing (as a run log's are): a whole trace,
+        or the scan of a log (:func:`~drivers.run_log.window.scan_run_log`), then read in
+        chunks of ``chunk_rows`` as the replay advances, only the rows around the replay's
+        time held (memory independent of the log's length).
+    chunk_rows : int
+        Rows per chunk read of a log.
     """
 
-    def __init__(self, recorded: RunTrace) -> None:
-        self._rec = recorded
+    def __init__(self, recorded: RunTrace | LogScan, *, chunk_rows: int = CHUNK_ROWS) -> None:
+        if isinstance(recorded, RunTrace):
+            chunks = iter([LogChunk(0, np.zeros(0, dtype=np.int64), recorded)])
+            n_cycles, scan = recorded.n_cycles, None
+            self._stop_time = recorded.stop_time
+        else:
+            chunks = reordered_chunks(recorded.source, recorded.joint_names, chunk_rows)
+            n_cycles, scan = recorded.n_cycles, recorded
+            self._stop_time = recorded.stop_time
+        self.joint_names = recorded.joint_names
         n_j = len(recorded.joint_names)
+        self._rec = _RecordedRows(chunks, n_cycles, n_j, scan)
         self._sum_sq = np.zeros(n_j)
         self._max = np.full(n_j, -np.inf)
         self._count = np.zeros(n_j, dtype=np.int64)
         self._next = np.zeros(n_j, dtype=np.intp)  # first recorded cycle not yet resampled
         self._last = np.full((2, n_j), np.nan)  # the latest valid replay reading: time, value
         self._stop = math.inf
-        self._step = plot_step(recorded.n_cycles)
-        self._plot = np.full((len(range(0, recorded.n_cycles, self._step)), n_j), np.nan)
+        self._step = self._rec.step
+        self._plot = np.full((self._rec.plot_time.shape[0], n_j), np.nan)
         self._time = np.empty(COMPARE_BLOCK)
         self._meas = np.empty((COMPARE_BLOCK, n_j))
         self._stopping = np.zeros(COMPARE_BLOCK, dtype=bool)
@@ -253,10 +485,14 @@ class ReplayComparer:
             self.feed(self._time[:n], self._meas[:n], self._stopping[:n])
 
     def feed(self, time: FloatArray, measured: FloatArray, stopping: NDArray[np.bool_]) -> None:
-        """Take the next replay rows: times ``(M,)`` s, measured ``(M, J)`` rad, stopping."""
+        """Take the next replay rows: times ``(M,)`` s (increasing, later than the rows
+        before), measured ``(M, J)`` rad, stopping."""
+        if not time.size:
+            return
         if stopping.any() and math.isinf(self._stop):
             self._stop = float(time[int(np.argmax(stopping))])
         rec = self._rec
+        rec.read_past(float(time[-1]))
         for k in range(self._sum_sq.shape[0]):
             ok = np.isfinite(measured[:, k])
             if not ok.any():
@@ -264,21 +500,31 @@ class ReplayComparer:
             xs, ys = time[ok], measured[ok, k]
             first = self._next[k]
             if math.isnan(self._last[0, k]):  # nothing before the first reading
-                first = max(first, int(np.searchsorted(rec.time, xs[0], side="left")))
+                found = rec.base + int(np.searchsorted(rec.time, xs[0], side="left"))
+                first = max(first, found)
             else:
                 xs = np.concatenate(([self._last[0, k]], xs))
                 ys = np.concatenate(([self._last[1, k]], ys))
-            end = int(np.searchsorted(rec.time, xs[-1], side="right"))
+            end = rec.base + int(np.searchsorted(rec.time, xs[-1], side="right"))
             self._last[:, k] = xs[-1], ys[-1]
             self._next[k] = max(end, self._next[k])
             if end > first:
-                self._take(k, first, end, np.interp(rec.time[first:end], xs, ys))
+                a, b = first - rec.base, end - rec.base
+                self._take(k, first, end, np.interp(rec.time[a:b], xs, ys))
+        # rows before the latest replay time, and resampled for every joint with a reading,
+        # are never looked at again
+        low = rec.base + int(np.searchsorted(rec.time, time[-1], side="left"))
+        for k in range(self._sum_sq.shape[0]):
+            if not math.isnan(self._last[0, k]):
+                low = min(low, int(self._next[k]))
+        rec.drop_before(low, self._stop)
 
     def _take(self, k: int, first: int, end: int, values: FloatArray) -> None:
         """Replay values of joint ``k`` at recorded cycles ``first .. end - 1``."""
         rec = self._rec
-        d = values - rec.measured[first:end, k]
-        live = ~rec.stopping[first:end] & (rec.time[first:end] < self._stop) & np.isfinite(d)
+        a, b = first - rec.base, end - rec.base
+        d = values - rec.measured[a:b, k]
+        live = ~rec.stopping[a:b] & (rec.time[a:b] < self._stop) & np.isfinite(d)
         if live.any():
             d = d[live]
             self._sum_sq[k] += float(np.sum(d * d))
@@ -289,18 +535,30 @@ class ReplayComparer:
         self._plot[plotted // step, k] = values[plotted - first]
 
     def comparison(self) -> TraceComparison:
-        """The :class:`TraceComparison` of the rows so far (call :meth:`close` first)."""
-        rec = self._rec
+        """The :class:`TraceComparison` of the rows so far (call :meth:`close` first; the
+        rest of the recorded log is read, so no replay row may follow)."""
+        self._rec.drain(self._stop)
         with np.errstate(invalid="ignore", divide="ignore"):
             rms = np.where(self._count > 0, np.sqrt(self._sum_sq / self._count), np.nan)
         mx = np.where(self._count > 0, self._max, np.nan)
-        cycles = int((~rec.stopping & (rec.time < self._stop)).sum())
-        return TraceComparison(rec.joint_names, cycles, rms, mx)
+        return TraceComparison(self.joint_names, self._rec.counted, rms, mx)
 
     def resampled(self) -> FloatArray:
         """The replay's measured positions at the recorded run's plotted cycles
         (:func:`plot_cycles`), ``(P, J)`` rad: what :func:`plot_run` overlays."""
         return self._plot
+
+    def recorded_plot(self) -> PlotRows:
+        """The recorded run's plotted cycles (after :meth:`comparison`)."""
+        rec = self._rec
+        return PlotRows(
+            self.joint_names,
+            rec.plot_time,
+            rec.plot_ref,
+            rec.plot_meas,
+            self._stop_time,
+            rec.stop_reason,
+        )
 
 
 #: Cycles :func:`plot_run` draws at most (a longer run is drawn every k-th cycle).
@@ -318,7 +576,7 @@ def plot_cycles(trace: RunTrace) -> slice:
 
 
 def plot_run(
-    trace: RunTrace,
+    trace: RunTrace | PlotRows,
     *,
     tolerance: ArrayLike | None = None,
     compare: Mapping[str, RunTrace | FloatArray] | None = None,
@@ -329,8 +587,10 @@ def plot_run(
 
     Parameters
     ----------
-    trace : RunTrace
-        The run; its reference is drawn dashed, its measured positions as ``label``.
+    trace : RunTrace or PlotRows
+        The run; its reference is drawn dashed, its measured positions as ``label``
+        (:class:`PlotRows`: its plotted cycles only, e.g.
+        :meth:`ReplayComparer.recorded_plot` of a log too long to hold).
     tolerance : array_like, shape (J,), optional
         Path tolerance per joint (rad), drawn as a band around zero error (NaN: none).
     compare : mapping of label to RunTrace or ndarray, optional
@@ -354,20 +614,20 @@ def plot_run(
     """
     from trajectory.plot import plot_tracking
 
-    cycles = plot_cycles(trace)  # a long run: every k-th cycle
-    time = trace.time[cycles]
-    measured: dict[str, FloatArray] = {label: trace.measured[cycles]}
+    rows = PlotRows.of(trace) if isinstance(trace, RunTrace) else trace  # every k-th cycle
+    time = rows.time
+    measured: dict[str, FloatArray] = {label: rows.measured}
     for name, other in (compare or {}).items():
         measured[name] = other.measured_at(time) if isinstance(other, RunTrace) else other
     events: list[tuple[float, str]] = []
-    if trace.stop_time is not None:
-        why = trace.stop_reason or "stop"
-        events.append((trace.stop_time, f"controlled stop: {why}"))
+    if rows.stop_time is not None:
+        why = rows.stop_reason or "stop"
+        events.append((rows.stop_time, f"controlled stop: {why}"))
     return plot_tracking(
         time,
-        trace.reference[cycles],
+        rows.reference,
         measured,
-        joint_names=trace.joint_names,
+        joint_names=rows.joint_names,
         tolerance=tolerance,
         events=events,
         title=title,
