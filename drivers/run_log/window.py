@@ -160,16 +160,16 @@ class _Order:
         if bad.size:
             i = int(bad[0])
             raise RunLogError(
-                f"{self.where}: line {int(chunk.lines[i])}: time {t[i]!r} is before the "
-                f"previous row's {rows[i]!r}; a run log's cycles are in time order"
+                f"{self.where}: line {int(chunk.lines[i])}: time {float(t[i])!r} is before "
+                f"the previous row's {float(rows[i])!r}; a run log's cycles are in time order"
             )
         knots = np.r_[self.last_knot, t[kept]]
         bad = np.flatnonzero(~(knots[1:] > knots[:-1]))
         if bad.size:
             i = int(np.flatnonzero(kept)[bad[0]])
             raise RunLogError(
-                f"{self.where}: line {int(chunk.lines[i])}: time {t[i]!r} repeats the previous "
-                "cycle's; a run log's reference times increase"
+                f"{self.where}: line {int(chunk.lines[i])}: time {float(t[i])!r} repeats the "
+                "previous cycle's; a run log's reference times increase"
             )
         if t.size:
             self.last_row = float(t[-1])
@@ -415,9 +415,25 @@ class _LogSampler:
         self._motion: CompactHermite | None = None
         self._sampler: HermiteSampler | None = None
 
-    def state(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+    def _at(self, t: float) -> HermiteSampler:
         motion = self._reference.window(t)
         if motion is not self._motion or self._sampler is None:
             self._motion, self._sampler = motion, motion.sampler()
-        p, v, a = self._sampler.state(t)
+        return self._sampler
+
+    def state(self, t: float) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``(position, velocity, acceleration)`` at ``t``, each ``(J,)``."""
+        p, v, a = self._at(t).state(t)
         return p, v, a
+
+    def position(self, t: float) -> FloatArray:
+        """Position at ``t``, ``(J,)`` rad."""
+        return self._at(t).position(t)
+
+    def velocity(self, t: float) -> FloatArray:
+        """Velocity at ``t``, ``(J,)`` rad/s."""
+        return self._at(t).velocity(t)
+
+    def acceleration(self, t: float) -> FloatArray:
+        """Acceleration at ``t``, ``(J,)`` rad/s²."""
+        return self._at(t).acceleration(t)
