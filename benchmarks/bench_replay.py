@@ -6,12 +6,14 @@ lookahead ahead (every 97th cycle flagged ``clamped``), measured positions laggi
 
 Measured, each in a fresh child process (the peak of one run does not hide another's):
 
-- **ours**: the replay pipeline short of the simulator: :func:`drivers.run_log.read_run_log`,
-  :func:`~drivers.run_log.reference_trajectory` (a knots-only ``CompactHermite``),
-  :func:`~drivers.run_log.recorded_lookahead`, the reference sampled tick by tick with its
-  sampler as the replay's streamer does, every tick's row handed to a
-  :class:`~drivers.run_log.ReplayComparer` (the comparison and the plotted cycles), the
-  summary table, and the thinned tracking plot (when matplotlib is installed).
+- **ours**: the replay pipeline short of the simulator, streaming the log (never held
+  whole): :func:`drivers.run_log.window.scan_run_log`,
+  :func:`~drivers.run_log.compare.logged_lookahead`, a
+  :class:`~drivers.run_log.window.LogReference` sampled tick by tick on two channels as the
+  replay's streamer does, every tick's row handed to a
+  :class:`~drivers.run_log.ReplayComparer` reading the log alongside (the comparison and
+  the plotted cycles), the summary table, and the thinned tracking plot (when matplotlib is
+  installed).
 - **anchor, numpy**: ``numpy.loadtxt`` of the numeric columns of the same CSV (the least a
   reader can hold: one float64 a cell of all 35 columns).
 - **anchor, scipy**: that loadtxt plus scipy's ``CubicHermiteSpline`` over the reference
@@ -20,14 +22,14 @@ Measured, each in a fresh child process (the peak of one run does not hide anoth
 For each: wall and CPU time of a plain run, its max RSS (``getrusage``, includes the
 interpreter and the imported libraries), and the tracemalloc peak of a second run (Python
 and numpy allocations after the imports, which every task makes first); then ours as a
-ratio of each anchor. Target: ours under
-~200 MB. The simulator itself is not run here: replaying an hour on it takes ~20 CPU
-minutes (its per-cycle memory is measured by ``--sim-seconds S``, which runs the real
-``hermite replay`` on an S-second log, tracemalloc on).
+ratio of each anchor. Target: ours' peak independent of the log's length, under 50 MB.
+``--sim-seconds S [S ...]`` also runs the real ``hermite replay RUN.csv -o DIR`` through
+the simulator (virtual clock) on an S-second log of each length, max RSS only (a plain
+run: tracemalloc would slow the simulator several times), next to loadtxt of the same log:
+an hour on the simulator takes ~20 CPU minutes.
 
-Run: ``python benchmarks/bench_replay.py [--seconds 3600] [--sim-seconds 0]`` (six child
-runs; for an hour about 10 CPU minutes, most of it the two runs of ours under tracemalloc
-and not; ``--child ours LOG --tracemalloc`` runs one).
+Run: ``python benchmarks/bench_replay.py [--seconds 3600] [--sim-seconds S ...]`` (six
+child runs, plus two per simulator length; ``--child ours LOG --tracemalloc`` runs one).
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import math
 import os
 import resource
 import subprocess
@@ -85,32 +88,29 @@ def write_log(path: Path, seconds: float) -> int:
 
 
 def ours(path: Path) -> str:
-    """The pipeline; returns its summary line (so that nothing is optimised away)."""
-    from drivers.run_log import (
-        LogRow,
-        ReplayComparer,
-        read_run_log,
-        recorded_lookahead,
-        reference_trajectory,
-    )
+    """The streaming pipeline; returns its summary line (so that nothing is optimised away)."""
+    from drivers.run_log import LogRow, ReplayComparer
+    from drivers.run_log.compare import logged_lookahead
+    from drivers.run_log.window import LogReference, scan_run_log
     from hermite.replay import format_comparison
 
-    trace = read_run_log(path)
-    reference = reference_trajectory(trace)
-    lead = recorded_lookahead(trace, 1 / RATE, reference)
-    comparer = ReplayComparer(trace)
-    sampler = reference.sampler()
+    scan = scan_run_log(path, JOINTS)
+    lead = logged_lookahead(scan, 1 / RATE)
+    reference = LogReference(scan)
+    comparer = ReplayComparer(scan)
+    cmd, now = reference.sampler(), reference.sampler()  # the replay's streamer, tick by tick
     zero = np.zeros(len(JOINTS))
-    for a in range(0, trace.n_cycles, 4096):  # the replay's streamer, tick by tick
-        for i, t in enumerate(trace.time[a : a + 4096].tolist(), start=a):
-            p, _v, _a = sampler.state(t + 1 / RATE + lead)
-            comparer.write(LogRow(i, t, t, p, p, p, zero, ()))
+    for i in range(scan.n_cycles):
+        t = i / RATE
+        p, _v, _a = cmd.state(t + 1 / RATE + lead)
+        q, _v, _a = now.state(t)
+        comparer.write(LogRow(i, t, t, p, q, q, zero, ()))
     comparer.close()
     summary = format_comparison(comparer.comparison())
     try:
         from drivers.run_log import plot_run
 
-        figure = plot_run(trace, compare={"replay": comparer.resampled()})
+        figure = plot_run(comparer.recorded_plot(), compare={"replay": comparer.resampled()})
         figure.savefig(path.with_suffix(".png"), dpi=60)
     except ImportError:  # the plot extra is not installed
         pass
@@ -182,23 +182,26 @@ def measure(task: str, path: Path, trace_memory: bool) -> dict[str, float | str]
     return result
 
 
-def report(label: str, seconds: float, path: Path, tasks: list[str]) -> None:
+def report(label: str, seconds: float, path: Path, tasks: list[str], traced: bool = True) -> None:
     n = round(seconds * RATE)
     print(f"{label}: {seconds:.0f} s at {RATE:.0f} Hz = {n} cycles, {len(JOINTS)} joints, "
           f"log {path.stat().st_size / 1e6:.0f} MB; load {os.getloadavg()[0]:.1f}")  # fmt: skip
     rows = {}
     for task in tasks:
-        plain, traced = measure(task, path, False), measure(task, path, True)
-        rows[task] = (plain, traced)
+        plain = measure(task, path, False)
+        traced_run = measure(task, path, True) if traced else {**plain, "peak": math.nan}
+        rows[task] = (plain, traced_run)
         print(f"  {task:<6} wall {plain['wall']:7.1f} s  cpu {plain['cpu']:7.1f} s  "
               f"max RSS {float(plain['rss']) / 1e6:7.1f} MB  tracemalloc peak "
-              f"{float(traced['peak']) / 1e6:7.1f} MB = {float(traced['peak']) / n:5.0f} B/cycle"
+              f"{float(traced_run['peak']) / 1e6:7.1f} MB = "
+              f"{float(traced_run['peak']) / n:5.0f} B/cycle"
               f"  ({plain['note']})")  # fmt: skip
-    if "ours" in rows:
-        mine = rows["ours"]
-        for task in (t for t in tasks if t != "ours"):
+    for mine_name in [t for t in ("ours", "sim") if t in rows]:
+        mine = rows[mine_name]
+        for task in (t for t in tasks if t not in ("ours", "sim")):
             other = rows[task]
-            print(f"  ours / {task}: cpu {float(mine[0]['cpu']) / float(other[0]['cpu']):.2f}, "
+            print(f"  {mine_name} / {task}: cpu "
+                  f"{float(mine[0]['cpu']) / float(other[0]['cpu']):.2f}, "
                   f"max RSS {float(mine[0]['rss']) / float(other[0]['rss']):.2f}, tracemalloc "
                   f"peak {float(mine[1]['peak']) / float(other[1]['peak']):.2f}")  # fmt: skip
 
@@ -206,7 +209,7 @@ def report(label: str, seconds: float, path: Path, tasks: list[str]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=3600.0)
-    parser.add_argument("--sim-seconds", type=float, default=0.0)
+    parser.add_argument("--sim-seconds", type=float, nargs="*", default=[])
     parser.add_argument("--child", nargs=2, metavar=("TASK", "LOG"))
     parser.add_argument("--tracemalloc", action="store_true")
     args = parser.parse_args()
@@ -217,11 +220,12 @@ def main() -> None:
         path = Path(tmp) / "run.csv"
         write_log(path, args.seconds)
         report("pipeline", args.seconds, path, ["ours", "numpy", "scipy"])
-        if args.sim_seconds > 0:
-            short = Path(tmp) / "short" / "run.csv"
+        for seconds in args.sim_seconds:
+            short = Path(tmp) / f"sim{seconds:g}" / "run.csv"
             short.parent.mkdir()
-            write_log(short, args.sim_seconds)
-            report("hermite replay with the simulator", args.sim_seconds, short, ["sim"])
+            write_log(short, seconds)
+            label = "hermite replay with the simulator"
+            report(label, seconds, short, ["sim", "numpy"], traced=False)
 
 
 if __name__ == "__main__":
