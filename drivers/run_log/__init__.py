@@ -21,8 +21,10 @@ The comparisons ``hermite replay RUN.csv`` reports live here too:
 imported only there).
 
 Memory: a trace is numpy columns plus one small integer a cycle for its flags
-(:class:`FlagColumn`), and nothing in the replay pipeline keeps more than that per cycle
-(the reference is a knots-only motion, a replay is compared as it runs, plots are thinned).
+(:class:`FlagColumn`). A log too long to hold is read in chunks (:func:`iter_chunks`);
+``hermite replay RUN.csv`` never holds it whole (:mod:`drivers.run_log.window`: a scan, the
+reference from a window of knots, the comparison reading the log alongside the replay), so
+its memory does not depend on the log's length.
 
 Examples
 --------

@@ -16,6 +16,12 @@ Rules
   last :data:`WINDOW_HISTORY` seconds before the latest query and of the chunk ahead of it,
   and the three last knots (the goal). A query before the window (rare: after a splice or a
   rejoin looked back) reads the log again from its start.
+- The bound, for ``J`` joints at ``R`` Hz (C = :data:`~drivers.run_log.chunks.CHUNK_ROWS`):
+  a chunk of rows, ``C (8 + 24 J)`` bytes; the reference window, ``(C + 2 R) 8 (1 + 2 J)``;
+  the comparison's window of recorded rows, ``2 C (9 + 8 J)``, and its plotted cycles,
+  ``20 000 (8 + 24 J)``; and, before the replay starts, the lookahead fit's knots,
+  ``2000 (R / 2 + 3) 8 (1 + 2 J)``. At six joints and 200 Hz: about 25 MB at the peak
+  (the lookahead fit's 21 MB), for a log of any length.
 - A log to replay must be in time order: row times non-decreasing, reference times (the
   cycles with a reference, before a stop) increasing; the scan names the line that is not.
 """
