@@ -21,8 +21,10 @@ The comparisons ``hermite replay RUN.csv`` reports live here too:
 imported only there).
 
 Memory: a trace is numpy columns plus one small integer a cycle for its flags
-(:class:`FlagColumn`), and nothing in the replay pipeline keeps more than that per cycle
-(the reference is a knots-only motion, a replay is compared as it runs, plots are thinned).
+(:class:`FlagColumn`). A log too long to hold is read in chunks (:func:`iter_chunks`);
+``hermite replay RUN.csv`` never holds it whole (:mod:`drivers.run_log.window`: a scan, the
+reference from a window of knots, the comparison reading the log alongside the replay), so
+its memory does not depend on the log's length.
 
 Examples
 --------
@@ -43,6 +45,7 @@ array([False, False,  True])
 
 from __future__ import annotations
 
+from drivers.run_log.chunks import LogChunk, is_run_log, iter_chunks, read_run_log
 from drivers.run_log.compare import (
     ReplayComparer,
     TraceComparison,
@@ -53,10 +56,11 @@ from drivers.run_log.compare import (
     reference_trajectory,
 )
 from drivers.run_log.rows import LogRow, LogSink, LogWriteFailed, RunLogWriter, TraceRecorder
-from drivers.run_log.trace import FlagColumn, RunLogError, RunTrace, is_run_log, read_run_log
+from drivers.run_log.trace import FlagColumn, RunLogError, RunTrace
 
 __all__ = [
     "FlagColumn",
+    "LogChunk",
     "LogRow",
     "LogSink",
     "LogWriteFailed",
@@ -68,6 +72,7 @@ __all__ = [
     "TraceRecorder",
     "compare_traces",
     "is_run_log",
+    "iter_chunks",
     "plot_cycles",
     "plot_run",
     "read_run_log",
