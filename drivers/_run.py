@@ -176,6 +176,8 @@ class Run:
         self.faulted: set[int] = set()
         self.t = 0.0
         self.last_good = streamer.clock.now()
+        self.last_write = self.last_good  # when a goal write last reached the bus
+        self.unreachable = False  # writes failed for failure_window during the stop
         self.a_step = np.asarray(lim.acceleration, dtype=float) * self.period**2
         self.delay = 0.0  # timeline time behind the streamer's clock: late cycles, s
         self.forced = False  # a repeated signal ended the run holding position
@@ -257,6 +259,24 @@ class Run:
         """Record that ``cmd`` reached the bus."""
         self.prev_cmd, self.last_cmd = self.last_cmd, cmd
         self.last_cmd_time = meant_for
+        self.last_write = self.s.clock.now()
+
+    def write_failed(self, text: str) -> None:
+        """A goal write failed. Failing for ``failure_window``: a controlled stop
+        (``communication``). During a stop, writes failing for the window plus the braking's
+        duration mean the stop cannot reach the servos: the run ends with it (they hold
+        the last goal written)."""
+        failing = self.s.clock.now() - self.last_write
+        if failing < self.s.failure_window:
+            return
+        message = f"goal writes failing for {failing:.3f} s: {text}"
+        if not self.stopping:
+            self.begin_stop(StopReason.COMMUNICATION, message)
+            return
+        braking = self.braking.duration if self.braking is not None else 0.0
+        if not self.unreachable and failing >= self.s.failure_window + braking + self.period:
+            self.unreachable = True
+            self.message += f"; {message}: the servos hold the last goal written"
 
     # ---------------------------------------------------------------- checks
     def observe(
@@ -328,6 +348,8 @@ class Run:
     def finished(self, t: float, state: JointState | None) -> bool:
         """Whether this cycle ends the run (braking done, goal reached, goal time over)."""
         if self.stopping:
+            if self.unreachable:
+                return True
             return self.last_cmd_time >= self.stop_end + self.period  # the hold is written too
         if t < self.timeline.end or state is None:
             return False

@@ -109,8 +109,14 @@ class Samples:
             out._values, out._counts = mapped[starts], np.add.reduceat(counts, starts)
         return out
 
-    def max(self) -> float:
-        """The largest sample (ValueError when there is none)."""
+    def max(self, *args: object, **kwargs: object) -> float:
+        """The largest sample (ValueError when there is none).
+
+        ``numpy.max(samples)`` calls this; with numpy's arguments (``axis``, ``out``, ...)
+        it is ``numpy.max`` of the sorted samples.
+        """
+        if args or any(v is not None and v is not False for v in kwargs.values()):
+            return np.max(np.asarray(self), *args, **kwargs)  # type: ignore[call-overload]
         values, _ = self._sorted()
         if not values.size:
             raise ValueError("Samples.max: no samples")

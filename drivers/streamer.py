@@ -14,13 +14,15 @@ Stops follow the ROS ``joint_trajectory_controller`` vocabulary: path tolerance 
 moving, goal tolerance within the goal-time tolerance at the end. Every other way a run
 ends goes through one path, the *controlled stop*: the commanded motion decelerates along
 its current direction within the acceleration limits and then holds. It is taken for reads
-failing longer than ``failure_window``, a hardware error (that servo's torque goes off),
-SIGINT/SIGTERM/SIGHUP/SIGQUIT, :meth:`Streamer.stop`, an exception in ``on_cycle``, a log
-that cannot be written and a stall no move from rest can recover from. The same signal
-again before the stop is over ends the run at once with the servos holding where they are
-(never torque off on a moving joint). A lost port or a tripped Bus Watchdog end the run at
-once (the servos have already stopped or cannot be reached). One bad packet never ends the
-run. Torque and watchdog at the end are the bus's :meth:`close` (off, or hold).
+or goal writes failing longer than ``failure_window``, a hardware error (that servo's
+torque goes off), SIGINT/SIGTERM/SIGHUP/SIGQUIT, :meth:`Streamer.stop`, an exception in
+``on_cycle``, a log that cannot be written and a stall no move from rest can recover from.
+The same signal again before the stop is over ends the run at once with the servos holding
+where they are (never torque off on a moving joint). A lost port or a tripped Bus Watchdog
+end the run at once (the servos have already stopped or cannot be reached), and so does a
+controlled stop whose goal writes fail for ``failure_window`` (the servos hold the last goal
+written). One bad packet never ends the run. Torque and watchdog at the end are the bus's
+:meth:`close` (off, or hold).
 
 A cycle that wakes late is played late: missed deadlines are skipped to keep the grid and
 the timeline waits, so the commands stay continuous; after a gap of
@@ -150,7 +152,8 @@ class Streamer:
         When the start is off by more than ``start_tolerance``, plan and prepend a move
         from the measured position instead of refusing.
     failure_window : float
-        Reads failing continuously for this long (s) trigger a controlled stop.
+        Reads, or goal writes, failing continuously for this long (s) trigger a controlled
+        stop; goal writes failing this long during the stop end the run.
     on_fault : {"torque_off", "hold"}
         What a servo reporting a hardware error gets.
     log : path, optional
@@ -621,6 +624,7 @@ class Streamer:
         except BusError as exc:  # a write failed (rare): counted, no read-back this cycle
             run.stats["write_failures"] += 1
             state, err_text = None, str(exc)
+            run.write_failed(err_text)
         ref = run.observe(t, state, err_text, flags)
         done = run.finished(t, state) and self._ends(run)
         if on_cycle is not None and not run.callback_failed:

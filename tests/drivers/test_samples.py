@@ -91,3 +91,12 @@ def test_repeating_values_take_bounded_memory() -> None:
         tracemalloc.stop()
     assert grown < 50_000, f"{grown} bytes for {steps.size} samples"
     assert s.percentile(99) == float(np.percentile(np.r_[steps[:1000], steps], 99))
+
+
+def test_numpy_max_of_samples_is_their_largest() -> None:
+    s = Samples()
+    for v in (0.25, 3.0, -1.0, 3.0):
+        s.append(v)
+    assert np.max(s) == 3.0
+    assert np.max(s, axis=0) == 3.0
+    assert float(np.amax(s)) == 3.0

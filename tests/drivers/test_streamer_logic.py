@@ -8,6 +8,7 @@ is exactly known.
 from __future__ import annotations
 
 import csv
+import re
 import signal
 from collections.abc import Callable
 from pathlib import Path
@@ -812,3 +813,26 @@ def test_timing_clock_can_be_given() -> None:
     streamer = Streamer(FakeBus(clock, LIMITS), paced, timing_clock=paced)
     assert streamer.timing_clock is paced  # explicit: the virtual view, zero error
     assert streamer.run(move([[0, 0], [0.2, 0.2]])).period_max < 1e-12
+
+
+def test_goal_writes_that_keep_failing_stop_the_run_and_end_it() -> None:
+    """Every write fails from the 10th on (reads still answer): after failure_window a
+    controlled stop (communication); the stop cannot reach the servos either, so the run
+    ends once its braking would be over, instead of running for ever."""
+    clock = VirtualClock()
+    n = {"k": 0}
+
+    def from_tenth(t: float) -> BaseException | None:
+        n["k"] += 1
+        return BusError("sync write failed") if n["k"] >= 10 else None
+
+    bus = FakeBus(clock, LIMITS, write_fault=from_tenth)
+    streamer = Streamer(bus, clock, failure_window=0.05)
+    result = streamer.run(move([[0, 0], [0.9, -1.8]]))
+    assert result.reason is StopReason.COMMUNICATION
+    assert re.match(r"goal writes failing for 0\.0[56]0 s: sync write failed; ", result.message)
+    assert result.message.endswith("the servos hold the last goal written")
+    assert len(bus.writes) == 9  # nothing reached the bus after the 9th write
+    assert result.write_failures == result.cycles - 9
+    # braking from at most 0.09 rad a cycle... at the acceleration limit: well under 1 s
+    assert 0.05 + 2 * streamer.period <= (result.cycles - 9) * streamer.period < 1.0

@@ -329,12 +329,14 @@ def test_a_stall_skips_whole_periods_and_the_timeline_waits() -> None:
     assert gaps[k] == pytest.approx(0.045, abs=1e-12)  # 0.01 + the 0.035 stall
     assert gaps[k + 1] == pytest.approx(0.005, abs=1e-12)  # back on the grid
     np.testing.assert_allclose(np.delete(gaps, [k, k + 1]), 0.01, atol=1e-12)
-    late = np.asarray(result.lateness)
-    assert late[k + 1] == pytest.approx(0.005, abs=1e-12)
-    np.testing.assert_allclose(np.delete(late, k + 1), 0.0, atol=1e-12)
-    periods = np.asarray(result.periods)  # wake to wake
+    late = np.asarray(result.lateness)  # the samples, sorted (the order is the log's)
+    assert len(late) == result.cycles
+    assert late[-1] == pytest.approx(0.005, abs=1e-12)  # one cycle 5 ms late
+    np.testing.assert_allclose(late[:-1], 0.0, atol=1e-12)
+    periods = np.asarray(result.periods)  # wake to wake, sorted
     assert len(periods) == result.cycles - 1
-    np.testing.assert_allclose(periods[k : k + 2], [0.045, 0.005], atol=1e-12)
+    np.testing.assert_allclose(periods[[0, -1]], [0.005, 0.045], atol=1e-12)
+    np.testing.assert_allclose(periods[1:-1], 0.01, atol=1e-12)
 
 
 def test_a_cycle_that_overruns_its_period_is_counted() -> None:
@@ -744,8 +746,8 @@ def test_the_progress_bar_shows_the_spliced_total(capsys: pytest.CaptureFixture[
 
 
 def test_writes_failing_for_the_failure_window_stop_the_run_naming_the_error() -> None:
-    # the writes recover after 0.15 s: a run whose writes never recover does not end (the
-    # controlled stop waits for a command to reach the bus; noted for the lead)
+    # the writes recover after 0.15 s, within the stop (test_streamer_logic covers writes
+    # that never recover)
     clock = VirtualClock()
 
     def fault(t: float) -> BaseException | None:
