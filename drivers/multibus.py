@@ -6,9 +6,15 @@ Rules:
 
 - **Config order.** Joint arrays (goals, read-backs, hardware errors, holding flags) are in
   the config's joint order; each bus gets the slice of its own joints.
-- **Concurrently.** Every write and every read goes to all buses at once, one worker thread
-  per bus (each bus is I/O-bound on its own adapter, and a bus is only ever used from its
-  own thread: the SDK is not thread-safe). A cycle costs the slowest bus, not the sum.
+- **Concurrently, in one thread where the buses allow it.** Every write and every read goes
+  to all buses at once; a cycle costs the slowest bus, not the sum. Buses that are an
+  :class:`OverlappedBus` (their write does not wait, their read splits into
+  ``read_begin``/``read_end``, as :class:`~drivers.dynamixel.DynamixelBus`) are driven from
+  the calling thread: every bus's goals are written, every bus's read is sent, then the
+  replies are collected one after the other; meanwhile the adapters and the OS receive
+  them in parallel, and no thread handoff costs the cycle. Other buses get one worker
+  thread each (a bus is used by one thread at a time: the SDK is not thread-safe).
+  Connecting, pinging, torque and closing always use the worker threads.
 - **All or nothing, like one bus.** A read returns a complete :class:`JointState` or raises;
   its time is the latest of the buses' read times.
 - **One stop for all arms.** A bus whose port is lost while the others still work raises a
@@ -47,7 +53,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import TYPE_CHECKING, Any, TypeVar
+from typing import TYPE_CHECKING, Any, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -60,9 +66,24 @@ if TYPE_CHECKING:
     from trajectory import JointLimits
     from trajectory.config import RobotConfig
 
-__all__ = ["MultiBus", "open_buses"]
+__all__ = ["MultiBus", "OverlappedBus", "open_buses"]
 
 _T = TypeVar("_T")
+
+
+@runtime_checkable
+class OverlappedBus(Protocol):
+    """A bus whose ``write_positions`` returns without waiting for the wire, and whose
+    ``read_state`` is ``read_begin()`` (send, no wait) then ``read_end()`` (collect)."""
+
+    def write_positions(self, positions: ArrayLike) -> None:
+        """Send goal positions (rad); returns once they are handed to the port."""
+
+    def read_begin(self) -> None:
+        """Send the state read; the reply's timeout starts now."""
+
+    def read_end(self) -> JointState:
+        """Collect the read sent by :meth:`read_begin`."""
 
 
 class MultiBus:
@@ -112,6 +133,11 @@ class MultiBus:
             missing = [n for n in names if n not in seen]
             raise InvalidInput(f"joints {missing} are on no bus", argument="buses")
         self.concurrent = concurrent
+        #: Whether the cycle's writes and reads run in the calling thread (every bus is
+        #: an :class:`OverlappedBus`) instead of one worker thread per bus.
+        self.overlapped = concurrent and all(
+            isinstance(b, OverlappedBus) for b in self.buses.values()
+        )
         self._pools: dict[str, ThreadPoolExecutor] = {}
         #: Buses whose port was lost or whose watchdog tripped, with the error.
         self.failed: dict[str, BusError] = {}
@@ -159,12 +185,17 @@ class MultiBus:
         return pool
 
     def _each(
-        self, fn: Callable[[str, ServoBus], _T], *, only: list[str] | None = None
+        self,
+        fn: Callable[[str, ServoBus], _T],
+        *,
+        only: list[str] | None = None,
+        inline: bool = False,
     ) -> dict[str, _T | BaseException]:
-        """Run ``fn(name, bus)`` on every bus (concurrently); results or the errors raised."""
+        """Run ``fn(name, bus)`` on every bus (concurrently; one after the other in this
+        thread when ``inline`` or not ``concurrent``); results or the errors raised."""
         out: dict[str, _T | BaseException] = {}
         chosen = {n: b for n, b in self.buses.items() if only is None or n in only}
-        if not self.concurrent:
+        if inline or not self.concurrent:
             for name, bus in chosen.items():
                 try:
                     out[name] = fn(name, bus)
@@ -266,15 +297,27 @@ class MultiBus:
             raise SetpointOutOfRange(
                 f"positions must have shape ({len(self._names)},), got {q.shape}"
             )
-        results = self._each(lambda name, bus: bus.write_positions(q[self._index[name]]))
+        results = self._each(
+            lambda name, bus: bus.write_positions(q[self._index[name]]), inline=self.overlapped
+        )
         self._raise(results, "write")
 
     def read_state(self) -> JointState:
         """Every bus's state at once, joined in config order (all-or-nothing)."""
-        results = self._each(lambda _n, bus: bus.read_state())
+        if self.overlapped:
+            results = self._overlapped_read()
+        else:
+            results = self._each(lambda _n, bus: bus.read_state())
         self._raise(results, "read")
         states: dict[str, JointState] = results  # type: ignore[assignment]
         return join_states(states, self._index, len(self._names))
+
+    def _overlapped_read(self) -> dict[str, JointState | BaseException]:
+        """Send every bus's read, then collect each (see module: the OS waits in parallel)."""
+        sent = self._each(lambda _n, bus: bus.read_begin(), inline=True)  # type: ignore[attr-defined]
+        ok = [n for n, r in sent.items() if not isinstance(r, BaseException)]
+        got = self._each(lambda _n, bus: bus.read_end(), only=ok, inline=True)  # type: ignore[attr-defined]
+        return {n: got[n] if n in got else sent[n] for n in sent}
 
     def hold(self) -> None:
         """Every joint holds where it is."""

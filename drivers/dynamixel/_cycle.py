@@ -7,6 +7,15 @@ Functions of the bus (not methods: the bus stays one class with a short body). R
 - Reads are all-or-nothing: a missing, short, corrupt or wrong-ID status raises
   (:class:`~drivers.errors.BusTimeout`, ``CorruptPacket``, ``UnexpectedStatus``) and no
   value of the transaction is returned.
+- The packets are :mod:`drivers.dynamixel.protocol`'s, on the bus's port directly (not the
+  SDK's group objects): the goal Sync Write is a template with only the goals and the CRC
+  patched in (the full codec when a goal needs byte stuffing); a read is one instruction,
+  then one read of the whole expected reply, parsed at fixed offsets, with the full decoder
+  (header search, un-stuffing, per-status checks) for anything else.
+- Before each instruction the bytes already received are dropped, so a late reply to an
+  earlier one is never taken for this one's.
+- A read is sent by :func:`begin_read` and collected by :func:`end_read`; its timeout runs
+  from the send, so several buses can send first and be collected one after the other.
 - Fast Sync Read parses the one-frame reply; Sync Read and Bulk Read one status per ID.
 - Goals are written to the joints' own IDs once (shadow servos follow through Secondary
   ID); reads list the shadows after the joints (rules in :mod:`drivers.dynamixel._joints`).
@@ -17,25 +26,17 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from dynamixel_sdk import COMM_RX_CORRUPT, COMM_RX_TIMEOUT, COMM_SUCCESS
 from numpy.typing import ArrayLike, NDArray
 
 from drivers.bus import JointState
+from drivers.dynamixel import protocol as p
 from drivers.dynamixel._joints import holding, shadow_check
 from drivers.dynamixel.control_table import ControlItem, ServoModel
 from drivers.dynamixel.models import MODELS
-from drivers.dynamixel.protocol import (
-    ALERT_BIT,
-    BROADCAST_ID,
-    ERROR_MASK,
-    PKT_ERROR,
-    PKT_ID,
-    PKT_LENGTH,
-    PKT_PARAMETERS,
-)
+from drivers.dynamixel.protocol import ALERT_BIT, ERROR_MASK
 from drivers.errors import (
     BusError,
     BusTimeout,
@@ -50,12 +51,15 @@ if TYPE_CHECKING:
 
 __all__ = [
     "Block",
+    "begin_read",
     "decode_state",
+    "end_read",
     "field_value",
     "profile_raw",
     "read_block",
-    "read_fast",
     "read_regular",
+    "read_request",
+    "send",
     "sync_write_goal",
     "sync_write_profile_goal",
 ]
@@ -89,23 +93,33 @@ def read_block(model: ServoModel) -> Block:
     return Block(start, end - start, items.get("present_current"), vel, pos)
 
 
-def field_value(data: Sequence[int], block: Block, item: ControlItem) -> int:
+def field_value(data: bytes, block: Block, item: ControlItem) -> int:
     a = item.address - block.address
-    return int.from_bytes(bytes(data[a : a + item.size]), "little", signed=item.signed)
+    return int.from_bytes(data[a : a + item.size], "little", signed=item.signed)
 
 
 def sync_write_goal(bus: DynamixelBus, ticks: NDArray[np.int64]) -> None:
-    param: list[int] = []
-    for sid, t in zip(bus._ids, ticks, strict=True):
-        param.append(sid)
-        param.extend((int(t) & 0xFFFFFFFF).to_bytes(4, "little"))
-    result = bus._sdk(
-        bus._ph.syncWriteTxOnly, GOAL.address, GOAL.size, param, len(param), op="sync write"
-    )
-    if result != COMM_SUCCESS:
-        raise BusError(f"sync write: {bus._ph.getTxRxResult(result)}", bus._ids)
+    """Sync write Goal Position: the bus's template with the goals and CRC patched in."""
+    if bus._goal_template is None:
+        blocks = {sid: bytes(GOAL.size) for sid in bus._ids}
+        bus._goal_template = p.SyncWriteTemplate(GOAL.address, GOAL.size, blocks, 0)
+    goals = [(t & 0xFFFFFFFF).to_bytes(4, "little") for t in ticks.tolist()]
+    send(bus, bus._goal_template.packet(goals), "sync write", bus._ids)
     bus.last_goal_ticks = ticks
     bus.stats["writes"] += 1
+
+
+def send(bus: DynamixelBus, packet: bytes, op: str, ids: Sequence[int]) -> None:
+    """Drop the bytes that arrived so far (a late reply is never taken for a new one), then
+    write ``packet``; no reply expected."""
+    written = bus._sdk(_drain_and_write, packet, op=op)
+    if written != len(packet):
+        raise BusError(f"{op}: the port took only {written} of {len(packet)} bytes", ids)
+
+
+def _drain_and_write(port: Any, packet: bytes) -> int:
+    port.clearPort()  # drops the bytes received so far (the SDK calls it before each packet)
+    return int(port.writePort(packet))
 
 
 def profile_raw(
@@ -134,94 +148,171 @@ def profile_raw(
     return tuple(int(x) for x in raw)
 
 
-def read_fast(bus: DynamixelBus, blocks: Sequence[Block]) -> list[tuple[list[int], int]]:
-    block = blocks[0]
-    n = len(bus._all_ids)
-    result = bus._sdk(
-        bus._ph.syncReadTx,
-        block.address,
-        block.length,
-        list(bus._all_ids),
-        n,
-        True,
-        op="fast sync read",
-    )
-    if result != COMM_SUCCESS:
-        raise BusError(f"fast sync read: {bus._ph.getTxRxResult(result)}", bus._all_ids)
-    rx, result = bus._sdk(bus._ph.rxPacket, True, op="fast sync read")
-    if result == COMM_RX_TIMEOUT:
-        raise BusTimeout(bus._all_ids, joints=bus._read_names, operation="fast sync read")
-    if result != COMM_SUCCESS:
+#: The read instruction of each method.
+_READ_INSTRUCTION = {
+    "fast sync read": p.Instruction.FAST_SYNC_READ,
+    "sync read": p.Instruction.SYNC_READ,
+    "bulk read": p.Instruction.BULK_READ,
+}
+
+
+def read_request(ids: Sequence[int], blocks: Sequence[Block], method: str) -> bytes:
+    """The instruction packet of a read of ``blocks`` (one per ID) by ``method``."""
+    if method == "bulk read":
+        params = bytearray()
+        for sid, b in zip(ids, blocks, strict=True):
+            params += bytes((sid, b.address & 0xFF, b.address >> 8, b.length & 0xFF, b.length >> 8))
+    else:
+        b0 = blocks[0]
+        params = bytearray((b0.address & 0xFF, b0.address >> 8, b0.length & 0xFF, b0.length >> 8))
+        params += bytes(ids)
+    return p.build_instruction(p.BROADCAST_ID, _READ_INSTRUCTION[method], params)
+
+
+def begin_read(
+    bus: DynamixelBus, blocks: Sequence[Block], method: str, op: str | None = None
+) -> None:
+    """Send the read instruction and start its reply timeout; do not wait for the reply.
+
+    The timeout counts ``11 + L`` bytes per servo (the SDK's figure) from now, so a reply
+    collected later by :func:`end_read` keeps the deadline it had when it was asked for.
+    ``op`` names the operation in errors (default ``method``).
+    """
+    op = op or method
+    key = (method, tuple((b.address, b.length) for b in blocks))
+    packet = bus._read_packets.get(key)
+    if packet is None:
+        packet = bus._read_packets[key] = read_request(bus._all_ids, blocks, method)
+    send(bus, packet, op, bus._all_ids)
+    wait = sum(11 + b.length for b in blocks)
+    bus._sdk(lambda port: port.setPacketTimeout(wait), op=op)
+
+
+def end_read(
+    bus: DynamixelBus, blocks: Sequence[Block], method: str, op: str | None = None
+) -> list[tuple[bytes, int]]:
+    """Collect the reply of :func:`begin_read`: ``(data, ERR)`` per servo, in ID order.
+
+    Fast Sync Read: one read of the whole expected reply, parsed at fixed offsets;
+    anything else goes through the full decoder. Sync Read and Bulk Read: the full decoder,
+    one status at a time (a wrong one ends the read as soon as it is there). All-or-nothing:
+    a missing, short, corrupt or wrong-ID status raises (:class:`BusTimeout`,
+    :class:`CorruptPacket`, :class:`UnexpectedStatus`).
+    """
+    op = op or method
+    lengths = [b.length for b in blocks]
+    if method != "fast sync read":
+        return _statuses(bus, lengths, op)
+    ids = bus._all_ids
+    expected = 8 + len(ids) * (lengths[0] + 4)
+    data = bus._sdk(lambda port: port.readPort(expected), op=op)
+    segments = p.fast_frame_in_order(data, ids, lengths[0])
+    if segments is None:
+        return _fast_fallback(bus, data, lengths[0])
+    return [(d, err) for err, d in segments]
+
+
+def _fast_fallback(bus: DynamixelBus, data: bytes, length: int) -> list[tuple[bytes, int]]:
+    """The full decoder of a Fast Sync Read reply: what :func:`end_read`'s fast path left."""
+    ids = bus._all_ids
+    op = "fast sync read"
+
+    def rest(port: Any) -> tuple[bytes, tuple[int, bytes] | None]:
+        got = data
+        while (found := p.find_fast_frame(got)) is None:
+            chunk = port.readPort(max(1, 8 + len(ids) * (length + 4) - len(got)))
+            if chunk:
+                got += chunk
+            elif port.isPacketTimeout():
+                break
+        return got, found
+
+    got, found = bus._sdk(rest, op=op)
+    if not got:
+        raise BusTimeout(ids, joints=bus._read_names, operation=op)
+    per = length + 4
+    expected = 8 + len(ids) * per
+    if found is None or not found[0]:
         raise CorruptPacket(
-            "fast sync read: corrupt or incomplete reply (one servo may be silent); "
+            f"{op}: corrupt or incomplete reply (one servo may be silent); "
             "the next read uses sync read to find which",
-            bus._all_ids,
+            ids,
         )
-    per = block.length + 4
-    expected = 8 + n * per
-    length = rx[PKT_LENGTH] | (rx[PKT_LENGTH + 1] << 8)
-    if rx[PKT_ID] != BROADCAST_ID or length != expected - 7 or len(rx) < expected:
+    frame = found[1]
+    if len(frame) != expected:
         raise CorruptPacket(
-            f"fast sync read: reply of {len(rx)} bytes (LEN {length}), "
-            f"expected {expected} for {n} servos",
-            bus._all_ids,
+            f"{op}: reply of {len(frame)} bytes, expected {expected} for {len(ids)} servos", ids
         )
-    out: list[tuple[list[int], int]] = []
-    idx = 8
-    for sid in bus._all_ids:
-        err, rid = rx[idx], rx[idx + 1]
-        if rid != sid:
-            raise UnexpectedStatus(sid, rid, operation="fast sync read")
-        out.append((list(rx[idx + 2 : idx + 2 + block.length]), int(err)))
-        idx += per
+    out: list[tuple[bytes, int]] = []
+    for k, sid in enumerate(ids):
+        idx = 8 + k * per
+        if frame[idx + 1] != sid:
+            raise UnexpectedStatus(sid, frame[idx + 1], operation=op)
+        out.append((frame[idx + 2 : idx + 2 + length], frame[idx]))
     return out
 
 
-def read_regular(
-    bus: DynamixelBus, blocks: Sequence[Block], *, op: str, bulk: bool = False
-) -> list[tuple[list[int], int]]:
-    """Sync read (uniform blocks) or bulk read, one status per ID, in ID order."""
-    n = len(bus._all_ids)
-    if not bulk and len({(b.address, b.length) for b in blocks}) == 1:
-        b0 = blocks[0]
-        result = bus._sdk(
-            bus._ph.syncReadTx, b0.address, b0.length, list(bus._all_ids), n, False, op=op
+def _statuses(bus: DynamixelBus, lengths: Sequence[int], op: str) -> list[tuple[bytes, int]]:
+    """The statuses of a Sync or Bulk Read, one per ID in ID order, through the full
+    decoder (:class:`~drivers.dynamixel.protocol.PacketParser`)."""
+    ids = bus._all_ids
+    n = len(ids)
+
+    def as_due(frames: list[p.InstructionPacket | p.CorruptFrame]) -> bool:
+        """Whether every status so far is the one due (else the read has failed already)."""
+        return all(
+            isinstance(f, p.InstructionPacket) and f.id == sid
+            for f, sid in zip(frames, ids, strict=False)
         )
-    else:
-        param: list[int] = []
-        for sid, b in zip(bus._all_ids, blocks, strict=True):
-            param += [sid, b.address & 0xFF, b.address >> 8, b.length & 0xFF, b.length >> 8]
-        result = bus._sdk(bus._ph.bulkReadTx, param, len(param), False, op=op)
-    if result != COMM_SUCCESS:
-        raise BusError(f"{op}: {bus._ph.getTxRxResult(result)}", bus._all_ids)
-    out: list[tuple[list[int], int]] = []
-    for k, (sid, b) in enumerate(zip(bus._all_ids, blocks, strict=True)):
-        rx, result = bus._sdk(bus._ph.rxPacket, False, op=op)
-        if result == COMM_RX_TIMEOUT or (result == COMM_RX_CORRUPT and not rx):
-            rest = bus._all_ids[k:]
-            raise BusTimeout(rest, joints=bus._read_names[k:], operation=op)
-        if result != COMM_SUCCESS:
+
+    def rest(port: Any) -> list[p.InstructionPacket | p.CorruptFrame]:
+        parser = p.PacketParser()
+        frames: list[p.InstructionPacket | p.CorruptFrame] = []
+        while len(frames) < n and as_due(frames):
+            # one status at a time, as the SDK: a wrong one ends the read when it arrives
+            chunk = port.readPort(max(1, 11 + lengths[len(frames)] - parser.pending))
+            if chunk:
+                frames += [f for _, f in parser.feed(chunk)]
+            elif port.isPacketTimeout():
+                break
+        return frames
+
+    frames = bus._sdk(rest, op=op)
+    out: list[tuple[bytes, int]] = []
+    for k, (sid, length) in enumerate(zip(ids, lengths, strict=True)):
+        if k >= len(frames):
+            raise BusTimeout(ids[k:], joints=bus._read_names[k:], operation=op)
+        frame = frames[k]
+        if isinstance(frame, p.CorruptFrame) or frame.instruction != p.STATUS:
             raise CorruptPacket(
                 f"{op}: corrupt status where ID {sid} ({bus._read_names[k]}) was due; "
                 "check cabling, termination and baud rate",
                 [sid],
             )
-        rid = rx[PKT_ID]
-        if rid != sid:
-            later = bus._all_ids[k + 1 :]
-            if rid in later:  # the servos before it stayed silent
-                j = k + 1 + later.index(rid)
-                raise BusTimeout(bus._all_ids[k:j], joints=bus._read_names[k:j], operation=op)
-            raise UnexpectedStatus(sid, rid, operation=op)
-        length = rx[PKT_LENGTH] | (rx[PKT_LENGTH + 1] << 8)
-        data = list(rx[PKT_PARAMETERS : PKT_PARAMETERS + b.length])
-        if length != b.length + 4 or len(data) != b.length:
+        if frame.id != sid:
+            later = ids[k + 1 :]
+            if frame.id in later:  # the servos before it stayed silent
+                j = k + 1 + later.index(frame.id)
+                raise BusTimeout(ids[k:j], joints=bus._read_names[k:j], operation=op)
+            raise UnexpectedStatus(sid, frame.id, operation=op)
+        if len(frame.params) != length + 1:
             raise CorruptPacket(
-                f"{op}: status from ID {sid} carries {length - 4} bytes, expected {b.length}",
+                f"{op}: status from ID {sid} carries {len(frame.params) - 1} bytes, "
+                f"expected {length}",
                 [sid],
             )
-        out.append((data, int(rx[PKT_ERROR])))
+        out.append((frame.params[1:], frame.params[0]))
     return out
+
+
+def read_regular(
+    bus: DynamixelBus, blocks: Sequence[Block], *, op: str, bulk: bool = False
+) -> list[tuple[bytes, int]]:
+    """Sync read (uniform blocks) or bulk read, one status per ID, in ID order."""
+    uniform = len({(b.address, b.length) for b in blocks}) == 1
+    method = "sync read" if uniform and not bulk else "bulk read"
+    begin_read(bus, blocks, method, op)
+    return end_read(bus, blocks, method, op)
 
 
 def sync_write_profile_goal(
@@ -231,27 +322,20 @@ def sync_write_profile_goal(
     ticks: NDArray[np.int64],
 ) -> None:
     """Sync write Profile Acceleration, Profile Velocity and Goal Position in one packet."""
-    param: list[int] = []
-    for sid, a, v, t in zip(bus.ids, acceleration, velocity, ticks, strict=True):
-        param.append(sid)
-        for value in (a, v, int(t)):
-            param.extend((int(value) & 0xFFFFFFFF).to_bytes(4, "little"))
-    result = bus._sdk(
-        bus._ph.syncWriteTxOnly,
-        PROFILE_BLOCK,
-        PROFILE_BLOCK_SIZE,
-        param,
-        len(param),
-        op="sync write profile+goal",
-    )
-    if result != COMM_SUCCESS:
-        raise BusError(f"sync write: {bus._ph.getTxRxResult(result)}", bus.ids)
+    size = PROFILE_BLOCK_SIZE
+    params = bytearray((PROFILE_BLOCK & 0xFF, PROFILE_BLOCK >> 8, size & 0xFF, size >> 8))
+    for sid, a, v, t in zip(bus.ids, acceleration, velocity, ticks.tolist(), strict=True):
+        params.append(sid)
+        for value in (a, v, t):
+            params += (int(value) & 0xFFFFFFFF).to_bytes(4, "little")
+    packet = p.build_instruction(p.BROADCAST_ID, p.Instruction.SYNC_WRITE, params)
+    send(bus, packet, "sync write profile+goal", bus.ids)
     bus._profile = (velocity, acceleration)
     bus.last_goal_ticks = ticks
     bus.stats["writes"] += 1
 
 
-def decode_state(bus: DynamixelBus, raw: Sequence[tuple[list[int], int]]) -> JointState:
+def decode_state(bus: DynamixelBus, raw: Sequence[tuple[bytes, int]]) -> JointState:
     """The :class:`~drivers.bus.JointState` of one read's statuses (reads alerted servos'
     Hardware Error Status); a status error number raises :class:`StatusError`."""
     rows = len(bus._all_ids)

@@ -57,10 +57,11 @@ from drivers.dynamixel._close import CLOSE_PASSES, CLOSE_TIMEOUT, close_bus
 from drivers.dynamixel._connect import configure, ping_chain
 from drivers.dynamixel._cycle import (
     Block,
+    begin_read,
     decode_state,
+    end_read,
     profile_raw,
     read_block,
-    read_fast,
     read_regular,
     sync_write_goal,
     sync_write_profile_goal,
@@ -69,7 +70,7 @@ from drivers.dynamixel._joints import JointServos, joint_servos
 from drivers.dynamixel.control_table import WATCHDOG_TRIPPED, OperatingMode, ServoModel
 from drivers.dynamixel.models import MODELS
 from drivers.dynamixel.port import SerialPortHandler
-from drivers.dynamixel.protocol import ERROR_MASK, StatusErrorCode
+from drivers.dynamixel.protocol import ERROR_MASK, StatusErrorCode, SyncWriteTemplate
 from drivers.dynamixel.scan import scan_bus, wire_cycle_time
 from drivers.errors import (
     BusError,
@@ -234,6 +235,9 @@ class DynamixelBus(FamilyBus):
         self._watchdog_restore: tuple[int, ...] = (0,) * len(self._ids)
         self._last_traffic = -math.inf
         self._profile: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
+        self._goal_template: SyncWriteTemplate | None = None  # built at the first write
+        self._read_packets: dict[tuple[str, tuple[tuple[int, int], ...]], bytes] = {}
+        self._reading: ReadMethod | None = None  # sent by read_begin, not collected yet
         #: IDs whose torque the last close() could not switch off (empty: all safe).
         self.still_powered: tuple[int, ...] = ()
         self.stats = {"reads": 0, "read_failures": 0, "fast_failures": 0, "writes": 0}
@@ -267,6 +271,8 @@ class DynamixelBus(FamilyBus):
         self._check_usable(self._port_label(), op)
         try:
             out = fn(self._port, *args)
+        except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
+            raise
         except TRANSPORT_ERRORS as exc:
             if self._port is not None:
                 self._port.is_using = False
@@ -474,18 +480,56 @@ class DynamixelBus(FamilyBus):
 
         All-or-nothing: any missing, corrupt, short or wrong-ID status raises and no value
         from this call is returned. Servos with the Alert bit set get their Hardware Error
-        Status read and reported in :attr:`JointState.hardware_error`.
+        Status read and reported in :attr:`JointState.hardware_error`. The same as
+        :meth:`read_begin` then :meth:`read_end`.
 
         Raises
         ------
         BusTimeout, CorruptPacket, UnexpectedStatus, StatusError, PortError
         """
+        self.read_begin()
+        return self.read_end()
+
+    def _next_method(self) -> ReadMethod:
+        if not self._uniform:
+            return "bulk read"
+        return "fast sync read" if self._use_fast_next else "sync read"
+
+    def read_begin(self) -> None:
+        """Send the read of :meth:`read_state` and return without waiting for the reply.
+
+        :meth:`read_end` collects it; the reply's timeout runs from here, so a
+        :class:`~drivers.multibus.MultiBus` sends every bus's read first and the adapters
+        answer in parallel. Writes in between are not allowed (they drop the reply).
+
+        Raises
+        ------
+        PortError, WatchdogTripped, BusError
+        """
         self._check_gap()
         self.stats["reads"] += 1
+        method = self._next_method()
+        self._reading = None
         try:
-            if self._uniform and self._use_fast_next:
+            begin_read(self, self._blocks, method)
+        except BusError:
+            self.stats["read_failures"] += 1
+            raise
+        self._reading = method
+
+    def read_end(self) -> JointState:
+        """Collect the read sent by :meth:`read_begin` (all-or-nothing, as :meth:`read_state`).
+
+        Without a read pending, reads as :meth:`read_state` does.
+        """
+        method = self._reading
+        if method is None:
+            return self.read_state()
+        self._reading = None
+        try:
+            if method == "fast sync read":
                 try:
-                    raw = read_fast(self, self._blocks)
+                    raw = end_read(self, self._blocks, method)
                     self._fast_failures = 0
                 except (BusTimeout, CorruptPacket, UnexpectedStatus):
                     self.stats["fast_failures"] += 1
@@ -495,12 +539,7 @@ class DynamixelBus(FamilyBus):
                         self._fast_enabled = False
                     raise
             else:
-                raw = read_regular(
-                    self,
-                    self._blocks,
-                    op="sync read" if self._uniform else "bulk read",
-                    bulk=not self._uniform,
-                )
+                raw = end_read(self, self._blocks, method)
                 self._use_fast_next = self._fast_enabled
         except BusError:
             self.stats["read_failures"] += 1

@@ -7,6 +7,8 @@ packet timeout adds a hard-coded ``2 × 16 ms`` latency allowance; it reads the 
 list (1.5 M, 4.5 M, ...). :class:`SerialPortHandler` fixes all four and stays a drop-in
 ``PortHandler`` for every SDK call:
 
+- ``clearPort()`` (which the SDK calls before every packet) drops the bytes received so far
+  instead of waiting for the output to drain, so a late reply is never taken for a new one.
 - ``readPort(n)`` blocks on the file descriptor (``poll``) until ``n`` bytes arrived or the
   packet deadline passed. Semantics are those of the SDK loop (which keeps reading until
   the length is there or the timeout fires), without the spinning.
@@ -103,6 +105,12 @@ class SerialPortHandler(PolledPort, PortHandler):
             self.tx_time_per_byte = (1000.0 / baudrate) * 10.0
             return True
         return bool(self.setupPort(baudrate))
+
+    def clearPort(self) -> None:
+        """Drop the bytes received and not read yet (the SDK calls this before each packet,
+        so a late reply to an earlier packet is never taken for the next one's)."""
+        if self.ser is not None:
+            self.ser.reset_input_buffer()
 
     def getCFlagBaud(self, baudrate: int) -> int:
         """Accept every positive rate; the adapter itself decides when opening."""

@@ -43,7 +43,7 @@ True
 from __future__ import annotations
 
 import enum
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 __all__ = [
@@ -64,11 +64,14 @@ __all__ = [
     "InstructionPacket",
     "PacketParser",
     "StatusErrorCode",
+    "SyncWriteTemplate",
     "add_stuffing",
     "build_fast_frame",
     "build_instruction",
     "build_status",
     "crc16",
+    "fast_frame_in_order",
+    "find_fast_frame",
     "remove_stuffing",
 ]
 
@@ -377,3 +380,125 @@ class PacketParser:
             out.append((max(0, end - 1 - base), InstructionPacket(sid, inst, clean[8:-2])))
         del buf[:pos]
         return out
+
+
+class SyncWriteTemplate:
+    """A SYNC WRITE whose blocks change in one field per servo: built once, filled per cycle.
+
+    ``template.packet(fields)`` is byte for byte ``build_instruction(BROADCAST_ID,
+    SYNC_WRITE, params)`` for the blocks with the ``len(field)`` bytes at ``offset`` of each
+    servo's block replaced by that servo's entry of ``fields`` (in the order of ``blocks``).
+    Only those bytes and the CRC are written; a packet whose bytes need stuffing (``FF FF
+    FD`` in the parameters) is built by :func:`build_instruction` instead.
+
+    Parameters
+    ----------
+    address, length : int
+        Control-table address and block length, bytes.
+    blocks : Mapping[int, bytes]
+        ID to its block of ``length`` bytes (the fixed bytes; the field's are replaced).
+    offset : int
+        Byte offset of the changing field in each block.
+
+    Examples
+    --------
+    >>> t = SyncWriteTemplate(116, 4, {1: bytes(4), 2: bytes(4)}, 0)
+    >>> t.packet([(150).to_bytes(4, "little"), (170).to_bytes(4, "little")]).hex(" ")
+    'ff ff fd 00 fe 11 00 83 74 00 04 00 01 96 00 00 00 02 aa 00 00 00 82 87'
+    >>> stuffed = t.packet([bytes.fromhex("07fffffd"), bytes(4)])
+    >>> len(stuffed), b"\\xff\\xff\\xfd\\xfd" in stuffed
+    (25, True)
+    """
+
+    __slots__ = ("_at", "_buf")
+
+    def __init__(
+        self, address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]], offset: int
+    ) -> None:
+        if not 0 <= offset < length:
+            raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
+        params = bytearray((address & 0xFF, address >> 8, length & 0xFF, length >> 8))
+        for sid, chunk in blocks.items():
+            block = bytes(chunk)
+            if len(block) != length:
+                raise ValueError(f"sync write to ID {sid}: {len(block)} bytes, expected {length}")
+            params.append(sid)
+            params += block
+        body = HEADER + bytes((BROADCAST_ID, 0, 0, Instruction.SYNC_WRITE)) + params
+        self._buf = bytearray(_finish(body, stuff=False))
+        # header ID LEN INST | address length | per servo: ID + block | CRC
+        self._at = [13 + k * (length + 1) + offset for k in range(len(blocks))]
+
+    def packet(self, fields: Sequence[bytes]) -> bytes:
+        """The packet with each servo's field set to its entry of ``fields``."""
+        buf = self._buf
+        if len(fields) != len(self._at):
+            raise ValueError(f"{len(fields)} fields for {len(self._at)} servos")
+        for at, field in zip(self._at, fields, strict=True):
+            buf[at : at + len(field)] = field
+        if buf.find(b"\xff\xff\xfd", 5, len(buf) - 2) >= 0:  # needs stuffing: the codec
+            return build_instruction(BROADCAST_ID, Instruction.SYNC_WRITE, buf[8:-2])
+        crc = crc16(memoryview(buf)[:-2])
+        buf[-2] = crc & 0xFF
+        buf[-1] = crc >> 8
+        return bytes(buf)
+
+
+def fast_frame_in_order(
+    data: bytes | bytearray, ids: Sequence[int], length: int
+) -> list[tuple[int, bytes]] | None:
+    """``(ERR, data)`` per ID when ``data`` is exactly the Fast Sync Read reply of ``ids``
+    (see :func:`build_fast_frame`), ``length`` bytes each, in order, with a good packet
+    CRC; else None. Like the SDK, only the packet CRC (the last) is checked, and the frame
+    is not un-stuffed.
+
+    Examples
+    --------
+    >>> frame = build_fast_frame([(0, 1, b"\\x01\\x02"), (0x80, 2, b"\\x03\\x04")])
+    >>> fast_frame_in_order(frame, [1, 2], 2)
+    [(0, b'\\x01\\x02'), (128, b'\\x03\\x04')]
+    >>> fast_frame_in_order(frame, [2, 1], 2) is None
+    True
+    """
+    per = length + 4
+    total = 8 + per * len(ids)
+    if (
+        len(data) != total
+        or data[:5] != HEADER + bytes((BROADCAST_ID,))
+        or data[5] | (data[6] << 8) != total - 7
+        or data[7] != STATUS
+        or crc16(memoryview(data)[:-2]) != data[-2] | (data[-1] << 8)
+    ):
+        return None
+    out: list[tuple[int, bytes]] = []
+    i = 8
+    for sid in ids:
+        if data[i + 1] != sid:
+            return None
+        out.append((data[i], bytes(data[i + 2 : i + 2 + length])))
+        i += per
+    return out
+
+
+def find_fast_frame(data: bytes | bytearray) -> tuple[int, bytes] | None:
+    """The first complete one-frame reply in ``data`` as ``(crc_ok, frame)``, or None.
+
+    The full decoder behind :func:`fast_frame_in_order`: skips bytes before a header
+    ``FF FF FD 00`` with ID 0xFE and instruction 0x55, takes LEN + 7 bytes (not un-stuffed,
+    as the SDK), and checks the packet CRC (``crc_ok`` 1 or 0).
+    """
+    start = 0
+    while True:
+        i = data.find(HEADER + bytes((BROADCAST_ID,)), start)
+        if i < 0 or i + 8 > len(data):
+            return None
+        length = data[i + 5] | (data[i + 6] << 8)
+        if data[i + 7] != STATUS or not 3 <= length <= MAX_PACKET_LENGTH:
+            start = i + 1
+            continue
+        end = i + 7 + length
+        if end > len(data):
+            return None
+        frame = bytes(data[i:end])
+        ok = crc16(memoryview(frame)[:-2]) == frame[-2] | (frame[-1] << 8)
+        return int(ok), frame
