@@ -60,6 +60,7 @@ __all__ = [
     "read_regular",
     "read_request",
     "send",
+    "state_layout",
     "sync_write_goal",
     "sync_write_profile_goal",
 ]
@@ -117,9 +118,13 @@ def send(bus: DynamixelBus, packet: bytes, op: str, ids: Sequence[int]) -> None:
         raise BusError(f"{op}: the port took only {written} of {len(packet)} bytes", ids)
 
 
-def _drain_and_write(port: Any, packet: bytes) -> int:
+def _drain_and_write(port: Any, packet: bytes, reply_bytes: int = 0) -> int:
+    """Drop the input, write ``packet``; start the timeout of a reply of ``reply_bytes``."""
     port.clearPort()  # drops the bytes received so far (the SDK calls it before each packet)
-    return int(port.writePort(packet))
+    written = int(port.writePort(packet))
+    if reply_bytes:
+        port.setPacketTimeout(reply_bytes)
+    return written
 
 
 def profile_raw(
@@ -179,13 +184,14 @@ def begin_read(
     ``op`` names the operation in errors (default ``method``).
     """
     op = op or method
-    key = (method, tuple((b.address, b.length) for b in blocks))
-    packet = bus._read_packets.get(key)
-    if packet is None:
-        packet = bus._read_packets[key] = read_request(bus._all_ids, blocks, method)
-    send(bus, packet, op, bus._all_ids)
+    cache = bus._read_packets if blocks is bus._blocks else {}  # the cycle's own: built once
+    if method not in cache:
+        cache[method] = read_request(bus._all_ids, blocks, method)
+    packet = cache[method]
     wait = sum(11 + b.length for b in blocks)
-    bus._sdk(lambda port: port.setPacketTimeout(wait), op=op)
+    written = bus._sdk(_drain_and_write, packet, wait, op=op)
+    if written != len(packet):
+        raise BusError(f"{op}: the port took only {written} of {len(packet)} bytes", bus._all_ids)
 
 
 def end_read(
@@ -335,25 +341,57 @@ def sync_write_profile_goal(
     bus.stats["writes"] += 1
 
 
+def state_layout(blocks: Sequence[Block]) -> np.dtype[np.void] | None:
+    """The numpy record of one servo's block when every servo's block is the same (then a
+    read's data parse in one :func:`numpy.frombuffer`), else None."""
+    if len(set(blocks)) != 1:
+        return None
+    b = blocks[0]
+    items = {"position": b.position, "velocity": b.velocity}
+    if b.current is not None:
+        items["current"] = b.current
+    return np.dtype(
+        {
+            "names": list(items),
+            "formats": [f"<{'i' if it.signed else 'u'}{it.size}" for it in items.values()],
+            "offsets": [it.address - b.address for it in items.values()],
+            "itemsize": b.length,
+        }
+    )
+
+
+def _columns(
+    bus: DynamixelBus, raw: Sequence[tuple[bytes, int]]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Raw position, velocity and current (NaN where the model has none) of every read row."""
+    layout = bus._layout
+    if layout is not None:
+        rec = np.frombuffer(b"".join(d for d, _err in raw), dtype=layout)
+        cur = rec["current"].astype(float) if "current" in rec.dtype.fields else None
+        pos, vel = rec["position"].astype(float), rec["velocity"].astype(float)
+        return pos, vel, np.full(len(raw), np.nan) if cur is None else cur
+    pos, vel, cur = np.zeros(len(raw)), np.zeros(len(raw)), np.zeros(len(raw))
+    for k, ((data, _err), block) in enumerate(zip(raw, bus._blocks, strict=True)):
+        pos[k] = field_value(data, block, block.position)
+        vel[k] = field_value(data, block, block.velocity)
+        cur[k] = field_value(data, block, block.current) if block.current is not None else np.nan
+    return pos, vel, cur
+
+
 def decode_state(bus: DynamixelBus, raw: Sequence[tuple[bytes, int]]) -> JointState:
     """The :class:`~drivers.bus.JointState` of one read's statuses (reads alerted servos'
     Hardware Error Status); a status error number raises :class:`StatusError`."""
     rows = len(bus._all_ids)
     n = len(bus._ids)
-    cur = np.zeros(rows)
-    vel = np.zeros(rows)
-    pos = np.zeros(rows)
     alerts: list[int] = []
-    for k, ((data, err), block) in enumerate(zip(raw, bus._blocks, strict=True)):
+    for k, (_data, err) in enumerate(raw):
         if err & ERROR_MASK:
             raise StatusError(
                 bus._all_ids[k], err & ERROR_MASK, joint=bus._read_names[k], operation="read state"
             )
         if err & ALERT_BIT:
             alerts.append(k)
-        pos[k] = field_value(data, block, block.position)
-        vel[k] = field_value(data, block, block.velocity)
-        cur[k] = field_value(data, block, block.current) if block.current is not None else np.nan
+    pos, vel, cur = _columns(bus, raw)
     hw = [0] * rows
     for k in alerts:
         try:

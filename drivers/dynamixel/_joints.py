@@ -172,6 +172,8 @@ def holding(
 ) -> tuple[bool, ...]:
     """Per joint: a current-based joint pressing at its cap without moving."""
     cap = bus._hold_current
+    if not bus._any_hold:
+        return (False,) * len(cap)
     with np.errstate(invalid="ignore"):
         held = (np.abs(current) >= HOLD_FRACTION * cap) & (np.abs(velocity) < HOLD_SPEED)
     return tuple(bool(x) for x in np.where(np.isnan(cap), False, held))

@@ -63,6 +63,7 @@ from drivers.dynamixel._cycle import (
     profile_raw,
     read_block,
     read_regular,
+    state_layout,
     sync_write_goal,
     sync_write_profile_goal,
 )
@@ -215,6 +216,7 @@ class DynamixelBus(FamilyBus):
         self._all_models = self._models + tuple(self._models[k] for k in self._shadow_of)
         self._read_names = self._names + tuple(f"{self._names[k]} shadow" for k in self._shadow_of)
         self._hold_current = np.array([sv.hold_current for sv in self._servos])
+        self._any_hold = bool(np.isfinite(self._hold_current).any())  # a current-based joint
         self.units = UnitConverter(
             [
                 JointUnits.from_model(m, offset=j.offset, direction=j.direction)
@@ -223,6 +225,7 @@ class DynamixelBus(FamilyBus):
         )
         self._tick_lo, self._tick_hi = _tick_range(config, self._models, self.units, self._servos)
         self._blocks = tuple(read_block(m) for m in self._all_models)
+        self._layout = state_layout(self._blocks)
         self._uniform = not bulk_read and len({(b.address, b.length) for b in self._blocks}) == 1
         self.return_delay_zero = return_delay_zero
         self.watchdog = watchdog
@@ -236,7 +239,7 @@ class DynamixelBus(FamilyBus):
         self._last_traffic = -math.inf
         self._profile: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
         self._goal_template: SyncWriteTemplate | None = None  # built at the first write
-        self._read_packets: dict[tuple[str, tuple[tuple[int, int], ...]], bytes] = {}
+        self._read_packets: dict[str, bytes] = {}  # per read method, for self._blocks
         self._reading: ReadMethod | None = None  # sent by read_begin, not collected yet
         #: IDs whose torque the last close() could not switch off (empty: all safe).
         self.still_powered: tuple[int, ...] = ()
@@ -268,7 +271,8 @@ class DynamixelBus(FamilyBus):
     # ---------------------------------------------------------------- low level
     def _sdk(self, fn: Callable[..., Any], *args: Any, op: str = "transaction") -> Any:
         """Run one SDK call; a serial/OS failure means the port is gone."""
-        self._check_usable(self._port_label(), op)
+        if self._lost or not (self._open or self._closing):
+            self._check_usable(self._port_label(), op)
         try:
             out = fn(self._port, *args)
         except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port

@@ -86,6 +86,7 @@ class StubBus:
         self._all_ids = tuple(ids)
         self._read_names = tuple(f"j{sid}" for sid in ids)
         self._read_packets: dict[Any, bytes] = {}
+        self._blocks: tuple[Block, ...] = ()
 
     def _sdk(self, fn: Callable[..., Any], *args: Any, op: str = "") -> Any:
         return fn(self._port, *args)
