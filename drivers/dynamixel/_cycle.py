@@ -367,7 +367,7 @@ def _columns(
     layout = bus._layout
     if layout is not None:
         rec = np.frombuffer(b"".join(d for d, _err in raw), dtype=layout)
-        cur = rec["current"].astype(float) if "current" in rec.dtype.fields else None
+        cur = rec["current"].astype(float) if "current" in (layout.names or ()) else None
         pos, vel = rec["position"].astype(float), rec["velocity"].astype(float)
         return pos, vel, np.full(len(raw), np.nan) if cur is None else cur
     pos, vel, cur = np.zeros(len(raw)), np.zeros(len(raw)), np.zeros(len(raw))
