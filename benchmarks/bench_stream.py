@@ -14,9 +14,11 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
 3. The cost of one timeout (a servo that does not answer): wall and CPU time.
 4. Several buses (issue 11): four buses x 7 XM430-W350 (ALOHA-sized), each its own
    ``hermite sim serve`` process on its own pty (four adapters), driven by one
-   :class:`drivers.multibus.MultiBus` (one worker thread per bus), next to one bus of the
-   same 7 servos in the same run: back-to-back cycle time in ``--trials`` rounds (one bus,
-   then four, each the median of ``--repeat`` trials; the ratio's median counts), then the
+   :class:`drivers.multibus.MultiBus` (every bus driven from the calling thread: all
+   writes, all read requests, then each reply), next to one bus of the same 7 servos in the
+   same run: back-to-back cycle time in ``--trials`` rounds (one bus, then four, each the
+   median of ``--repeat`` trials; the ratio's median counts) with the client's CPU per
+   cycle and the servers' CPU (cores busy, from ``/proc``), then the
    ``Streamer`` at 50 Hz and 200 Hz (p50/p99 period error, missed deadlines). Target: four
    buses cost <= 1.3x one bus's cycle time (the adapters work in parallel).
 
@@ -32,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import statistics
 import tempfile
 import time
@@ -145,14 +148,15 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
         # switch interval also bounds how long a thread whose reply arrived waits for it
         sys.setswitchinterval(args.switch_interval_ms * 1e-3)
     with contextlib.ExitStack() as stack:
-        paths = []
+        servers = []
         for name in ALOHA_BUSES:
             path = tmp / f"{name}.toml"
             path.write_text(config_to_toml(four.for_bus(name)))
-            paths.append(stack.enter_context(served(path, "--return-delay", "0")).path)
+            servers.append(stack.enter_context(served(path, "--return-delay", "0")))
+        paths = [s.path for s in servers]
         print(
             f"\n4. several buses: {len(ALOHA_BUSES)} buses x {SERVOS_PER_BUS} XM430-W350, one "
-            f"pty server process each, MultiBus (one thread per bus) vs one bus, same run, {load()}"
+            f"pty server process each, MultiBus (one client thread) vs one bus, same run, {load()}"
         )
 
         def make(n_buses: int, clock: Any) -> MultiBus:
@@ -168,12 +172,16 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
         def trial(n_buses: int) -> Any:
             with make(n_buses, MonotonicClock()) as bus:
                 cycle = write_read_cycle(bus, n_buses * SERVOS_PER_BUS)
-                return median_trial(lambda: timed_cycles(cycle, args.rate_seconds), args.repeat)
+                cpu0, t0 = servers_cpu(servers[:n_buses]), time.perf_counter()
+                best = median_trial(lambda: timed_cycles(cycle, args.rate_seconds), args.repeat)
+                busy = (servers_cpu(servers[:n_buses]) - cpu0) / (time.perf_counter() - t0)
+                return (*best, busy)
 
         print(
-            f"   {'round':<7}{'1 bus ms':>9}{'CPU/cyc':>9}{'4 buses ms':>11}{'CPU/cyc':>9}"
-            f"{'ratio':>7}{'fails':>7}  load"
+            f"   {'round':<7}{'1 bus ms':>9}{'CPU/cyc':>9}{'servers':>8}{'4 buses ms':>11}"
+            f"{'CPU/cyc':>9}{'servers':>8}{'ratio':>7}{'fails':>7}  load"
         )
+        print("   (CPU/cyc: the client's CPU per cycle; servers: their CPU, cores busy)")
         ratios = []
         for k in range(args.trials):
             one = attempt(f"round {k + 1}, one bus", lambda: trial(1))
@@ -182,8 +190,9 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
                 continue
             ratios.append(one[0] / many[0])
             print(
-                f"   {k + 1:<7}{1e3 / one[0]:9.3f}{one[1] * 1e3:9.3f}{1e3 / many[0]:11.3f}"
-                f"{many[1] * 1e3:9.3f}{ratios[-1]:7.2f}{one[2] + many[2]:7d}  {load()}"
+                f"   {k + 1:<7}{1e3 / one[0]:9.3f}{one[1] * 1e3:9.3f}{one[3]:8.2f}"
+                f"{1e3 / many[0]:11.3f}{many[1] * 1e3:9.3f}{many[3]:8.2f}{ratios[-1]:7.2f}"
+                f"{one[2] + many[2]:7d}  {load()}"
             )
         if ratios:
             verdict = "meets" if statistics.median(ratios) <= 1.3 else "MISSES"
@@ -211,6 +220,18 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
                 r = attempt(f"{rate:g} Hz, {n_buses} buses", run)
                 if r is not None:
                     print(stream_row(f"{rate:g}/{n_buses}", r))
+
+
+def servers_cpu(servers: list[Any]) -> float:
+    """CPU seconds (user + system) the server processes used so far (Linux ``/proc``)."""
+    total = 0.0
+    for server in servers:
+        try:
+            fields = Path(f"/proc/{server.process.pid}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            return float("nan")
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return total
 
 
 def virtual_cycle(n_buses: int, cycles: int = 50) -> float:
