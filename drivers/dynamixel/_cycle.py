@@ -110,15 +110,17 @@ def sync_write_goal(bus: DynamixelBus, ticks: NDArray[np.int64]) -> None:
     bus.stats["writes"] += 1
 
 
-def send(bus: DynamixelBus, packet: bytes, op: str, ids: Sequence[int]) -> None:
+def send(
+    bus: DynamixelBus, packet: bytes, op: str, ids: Sequence[int], reply_bytes: int = 0
+) -> None:
     """Drop the bytes that arrived so far (a late reply is never taken for a new one), then
-    write ``packet``; no reply expected."""
-    written = bus._sdk(_drain_and_write, packet, op=op)
+    write ``packet``; with ``reply_bytes``, start the timeout of a reply that long."""
+    written = bus._sdk(_drain_and_write, packet, reply_bytes, op=op)
     if written != len(packet):
         raise BusError(f"{op}: the port took only {written} of {len(packet)} bytes", ids)
 
 
-def _drain_and_write(port: Any, packet: bytes, reply_bytes: int = 0) -> int:
+def _drain_and_write(port: Any, packet: bytes, reply_bytes: int) -> int:
     """Drop the input, write ``packet``; start the timeout of a reply of ``reply_bytes``."""
     port.clearPort()  # drops the bytes received so far (the SDK calls it before each packet)
     written = int(port.writePort(packet))
@@ -188,10 +190,7 @@ def begin_read(
     if method not in cache:
         cache[method] = read_request(bus._all_ids, blocks, method)
     packet = cache[method]
-    wait = sum(11 + b.length for b in blocks)
-    written = bus._sdk(_drain_and_write, packet, wait, op=op)
-    if written != len(packet):
-        raise BusError(f"{op}: the port took only {written} of {len(packet)} bytes", bus._all_ids)
+    send(bus, packet, op, bus._all_ids, sum(11 + b.length for b in blocks))
 
 
 def end_read(

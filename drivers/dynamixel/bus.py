@@ -1,4 +1,4 @@
-"""``DynamixelBus``: a :class:`~drivers.bus.ServoBus` on dynamixel-sdk, Protocol 2.0.
+"""``DynamixelBus``: a :class:`~drivers.bus.ServoBus` for Dynamixel X-series, Protocol 2.0.
 
 What it does that the usual drivers do not (see ``shared/reference/anchors.md``):
 
@@ -10,7 +10,11 @@ What it does that the usual drivers do not (see ``shared/reference/anchors.md``)
   in :mod:`drivers.dynamixel._close`).
 - **Streaming I/O**: sync write of Goal Position (or of the profile + goal block when the
   profile changes); Fast Sync Read of current/velocity/position with automatic fall-back to
-  Sync Read, Bulk Read when the models' layouts differ (:mod:`drivers.dynamixel._cycle`).
+  Sync Read, Bulk Read when the models' layouts differ; the cycle's packets are
+  :mod:`drivers.dynamixel.protocol`'s on the port directly, connect/configure/close use
+  dynamixel-sdk's packet handler (:mod:`drivers.dynamixel._cycle`). A read splits into
+  :meth:`~DynamixelBus.read_begin` and :meth:`~DynamixelBus.read_end` (several buses
+  overlap their replies).
 - **Never stale data**: reads are all-or-nothing. A missing, short, corrupt or wrong-ID
   status raises (:class:`~drivers.errors.BusTimeout`, ``CorruptPacket``,
   ``UnexpectedStatus``) instead of returning the previous values.
