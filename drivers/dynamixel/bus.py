@@ -1,4 +1,4 @@
-"""``DynamixelBus``: a :class:`~drivers.bus.ServoBus` on dynamixel-sdk, Protocol 2.0.
+"""``DynamixelBus``: a :class:`~drivers.bus.ServoBus` for Dynamixel X-series, Protocol 2.0.
 
 What it does that the usual drivers do not (see ``shared/reference/anchors.md``):
 
@@ -10,7 +10,11 @@ What it does that the usual drivers do not (see ``shared/reference/anchors.md``)
   in :mod:`drivers.dynamixel._close`).
 - **Streaming I/O**: sync write of Goal Position (or of the profile + goal block when the
   profile changes); Fast Sync Read of current/velocity/position with automatic fall-back to
-  Sync Read, Bulk Read when the models' layouts differ (:mod:`drivers.dynamixel._cycle`).
+  Sync Read, Bulk Read when the models' layouts differ; the cycle's packets are
+  :mod:`drivers.dynamixel.protocol`'s on the port directly, connect/configure/close use
+  dynamixel-sdk's packet handler (:mod:`drivers.dynamixel._cycle`). A read splits into
+  :meth:`~DynamixelBus.read_begin` and :meth:`~DynamixelBus.read_end` (several buses
+  overlap their replies).
 - **Never stale data**: reads are all-or-nothing. A missing, short, corrupt or wrong-ID
   status raises (:class:`~drivers.errors.BusTimeout`, ``CorruptPacket``,
   ``UnexpectedStatus``) instead of returning the previous values.
@@ -57,11 +61,13 @@ from drivers.dynamixel._close import CLOSE_PASSES, CLOSE_TIMEOUT, close_bus
 from drivers.dynamixel._connect import configure, ping_chain
 from drivers.dynamixel._cycle import (
     Block,
+    begin_read,
     decode_state,
+    end_read,
     profile_raw,
     read_block,
-    read_fast,
     read_regular,
+    state_layout,
     sync_write_goal,
     sync_write_profile_goal,
 )
@@ -69,7 +75,7 @@ from drivers.dynamixel._joints import joint_servos
 from drivers.dynamixel.control_table import WATCHDOG_TRIPPED, ServoModel
 from drivers.dynamixel.models import MODELS
 from drivers.dynamixel.port import SerialPortHandler
-from drivers.dynamixel.protocol import ERROR_MASK, StatusErrorCode
+from drivers.dynamixel.protocol import ERROR_MASK, StatusErrorCode, SyncWriteTemplate
 from drivers.dynamixel.scan import scan_bus, wire_cycle_time
 from drivers.errors import (
     BusError,
@@ -192,6 +198,7 @@ class DynamixelBus(FamilyBus):
         self._all_models = self._models + tuple(self._models[k] for k in self._shadow_of)
         self._read_names = self._names + tuple(f"{self._names[k]} shadow" for k in self._shadow_of)
         self._hold_current = np.array([sv.hold_current for sv in self._servos])
+        self._any_hold = bool(np.isfinite(self._hold_current).any())  # a current-based joint
         self.units = UnitConverter(
             [
                 JointUnits.from_model(m, offset=j.offset, direction=j.direction)
@@ -202,6 +209,7 @@ class DynamixelBus(FamilyBus):
             config.joints, "dynamixel", self.units, argument="config"
         )
         self._blocks = tuple(read_block(m) for m in self._all_models)
+        self._layout = state_layout(self._blocks)
         self._uniform = not bulk_read and len({(b.address, b.length) for b in self._blocks}) == 1
         self.return_delay_zero = return_delay_zero
         self.watchdog = watchdog
@@ -214,6 +222,9 @@ class DynamixelBus(FamilyBus):
         self._watchdog_restore: tuple[int, ...] = (0,) * len(self._ids)
         self._last_traffic = -math.inf
         self._profile: tuple[tuple[int, ...], tuple[int, ...]] = ((), ())
+        self._goal_template: SyncWriteTemplate | None = None  # built at the first write
+        self._read_packets: dict[str, bytes] = {}  # per read method, for self._blocks
+        self._reading: ReadMethod | None = None  # sent by read_begin, not collected yet
         #: IDs whose torque the last close() could not switch off (empty: all safe).
         self.still_powered: tuple[int, ...] = ()
         self.stats = {"reads": 0, "read_failures": 0, "fast_failures": 0, "writes": 0}
@@ -244,9 +255,12 @@ class DynamixelBus(FamilyBus):
     # ---------------------------------------------------------------- low level
     def _sdk(self, fn: Callable[..., Any], *args: Any, op: str = "transaction") -> Any:
         """Run one SDK call; a serial/OS failure means the port is gone."""
-        self._check_usable(self._port_label(), op)
+        if self._lost or not (self._open or self._closing):
+            self._check_usable(self._port_label(), op)
         try:
             out = fn(self._port, *args)
+        except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
+            raise
         except TRANSPORT_ERRORS as exc:
             if self._port is not None:
                 self._port.is_using = False
@@ -454,18 +468,56 @@ class DynamixelBus(FamilyBus):
 
         All-or-nothing: any missing, corrupt, short or wrong-ID status raises and no value
         from this call is returned. Servos with the Alert bit set get their Hardware Error
-        Status read and reported in :attr:`JointState.hardware_error`.
+        Status read and reported in :attr:`JointState.hardware_error`. The same as
+        :meth:`read_begin` then :meth:`read_end`.
 
         Raises
         ------
         BusTimeout, CorruptPacket, UnexpectedStatus, StatusError, PortError
         """
+        self.read_begin()
+        return self.read_end()
+
+    def _next_method(self) -> ReadMethod:
+        if not self._uniform:
+            return "bulk read"
+        return "fast sync read" if self._use_fast_next else "sync read"
+
+    def read_begin(self) -> None:
+        """Send the read of :meth:`read_state` and return without waiting for the reply.
+
+        :meth:`read_end` collects it; the reply's timeout runs from here, so a
+        :class:`~drivers.multibus.MultiBus` sends every bus's read first and the adapters
+        answer in parallel. Writes in between are not allowed (they drop the reply).
+
+        Raises
+        ------
+        PortError, WatchdogTripped, BusError
+        """
         self._check_gap()
         self.stats["reads"] += 1
+        method = self._next_method()
+        self._reading = None
         try:
-            if self._uniform and self._use_fast_next:
+            begin_read(self, self._blocks, method)
+        except BusError:
+            self.stats["read_failures"] += 1
+            raise
+        self._reading = method
+
+    def read_end(self) -> JointState:
+        """Collect the read sent by :meth:`read_begin` (all-or-nothing, as :meth:`read_state`).
+
+        Without a read pending, reads as :meth:`read_state` does.
+        """
+        method = self._reading
+        if method is None:
+            return self.read_state()
+        self._reading = None
+        try:
+            if method == "fast sync read":
                 try:
-                    raw = read_fast(self, self._blocks)
+                    raw = end_read(self, self._blocks, method)
                     self._fast_failures = 0
                 except (BusTimeout, CorruptPacket, UnexpectedStatus):
                     self.stats["fast_failures"] += 1
@@ -475,12 +527,7 @@ class DynamixelBus(FamilyBus):
                         self._fast_enabled = False
                     raise
             else:
-                raw = read_regular(
-                    self,
-                    self._blocks,
-                    op="sync read" if self._uniform else "bulk read",
-                    bulk=not self._uniform,
-                )
+                raw = end_read(self, self._blocks, method)
                 self._use_fast_next = self._fast_enabled
         except BusError:
             self.stats["read_failures"] += 1
