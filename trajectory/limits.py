@@ -421,6 +421,13 @@ def _quadratic_roots(a: FloatArray, b: FloatArray, c: FloatArray) -> tuple[Float
         return q / a, c / q
 
 
+def _ratio(value: FloatArray, limit: FloatArray) -> FloatArray:
+    """``|value| / limit``; inf where it overflows (a value that many times its limit is over
+    it: no warning, the verdict stands)."""
+    with np.errstate(over="ignore"):
+        return np.asarray(np.abs(value) / limit)
+
+
 def _candidates(roots: FloatArray, h: FloatArray) -> FloatArray:
     """Roots made usable as sample points: non-finite -> 0, clipped to [0, h]."""
     return np.clip(np.nan_to_num(roots, nan=0.0, posinf=0.0, neginf=0.0), 0.0, h)
@@ -462,19 +469,21 @@ def segment_extrema(traj: CubicHermite, limits: JointLimits) -> SegmentExtrema:
     taus = np.stack([zeros, hh, _candidates(r1, hh), _candidates(r2, hh)], axis=-1)
     pos = c0[..., None] + taus * (c1[..., None] + taus * (c2[..., None] + taus * c3[..., None]))
     centre = 0.5 * limits.lower + 0.5 * limits.upper  # halves first: no overflow at ±1e308
-    half = 0.5 * limits.upper - 0.5 * limits.lower
-    pos_ratio_all = np.abs(pos - centre[None, :, None]) / half[None, :, None]
+    with np.errstate(over="ignore"):  # the span overflows at ±1e308, its halves underflow
+        span = limits.upper - limits.lower  # at ±5e-324: each where the other cannot
+    half = np.where(np.isfinite(span), 0.5 * span, 0.5 * limits.upper - 0.5 * limits.lower)
+    pos_ratio_all = _ratio(pos - centre[None, :, None], half[None, :, None])
     ip = np.argmax(pos_ratio_all, axis=-1)[..., None]
     pos_ratio = np.take_along_axis(pos_ratio_all, ip, -1)[..., 0]
     pos_tau = np.take_along_axis(taus, ip, -1)[..., 0]
     pos_value = np.take_along_axis(pos, ip, -1)[..., 0]
 
     # Velocity: ends and the vertex tau = -c2 / (3 c3).
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         vertex = -c2 / (3.0 * c3)
     vtaus = np.stack([zeros, hh, _candidates(vertex, hh)], axis=-1)
     vel = c1[..., None] + vtaus * (2.0 * c2[..., None] + vtaus * 3.0 * c3[..., None])
-    vel_ratio_all = np.abs(vel) / limits.velocity[None, :, None]
+    vel_ratio_all = _ratio(vel, limits.velocity[None, :, None])
     iv = np.argmax(vel_ratio_all, axis=-1)[..., None]
     vel_ratio = np.take_along_axis(vel_ratio_all, iv, -1)[..., 0]
     vel_tau = np.take_along_axis(vtaus, iv, -1)[..., 0]
@@ -486,12 +495,12 @@ def segment_extrema(traj: CubicHermite, limits: JointLimits) -> SegmentExtrema:
     use_end = np.abs(a1) > np.abs(a0)
     acc_value = np.where(use_end, a1, a0)
     acc_tau = np.where(use_end, hh, 0.0)
-    acc_ratio = np.abs(acc_value) / limits.acceleration[None, :]
+    acc_ratio = _ratio(acc_value, limits.acceleration[None, :])
 
     jerk_value = 6.0 * c3
     jerk_ratio = None
     if limits.jerk is not None:
-        jerk_ratio = np.abs(jerk_value) / limits.jerk[None, :]
+        jerk_ratio = _ratio(jerk_value, limits.jerk[None, :])
     return SegmentExtrema(
         position=pos_ratio,
         velocity=vel_ratio,

@@ -352,3 +352,28 @@ def test_check_with_huge_position_limits_has_no_overflow() -> None:
     assert report.ok
     entry = next(e for e in report.entries if e.quantity is Quantity.POSITION)
     assert entry.ratio == pytest.approx(1e-308)
+
+
+@given(
+    st.lists(st.floats(-323.3, 1.0), min_size=4, max_size=4),
+)
+def test_limits_so_small_the_ratios_overflow_are_violated_without_a_warning(
+    exponents: list[float],
+) -> None:
+    # p = 3t² - 2t³ on [0, 1]: peaks (by hand) |p| 1, |v| 1.5, |a| 6, |j| 12. A limit so
+    # small that peak / limit passes 1.8e308 used to emit numpy's overflow RuntimeWarning.
+    import warnings
+
+    pos, vel, acc, jerk = (10.0**e for e in exponents)
+    traj = CubicHermite([0.0, 1.0], [[0.0], [1.0]], [[0.0], [0.0]])
+    limits = JointLimits([[-pos, pos]], vel, acc, jerk=jerk)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        report = check(traj, limits)
+        text = str(report)
+    expected = {"position": 1.0 / pos, "velocity": 1.5 / vel, "acceleration": 6.0 / acc}
+    expected["jerk"] = 12.0 / jerk  # Python floats: inf past the range, as the check says
+    for entry in report.entries:
+        assert entry.ratio == pytest.approx(expected[entry.quantity.value], rel=1e-9)
+    assert report.ok == all(r <= 1.0 + report.tol for r in expected.values())
+    assert ("inf" in text) == any(r == float("inf") for r in expected.values())
