@@ -94,6 +94,8 @@ _MIN_STRETCH = 1.0 + 1e-9
 # A planned ratio is accepted up to this (far inside check()'s tolerance of 1e-9): a ratio of
 # exactly 1 must pass, since a boundary speed may sit exactly at its limit.
 _ACCEPT = 1.0 + 1e-12
+#: Least share of the move's time a segment that moves starts with (many ulps of any time).
+_MIN_SHARE = 1e-9
 
 
 def plan(
@@ -319,11 +321,19 @@ def _boundary_agrees(
 
 
 def _initial_durations(p: FloatArray, limits: JointLimits) -> FloatArray:
+    """Each segment's first duration, s: the least its distance needs at the limits.
+
+    A segment that moves gets at least :data:`_MIN_SHARE` of the whole move's time, so that
+    its end time differs from its start time after the running sum (a step of 1e-135 rad
+    after a step of 1 rad would otherwise need 1e-68 s, lost in rounding: two knots at one
+    time with different positions). The limits loop stretches it from there if needed.
+    """
     dist = np.abs(np.diff(p, axis=0))  # (S, J)
     need = np.maximum(dist / limits.velocity, np.sqrt(dist / limits.acceleration))
     if limits.jerk is not None:
         need = np.maximum(need, np.cbrt(dist / limits.jerk))
-    return need.max(axis=1)
+    h = need.max(axis=1)
+    return np.where(h > 0.0, np.maximum(h, _MIN_SHARE * h.sum()), 0.0)
 
 
 def _plan_times(p: FloatArray, problem: _Problem) -> CubicHermite:

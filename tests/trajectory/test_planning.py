@@ -213,6 +213,28 @@ def test_repeated_waypoints_become_zero_length_segments() -> None:
     assert still.duration == 0.0
 
 
+@settings(max_examples=60)
+@given(
+    st.floats(0.1, 1.5) | st.floats(-1.5, -0.1),
+    st.floats(5e-324, 1e-12) | st.floats(-1e-12, -5e-324),
+    st.sampled_from(TANGENT_METHODS),
+    st.booleans(),
+)
+def test_a_tiny_step_between_waypoints_is_planned_through_every_waypoint(
+    big: float, tiny: float, method: str, reverse: bool
+) -> None:
+    # plan([[1.0], [2.4e-135], [0.0]]) used to raise "times[1] == times[2] makes a
+    # zero-length segment": the tiny step's duration was lost when the times were summed.
+    limits = JointLimits([[-2.0, 2.0]], velocity=1.0, acceleration=4.0, jerk=30.0)
+    p = np.array([[big], [tiny], [0.0]])[:: -1 if reverse else 1]
+    traj = plan(p, limits, tangents=method)
+    np.testing.assert_array_equal(traj.positions, p)  # every waypoint, none merged
+    np.testing.assert_allclose(traj.position(traj.times), p, rtol=0.0, atol=1e-15)
+    assert np.all(np.diff(traj.times) > 0.0)
+    assert check(traj, limits).ok
+    assert _dense_excess(traj, limits) <= 1e-9
+
+
 def test_names_come_from_limits_or_argument() -> None:
     limits = JointLimits([[-3.0, 3.0]] * 2, 2.0, 5.0, joint_names=("a", "b"))
     assert plan([[0, 0], [1, 1]], limits).joint_names == ("a", "b")
