@@ -95,7 +95,15 @@ def scan(
     -------
     list of ServoInfo
         Sorted by baud rate, then ID.
+
+    Raises
+    ------
+    trajectory.errors.InvalidInput
+        ``latency_ms`` not a finite number >= 0 (``argument="latency_ms"``), as a bus checks it.
     """
+    from drivers._bus_common import check_port_settings
+
+    _, latency_ms = check_port_settings(latency_ms=latency_ms)
     if family == "feetech":
         from drivers.feetech.link import scan_feetech
 

@@ -406,6 +406,19 @@ def test_scan_skips_a_rate_the_adapter_refuses(capsys: pytest.CaptureFixture[str
     assert "cannot set 4500000 baud" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("value", ["inf", "nan", "-1"])
+@pytest.mark.parametrize("where", [["--sim", "-c", str(CONFIG_PATH)], ["--port", "/dev/null"]])
+def test_scan_refuses_a_latency_allowance_a_bus_refuses(
+    capsys: pytest.CaptureFixture[str], value: str, where: list[str]
+) -> None:
+    # '--latency-ms inf' was accepted (and ignored with --sim); it is the bus's own rule
+    assert main(["scan", *where, "--latency-ms", value]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"hermite scan: error: --latency-ms {value}: latency_ms must be a ")
+    assert "finite number of ms >= 0" in err
+    assert len(err.splitlines()) == 1
+
+
 def test_scan_needs_a_port(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["scan"]) == 2
     assert "no port" in capsys.readouterr().err
