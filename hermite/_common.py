@@ -46,6 +46,7 @@ __all__ = [
     "load_config_and_trajectory",
     "load_robot_config",
     "option_for",
+    "resolve_rate",
     "stream_rate",
 ]
 
@@ -169,6 +170,20 @@ def stream_rate(option: float | None, config: RobotConfig) -> float:
     return config.stream_rate(option)
 
 
+def resolve_rate(args: argparse.Namespace, config: RobotConfig) -> float:
+    """Set ``args.rate`` to the rate the command runs at (:func:`stream_rate`) and return it.
+
+    When it is the config's ``[robot] rate``, an error about the ``rate`` argument names
+    that key and file (``[robot] rate = 2000 in arm.toml: ...``), not a ``--rate`` the user
+    did not give (:func:`option_for`).
+    """
+    if args.rate is None and config.rate is not None:
+        where = f" in {args.config}" if getattr(args, "config", None) else ""
+        args._from_config = {"rate": f"[robot] rate = {config.rate:g}{where}"}
+    args.rate = stream_rate(args.rate, config)
+    return float(args.rate)
+
+
 #: What ``--faults`` says of the ``BUS:`` prefix (``sim.Faults`` grammar), on every command.
 FAULTS_BUS_HELP = "; with [[buses]], BUS:ITEM for one bus only, e.g. left:silent=3@1-2"
 
@@ -259,13 +274,17 @@ def option_for(args: argparse.Namespace, argument: str) -> str | None:
     Returns
     -------
     str or None
-        ``"--baud 12345"`` (the longest option string and the parsed value), or ``None``
+        ``"--baud 12345"`` (the longest option string and the parsed value); the config key
+        when the command filled the value from the config (:func:`resolve_rate`); ``None``
         when no option of the command gives that parameter or it was not given.
     """
     parser: argparse.ArgumentParser | None = getattr(args, "_parser", None)
     if parser is None:
         return None
     dest = getattr(args, "_arguments", {}).get(argument, argument)
+    from_config = getattr(args, "_from_config", {}).get(dest)
+    if from_config is not None:  # filled from the config, not given on the command line
+        return str(from_config)
     for action in parser._actions:
         if action.dest == dest and action.option_strings:
             value = getattr(args, dest, None)

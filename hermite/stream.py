@@ -169,10 +169,10 @@ def run(args: argparse.Namespace) -> int:
     """Stream; 0 completed, 1 aborted, 128+N forced by signal N (see the epilog)."""
     from drivers._signals import SignalRequests
     from drivers.streamer import STOP_SIGNALS
-    from hermite._common import stream_rate
+    from hermite._common import resolve_rate
 
     config, traj = load_config_and_trajectory(args.config, args.trajectory)
-    args.rate = stream_rate(args.rate, config)  # every use below sees the rate it runs at
+    resolve_rate(args, config)  # every use below sees args.rate, the rate it runs at
     refusal = limit_refusal(
         traj, config, source=args.trajectory, config_path=args.config, verb="streamed"
     )

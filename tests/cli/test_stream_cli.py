@@ -238,6 +238,41 @@ def test_stream_to_a_port_refuses_bad_options_before_opening_it(
     assert len(captured.err.splitlines()) == 1
 
 
+@pytest.mark.parametrize(
+    ("rate", "extra", "message"),
+    [
+        ("2000", ["--port", "/dev/null"], "more than the bus allows: one cycle needs"),
+        ("5", ["--virtual"], "rate 5 Hz: a period of 200 ms would trip the servos' Bus"),
+    ],
+)
+def test_a_rate_from_the_config_is_named_by_its_key_not_as_rate_option(
+    traj_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    rate: str,
+    extra: list[str],
+    message: str,
+) -> None:
+    # the error used to say '--rate 2000: ...' although no --rate was given
+    def no_bus(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the bus was opened with a refused rate")
+
+    monkeypatch.setattr(DynamixelBus, "open", no_bus)
+    config = tmp_path / "fast.toml"
+    config.write_text(CONFIG_PATH.read_text().replace("[robot]\n", f"[robot]\nrate = {rate}\n", 1))
+    assert load_config(config).rate == float(rate)
+    code = main(["stream", str(traj_file), "-c", str(config), *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith(f"hermite stream: error: [robot] rate = {rate} in {config}: {message}")
+    assert "--rate" not in err
+    assert len(err.splitlines()) == 1
+    # given on the command line, the option is named (and wins over the config)
+    assert main(["stream", str(traj_file), "-c", str(config), *extra, "--rate", rate]) == 2
+    assert capsys.readouterr().err.startswith(f"hermite stream: error: --rate {rate}: {message}")
+
+
 def test_stream_at_a_low_rate_with_the_watchdog_off_runs(
     traj_file: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
