@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 from typing import Any
@@ -158,6 +159,10 @@ def run(args: Any) -> int:
             server.stop()
 
     previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    # what start-up built (modules, tables, chains) lives until exit: keep it out of the
+    # collector, so a full collection while serving scans only what serving allocates
+    gc.collect()
+    gc.freeze()
     try:
         stats = _serve_all(chains, servers, serve_pty, list(parts))
     finally:

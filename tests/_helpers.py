@@ -2,20 +2,27 @@
 packages): for the retime tests the seeded hard cases, the limits without jerk, dense-sample
 limit ratios and the strategies of a generated case; for the import-cost tests, which
 top-level packages a statement loads in a fresh interpreter; for the pty tests, stopping a
-served simulator; for config tests, a joint table."""
+served simulator, a real-time client's heap kept out of the garbage collector, and SDK
+calls retried; for config tests, a joint table."""
 
 from __future__ import annotations
 
 import ast
+import contextlib
+import gc
 import signal
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 from hypothesis import strategies as st
 
 import trajectory as tj
+
+T = TypeVar("T")
 
 #: Hypothesis strategies of a generated retime case: seed, joints and plan()'s tangent method.
 CASE = {
@@ -130,6 +137,36 @@ def stop_served(process: subprocess.Popen[bytes] | subprocess.Popen[str]) -> Non
             process.wait(10)
         except subprocess.TimeoutExpired:
             process.kill()
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Keep every object that exists now out of the garbage collector while the block runs.
+
+    A real-time client running inside the test process shares it with everything the
+    suite has built so far: a full collection of that heap stalls the client for hundreds
+    of ms (measured: 0.3-3 s at loads 1-9 on 2 cores), longer than any read-failure window.
+    A program that streams does the same (``gc.freeze()`` after start-up); the objects the
+    block creates are still collected.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+def retried(call: Callable[[], T], ok: Callable[[T], bool], attempts: int = 5) -> T:
+    """``call()`` again (at most ``attempts`` times) until ``ok`` of its result; the last
+    result. For one-shot SDK transactions over a pty on a loaded machine: the stock SDK's
+    packet timeout (tens of ms) is shorter than a server's scheduling stall there."""
+    result = call()
+    for _ in range(attempts - 1):
+        if ok(result):
+            break
+        result = call()
+    return result
 
 
 def joint_table(name: str = "a", **keys: object) -> dict[str, object]:

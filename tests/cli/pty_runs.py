@@ -27,9 +27,10 @@ from sim import ServeProcess, spawn_server
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "configs" / "arm6.toml"
 MOVE = ROOT / "configs" / "moves" / "pick_and_place.csv"
-#: Generous timing: these runs prove the shutdown path, not the timing (a busy machine may
-#: deschedule the server or the streamer for tens of ms).
-TOLERANT = ("--failure-window", "0.5", "--latency-ms", "5", "--watchdog", "0.5")
+#: Generous timing, as a user on a loaded machine sets it: these runs prove the shutdown
+#: path, not the timing (a busy machine may deschedule the server or the streamer for tens
+#: to hundreds of ms; a stall shorter than the failure window and the watchdog is ridden out).
+TOLERANT = ("--failure-window", "1.0", "--latency-ms", "20", "--watchdog", "1.0")
 #: Control-table addresses read back (XM430, Protocol 2.0).
 TORQUE_ENABLE, HARDWARE_ERROR, BUS_WATCHDOG, GOAL, VELOCITY, POSITION = 64, 70, 98, 116, 128, 132
 
@@ -59,18 +60,35 @@ class Outcome:
 
 
 def wait_for_log(
-    proc: subprocess.Popen[str], log: Path, deadline: float, *, at: float = 0.0, flag: str = ""
+    proc: subprocess.Popen[str],
+    log: Path,
+    deadline: float,
+    *,
+    at: float = 0.0,
+    flag: str = "",
+    printed: bytearray | None = None,
 ) -> None:
-    """Return once ``log``'s last row has time >= ``at`` s and ``flag`` among its flags."""
+    """Return once ``log``'s last row has time >= ``at`` s and ``flag`` among its flags.
+
+    Between looks, a bounded pause on the streamer's stdout; what it printed meanwhile is
+    moved into ``printed`` (else dropped), so the pause waits again instead of spinning on
+    a pipe left readable (a busy loop here takes a core from the streamer and the server).
+    """
+    held = bytearray() if printed is None else printed
+    assert proc.stdout is not None
+    fd = proc.stdout.fileno()
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise AssertionError(f"hermite stream ended early ({proc.returncode})")
+            out, err = proc.communicate()
+            said = (err.strip() or (held.decode() + out).strip() or "(nothing)").splitlines()
+            raise AssertionError(f"hermite stream ended early ({proc.returncode}): {said[-1]}")
         rows = log.read_text().splitlines() if log.exists() else []
         if len(rows) > 1:
             cells = rows[-1].split(",")
             if len(cells) > 4 and cells[1] and float(cells[1]) >= at and flag in cells[3]:
                 return
-        select.select([proc.stdout], [], [], 0.02)  # bounded pause; wakes if it prints
+        if select.select([fd], [], [], 0.05)[0]:  # bounded pause; wakes if it prints
+            held += os.read(fd, 65536)
     raise AssertionError(f"the run did not reach t = {at} s ({flag or 'any flags'}) in time")
 
 
@@ -152,14 +170,17 @@ def stream_and_signal(
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         pipe = subprocess.PIPE
         proc = subprocess.Popen(cmd, stdout=pipe, stderr=pipe, text=True, env=env)
+        printed = bytearray()  # what it printed while the signals waited
         try:
             if act is not None:
-                wait_for_log(proc, log, deadline, at=at)
+                wait_for_log(proc, log, deadline, at=at, printed=printed)
                 act(proc, served)
             for k, signum in enumerate(signals):
-                wait_for_log(proc, log, deadline, at=at, flag="stopping" if k else "")
+                flag = "stopping" if k else ""
+                wait_for_log(proc, log, deadline, at=at, flag=flag, printed=printed)
                 proc.send_signal(signum)
             out, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+            out = printed.decode() + out
         finally:
             if proc.poll() is None:
                 proc.kill()

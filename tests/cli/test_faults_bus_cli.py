@@ -124,10 +124,13 @@ def test_sim_serve_names_each_bus_and_faults_only_the_named_one(
         for line in lines:
             port = sdk.PortHandler(line.split()[-1])
             assert port.openPort()
-            try:
-                answers.append(sdk.PacketHandler(2.0).ping(port, 1)[1])
+            ph = sdk.PacketHandler(2.0)
+            try:  # five tries: the stock SDK's timeout is shorter than a loaded server's stall
+                pings = [ph.ping(port, 1)[1] for _ in range(5)]
             finally:
                 port.closePort()
-        assert answers == [sdk.COMM_SUCCESS, sdk.COMM_RX_TIMEOUT]
+            answers.append(sdk.COMM_SUCCESS if sdk.COMM_SUCCESS in pings else set(pings))
+        # the left bus answers; the right one is silent every time
+        assert answers == [sdk.COMM_SUCCESS, {sdk.COMM_RX_TIMEOUT}]
     finally:
         stop_served(served.process)

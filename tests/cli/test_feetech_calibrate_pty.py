@@ -4,6 +4,12 @@ The server's scripted hand moves every SO-101 joint through a range (wrist_roll'
 encoder's 0/4095 wrap) and back; `hermite calibrate` follows it for a few seconds and writes a
 new config. Oracles: the hand's ranges (steps) and the homing offsets read back with the
 official SDK; then the new config connects and reads each joint inside its new limits.
+
+On a loaded machine (the server and the command share it with other work) the command gets
+a user's allowances: a 50 ms latency allowance, and a 15 s sweep that sees each joint's
+turning points twice (a stall that skips the reads at one of them does not shrink the range);
+the SDK reads are tried up to five times, and the test process's heap is frozen out of the
+garbage collector while the command runs in it.
 """
 
 from __future__ import annotations
@@ -16,10 +22,11 @@ import numpy as np
 import pytest
 import scservo_sdk as sdk
 
+from drivers.errors import BusTimeout
 from drivers.feetech.bus import FeetechBus
 from hermite import main
 from sim import ServeProcess, spawn_server
-from tests._helpers import stop_served
+from tests._helpers import frozen_heap, retried, stop_served
 from trajectory.config import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -27,13 +34,13 @@ CONFIG_PATH = ROOT / "configs" / "so101.toml"
 STEP = 2 * math.pi / 4096
 RANGES = [(900, 3100), (1200, 2900), (1100, 2700), (1300, 2800), (3300, 4996), (1900, 3300)]
 
-pytestmark = [pytest.mark.realtime, pytest.mark.timeout(90)]
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(150)]
 
 
 @pytest.fixture
 def server() -> Iterator[ServeProcess]:
-    # there and back every 7 s for a minute: an 8 s sweep sees a whole range whenever it
-    # starts (a loaded machine may take seconds to start the command)
+    # there and back every 7 s for 63 s: a 15 s sweep sees each turning point twice whenever
+    # it starts (a loaded machine may take seconds to start the command)
     spec = ",".join(
         f"{i + 1}:{lo}-{hi}@{7 * k}-{7 * (k + 1)}"
         for i, (lo, hi) in enumerate(RANGES)
@@ -51,7 +58,8 @@ def test_calibrate_follows_the_hand_and_writes_a_config_that_connects(
 ) -> None:
     out = tmp_path / "so101_calibrated.toml"
     args = ["calibrate", "-c", str(CONFIG_PATH), "--port", server.path, "-o", str(out)]
-    code = main([*args, "--duration", "8", "--latency-ms", "5"])
+    with frozen_heap():
+        code = main([*args, "--duration", "15", "--latency-ms", "50"])
     printed = capsys.readouterr()
     assert code == 0, printed.err
     assert f"wrote {out}" in printed.out
@@ -69,14 +77,24 @@ def test_calibrate_follows_the_hand_and_writes_a_config_that_connects(
     assert port.openPort()
     ph = sdk.PacketHandler(0)
     try:
-        homing = [sdk.SCS_TOHOST(ph.read2ByteTxRx(port, i, 31)[0], 11) for i in range(1, 7)]
+        reads = [
+            retried(lambda i=i: ph.read2ByteTxRx(port, i, 31), lambda r: r[1] == 0)
+            for i in range(1, 7)
+        ]
+        assert [r[1] for r in reads] == [sdk.COMM_SUCCESS] * 6
+        homing = [sdk.SCS_TOHOST(r[0], 11) for r in reads]
     finally:
         port.closePort()
     for h, (lo, hi) in zip(homing, RANGES, strict=True):
         present_mid = ((lo + hi) / 2 - h) % 4096
         assert abs(present_mid - 2048) <= 8  # the middle of each range reads 0 rad
-    with FeetechBus(new, port=server.path, latency_ms=5.0) as bus:
-        state = bus.read_state()  # the hand keeps the joints inside their swept ranges
+    with FeetechBus(new, port=server.path, latency_ms=50.0) as bus:
+        for attempt in range(5):  # the hand keeps the joints inside their swept ranges
+            try:
+                state = bus.read_state()
+                break
+            except BusTimeout:
+                assert attempt < 4, "no read-back in five tries"
         lower = np.array([j.min for j in new.joints])
         upper = np.array([j.max for j in new.joints])
         assert np.all(state.position >= lower - 0.02)

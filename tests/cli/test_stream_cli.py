@@ -14,6 +14,7 @@ import pytest
 from drivers import DynamixelBus, MonotonicClock, Streamer
 from drivers.dynamixel import scan_bus
 from hermite import main
+from tests._helpers import frozen_heap
 from trajectory import CubicHermite, plan
 from trajectory.config import load_config
 from trajectory.trajectory_json import write_trajectory
@@ -477,15 +478,20 @@ def pty_chain() -> Iterator[str]:
 
 @pytest.mark.realtime
 def test_stream_over_the_pty_server_like_a_usb_adapter(pty_chain: str, tmp_path: Path) -> None:
-    found = scan_bus(pty_chain, [1_000_000])
+    found = scan_bus(pty_chain, [1_000_000], latency_ms=50.0)
     assert [i.id for i in found] == list(CONFIG.ids)
     traj = short_move(0.5)
     clock = MonotonicClock()
-    # generous latency and failure window: this proves the path, not the timing (a busy CI
-    # machine may deschedule the server thread for tens of ms; the benchmark measures timing)
-    with DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=5.0) as bus:
+    # generous latency, failure window and watchdog: this proves the path, not the timing (a
+    # busy machine may deschedule the server thread for tens to hundreds of ms; the benchmark
+    # measures timing); the server thread shares this process: its heap is frozen out of
+    # the garbage collector for the run
+    with (
+        frozen_heap(),
+        DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=20.0, watchdog=1.0) as bus,
+    ):
         assert bus.read_method == "fast sync read"
-        streamer = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv", failure_window=0.5)
+        streamer = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv", failure_window=1.0)
         result = streamer.run(traj)
     assert result.ok, result.summary()
     assert result.duration >= traj.duration

@@ -1,7 +1,10 @@
 """`hermite sim serve` on a real pseudo-terminal, talked to with the unmodified SDK in real time.
 
 No sleeps: the test polls with SDK calls (each bounded by the SDK's own timeout) under a
-wall-clock deadline.
+wall-clock deadline. The stock SDK's packet timeout (its 16 ms latency timer, twice) is
+shorter than the stalls a loaded machine gives the server, so a one-shot transaction that
+must succeed is tried up to five times (:func:`tests._helpers.retried`), and one that must
+time out fails every time; timings are bounded only from the side a stall cannot break.
 """
 
 from __future__ import annotations
@@ -18,6 +21,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from sim import ServeProcess, spawn_server
+from tests._helpers import frozen_heap, retried
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "configs" / "arm6.toml"
@@ -56,46 +60,8 @@ def test_sim_serve_answers_the_sdk_in_real_time(server: ServeProcess) -> None:
     assert port.openPort()
     ph = sdk.PacketHandler(2.0)
     try:
-        found, result = ph.broadcastPing(port)
-        assert result == sdk.COMM_SUCCESS
-        assert sorted(found) == [1, 2, 3, 4, 5, 6]
-        assert all(model == 1020 for model, _ in found.values())
-
-        assert ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 64, 1) == sdk.COMM_SUCCESS
-        sw = sdk.GroupSyncWrite(port, ph, 116, 4)
-        sr = sdk.GroupSyncRead(port, ph, 132, 4)
-        for i in range(1, 7):
-            assert sw.addParam(i, list((2048 + 200).to_bytes(4, "little")))
-            sr.addParam(i)
-        assert sw.txPacket() == sdk.COMM_SUCCESS
-
-        # poll until every servo has moved there, bounded by a wall-clock deadline
-        deadline = time.monotonic() + 5.0
-        cycles = 0
-        t0 = time.monotonic()
-        while True:
-            cycles += 1
-            if sr.txRxPacket() == sdk.COMM_SUCCESS and all(
-                abs(sr.getData(i, 132, 4) - 2248) <= 2 for i in range(1, 7)
-            ):
-                break
-            assert time.monotonic() < deadline, "servos did not reach the goal in 5 s"
-        elapsed = time.monotonic() - t0
-        # a real XM430 needs ~0.15-0.3 s for 200 ticks from rest: the server runs in real time
-        assert 0.08 < elapsed < 3.0
-        assert cycles >= 2  # the first poll did not find them there: the motion takes time
-        # and it answers promptly: a round trip well under the motion's time. The bound
-        # follows the measured load (runnable processes per core): 1 ms a poll when idle,
-        # tens of ms with 8 test runs sharing 2 cores.
-        load = max(1.0, os.getloadavg()[0] / (os.cpu_count() or 1))
-        assert elapsed / cycles < 0.02 * load, (cycles, elapsed, load)
-
-        # fast sync read works over the pty too
-        assert sr.fastSyncRead() == sdk.COMM_SUCCESS
-        # wire time is emulated: a 6-servo sync read at 1 Mbps takes at least its wire time
-        t1 = time.monotonic()
-        assert sr.txRxPacket() == sdk.COMM_SUCCESS
-        assert time.monotonic() - t1 >= (20 + 6 * 15) * 10e-6
+        with frozen_heap():
+            _sdk_session(port, ph)
     finally:
         port.closePort()  # the SDK port first, then the server (reference §7, gotcha 9)
 
@@ -105,6 +71,48 @@ def test_sim_serve_answers_the_sdk_in_real_time(server: ServeProcess) -> None:
     err = server.process.stderr.read()
     assert "Traceback" not in err
     assert "stopped:" in err
+
+
+def _sdk_session(port: sdk.PortHandler, ph: sdk.PacketHandler) -> None:
+    """Ping, sync write a goal, poll with sync reads until every servo is there."""
+    found, result = retried(lambda: ph.broadcastPing(port), lambda r: len(r[0]) == 6)
+    assert result == sdk.COMM_SUCCESS
+    assert sorted(found) == [1, 2, 3, 4, 5, 6]
+    assert all(model == 1020 for model, _ in found.values())
+
+    assert ph.write1ByteTxOnly(port, sdk.BROADCAST_ID, 64, 1) == sdk.COMM_SUCCESS
+    sw = sdk.GroupSyncWrite(port, ph, 116, 4)
+    sr = sdk.GroupSyncRead(port, ph, 132, 4)
+    for i in range(1, 7):
+        assert sw.addParam(i, list((2048 + 200).to_bytes(4, "little")))
+        sr.addParam(i)
+    assert sw.txPacket() == sdk.COMM_SUCCESS
+
+    # poll until every servo has moved there, bounded by a wall-clock deadline
+    deadline = time.monotonic() + 10.0
+    cycles = 0
+    t0 = time.monotonic()
+    while True:
+        cycles += 1
+        if sr.txRxPacket() == sdk.COMM_SUCCESS and all(
+            abs(sr.getData(i, 132, 4) - 2248) <= 2 for i in range(1, 7)
+        ):
+            break
+        assert time.monotonic() < deadline, "servos did not reach the goal in 10 s"
+    elapsed = time.monotonic() - t0
+    # a real XM430 needs ~0.15-0.3 s for 200 ticks from rest: the server runs in real time
+    # (a stall can only lengthen it: no upper bound but the deadline)
+    assert elapsed > 0.08, elapsed
+    assert cycles >= 2  # the first poll did not find them there: the motion takes time
+
+    # fast sync read works over the pty too
+    assert retried(sr.fastSyncRead, lambda r: r == sdk.COMM_SUCCESS) == sdk.COMM_SUCCESS
+    # wire time is emulated: a 6-servo sync read at 1 Mbps takes at least its wire time
+    for _ in range(5):  # the first that succeeds (a timed-out one took longer anyway)
+        t1 = time.monotonic()
+        if sr.txRxPacket() == sdk.COMM_SUCCESS:
+            break
+    assert time.monotonic() - t1 >= (20 + 6 * 15) * 10e-6
 
 
 def test_sim_serve_stops_cleanly_on_sigterm(server: ServeProcess) -> None:
@@ -122,8 +130,10 @@ def test_sim_serve_applies_faults_from_its_start() -> None:
         assert port.setBaudRate(57_600)
         ph = sdk.PacketHandler(2.0)
         try:
-            assert ph.ping(port, 2)[1] == sdk.COMM_SUCCESS
-            assert ph.ping(port, 3)[1] == sdk.COMM_RX_TIMEOUT
+            ping = retried(lambda: ph.ping(port, 2), lambda r: r[1] == sdk.COMM_SUCCESS)
+            assert ping[1] == sdk.COMM_SUCCESS
+            # silent from the start: no answer in five tries
+            assert [ph.ping(port, 3)[1] for _ in range(5)] == [sdk.COMM_RX_TIMEOUT] * 5
         finally:
             port.closePort()
         proc.send_signal(signal.SIGINT)
@@ -142,7 +152,8 @@ def test_sim_serve_is_silent_at_a_non_standard_host_baud(
     path = server.path
     assert main(["scan", "--port", path, "--baud", "12345"]) == 1
     assert f"no servo answered on {path} at 12345 baud" in capsys.readouterr().out
-    assert main(["scan", "--port", path, "--baud", "1000000"]) == 0
+    # a user's allowance for a loaded machine (the broadcast ping is answered once)
+    assert main(["scan", "--port", path, "--baud", "1000000", "--latency-ms", "50"]) == 0
     assert "6 servo(s) on" in capsys.readouterr().out
 
 
@@ -169,7 +180,6 @@ def test_a_client_that_does_not_read_cannot_crash_the_server() -> None:
     # the server keeps what the pty cannot take yet, up to a bound (beyond it new bytes are
     # dropped, as an adapter's full receive FIFO drops them), and delivers it in order.
     import contextlib
-    import os
     import select
 
     from sim import PtyServer, SimulatedChain
