@@ -157,16 +157,40 @@ def frozen_heap() -> Iterator[None]:
         gc.unfreeze()
 
 
-def retried(call: Callable[[], T], ok: Callable[[T], bool], attempts: int = 5) -> T:
+def retried(
+    call: Callable[[], T],
+    ok: Callable[[T], bool],
+    attempts: int = 5,
+    *,
+    between: Callable[[], object] | None = None,
+) -> T:
     """``call()`` again (at most ``attempts`` times) until ``ok`` of its result; the last
     result. For one-shot SDK transactions over a pty on a loaded machine: the stock SDK's
-    packet timeout (tens of ms) is shorter than a server's scheduling stall there."""
+    packet timeout (tens of ms) is shorter than a server's scheduling stall there.
+
+    ``between()`` runs before each retry: pass ``lambda: drain(port)`` so the late reply
+    to the attempt that timed out is not taken for the next one's (the stock SDKs take it).
+    """
     result = call()
     for _ in range(attempts - 1):
         if ok(result):
             break
+        if between is not None:
+            between()
         result = call()
     return result
+
+
+def drain(port: object, quiet: float = 0.05, most: int = 20) -> None:
+    """Drop what reaches a stock SDK port until it has been quiet for ``quiet`` s (a
+    bounded wait on its descriptor, at most ``most`` times): a late status packet."""
+    import select
+
+    ser = port.ser  # type: ignore[attr-defined]
+    for _ in range(most):
+        ser.reset_input_buffer()
+        if not select.select([ser.fileno()], [], [], quiet)[0]:
+            return
 
 
 def joint_table(name: str = "a", **keys: object) -> dict[str, object]:

@@ -126,10 +126,10 @@ def read_servos(path: str, ids: list[int]) -> list[Servo]:
     return out
 
 
-def plan_move(directory: Path) -> Path:
+def plan_move(directory: Path, config: Path = CONFIG) -> Path:
     traj = directory / "pnp.json"
     subprocess.run(
-        [sys.executable, "-m", "hermite", "plan", str(MOVE), "-c", str(CONFIG), "-o", str(traj)],
+        [sys.executable, "-m", "hermite", "plan", str(MOVE), "-c", str(config), "-o", str(traj)],
         check=True,
         capture_output=True,
     )
@@ -142,9 +142,10 @@ def stream_and_signal(
     *,
     at: float = 3.4,
     extra: tuple[str, ...] = (),
-    timeout: float = 40.0,
+    timeout: float = 90.0,
     act: Callable[[subprocess.Popen[str], ServeProcess], None] | None = None,
     log: Path | None = None,
+    config: Path = CONFIG,
 ) -> Outcome:
     """Stream the pick-and-place move to a fresh ``hermite sim serve``; send the first of
     ``signals`` once the run is ``at`` s in, each further one once the controlled stop has
@@ -153,18 +154,19 @@ def stream_and_signal(
 
     ``act(streamer, server)``, if given, runs once the run is ``at`` s in, before the
     signals (freeze or kill the server, stop the streamer...); ``log`` overrides the log
-    path (a small tmpfs, say).
+    path (a small tmpfs, say); ``config`` the robot's limits (the served chain is arm6's).
+    ``timeout`` bounds the whole run, wall-clock s (a loaded machine plays cycles late).
     """
     deadline = time.monotonic() + timeout
     traj = directory / "pnp.json"
     if not traj.exists():
-        plan_move(directory)
+        plan_move(directory, config)
     log = directory / "run.csv" if log is None else log
     log.unlink(missing_ok=True)
     served: ServeProcess = spawn_server(CONFIG, "--return-delay", "0", timeout=20.0)
     try:
         cmd = [
-            sys.executable, "-m", "hermite", "stream", str(traj), "-c", str(CONFIG),
+            sys.executable, "-m", "hermite", "stream", str(traj), "-c", str(config),
             "--port", served.path, "--log", str(log), "--no-progress", *TOLERANT, *extra,
         ]  # fmt: skip
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}

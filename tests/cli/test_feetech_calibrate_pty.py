@@ -26,7 +26,7 @@ from drivers.errors import BusTimeout
 from drivers.feetech.bus import FeetechBus
 from hermite import main
 from sim import ServeProcess, spawn_server
-from tests._helpers import frozen_heap, retried, stop_served
+from tests._helpers import drain, frozen_heap, retried, stop_served
 from trajectory.config import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -76,9 +76,10 @@ def test_calibrate_follows_the_hand_and_writes_a_config_that_connects(
     port = sdk.PortHandler(server.path)
     assert port.openPort()
     ph = sdk.PacketHandler(0)
+    again = {"between": lambda: drain(port)}  # drop a late reply before the next try
     try:
         reads = [
-            retried(lambda i=i: ph.read2ByteTxRx(port, i, 31), lambda r: r[1] == 0)
+            retried(lambda i=i: ph.read2ByteTxRx(port, i, 31), lambda r: r[1] == 0, **again)
             for i in range(1, 7)
         ]
         assert [r[1] for r in reads] == [sdk.COMM_SUCCESS] * 6

@@ -4,6 +4,7 @@ one real-time run over the pty server exactly as over a USB adapter."""
 from __future__ import annotations
 
 import csv
+import re
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -608,7 +609,7 @@ def test_stream_refuses_option_values_that_defeat_safety(
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(150)
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGHUP", "SIGQUIT"])
 def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: str) -> None:
     import signal
@@ -631,13 +632,27 @@ def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: st
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(150)
 def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> None:
     import signal
 
+    from tests.cli.pty_runs import CONFIG as ARM6
     from tests.cli.pty_runs import stream_and_signal
 
-    outcome = stream_and_signal(tmp_path, (signal.SIGINT, signal.SIGINT))
+    # the second Ctrl-C must come during the controlled stop, which the test process sees
+    # in the log (50 ms looks, slower on a loaded machine): with a quarter of arm6's
+    # accelerations the move is planned 2x slower, and braking from its speed at 7.2 s
+    # takes 0.61 s at least, against 0.28 s from the usual move's at 3.4 s
+    slow = tmp_path / "arm6_slow_stop.toml"
+    quarter = re.sub(
+        r"^max_acceleration = ([0-9.]+)$",
+        lambda m: f"max_acceleration = {float(m.group(1)) / 4:g}",
+        ARM6.read_text(),
+        flags=re.MULTILINE,
+    )
+    assert quarter.count("max_acceleration") == 6
+    slow.write_text(quarter)
+    outcome = stream_and_signal(tmp_path, (signal.SIGINT, signal.SIGINT), at=7.2, config=slow)
     assert outcome.code == 128 + signal.SIGINT, outcome.stdout + outcome.stderr
     assert "Traceback" not in outcome.stderr
     assert "torque left ON" in outcome.stdout

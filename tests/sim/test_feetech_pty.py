@@ -22,7 +22,7 @@ import scservo_sdk as sdk
 from drivers.errors import BusTimeout
 from drivers.feetech.bus import FeetechBus
 from sim import ServeProcess, spawn_server
-from tests._helpers import frozen_heap, retried, stop_served
+from tests._helpers import drain, frozen_heap, retried, stop_served
 from trajectory.config import load_config
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -54,10 +54,13 @@ def test_the_official_sdk_drives_the_served_chain(server: ServeProcess) -> None:
 
 def _drive(port: sdk.PortHandler, ph: sdk.PacketHandler) -> None:
     """Ping, torque on, sync write a goal, poll with sync reads until every servo is there."""
-    pings = [retried(lambda i=i: ph.ping(port, i), lambda r: r[1] == 0) for i in range(1, 7)]
+    again = {"between": lambda: drain(port)}  # drop a late reply before the next try
+    pings = [
+        retried(lambda i=i: _ping(ph, port, i), lambda r: r[1] == 0, **again) for i in range(1, 7)
+    ]
     assert [p[:2] for p in pings] == [(777, sdk.COMM_SUCCESS)] * 6
     for i in range(1, 7):
-        write = retried(lambda i=i: ph.write1ByteTxRx(port, i, 40, 1), lambda r: r[0] == 0)
+        write = retried(lambda i=i: ph.write1ByteTxRx(port, i, 40, 1), lambda r: r[0] == 0, **again)
         assert write == (sdk.COMM_SUCCESS, 0)
     sw = sdk.GroupSyncWrite(port, ph, 42, 2)
     sr = sdk.GroupSyncRead(port, ph, 56, 4)
@@ -72,6 +75,16 @@ def _drive(port: sdk.PortHandler, ph: sdk.PacketHandler) -> None:
         ):
             break
         assert time.monotonic() < deadline, "servos did not reach the goal in 10 s"
+
+
+def _ping(ph: sdk.PacketHandler, port: sdk.PortHandler, sid: int) -> tuple[int, int, int]:
+    """``ph.ping``; a reply too short for the model number counts as a timeout. (The stock
+    SDK takes a late status packet for the answer to its model-number read, then indexes
+    past its empty data: an IndexError inside the SDK.)"""
+    try:
+        return tuple(ph.ping(port, sid))  # type: ignore[return-value]
+    except IndexError:
+        return (0, sdk.COMM_RX_CORRUPT, 0)
 
 
 def test_feetech_bus_streams_over_the_pty(server: ServeProcess) -> None:

@@ -21,7 +21,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from sim import ServeProcess, spawn_server
-from tests._helpers import frozen_heap, retried
+from tests._helpers import drain, frozen_heap, retried
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "configs" / "arm6.toml"
@@ -75,7 +75,9 @@ def test_sim_serve_answers_the_sdk_in_real_time(server: ServeProcess) -> None:
 
 def _sdk_session(port: sdk.PortHandler, ph: sdk.PacketHandler) -> None:
     """Ping, sync write a goal, poll with sync reads until every servo is there."""
-    found, result = retried(lambda: ph.broadcastPing(port), lambda r: len(r[0]) == 6)
+    found, result = retried(
+        lambda: ph.broadcastPing(port), lambda r: len(r[0]) == 6, between=lambda: drain(port)
+    )
     assert result == sdk.COMM_SUCCESS
     assert sorted(found) == [1, 2, 3, 4, 5, 6]
     assert all(model == 1020 for model, _ in found.values())
@@ -130,7 +132,10 @@ def test_sim_serve_applies_faults_from_its_start() -> None:
         assert port.setBaudRate(57_600)
         ph = sdk.PacketHandler(2.0)
         try:
-            ping = retried(lambda: ph.ping(port, 2), lambda r: r[1] == sdk.COMM_SUCCESS)
+            ok = sdk.COMM_SUCCESS
+            ping = retried(
+                lambda: ph.ping(port, 2), lambda r: r[1] == ok, between=lambda: drain(port)
+            )
             assert ping[1] == sdk.COMM_SUCCESS
             # silent from the start: no answer in five tries
             assert [ph.ping(port, 3)[1] for _ in range(5)] == [sdk.COMM_RX_TIMEOUT] * 5
