@@ -145,9 +145,9 @@ def frozen_heap() -> Iterator[None]:
 
     A real-time client running inside the test process shares it with everything the
     suite has built so far: a full collection of that heap stalls the client for hundreds
-    of ms (measured: 0.3-3 s at loads 1-9 on 2 cores), longer than any read-failure window.
-    A program that streams does the same (``gc.freeze()`` after start-up); the objects the
-    block creates are still collected.
+    of ms (measured with a gc callback: 0.1-3.4 s at loads 9-18 on 2 cores), longer than
+    any read-failure window. A program that streams does the same (``gc.freeze()`` after
+    start-up); the objects the block creates are still collected.
     """
     gc.collect()
     gc.freeze()

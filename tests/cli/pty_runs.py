@@ -93,8 +93,12 @@ def wait_for_log(
 
 
 def read_servos(path: str, ids: list[int]) -> list[Servo]:
-    """Every servo's torque, error, watchdog, goal, velocity and position, over the SDK."""
-    port = sdk.PortHandler(path)
+    """Every servo's torque, error, watchdog, goal, velocity and position, over the SDK
+    (on our port with a 50 ms latency allowance: the stock port's 2 × 16 ms is shorter than
+    a loaded server's stall)."""
+    from drivers.dynamixel.port import SerialPortHandler
+
+    port = SerialPortHandler(path, latency_ms=50.0)
     if not port.openPort():
         raise AssertionError(f"cannot open {path}")
     ph = sdk.PacketHandler(2.0)
@@ -111,10 +115,11 @@ def read_servos(path: str, ids: list[int]) -> list[Servo]:
                 (POSITION, 4),
             ):
                 read = ph.read1ByteTxRx if size == 1 else ph.read4ByteTxRx
-                for _attempt in range(3):  # a busy machine may miss one SDK timeout
+                for _attempt in range(5):  # a busy machine may miss an SDK timeout
                     value, result, _error = read(port, sid, addr)
                     if result == sdk.COMM_SUCCESS:
                         break
+                    port.clearPort()  # the late reply is not the next read's
                 if result != sdk.COMM_SUCCESS:
                     raise AssertionError(f"ID {sid} address {addr}: {ph.getTxRxResult(result)}")
                 if size == 4 and value >= 2**31:

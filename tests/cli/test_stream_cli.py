@@ -632,7 +632,7 @@ def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: st
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(300)
 def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> None:
     import signal
 
@@ -652,7 +652,14 @@ def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> N
     )
     assert quarter.count("max_acceleration") == 6
     slow.write_text(quarter)
-    outcome = stream_and_signal(tmp_path, (signal.SIGINT, signal.SIGINT), at=7.2, config=slow)
+    for _attempt in range(3):
+        outcome = stream_and_signal(tmp_path, (signal.SIGINT, signal.SIGINT), at=7.2, config=slow)
+        # a starved streamer rejoins from rest after long stalls, so its stop can be over
+        # before the second signal lands (exit 1, a completed controlled stop): the run then
+        # says nothing about a second Ctrl-C; try again (the race is lost, not the property)
+        lost = outcome.code == 1 and outcome.last_row.get("flags", "").endswith("done")
+        if not lost:
+            break
     assert outcome.code == 128 + signal.SIGINT, outcome.stdout + outcome.stderr
     assert "Traceback" not in outcome.stderr
     assert "torque left ON" in outcome.stdout
