@@ -30,9 +30,13 @@ MOVE = ROOT / "configs" / "moves" / "pick_and_place.csv"
 #: Generous timing, as a user on a loaded machine sets it: these runs prove the shutdown
 #: path, not the timing (a busy machine may deschedule the server or the streamer for tens
 #: to hundreds of ms; a stall shorter than the failure window and the watchdog is ridden out).
-TOLERANT = ("--failure-window", "1.0", "--latency-ms", "20", "--watchdog", "1.0")
+TOLERANT = ("--failure-window", "2.0", "--latency-ms", "20", "--watchdog", "2.5")
 #: Control-table addresses read back (XM430, Protocol 2.0).
 TORQUE_ENABLE, HARDWARE_ERROR, BUS_WATCHDOG, GOAL, VELOCITY, POSITION = 64, 70, 98, 116, 128, 132
+
+
+class EndedEarly(AssertionError):
+    """``hermite stream`` exited before the run reached the point the test waited for."""
 
 
 @dataclass
@@ -81,7 +85,7 @@ def wait_for_log(
         if proc.poll() is not None:
             out, err = proc.communicate()
             said = (err.strip() or (held.decode() + out).strip() or "(nothing)").splitlines()
-            raise AssertionError(f"hermite stream ended early ({proc.returncode}): {said[-1]}")
+            raise EndedEarly(f"hermite stream ended early ({proc.returncode}): {said[-1]}")
         rows = log.read_text().splitlines() if log.exists() else []
         if len(rows) > 1:
             cells = rows[-1].split(",")

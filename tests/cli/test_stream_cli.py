@@ -637,7 +637,7 @@ def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> N
     import signal
 
     from tests.cli.pty_runs import CONFIG as ARM6
-    from tests.cli.pty_runs import stream_and_signal
+    from tests.cli.pty_runs import EndedEarly, stream_and_signal
 
     # the second Ctrl-C must come during the controlled stop, which the test process sees
     # in the log (50 ms looks, slower on a loaded machine): with a quarter of arm6's
@@ -652,11 +652,19 @@ def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> N
     )
     assert quarter.count("max_acceleration") == 6
     slow.write_text(quarter)
-    for _attempt in range(3):
-        outcome = stream_and_signal(tmp_path, (signal.SIGINT, signal.SIGINT), at=7.2, config=slow)
+    for attempt in range(3):
         # a starved streamer rejoins from rest after long stalls, so its stop can be over
-        # before the second signal lands (exit 1, a completed controlled stop): the run then
-        # says nothing about a second Ctrl-C; try again (the race is lost, not the property)
+        # before the second signal lands (exit 1, a completed controlled stop), or a stall
+        # beyond the watchdog ends it before the first: that run says nothing about a second
+        # Ctrl-C; try again (the race is lost, not the property; three losses fail)
+        try:
+            outcome = stream_and_signal(
+                tmp_path, (signal.SIGINT, signal.SIGINT), at=7.2, config=slow
+            )
+        except EndedEarly:
+            if attempt == 2:
+                raise
+            continue
         lost = outcome.code == 1 and outcome.last_row.get("flags", "").endswith("done")
         if not lost:
             break
