@@ -139,6 +139,30 @@ def stop_served(process: subprocess.Popen[bytes] | subprocess.Popen[str]) -> Non
             process.kill()
 
 
+def more_lines(process: subprocess.Popen[str], n: int, timeout: float = 20.0) -> list[str]:
+    """The next ``n`` lines a ``hermite sim serve`` printed (fewer if it printed no more
+    within ``timeout`` s), stripped. Read in a helper thread: ``select`` on the pipe would
+    miss lines that the first ``readline`` already took into the stream's buffer (two pty
+    lines printed at once arrive in one read)."""
+    import threading
+
+    assert process.stdout is not None
+    stream = process.stdout
+    lines: list[str] = []
+
+    def read() -> None:
+        for _ in range(n):
+            line = stream.readline()
+            if not line:
+                return
+            lines.append(line.strip())
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(timeout)
+    return list(lines)
+
+
 @contextlib.contextmanager
 def frozen_heap() -> Iterator[None]:
     """Keep every object that exists now out of the garbage collector while the block runs.

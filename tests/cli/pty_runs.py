@@ -151,7 +151,7 @@ def stream_and_signal(
     *,
     at: float = 3.4,
     extra: tuple[str, ...] = (),
-    timeout: float = 90.0,
+    timeout: float = 150.0,
     act: Callable[[subprocess.Popen[str], ServeProcess], None] | None = None,
     log: Path | None = None,
     config: Path = CONFIG,

@@ -4,7 +4,6 @@ serve``); ``sim serve`` names each pty's bus."""
 
 from __future__ import annotations
 
-import select
 from pathlib import Path
 
 import dynamixel_sdk as sdk
@@ -13,7 +12,7 @@ import pytest
 
 from hermite import main
 from sim import spawn_server
-from tests._helpers import stop_served
+from tests._helpers import more_lines, stop_served
 from trajectory import plan
 from trajectory.config import load_config
 from trajectory.trajectory_json import write_trajectory
@@ -111,11 +110,8 @@ def test_sim_serve_names_each_bus_and_faults_only_the_named_one(
     config, _ = files
     served = spawn_server(config, "--faults", "right:silent=1@0-600")
     try:
-        assert served.process.stdout is not None
-        lines = [served.banner]
-        ready, _, _ = select.select([served.process.stdout], [], [], 20.0)
-        assert ready, "the server printed one pty line for two buses"
-        lines.append(served.process.stdout.readline().strip())
+        lines = [served.banner, *more_lines(served.process, 1)]
+        assert len(lines) == 2, "the server printed one pty line for two buses"
         assert [line.rsplit(" ", 1)[0] for line in lines] == [
             "serving 1 servos on bus left:",
             "serving 1 servos on bus right:",

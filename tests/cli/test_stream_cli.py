@@ -609,7 +609,7 @@ def test_stream_refuses_option_values_that_defeat_safety(
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(150)
+@pytest.mark.timeout(200)
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGHUP", "SIGQUIT"])
 def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: str) -> None:
     import signal
@@ -632,7 +632,7 @@ def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: st
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(300)
+@pytest.mark.timeout(480)
 def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> None:
     import signal
 

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import functools
 import os
-import select
 import signal
 from collections.abc import Callable
 from pathlib import Path
@@ -30,7 +29,7 @@ from drivers import DynamixelBus, Streamer
 from drivers.clock import MonotonicClock
 from drivers.multibus import MultiBus
 from sim import spawn_server
-from tests._helpers import frozen_heap
+from tests._helpers import frozen_heap, more_lines
 from trajectory.config import config_to_toml
 
 pytestmark = [pytest.mark.realtime, pytest.mark.timeout(90)]
@@ -63,12 +62,9 @@ def test_four_ptys_stream_one_motion_together(tmp_path: Path) -> None:
     path.write_text(config_to_toml(config))
     server = spawn_server(path, "--return-delay", "0")
     try:
-        assert server.process.stdout is not None
-        paths = [server.path]
-        while len(paths) < len(BUSES):
-            ready, _, _ = select.select([server.process.stdout], [], [], 20.0)
-            assert ready, "the server printed fewer pty lines than buses"
-            paths.append(server.process.stdout.readline().split()[-1])
+        more = more_lines(server.process, len(BUSES) - 1)
+        assert len(more) == len(BUSES) - 1, "the server printed fewer pty lines than buses"
+        paths = [server.path, *(line.split()[-1] for line in more)]
         assert len(set(paths)) == len(BUSES)
         clock = MonotonicClock()
         buses = {
