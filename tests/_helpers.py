@@ -2,22 +2,28 @@
 packages): for the retime tests the seeded hard cases, the limits without jerk, dense-sample
 limit ratios and the strategies of a generated case; for the import-cost tests, which
 top-level packages a statement loads in a fresh interpreter; for the pty tests, stopping a
-served simulator; for config and unit tests, a joint table and the strategies of a joint's
+served simulator, a real-time client's heap kept out of the garbage collector, and SDK
+calls retried; for config and unit tests, a joint table and the strategies of a joint's
 limits and mounting."""
 
 from __future__ import annotations
 
 import ast
+import contextlib
+import gc
 import signal
 import subprocess
 import sys
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from hypothesis import strategies as st
 
 import trajectory as tj
+
+T = TypeVar("T")
 
 #: Hypothesis strategies of a generated retime case: seed, joints and plan()'s tangent method.
 CASE = {
@@ -132,6 +138,84 @@ def stop_served(process: subprocess.Popen[bytes] | subprocess.Popen[str]) -> Non
             process.wait(10)
         except subprocess.TimeoutExpired:
             process.kill()
+
+
+def more_lines(process: subprocess.Popen[str], n: int, timeout: float = 20.0) -> list[str]:
+    """The next ``n`` lines a ``hermite sim serve`` printed (fewer if it printed no more
+    within ``timeout`` s), stripped. Read in a helper thread: ``select`` on the pipe would
+    miss lines that the first ``readline`` already took into the stream's buffer (two pty
+    lines printed at once arrive in one read)."""
+    import threading
+
+    assert process.stdout is not None
+    stream = process.stdout
+    lines: list[str] = []
+
+    def read() -> None:
+        for _ in range(n):
+            line = stream.readline()
+            if not line:
+                return
+            lines.append(line.strip())
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(timeout)
+    return list(lines)
+
+
+@contextlib.contextmanager
+def frozen_heap() -> Iterator[None]:
+    """Keep every object that exists now out of the garbage collector while the block runs.
+
+    A real-time client running inside the test process shares it with everything the
+    suite has built so far: a full collection of that heap stalls the client for hundreds
+    of ms (measured with a gc callback: 0.1-3.4 s at loads 9-18 on 2 cores), longer than
+    any read-failure window. A program that streams does the same (``gc.freeze()`` after
+    start-up); the objects the block creates are still collected.
+    """
+    gc.collect()
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
+def retried(
+    call: Callable[[], T],
+    ok: Callable[[T], bool],
+    attempts: int = 5,
+    *,
+    between: Callable[[], object] | None = None,
+) -> T:
+    """``call()`` again (at most ``attempts`` times) until ``ok`` of its result; the last
+    result. For one-shot SDK transactions over a pty on a loaded machine: the stock SDK's
+    packet timeout (tens of ms) is shorter than a server's scheduling stall there.
+
+    ``between()`` runs before each retry: pass ``lambda: drain(port)`` so the late reply
+    to the attempt that timed out is not taken for the next one's (the stock SDKs take it).
+    """
+    result = call()
+    for _ in range(attempts - 1):
+        if ok(result):
+            break
+        if between is not None:
+            between()
+        result = call()
+    return result
+
+
+def drain(port: object, quiet: float = 0.05, most: int = 20) -> None:
+    """Drop what reaches a stock SDK port until it has been quiet for ``quiet`` s (a
+    bounded wait on its descriptor, at most ``most`` times): a late status packet."""
+    import select
+
+    ser = port.ser  # type: ignore[attr-defined]
+    for _ in range(most):
+        ser.reset_input_buffer()
+        if not select.select([ser.fileno()], [], [], quiet)[0]:
+            return
 
 
 def joint_table(name: str = "a", **keys: object) -> dict[str, object]:

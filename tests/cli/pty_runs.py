@@ -27,11 +27,16 @@ from sim import ServeProcess, spawn_server
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "configs" / "arm6.toml"
 MOVE = ROOT / "configs" / "moves" / "pick_and_place.csv"
-#: Generous timing: these runs prove the shutdown path, not the timing (a busy machine may
-#: deschedule the server or the streamer for tens of ms).
-TOLERANT = ("--failure-window", "0.5", "--latency-ms", "5", "--watchdog", "0.5")
+#: Generous timing, as a user on a loaded machine sets it: these runs prove the shutdown
+#: path, not the timing (a busy machine may deschedule the server or the streamer for tens
+#: to hundreds of ms; a stall shorter than the failure window and the watchdog is ridden out).
+TOLERANT = ("--failure-window", "2.0", "--latency-ms", "20", "--watchdog", "2.5")
 #: Control-table addresses read back (XM430, Protocol 2.0).
 TORQUE_ENABLE, HARDWARE_ERROR, BUS_WATCHDOG, GOAL, VELOCITY, POSITION = 64, 70, 98, 116, 128, 132
+
+
+class EndedEarly(AssertionError):
+    """``hermite stream`` exited before the run reached the point the test waited for."""
 
 
 @dataclass
@@ -59,24 +64,45 @@ class Outcome:
 
 
 def wait_for_log(
-    proc: subprocess.Popen[str], log: Path, deadline: float, *, at: float = 0.0, flag: str = ""
+    proc: subprocess.Popen[str],
+    log: Path,
+    deadline: float,
+    *,
+    at: float = 0.0,
+    flag: str = "",
+    printed: bytearray | None = None,
 ) -> None:
-    """Return once ``log``'s last row has time >= ``at`` s and ``flag`` among its flags."""
+    """Return once ``log``'s last row has time >= ``at`` s and ``flag`` among its flags.
+
+    Between looks, a bounded pause on the streamer's stdout; what it printed meanwhile is
+    moved into ``printed`` (else dropped), so the pause waits again instead of spinning on
+    a pipe left readable (a busy loop here takes a core from the streamer and the server).
+    """
+    held = bytearray() if printed is None else printed
+    assert proc.stdout is not None
+    fd = proc.stdout.fileno()
     while time.monotonic() < deadline:
         if proc.poll() is not None:
-            raise AssertionError(f"hermite stream ended early ({proc.returncode})")
+            out, err = proc.communicate()
+            said = (err.strip() or (held.decode() + out).strip() or "(nothing)").splitlines()
+            raise EndedEarly(f"hermite stream ended early ({proc.returncode}): {said[-1]}")
         rows = log.read_text().splitlines() if log.exists() else []
         if len(rows) > 1:
             cells = rows[-1].split(",")
             if len(cells) > 4 and cells[1] and float(cells[1]) >= at and flag in cells[3]:
                 return
-        select.select([proc.stdout], [], [], 0.02)  # bounded pause; wakes if it prints
+        if select.select([fd], [], [], 0.05)[0]:  # bounded pause; wakes if it prints
+            held += os.read(fd, 65536)
     raise AssertionError(f"the run did not reach t = {at} s ({flag or 'any flags'}) in time")
 
 
 def read_servos(path: str, ids: list[int]) -> list[Servo]:
-    """Every servo's torque, error, watchdog, goal, velocity and position, over the SDK."""
-    port = sdk.PortHandler(path)
+    """Every servo's torque, error, watchdog, goal, velocity and position, over the SDK
+    (on our port with a 50 ms latency allowance: the stock port's 2 × 16 ms is shorter than
+    a loaded server's stall)."""
+    from drivers.dynamixel.port import SerialPortHandler
+
+    port = SerialPortHandler(path, latency_ms=50.0)
     if not port.openPort():
         raise AssertionError(f"cannot open {path}")
     ph = sdk.PacketHandler(2.0)
@@ -93,10 +119,11 @@ def read_servos(path: str, ids: list[int]) -> list[Servo]:
                 (POSITION, 4),
             ):
                 read = ph.read1ByteTxRx if size == 1 else ph.read4ByteTxRx
-                for _attempt in range(3):  # a busy machine may miss one SDK timeout
+                for _attempt in range(5):  # a busy machine may miss an SDK timeout
                     value, result, _error = read(port, sid, addr)
                     if result == sdk.COMM_SUCCESS:
                         break
+                    port.clearPort()  # the late reply is not the next read's
                 if result != sdk.COMM_SUCCESS:
                     raise AssertionError(f"ID {sid} address {addr}: {ph.getTxRxResult(result)}")
                 if size == 4 and value >= 2**31:
@@ -108,10 +135,10 @@ def read_servos(path: str, ids: list[int]) -> list[Servo]:
     return out
 
 
-def plan_move(directory: Path) -> Path:
+def plan_move(directory: Path, config: Path = CONFIG) -> Path:
     traj = directory / "pnp.json"
     subprocess.run(
-        [sys.executable, "-m", "hermite", "plan", str(MOVE), "-c", str(CONFIG), "-o", str(traj)],
+        [sys.executable, "-m", "hermite", "plan", str(MOVE), "-c", str(config), "-o", str(traj)],
         check=True,
         capture_output=True,
     )
@@ -124,9 +151,10 @@ def stream_and_signal(
     *,
     at: float = 3.4,
     extra: tuple[str, ...] = (),
-    timeout: float = 40.0,
+    timeout: float = 150.0,
     act: Callable[[subprocess.Popen[str], ServeProcess], None] | None = None,
     log: Path | None = None,
+    config: Path = CONFIG,
 ) -> Outcome:
     """Stream the pick-and-place move to a fresh ``hermite sim serve``; send the first of
     ``signals`` once the run is ``at`` s in, each further one once the controlled stop has
@@ -135,31 +163,35 @@ def stream_and_signal(
 
     ``act(streamer, server)``, if given, runs once the run is ``at`` s in, before the
     signals (freeze or kill the server, stop the streamer...); ``log`` overrides the log
-    path (a small tmpfs, say).
+    path (a small tmpfs, say); ``config`` the robot's limits (the served chain is arm6's).
+    ``timeout`` bounds the whole run, wall-clock s (a loaded machine plays cycles late).
     """
     deadline = time.monotonic() + timeout
     traj = directory / "pnp.json"
     if not traj.exists():
-        plan_move(directory)
+        plan_move(directory, config)
     log = directory / "run.csv" if log is None else log
     log.unlink(missing_ok=True)
     served: ServeProcess = spawn_server(CONFIG, "--return-delay", "0", timeout=20.0)
     try:
         cmd = [
-            sys.executable, "-m", "hermite", "stream", str(traj), "-c", str(CONFIG),
+            sys.executable, "-m", "hermite", "stream", str(traj), "-c", str(config),
             "--port", served.path, "--log", str(log), "--no-progress", *TOLERANT, *extra,
         ]  # fmt: skip
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         pipe = subprocess.PIPE
         proc = subprocess.Popen(cmd, stdout=pipe, stderr=pipe, text=True, env=env)
+        printed = bytearray()  # what it printed while the signals waited
         try:
             if act is not None:
-                wait_for_log(proc, log, deadline, at=at)
+                wait_for_log(proc, log, deadline, at=at, printed=printed)
                 act(proc, served)
             for k, signum in enumerate(signals):
-                wait_for_log(proc, log, deadline, at=at, flag="stopping" if k else "")
+                flag = "stopping" if k else ""
+                wait_for_log(proc, log, deadline, at=at, flag=flag, printed=printed)
                 proc.send_signal(signum)
             out, err = proc.communicate(timeout=max(1.0, deadline - time.monotonic()))
+            out = printed.decode() + out
         finally:
             if proc.poll() is None:
                 proc.kill()

@@ -4,6 +4,7 @@ one real-time run over the pty server exactly as over a USB adapter."""
 from __future__ import annotations
 
 import csv
+import re
 import threading
 from collections.abc import Iterator
 from pathlib import Path
@@ -14,6 +15,7 @@ import pytest
 from drivers import DynamixelBus, MonotonicClock, Streamer
 from drivers.dynamixel import scan_bus
 from hermite import main
+from tests._helpers import frozen_heap
 from trajectory import CubicHermite, plan
 from trajectory.config import load_config
 from trajectory.trajectory_json import write_trajectory
@@ -238,6 +240,41 @@ def test_stream_to_a_port_refuses_bad_options_before_opening_it(
     assert len(captured.err.splitlines()) == 1
 
 
+@pytest.mark.parametrize(
+    ("rate", "extra", "message"),
+    [
+        ("2000", ["--port", "/dev/null"], "more than the bus allows: one cycle needs"),
+        ("5", ["--virtual"], "rate 5 Hz: a period of 200 ms would trip the servos' Bus"),
+    ],
+)
+def test_a_rate_from_the_config_is_named_by_its_key_not_as_rate_option(
+    traj_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    rate: str,
+    extra: list[str],
+    message: str,
+) -> None:
+    # the error used to say '--rate 2000: ...' although no --rate was given
+    def no_bus(*args: object, **kwargs: object) -> None:
+        raise AssertionError("the bus was opened with a refused rate")
+
+    monkeypatch.setattr(DynamixelBus, "open", no_bus)
+    config = tmp_path / "fast.toml"
+    config.write_text(CONFIG_PATH.read_text().replace("[robot]\n", f"[robot]\nrate = {rate}\n", 1))
+    assert load_config(config).rate == float(rate)
+    code = main(["stream", str(traj_file), "-c", str(config), *extra])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith(f"hermite stream: error: [robot] rate = {rate} in {config}: {message}")
+    assert "--rate" not in err
+    assert len(err.splitlines()) == 1
+    # given on the command line, the option is named (and wins over the config)
+    assert main(["stream", str(traj_file), "-c", str(config), *extra, "--rate", rate]) == 2
+    assert capsys.readouterr().err.startswith(f"hermite stream: error: --rate {rate}: {message}")
+
+
 def test_stream_at_a_low_rate_with_the_watchdog_off_runs(
     traj_file: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -406,6 +443,19 @@ def test_scan_skips_a_rate_the_adapter_refuses(capsys: pytest.CaptureFixture[str
     assert "cannot set 4500000 baud" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("value", ["inf", "nan", "-1"])
+@pytest.mark.parametrize("where", [["--sim", "-c", str(CONFIG_PATH)], ["--port", "/dev/null"]])
+def test_scan_refuses_a_latency_allowance_a_bus_refuses(
+    capsys: pytest.CaptureFixture[str], value: str, where: list[str]
+) -> None:
+    # '--latency-ms inf' was accepted (and ignored with --sim); it is the bus's own rule
+    assert main(["scan", *where, "--latency-ms", value]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"hermite scan: error: --latency-ms {value}: latency_ms must be a ")
+    assert "finite number of ms >= 0" in err
+    assert len(err.splitlines()) == 1
+
+
 def test_scan_needs_a_port(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["scan"]) == 2
     assert "no port" in capsys.readouterr().err
@@ -429,15 +479,20 @@ def pty_chain() -> Iterator[str]:
 
 @pytest.mark.realtime
 def test_stream_over_the_pty_server_like_a_usb_adapter(pty_chain: str, tmp_path: Path) -> None:
-    found = scan_bus(pty_chain, [1_000_000])
+    found = scan_bus(pty_chain, [1_000_000], latency_ms=50.0)
     assert [i.id for i in found] == list(CONFIG.ids)
     traj = short_move(0.5)
     clock = MonotonicClock()
-    # generous latency and failure window: this proves the path, not the timing (a busy CI
-    # machine may deschedule the server thread for tens of ms; the benchmark measures timing)
-    with DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=5.0) as bus:
+    # generous latency, failure window and watchdog: this proves the path, not the timing (a
+    # busy machine may deschedule the server thread for tens to hundreds of ms; the benchmark
+    # measures timing); the server thread shares this process: its heap is frozen out of
+    # the garbage collector for the run
+    with (
+        frozen_heap(),
+        DynamixelBus(CONFIG, port=pty_chain, clock=clock, latency_ms=20.0, watchdog=1.0) as bus,
+    ):
         assert bus.read_method == "fast sync read"
-        streamer = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv", failure_window=0.5)
+        streamer = Streamer(bus, clock, rate=100, log=tmp_path / "rt.csv", failure_window=1.0)
         result = streamer.run(traj)
     assert result.ok, result.summary()
     assert result.duration >= traj.duration
@@ -554,7 +609,7 @@ def test_stream_refuses_option_values_that_defeat_safety(
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(200)
 @pytest.mark.parametrize("signum", ["SIGTERM", "SIGHUP", "SIGQUIT"])
 def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: str) -> None:
     import signal
@@ -577,13 +632,42 @@ def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: st
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(90)
+@pytest.mark.timeout(480)
 def test_a_second_ctrl_c_holds_position_and_keeps_torque_on(tmp_path: Path) -> None:
     import signal
 
-    from tests.cli.pty_runs import stream_and_signal
+    from tests.cli.pty_runs import CONFIG as ARM6
+    from tests.cli.pty_runs import EndedEarly, stream_and_signal
 
-    outcome = stream_and_signal(tmp_path, (signal.SIGINT, signal.SIGINT))
+    # the second Ctrl-C must come during the controlled stop, which the test process sees
+    # in the log (50 ms looks, slower on a loaded machine): with a quarter of arm6's
+    # accelerations the move is planned 2x slower, and braking from its speed at 7.2 s
+    # takes 0.61 s at least, against 0.28 s from the usual move's at 3.4 s
+    slow = tmp_path / "arm6_slow_stop.toml"
+    quarter = re.sub(
+        r"^max_acceleration = ([0-9.]+)$",
+        lambda m: f"max_acceleration = {float(m.group(1)) / 4:g}",
+        ARM6.read_text(),
+        flags=re.MULTILINE,
+    )
+    assert quarter.count("max_acceleration") == 6
+    slow.write_text(quarter)
+    for attempt in range(3):
+        # a starved streamer rejoins from rest after long stalls, so its stop can be over
+        # before the second signal lands (exit 1, a completed controlled stop), or a stall
+        # beyond the watchdog ends it before the first: that run says nothing about a second
+        # Ctrl-C; try again (the race is lost, not the property; three losses fail)
+        try:
+            outcome = stream_and_signal(
+                tmp_path, (signal.SIGINT, signal.SIGINT), at=7.2, config=slow
+            )
+        except EndedEarly:
+            if attempt == 2:
+                raise
+            continue
+        lost = outcome.code == 1 and outcome.last_row.get("flags", "").endswith("done")
+        if not lost:
+            break
     assert outcome.code == 128 + signal.SIGINT, outcome.stdout + outcome.stderr
     assert "Traceback" not in outcome.stderr
     assert "torque left ON" in outcome.stdout
