@@ -82,6 +82,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from drivers._heap import frozen_heap
 from drivers._run import Run, Timeline
 from drivers._signals import STOP_SIGNALS, SignalRequests
 from drivers.bus import JointState, ServoBus
@@ -349,6 +350,10 @@ class Streamer:
     ) -> StreamResult:
         """Play ``motion``; return how it went (never raises for run-time faults).
 
+        While it plays, the objects that existed when it began are kept out of the garbage
+        collector (:func:`drivers._heap.frozen_heap`): a full collection of a big
+        program's heap cannot stall a cycle.
+
         Raises
         ------
         StreamRefused
@@ -481,7 +486,10 @@ class Streamer:
         try:
             if self.log_path is not None:  # a file that cannot be created: nothing moved yet
                 sinks.append(RunLogWriter(self.log_path, self.joint_names))
-            with SignalRequests(STOP_SIGNALS, self._on_signal, enabled=self.handle_signals):
+            with (
+                SignalRequests(STOP_SIGNALS, self._on_signal, enabled=self.handle_signals),
+                frozen_heap(),
+            ):
                 self._cycles(run, sinks, bar, on_cycle)
         except KeyboardInterrupt:
             # a signal no handler turned into a stop (or a third one): hold where the servos

@@ -9,12 +9,10 @@ limits and mounting."""
 from __future__ import annotations
 
 import ast
-import contextlib
-import gc
 import signal
 import subprocess
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -22,6 +20,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 import trajectory as tj
+from drivers._heap import frozen_heap as frozen_heap  # re-exported for the pty tests
 
 T = TypeVar("T")
 
@@ -162,24 +161,6 @@ def more_lines(process: subprocess.Popen[str], n: int, timeout: float = 20.0) ->
     reader.start()
     reader.join(timeout)
     return list(lines)
-
-
-@contextlib.contextmanager
-def frozen_heap() -> Iterator[None]:
-    """Keep every object that exists now out of the garbage collector while the block runs.
-
-    A real-time client running inside the test process shares it with everything the
-    suite has built so far: a full collection of that heap stalls the client for hundreds
-    of ms (measured with a gc callback: 0.1-3.4 s at loads 9-18 on 2 cores), longer than
-    any read-failure window. A program that streams does the same (``gc.freeze()`` after
-    start-up); the objects the block creates are still collected.
-    """
-    gc.collect()
-    gc.freeze()
-    try:
-        yield
-    finally:
-        gc.unfreeze()
 
 
 def retried(

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from drivers.run_log import (
@@ -89,11 +89,18 @@ examples = settings(
 
 @examples
 @given(chunk_sizes, st.sampled_from(["plain", "stopped", "cut"]))
+@example(1, "cut")  # the cut line after a full chunk: an empty last chunk
 def test_chunks_joined_are_the_whole_log(logs: dict[str, Path], rows: int, name: str) -> None:
     whole = read_run_log(logs[name])
     chunks = list(iter_chunks(logs[name], rows))
     assert all(c.trace.n_cycles == rows for c in chunks[:-1])
-    assert [c.start for c in chunks] == list(range(0, whole.n_cycles, rows))[: len(chunks)]
+    # an empty chunk only last: it carries a cut last line that followed a full chunk
+    full = [c for c in chunks if c.trace.n_cycles]
+    assert all(c.trace.n_cycles for c in chunks[:-1])
+    if not chunks[-1].trace.n_cycles:
+        assert chunks[-1].trace.truncated
+        assert chunks[-1].start == whole.n_cycles
+    assert [c.start for c in full] == list(range(0, whole.n_cycles, rows))
     np.testing.assert_array_equal(np.concatenate([c.trace.time for c in chunks]), whole.time)
     for column in ("command", "reference", "measured"):
         got = np.concatenate([getattr(c.trace, column) for c in chunks])

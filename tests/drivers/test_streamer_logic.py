@@ -836,3 +836,32 @@ def test_goal_writes_that_keep_failing_stop_the_run_and_end_it() -> None:
     assert result.write_failures == result.cycles - 9
     # braking from at most 0.09 rad a cycle... at the acceleration limit: well under 1 s
     assert 0.05 + 2 * streamer.period <= (result.cycles - 9) * streamer.period < 1.0
+
+
+def test_the_heap_from_before_the_run_is_out_of_the_collector_while_it_plays() -> None:
+    """A full collection of a big program's heap cannot stall a cycle: what existed when
+    the run began is frozen while it plays, collectable again after; a heap the program
+    froze itself stays frozen."""
+    import gc
+
+    clock = VirtualClock()
+    before = [object() for _ in range(100)]
+    counts: list[int] = []
+
+    def on_cycle(info: object) -> None:
+        counts.append(gc.get_freeze_count())
+
+    gc.unfreeze()
+    result = Streamer(FakeBus(clock, LIMITS), clock).run(
+        move([[0, 0], [0.3, 0.3]]), on_cycle=on_cycle
+    )
+    assert result.ok
+    assert min(counts) >= len(before)
+    assert gc.get_freeze_count() == 0
+    gc.freeze()
+    try:
+        frozen = gc.get_freeze_count()
+        Streamer(FakeBus(clock, LIMITS), clock).run(move([[0, 0], [0.2, 0.1]]))
+        assert gc.get_freeze_count() > 0.9 * frozen  # (frozen objects freed leave the count)
+    finally:
+        gc.unfreeze()
