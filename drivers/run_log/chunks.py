@@ -103,8 +103,8 @@ def iter_chunks(
 
     Every chunk but the last has ``chunk_rows`` rows; the last may have fewer, or none: a
     log with a header only gives one empty chunk, and a cut last line that follows a full
-    chunk gives an empty last chunk that says so (``truncated``). A path is opened here and closed when
-    the iteration ends (or the generator is closed).
+    chunk gives an empty last chunk that says so (``truncated``). A path is opened here and
+    closed when the iteration ends (or the generator is closed).
 
     Raises
     ------
