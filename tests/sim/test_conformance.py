@@ -37,18 +37,6 @@ def chain() -> SimulatedChain:
     return SimulatedChain(servos, baudrate=1_000_000)
 
 
-@pytest.fixture
-def port(chain: SimulatedChain) -> InProcessPort:
-    p = InProcessPort(chain)
-    assert p.openPort()
-    return p
-
-
-@pytest.fixture
-def ph() -> sdk.Protocol2PacketHandler:
-    return sdk.PacketHandler(2.0)
-
-
 def raw_exchange(port: InProcessPort, ph: sdk.Protocol2PacketHandler, packet: bytes):
     """Send raw bytes, then receive one status packet with the SDK's own parser."""
     port.clearPort()

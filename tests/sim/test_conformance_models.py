@@ -32,11 +32,6 @@ def _port(servos: list[SimServo]) -> InProcessPort:
     return port
 
 
-@pytest.fixture
-def ph() -> sdk.Protocol2PacketHandler:
-    return sdk.PacketHandler(2.0)
-
-
 @pytest.mark.parametrize("model", sorted(E_MANUAL))
 def test_new_model_pings_and_reads_its_e_manual_defaults(model, ph) -> None:
     number, current_limit, velocity_limit, p_gain = E_MANUAL[model]

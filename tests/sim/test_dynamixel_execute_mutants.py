@@ -13,7 +13,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from drivers.dynamixel.protocol import StatusErrorCode as StatusError
-from sim import InProcessPort, SimServo, SimulatedChain
+from sim import SimServo, SimulatedChain
 from tests.sim.test_dynamixel_instructions_mutants import OK, exchange, send_only
 
 BYTE_S = 10e-6  # 1 Mbaud, 10 bits a byte
@@ -24,18 +24,6 @@ RDT_S = 500e-6  # factory Return Delay Time
 def chain() -> SimulatedChain:
     servos = [SimServo(1, "XM430-W350"), SimServo(2, "XM430-W350"), SimServo(3, "XL430-W250")]
     return SimulatedChain(servos, baudrate=1_000_000)
-
-
-@pytest.fixture
-def port(chain: SimulatedChain) -> InProcessPort:
-    p = InProcessPort(chain)
-    assert p.openPort()
-    return p
-
-
-@pytest.fixture
-def ph() -> sdk.Protocol2PacketHandler:
-    return sdk.PacketHandler(2.0)
 
 
 def _corrupt_ping(sid: int) -> bytes:

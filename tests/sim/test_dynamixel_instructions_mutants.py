@@ -33,18 +33,6 @@ def chain() -> SimulatedChain:
     return SimulatedChain(servos, baudrate=1_000_000)
 
 
-@pytest.fixture
-def port(chain: SimulatedChain) -> InProcessPort:
-    p = InProcessPort(chain)
-    assert p.openPort()
-    return p
-
-
-@pytest.fixture
-def ph() -> sdk.Protocol2PacketHandler:
-    return sdk.PacketHandler(2.0)
-
-
 def exchange(
     port: InProcessPort, ph: sdk.Protocol2PacketHandler, sid: int, inst: int, params: list[int]
 ) -> tuple[list[int], int, int]:

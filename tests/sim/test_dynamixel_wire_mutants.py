@@ -13,7 +13,7 @@ import dynamixel_sdk as sdk
 import pytest
 
 from drivers.dynamixel.protocol import StatusErrorCode as StatusError
-from sim import InProcessPort, SimServo, SimulatedChain
+from sim import SimServo, SimulatedChain
 from tests.sim.test_dynamixel_instructions_mutants import (
     INDIRECT_ADDRESS_29,
     LED,
@@ -29,18 +29,6 @@ from tests.sim.test_dynamixel_instructions_mutants import (
 def chain() -> SimulatedChain:
     servos = [SimServo(1, "XM430-W350"), SimServo(2, "XM430-W350"), SimServo(3, "XL430-W250")]
     return SimulatedChain(servos, baudrate=1_000_000)
-
-
-@pytest.fixture
-def port(chain: SimulatedChain) -> InProcessPort:
-    p = InProcessPort(chain)
-    assert p.openPort()
-    return p
-
-
-@pytest.fixture
-def ph() -> sdk.Protocol2PacketHandler:
-    return sdk.PacketHandler(2.0)
 
 
 # ----------------------------------------------------------------------------- more edges
