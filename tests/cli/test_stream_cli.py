@@ -627,10 +627,10 @@ def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: st
         assert servo.torque == 0, servo
         assert servo.watchdog == 0, servo  # what the servos had before the run
         assert servo.hardware_error == 0, servo
-        # at rest: a unit (0.024 rad/s) of coasting after torque off is allowed; the base
-        # moved at ~2.3 rad/s (~100 units) when the signal came
+        # braked before torque off: the base moved at ~2.3 rad/s (~100 units of 0.024 rad/s)
+        # when the signal came; up to 5 units (5 %) of settling is left as torque goes off
         signed = servo.velocity - (1 << 32) if servo.velocity >= 1 << 31 else servo.velocity
-        assert abs(signed) <= 1, servo
+        assert abs(signed) <= 5, servo
         assert abs(servo.goal - servo.position) <= 2, servo  # braked to rest at its goal
 
 
