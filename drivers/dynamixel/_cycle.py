@@ -328,11 +328,11 @@ def sync_write_profile_goal(
 ) -> None:
     """Sync write Profile Acceleration, Profile Velocity and Goal Position in one packet."""
     size = PROFILE_BLOCK_SIZE
-    params = bytearray((PROFILE_BLOCK & 0xFF, PROFILE_BLOCK >> 8, size & 0xFF, size >> 8))
-    for sid, a, v, t in zip(bus.ids, acceleration, velocity, ticks.tolist(), strict=True):
-        params.append(sid)
-        for value in (a, v, t):
-            params += (int(value) & 0xFFFFFFFF).to_bytes(4, "little")
+    blocks = {
+        sid: b"".join((int(value) & 0xFFFFFFFF).to_bytes(4, "little") for value in (a, v, t))
+        for sid, a, v, t in zip(bus.ids, acceleration, velocity, ticks.tolist(), strict=True)
+    }
+    params = p.sync_write_params(PROFILE_BLOCK, size, blocks)
     packet = p.build_instruction(p.BROADCAST_ID, p.Instruction.SYNC_WRITE, params)
     send(bus, packet, "sync write profile+goal", bus.ids)
     bus._profile = (velocity, acceleration)

@@ -73,6 +73,7 @@ __all__ = [
     "fast_frame_in_order",
     "find_fast_frame",
     "remove_stuffing",
+    "sync_write_params",
 ]
 
 HEADER = b"\xff\xff\xfd\x00"
@@ -382,6 +383,27 @@ class PacketParser:
         return out
 
 
+def sync_write_params(
+    address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]]
+) -> bytes:
+    """The parameters of a SYNC WRITE: address and length (little-endian), then per servo
+    its ID and its block of ``length`` bytes.
+
+    Examples
+    --------
+    >>> sync_write_params(116, 4, {1: (150).to_bytes(4, "little")}).hex(" ")
+    '74 00 04 00 01 96 00 00 00'
+    """
+    params = bytearray((address & 0xFF, address >> 8, length & 0xFF, length >> 8))
+    for sid, chunk in blocks.items():
+        block = bytes(chunk)
+        if len(block) != length:
+            raise ValueError(f"sync write to ID {sid}: {len(block)} bytes, expected {length}")
+        params.append(sid)
+        params += block
+    return bytes(params)
+
+
 class SyncWriteTemplate:
     """A SYNC WRITE whose blocks change in one field per servo: built once, filled per cycle.
 
@@ -417,13 +439,7 @@ class SyncWriteTemplate:
     ) -> None:
         if not 0 <= offset < length:
             raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
-        params = bytearray((address & 0xFF, address >> 8, length & 0xFF, length >> 8))
-        for sid, chunk in blocks.items():
-            block = bytes(chunk)
-            if len(block) != length:
-                raise ValueError(f"sync write to ID {sid}: {len(block)} bytes, expected {length}")
-            params.append(sid)
-            params += block
+        params = sync_write_params(address, length, blocks)
         body = HEADER + bytes((BROADCAST_ID, 0, 0, Instruction.SYNC_WRITE)) + params
         self._buf = bytearray(_finish(body, stuff=False))
         # header ID LEN INST | address length | per servo: ID + block | CRC
