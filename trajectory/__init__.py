@@ -27,6 +27,7 @@ True
 
 from __future__ import annotations
 
+import functools
 import importlib
 import sys
 import types
@@ -139,25 +140,55 @@ def __dir__() -> list[str]:
     return sorted(set(globals()) | set(__all__))
 
 
+class _FunctionAndModule:
+    """The function ``name`` of the submodule ``name``, that is also that submodule.
+
+    Calling it calls the function (its name, docstring and signature are the function's);
+    any other attribute is the submodule's, so ``import trajectory.retime.reach`` followed
+    by ``trajectory.retime.reach`` works as for any package.
+    """
+
+    def __init__(self, module: types.ModuleType, function: Any) -> None:
+        self._module = module
+        self._function = function
+        functools.update_wrapper(self, function)
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self._function(*args, **kwargs)
+
+    def __getattr__(self, name: str) -> Any:
+        if name in ("_module", "_function"):  # not set yet (copy, pickle)
+            raise AttributeError(name)
+        return getattr(self._module, name)
+
+    def __repr__(self) -> str:
+        return repr(self._function)
+
+
 class _FunctionNamedLikeItsModule:
     """A package attribute that is the function ``name`` of the submodule ``name``.
 
     The import system binds a loaded submodule to the package attribute of its name; this
     keeps ``trajectory.tangents`` and ``trajectory.retime`` the functions, as they were when
-    the package imported them eagerly. Binding the submodule itself is ignored; any other
-    value (a test's monkeypatch, say) replaces the function until it is deleted.
+    the package imported them eagerly, while their submodules stay reachable as attributes
+    (:class:`_FunctionAndModule`). Binding the submodule itself is ignored; any other value
+    (a test's monkeypatch, say) replaces the function until it is deleted.
     """
 
     def __set_name__(self, owner: type, name: str) -> None:
         self.name = name
         self.override = f"_override_{name}"
+        self.both = f"_function_and_module_{name}"
 
     def __get__(self, module: types.ModuleType | None, owner: type) -> Any:
         if module is None:
             return self
         if self.override in module.__dict__:
             return module.__dict__[self.override]
-        return getattr(importlib.import_module(f"{__name__}.{self.name}"), self.name)
+        if self.both not in module.__dict__:
+            sub = importlib.import_module(f"{__name__}.{self.name}")
+            module.__dict__[self.both] = _FunctionAndModule(sub, getattr(sub, self.name))
+        return module.__dict__[self.both]
 
     def __set__(self, module: types.ModuleType, value: Any) -> None:
         if getattr(value, "__name__", None) != f"{__name__}.{self.name}":
@@ -168,8 +199,7 @@ class _FunctionNamedLikeItsModule:
 
 
 class _Package(types.ModuleType):
-    """The package's module type: see :class:`_FunctionNamedLikeItsModule`. Import the
-    submodules' contents with ``from trajectory.retime import ...``."""
+    """The package's module type: see :class:`_FunctionNamedLikeItsModule`."""
 
     tangents = _FunctionNamedLikeItsModule()
     retime = _FunctionNamedLikeItsModule()
