@@ -135,12 +135,13 @@ MODULES: dict[str, Module] = {
         ("drivers/streamer.py", "drivers/stream_checks.py"),
         (
             "tests/drivers/test_streamer_logic.py",
+            "tests/drivers/test_streamer_replace.py",
             "tests/drivers/test_streamer_shutdown.py",
             "tests/drivers/test_streamer*_mutants.py",
         ),
         3600,
         deselect=(
-            "tests/drivers/test_streamer_logic.py::test_property_replace_stays_within_the_limits",
+            "tests/drivers/test_streamer_replace.py::test_property_replace_stays_within_the_limits",
             "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
         ),
     ),

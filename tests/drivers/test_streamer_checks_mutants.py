@@ -22,7 +22,7 @@ from drivers.stream_checks import (
     joint_array,
 )
 from sim import VirtualClock
-from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus
+from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus
 from trajectory import CubicHermite
 from trajectory.errors import InvalidInput
 

@@ -22,7 +22,7 @@ from drivers import StopReason, Streamer
 from drivers.run_log import LogWriteFailed, RunLogWriter, read_run_log
 from drivers.streamer import SERVOS_AT_REST_AFTER
 from sim import VirtualClock
-from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus, move
+from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus, move
 from trajectory.errors import InvalidInput
 
 PERIOD = 0.01
