@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import subprocess
@@ -12,12 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import hermite.check as check_cmd
-import hermite.plan as plan_cmd
-from hermite import SUBCOMMANDS, available_subcommands, is_reported_error, main
+from hermite import SUBCOMMANDS, available_subcommands, main
 from tests._helpers import packages_loaded_by
+from tests.cli._cli import one_error_line
 from trajectory.config import load_config
-from trajectory.errors import InvalidInput
 from trajectory.hermite import CubicHermite
 from trajectory.limits import check
 from trajectory.trajectory_json import read_trajectory, write_trajectory
@@ -26,14 +23,6 @@ ROOT = Path(__file__).resolve().parents[2]
 ARM6 = ROOT / "configs" / "arm6.toml"
 MOVES = ROOT / "configs" / "moves"
 ARM6_JOINTS = "base,shoulder,elbow,wrist_pitch,wrist_roll,gripper"
-
-
-def _one_error_line(err: str, command: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"hermite {command}: error: "), err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 # --------------------------------------------------------------------------- help
@@ -194,7 +183,7 @@ def test_plan_refuses_a_time_scaling_option_that_would_not_apply(
     src = tmp_path / "m.csv"
     src.write_text(f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0.5,0.1,0.2,0.3,0.4,0.6\n")
     assert main(["plan", str(src), "-c", str(ARM6), "--tangents", "c2", *options]) == 2
-    assert message in _one_error_line(capsys.readouterr().err, "plan")
+    assert message in one_error_line(capsys.readouterr().err, "plan")
 
 
 def test_plan_retime_path_on_file_velocities_does_not_advise_the_given_tangents(
@@ -204,7 +193,7 @@ def test_plan_retime_path_on_file_velocities_does_not_advise_the_given_tangents(
     # even with --tangents c2 given.
     argv = ["plan", str(MOVES / "reach_timed.json"), "-c", str(ARM6), "--tangents", "c2"]
     assert main([*argv, "--retime", "path"]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert "add --tangents c2" not in line
     assert "velocities of " in line
     assert "--ignore-times --tangents c2" in line
@@ -242,7 +231,7 @@ def test_plan_names_the_file_line_or_key_of_a_waypoint_outside_the_limits(
         + "\n"
     )
     assert main(["plan", str(csv_path), "-c", str(ARM6)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert f"{csv_path}:6: column 'elbow' = 9.0 is outside its position limits" in line
     json_path = tmp_path / "m.json"
     json_path.write_text(
@@ -251,7 +240,7 @@ def test_plan_names_the_file_line_or_key_of_a_waypoint_outside_the_limits(
         )
     )
     assert main(["plan", str(json_path), "-c", str(ARM6)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert f"{json_path}: positions[1][{order.index('elbow')}] (joint 'elbow') = 9.0 " in line
 
 
@@ -364,7 +353,7 @@ def test_plan_bad_input_is_one_line_exit_2_and_output_untouched(
     out_path = tmp_path / "out.json"
     out_path.write_text("precious")
     assert main(["plan", str(src), "--config", "configs/arm6.toml", "-o", str(out_path)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     for name in names:
         assert name in line
     assert out_path.read_text() == "precious"
@@ -388,7 +377,7 @@ def test_plan_unwritable_output_fails_before_planning(
     assert main(["plan", str(src), "-c", str(ARM6), "-o", str(target)]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""  # no summary printed before the error
-    line = _one_error_line(captured.err, "plan")
+    line = one_error_line(captured.err, "plan")
     assert line == f"hermite plan: error: {target}: {reason.format(tmp=tmp_path)}"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.csv"]
 
@@ -410,7 +399,7 @@ def test_outputs_under_a_file_fail_before_any_work(
     assert main(argv) == 2
     captured = capsys.readouterr()
     assert captured.out == ""  # nothing planned, streamed or printed first
-    line = _one_error_line(captured.err, command)
+    line = one_error_line(captured.err, command)
     assert f"'{blocker}' is " in line
     assert line.endswith("not a directory")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "t.json"]
@@ -423,7 +412,7 @@ def test_plan_velocities_without_times_is_bad_input(
     src = tmp_path / "v.csv"
     src.write_text(f"{ARM6_JOINTS},{vel}\n" + "0," * 11 + "0\n1," + "0," * 10 + "0\n")
     assert main(["plan", str(src), "-c", str(ARM6)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert "v.csv: velocity columns need a time column" in line
     assert "--ignore-times" in line
     assert main(["plan", str(src), "-c", str(ARM6), "--ignore-times"]) == 0
@@ -437,16 +426,8 @@ def test_plan_velocities_without_times_is_bad_input(
         )
     )
     assert main(["plan", str(src_json), "-c", str(ARM6)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert "v.json: 'velocities' need 'times'" in line
-
-
-def test_broken_pipe_exits_quietly(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    monkeypatch.setattr(check_cmd, "run", _failing(BrokenPipeError(32, "Broken pipe")))
-    assert main(["check", "t.json", "-c", "c.toml"]) == 141
-    assert capsys.readouterr().err == ""
 
 
 def test_plan_refuses_to_overwrite_its_input(
@@ -455,7 +436,7 @@ def test_plan_refuses_to_overwrite_its_input(
     src = tmp_path / "reach.json"
     src.write_bytes((MOVES / "reach_timed.json").read_bytes())
     assert main(["plan", str(src), "-c", str(ARM6), "-o", str(src)]) == 2
-    assert "would overwrite the waypoint file" in _one_error_line(capsys.readouterr().err, "plan")
+    assert "would overwrite the waypoint file" in one_error_line(capsys.readouterr().err, "plan")
     assert src.read_bytes() == (MOVES / "reach_timed.json").read_bytes()
 
 
@@ -463,13 +444,13 @@ def test_plan_missing_files_and_bad_config(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     assert main(["plan", str(tmp_path / "none.csv"), "-c", str(ARM6)]) == 2
-    assert "none.csv" in _one_error_line(capsys.readouterr().err, "plan")
+    assert "none.csv" in one_error_line(capsys.readouterr().err, "plan")
     assert main(["plan", str(MOVES / "wave.csv"), "-c", str(tmp_path / "none.toml")]) == 2
-    assert "none.toml" in _one_error_line(capsys.readouterr().err, "plan")
+    assert "none.toml" in one_error_line(capsys.readouterr().err, "plan")
     bad = tmp_path / "bad.toml"
     bad.write_text(ARM6.read_text().replace("max_velocity = 3.0", "max_velocity = -3.0"))
     assert main(["plan", str(MOVES / "wave.csv"), "-c", str(bad)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert "bad.toml: joints[0] ('base')" in line
     assert "max_velocity must be positive" in line
 
@@ -477,7 +458,7 @@ def test_plan_missing_files_and_bad_config(
 def test_plan_output_directory_missing(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out_path = tmp_path / "no" / "such" / "dir.json"
     assert main(["plan", str(MOVES / "wave.csv"), "-c", str(ARM6), "-o", str(out_path)]) == 2
-    assert "dir.json" in _one_error_line(capsys.readouterr().err, "plan")
+    assert "dir.json" in one_error_line(capsys.readouterr().err, "plan")
 
 
 # --------------------------------------------------------------------------- check
@@ -515,153 +496,13 @@ def test_check_bad_input_exits_2(tmp_path: Path, capsys: pytest.CaptureFixture[s
     path = tmp_path / "t.json"
     path.write_text('{"joint_names": ["base"], "points": [}')
     assert main(["check", str(path), "-c", str(ARM6)]) == 2
-    assert "t.json:1:" in _one_error_line(capsys.readouterr().err, "check")
+    assert "t.json:1:" in one_error_line(capsys.readouterr().err, "check")
     traj = CubicHermite([0, 1], np.zeros((2, 1)), np.zeros((2, 1)), joint_names=["base"])
     assert main(["check", str(_write(tmp_path, traj)), "-c", str(ARM6)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "check")
+    line = one_error_line(capsys.readouterr().err, "check")
     assert "missing 'shoulder'" in line
     assert main(["check", str(tmp_path / "none.json"), "-c", str(ARM6)]) == 2
-    _one_error_line(capsys.readouterr().err, "check")
-
-
-# --------------------------------------------------------------------------- error handling
-
-
-def _failing(exc: BaseException) -> object:
-    def run(args: argparse.Namespace) -> int:
-        raise exc
-
-    return run
-
-
-@pytest.mark.parametrize(
-    "exc",
-    [
-        InvalidInput("bad\nmulti-line\n  message"),
-        ValueError("plain value error"),
-        OSError(5, "Input/output error"),
-        ConnectionError("port vanished"),
-    ],
-)
-def test_reported_errors_are_one_line_exit_2(
-    exc: BaseException, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    monkeypatch.setattr(check_cmd, "run", _failing(exc))
-    assert main(["check", "t.json", "-c", "c.toml"]) == 2
-    line = _one_error_line(capsys.readouterr().err, "check")
-    assert line.removeprefix("hermite check: error: ")
-
-
-def test_multi_line_messages_are_joined(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    monkeypatch.setattr(plan_cmd, "run", _failing(InvalidInput("first\n  second")))
-    assert main(["plan", "w.csv", "-c", "c.toml"]) == 2
-    assert capsys.readouterr().err == "hermite plan: error: first second\n"
-
-
-@pytest.mark.parametrize(
-    ("exc", "expected"),
-    [
-        (FileNotFoundError(2, "No such file or directory", "moves/x.csv"), "moves/x.csv: no such"),
-        (NotADirectoryError(20, "Not a directory", "a.csv/x.json"), "a.csv/x.json: not a dir"),
-        (PermissionError(13, "Permission denied", "/root/t.json"), "/root/t.json: permission"),
-        (OSError(5, "Input/output error"), "input/output error"),
-        (OSError("plain text"), "plain text"),
-    ],
-)
-def test_os_errors_read_path_colon_reason(
-    exc: OSError, expected: str, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    monkeypatch.setattr(plan_cmd, "run", _failing(exc))
-    assert main(["plan", "w.csv", "-c", "c.toml"]) == 2
-    err = capsys.readouterr().err
-    assert err.startswith(f"hermite plan: error: {expected}"), err
-    assert "Errno" not in err
-
-
-def test_missing_input_file_names_it_without_errno(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    missing = tmp_path / "nope.csv"
-    assert main(["plan", str(missing), "-c", str(ROOT / "configs" / "arm6.toml")]) == 2
-    assert capsys.readouterr().err == f"hermite plan: error: {missing}: no such file or directory\n"
-
-
-def test_keyboard_interrupt_exits_130(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    monkeypatch.setattr(plan_cmd, "run", _failing(KeyboardInterrupt()))
-    assert main(["plan", "w.csv", "-c", "c.toml"]) == 130
-    assert capsys.readouterr().err == "hermite plan: interrupted\n"
-
-
-def test_bugs_keep_their_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(plan_cmd, "run", _failing(ZeroDivisionError("a bug")))
-    with pytest.raises(ZeroDivisionError):
-        main(["plan", "w.csv", "-c", "c.toml"])
-
-
-def test_traceback_option_reraises(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(plan_cmd, "run", _failing(InvalidInput("x")))
-    with pytest.raises(InvalidInput):
-        main(["--traceback", "plan", "w.csv", "-c", "c.toml"])
-
-
-def test_traceback_option_after_the_command_reraises(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(plan_cmd, "run", _failing(InvalidInput("x")))
-    with pytest.raises(InvalidInput):
-        main(["plan", "w.csv", "-c", "c.toml", "--traceback"])
-
-
-def test_a_library_argument_error_is_reported_under_its_option(
-    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    exc = InvalidInput("gridpoints = 7 must be >= 10", argument="gridpoints")
-    monkeypatch.setattr(plan_cmd, "run", _failing(exc))
-    assert main(["plan", "w.csv", "-c", "c.toml", "--retime", "path", "--gridpoints", "7"]) == 2
-    err = capsys.readouterr().err
-    assert err == "hermite plan: error: --gridpoints 7: gridpoints = 7 must be >= 10\n"
-
-
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["plan", "w.csv", "-c", "c.toml"],  # --gridpoints not given: nothing to name
-        ["plan", "w.csv", "-c", "c.toml", "--gridpoints", "7"],
-    ],
-)
-def test_an_argument_no_given_option_names_is_reported_as_is(
-    argv: list[str], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
-    argument = "gridpoints" if "--gridpoints" not in argv else "rate"  # plan has no --rate
-    monkeypatch.setattr(plan_cmd, "run", _failing(InvalidInput("bad", argument=argument)))
-    assert main(argv) == 2
-    assert capsys.readouterr().err == "hermite plan: error: bad\n"
-
-
-def test_errors_are_reported_by_class_not_by_module_lookup() -> None:
-    from trajectory.errors import HermiteError
-
-    class OtherLayerError(HermiteError):
-        pass
-
-    assert is_reported_error(OtherLayerError("x"))
-
-
-def test_driver_and_sim_errors_are_reported() -> None:
-    from drivers.errors import BusError
-    from sim.errors import SimError
-
-    assert is_reported_error(BusError("bus down"))
-    assert is_reported_error(SimError("sim broke"))
-    assert not is_reported_error(RuntimeError("bug"))
-    assert not is_reported_error(KeyError("bug"))
-
-
-def test_run_return_value_is_the_exit_status(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(plan_cmd, "run", lambda args: 7)
-    assert main(["plan", "w.csv", "-c", "c.toml"]) == 7
+    one_error_line(capsys.readouterr().err, "check")
 
 
 # --------------------------------------------------------------------------- real processes
@@ -690,7 +531,7 @@ def test_console_script_end_to_end(tmp_path: Path) -> None:
     )
     assert proc.returncode == 2
     assert proc.stdout == ""
-    _one_error_line(proc.stderr, "check")
+    one_error_line(proc.stderr, "check")
 
 
 def test_python_dash_m_runs_the_cli() -> None:
@@ -755,6 +596,6 @@ def test_a_servo_model_stream_would_refuse_is_refused_by_every_command(
     capsys.readouterr()
     source = MOVES / "wave.csv" if command == "plan" else traj
     assert main([command, str(source), "-c", str(bad)]) == 2
-    line = _one_error_line(capsys.readouterr().err, command)
+    line = one_error_line(capsys.readouterr().err, command)
     assert "unknown dynamixel servo model 'XM999-NOPE'" in line
     assert "XM430-W350" in line  # the known models are listed

@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from hermite import main
+from tests.cli._cli import one_error_line
 from trajectory.config_sources import load_robot
 from trajectory.limits import check
 from trajectory.trajectory_json import read_trajectory
@@ -22,13 +23,6 @@ FIX = ROOT / "tests" / "fixtures" / "urdf"
 SO101, SO101_TOML = FIX / "so101.urdf", FIX / "so101.toml"
 FANUC, FANUC_YAML = FIX / "fanuc_m10ia.urdf", FIX / "fanuc_joint_limits.yaml"
 ARM6_JOINTS = "base,shoulder,elbow,wrist_pitch,wrist_roll,gripper"
-
-
-def _one_error_line(err: str, command: str) -> str:
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    assert lines[0].startswith(f"hermite {command}: error: "), err
-    return lines[0]
 
 
 def _write_csv(path: Path, header: str, rows: np.ndarray) -> Path:
@@ -67,7 +61,7 @@ def test_urdf_without_acceleration_is_one_line_saying_where(
 ) -> None:
     wp = _write_csv(tmp_path / "so.csv", "shoulder_pan,gripper", np.array([[0.0, 0.0]] * 2))
     assert main(["plan", str(wp), "--urdf", str(SO101)]) == 2
-    line = _one_error_line(capsys.readouterr().err, "plan")
+    line = one_error_line(capsys.readouterr().err, "plan")
     assert "joint 'gripper' has no acceleration limit" in line
     assert "--joint-limits" in line
     assert "[[joints]]" in line
@@ -99,7 +93,7 @@ def test_plot_with_urdf(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 
 def test_no_robot_is_a_usage_error(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["check", "t.json"]) == 2
-    line = _one_error_line(capsys.readouterr().err, "check")
+    line = one_error_line(capsys.readouterr().err, "check")
     assert "required: -c/--config (or --urdf FILE" in line
 
 
@@ -161,7 +155,7 @@ def test_export_refuses_a_trajectory_beyond_the_limits(
 
 def test_export_needs_a_format(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["export", str(tmp_path / "x.json")]) == 2
-    assert "--ros-goal" in _one_error_line(capsys.readouterr().err, "export")
+    assert "--ros-goal" in one_error_line(capsys.readouterr().err, "export")
 
 
 # --------------------------------------------------------------------------- repeats, dwell
