@@ -15,30 +15,9 @@ from drivers import StopReason
 from drivers.errors import BusError, PortError
 from drivers.multibus import MultiBus, open_buses
 from sim.arm import SimulatedArm, replay
+from tests.drivers._multibus import ARMS, robot
 from trajectory.config import parse_config
 from trajectory.errors import InvalidInput
-
-ARMS = ("left_leader", "left_follower", "right_leader", "right_follower")
-
-
-def robot(n_buses: int = 4, servos: int = 7, *, baudrate: int = 1_000_000):
-    joints = []
-    for arm in ARMS[:n_buses]:
-        for k in range(servos):
-            joints.append(
-                {
-                    "name": f"{arm}/j{k}",
-                    "id": k + 1,
-                    "model": "XM430-W350",
-                    "bus": arm,
-                    "min": -2.0,
-                    "max": 2.0,
-                    "max_velocity": 2.0,
-                    "max_acceleration": 6.0,
-                }
-            )
-    buses = [{"name": arm, "baudrate": baudrate} for arm in ARMS[:n_buses]]
-    return parse_config({"robot": {"name": "aloha"}, "buses": buses, "joints": joints})
 
 
 def move(config, amplitude: float = 0.6):

@@ -16,8 +16,8 @@ from drivers.bus import JointState
 from drivers.errors import BusError, BusTimeout
 from drivers.multibus import MultiBus, OverlappedBus
 from sim.arm import SimulatedArm
+from tests.drivers._multibus import robot
 from trajectory import JointLimits
-from trajectory.config import parse_config
 
 
 class Split:
@@ -113,23 +113,7 @@ def test_buses_without_split_reads_keep_their_worker_threads() -> None:
 
 
 def test_four_simulated_buses_read_their_own_servos_overlapped() -> None:
-    joints = [
-        {
-            "name": f"{arm}/j{k}",
-            "id": k + 1,
-            "model": "XM430-W350",
-            "bus": arm,
-            "min": -2.0,
-            "max": 2.0,
-            "max_velocity": 2.0,
-            "max_acceleration": 6.0,
-        }
-        for arm in ("a", "b", "c", "d")
-        for k in range(3)
-    ]
-    config = parse_config(
-        {"robot": {"name": "four"}, "buses": [{"name": n} for n in "abcd"], "joints": joints}
-    )
+    config = robot(4, 3, names=("a", "b", "c", "d"))
     arm = SimulatedArm(config)
     goal = np.linspace(-0.5, 0.5, config.n_joints)
     with arm.bus() as bus:
