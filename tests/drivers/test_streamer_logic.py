@@ -28,14 +28,7 @@ from drivers import (
 )
 from drivers.errors import BusError, BusTimeout, PortError, WatchdogTripped
 from sim import VirtualClock
-from tests.drivers._fake_bus import (
-    LIMITS,
-    NAMES,
-    FakeBus,
-    InterruptingClock,
-    move,
-    read_log,
-)
+from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus, InterruptingClock, move, read_log
 from trajectory import CubicHermite, JointLimits, LimitReport
 from trajectory.config import BusConfig, JointConfig, RobotConfig
 from trajectory.errors import InvalidInput

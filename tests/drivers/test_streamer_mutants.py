@@ -17,26 +17,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers import (
-    CycleInfo,
-    StopReason,
-    Streamer,
-    StreamRefused,
-    StreamResult,
-)
+from drivers import CycleInfo, StopReason, Streamer, StreamRefused, StreamResult
 from drivers.clock import MonotonicClock, PacedClock
 from drivers.errors import BusError, PortError, WatchdogTripped
 from drivers.streamer import _source
 from sim import VirtualClock
-from tests.drivers._fake_bus import (
-    LIMITS,
-    NAMES,
-    FakeBus,
-    InterruptingClock,
-    Rows,
-    move,
-    read_log,
-)
+from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus, InterruptingClock, Rows, move, read_log
 from trajectory import JointLimits
 from trajectory.errors import InvalidInput
 

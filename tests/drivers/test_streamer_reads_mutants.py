@@ -1,10 +1,6 @@
-"""The streamer's start and read-back rules, pinned where mutation testing found them
-loose (tools/mutation.py, module ``streamer_core``): the first read, retries within the
-cycle budget, watchdog trips and the approach to the start.
-
-Virtual time and the in-test bus of ``tests/drivers/_fake_bus.py``; the oracles are the
-bus's own record of every write, counts of cycles and log rows, and figures worked out
-from the clock, never the streamer's own evaluation.
+"""Mutants of the streamer's start and read-back rules (tools/mutation.py, ``streamer_core``):
+the first read, retries within the cycle budget, watchdog trips, the approach to the start.
+Setting and oracles as in ``test_streamer_mutants.py``.
 """
 
 from __future__ import annotations
@@ -14,20 +10,11 @@ import signal
 import numpy as np
 import pytest
 
-from drivers import (
-    CycleInfo,
-    StopReason,
-    Streamer,
-)
+from drivers import CycleInfo, StopReason, Streamer
 from drivers.bus import JointState
 from drivers.errors import BusTimeout, PortError, StartMismatch, WatchdogTripped
 from sim import VirtualClock
-from tests.drivers._fake_bus import (
-    LIMITS,
-    FakeBus,
-    Rows,
-    move,
-)
+from tests.drivers._fake_bus import LIMITS, FakeBus, Rows, move
 
 
 # ----------------------------------------------------------------------- start and reads

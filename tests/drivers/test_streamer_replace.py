@@ -9,13 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from drivers import (
-    CycleInfo,
-    StopReason,
-    Streamer,
-    StreamRefused,
-    StreamResult,
-)
+from drivers import CycleInfo, StopReason, Streamer, StreamRefused, StreamResult
 from sim import VirtualClock
 from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus, move
 from trajectory import CubicHermite

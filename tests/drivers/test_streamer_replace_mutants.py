@@ -1,10 +1,6 @@
-"""The streamer's replace() rules, pinned where mutation testing found them loose
-(tools/mutation.py, module ``streamer_core``): the splice row, the check of the new
-motion, a replacement in the last cycle.
-
-Virtual time and the in-test bus of ``tests/drivers/_fake_bus.py``; the oracles are the
-bus's own record of every write, counts of cycles and log rows, and figures worked out
-from the clock, never the streamer's own evaluation.
+"""Mutants of replace() in the streamer (tools/mutation.py, ``streamer_core``): the row that
+flags the splice, the check of the new motion first, a replacement in the last cycle.
+Setting and oracles as in ``test_streamer_mutants.py``.
 """
 
 from __future__ import annotations
@@ -14,21 +10,9 @@ from collections.abc import Callable
 import numpy as np
 import pytest
 
-from drivers import (
-    CycleInfo,
-    StopReason,
-    Streamer,
-    StreamRefused,
-    StreamResult,
-)
+from drivers import CycleInfo, StopReason, Streamer, StreamRefused, StreamResult
 from sim import VirtualClock
-from tests.drivers._fake_bus import (
-    LIMITS,
-    NAMES,
-    FakeBus,
-    Rows,
-    move,
-)
+from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus, Rows, move
 from trajectory import CubicHermite
 
 

@@ -1,10 +1,6 @@
-"""The streamer's rows and cycles, pinned where mutation testing found them loose
-(tools/mutation.py, module ``streamer_core``): every row as the bus saw it, sinks that
-fail, stalls and overruns, the progress bar's total.
-
-Virtual time and the in-test bus of ``tests/drivers/_fake_bus.py``; the oracles are the
-bus's own record of every write, counts of cycles and log rows, and figures worked out
-from the clock, never the streamer's own evaluation.
+"""Mutants of the streamer's rows and cycles (tools/mutation.py, ``streamer_core``): each row
+as the bus saw it, sinks that fail, stalls and overruns, the progress bar's total.
+Setting and oracles as in ``test_streamer_mutants.py``.
 """
 
 from __future__ import annotations
@@ -14,20 +10,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drivers import (
-    CycleInfo,
-    StopReason,
-    Streamer,
-)
+from drivers import CycleInfo, StopReason, Streamer
 from drivers.bus import JointState
 from drivers.run_log import LogRow, LogWriteFailed
 from sim import VirtualClock
-from tests.drivers._fake_bus import (
-    LIMITS,
-    FakeBus,
-    Rows,
-    move,
-)
+from tests.drivers._fake_bus import LIMITS, FakeBus, Rows, move
 from tests.drivers.test_streamer_shutdown import StallingClock
 
 
