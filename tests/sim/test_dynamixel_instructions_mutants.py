@@ -33,16 +33,22 @@ def chain() -> SimulatedChain:
     return SimulatedChain(servos, baudrate=1_000_000)
 
 
-def exchange(
-    port: InProcessPort, ph: sdk.Protocol2PacketHandler, sid: int, inst: int, params: list[int]
-) -> tuple[list[int], int, int]:
-    """One instruction with any parameters, through the SDK: ``(status packet, result, error)``."""
+def sdk_txpacket(sid: int, inst: int, params: list[int]) -> list[int]:
+    """An instruction packet as the SDK's ``txPacket`` takes it (it adds header and CRC)."""
     txpacket = [0] * (10 + len(params))
     txpacket[sdk.PKT_ID] = sid
     txpacket[sdk.PKT_LENGTH_L] = (len(params) + 3) & 0xFF
     txpacket[sdk.PKT_LENGTH_H] = (len(params) + 3) >> 8
     txpacket[sdk.PKT_INSTRUCTION] = inst
     txpacket[sdk.PKT_PARAMETER0 : sdk.PKT_PARAMETER0 + len(params)] = params
+    return txpacket
+
+
+def exchange(
+    port: InProcessPort, ph: sdk.Protocol2PacketHandler, sid: int, inst: int, params: list[int]
+) -> tuple[list[int], int, int]:
+    """One instruction with any parameters, through the SDK: ``(status packet, result, error)``."""
+    txpacket = sdk_txpacket(sid, inst, params)
     # (txRxPacket would not wait for the status of an ACTION)
     port.clearPort()
     assert ph.txPacket(port, txpacket) == OK
@@ -347,12 +353,7 @@ def test_a_protocol_1_config_is_refused_with_the_rule() -> None:
 # ----------------------------------------------------------------------------- sync/bulk, more
 def send_only(port: InProcessPort, sid: int, inst: int, params: list[int]) -> None:
     """Send one instruction with any parameters through the SDK, waiting for nothing."""
-    txpacket = [0] * (10 + len(params))
-    txpacket[sdk.PKT_ID] = sid
-    txpacket[sdk.PKT_LENGTH_L] = (len(params) + 3) & 0xFF
-    txpacket[sdk.PKT_LENGTH_H] = (len(params) + 3) >> 8
-    txpacket[sdk.PKT_INSTRUCTION] = inst
-    txpacket[sdk.PKT_PARAMETER0 : sdk.PKT_PARAMETER0 + len(params)] = params
+    txpacket = sdk_txpacket(sid, inst, params)
     port.clearPort()
     assert sdk.PacketHandler(2.0).txPacket(port, txpacket) == OK
     port.is_using = False  # (the SDK frees the port when a reply is read; none is)

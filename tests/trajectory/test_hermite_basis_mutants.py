@@ -39,17 +39,34 @@ def _segment(t_len: float, p: float, v: float) -> CubicHermite:
     return CubicHermite([0.0, t_len], [[p], [p]], [[v], [v]])
 
 
-@pytest.mark.parametrize("quantity", list(CASES))
-def test_each_overflowing_derivative_is_named(quantity: str) -> None:
-    t_len, p, v = CASES[quantity]
+def _refusal(times: list[float], p: list[list[float]], v: list[list[float]]) -> str:
+    """The message of the InvalidInput that CubicHermite raises, with every warning an error."""
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(InvalidInput) as info:
-            _segment(t_len, p, v)
-    assert str(info.value) == (
-        f"segment 0 (times[0] = 0.0 to times[1] = {t_len}): its {quantity} overflows floating "
-        "point; the times, positions or velocities are far too large (check their units)"
+            CubicHermite(times, p, v)
+    return str(info.value)
+
+
+def _overflow(k: int, t0: float, t1: float, quantity: str) -> str:
+    return (
+        f"segment {k} (times[{k}] = {t0} to times[{k + 1}] = {t1}): its {quantity} overflows "
+        "floating point; the times, positions or velocities are far too large (check their units)"
     )
+
+
+@pytest.mark.parametrize("quantity", list(CASES))
+def test_each_overflowing_derivative_is_named(quantity: str) -> None:
+    t_len, p, v = CASES[quantity]
+    assert _refusal([0.0, t_len], [[p], [p]], [[v], [v]]) == _overflow(0, 0.0, t_len, quantity)
+
+
+def test_an_overflowing_jerk_names_its_segment_without_warnings() -> None:
+    # segment 1 lasts 1e-154 s with v = 0.5 at both ends and no net motion:
+    # c3 = 1 / h² = 1e308 is finite, its jerk 6 c3 is not; everything else stays finite
+    h = 1e-154
+    refusal = _refusal([-1.0, 0.0, h], [[0.0], [0.0], [0.0]], [[0.0], [0.5], [0.5]])
+    assert refusal == _overflow(1, 0.0, h, "jerk")
 
 
 @pytest.mark.parametrize("quantity", list(CASES))

@@ -146,25 +146,6 @@ def test_a_zero_length_segment_has_no_quadratic_or_cubic_term() -> None:
     np.testing.assert_array_equal(coef[1, :, 0], [1.0, 2.0, 0.0, 0.0])
 
 
-def test_an_overflowing_jerk_names_its_segment_without_warnings() -> None:
-    # segment 1 lasts 1e-154 s with v = 0.5 at both ends and no net motion:
-    # c3 = 1 / h² = 1e308 is finite, its jerk 6 c3 is not; everything else stays finite
-    import warnings
-
-    h = 1e-154
-    times = [-1.0, 0.0, h]
-    p = [[0.0], [0.0], [0.0]]
-    v = [[0.0], [0.5], [0.5]]
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        with pytest.raises(InvalidInput) as info:
-            CubicHermite(times, p, v)
-    assert str(info.value) == (
-        f"segment 1 (times[1] = 0.0 to times[2] = {h}): its jerk overflows floating "
-        "point; the times, positions or velocities are far too large (check their units)"
-    )
-
-
 @pytest.mark.parametrize(
     ("velocities", "message"),
     [
