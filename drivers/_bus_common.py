@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from drivers.bus import ServoInfo
 from drivers.clock import Clock, MonotonicClock
-from drivers.errors import BusError, ChainMismatch, PortError
+from drivers.errors import BusError, ChainMismatch, PortError, SetpointOutOfRange
 from drivers.port import TRANSPORT_ERRORS
 from drivers.registers import identified_model
 from trajectory.errors import InvalidInput
@@ -83,14 +83,18 @@ def check_port_settings(
 class FamilyBus:
     """Base of the family buses: shared state, properties and ``with`` lifecycle.
 
-    Subclasses call :meth:`_init_common` first in ``__init__`` (after checking their
-    arguments), set ``_tick_lo``/``_tick_hi`` (from :func:`drivers.family.tick_ranges`), and
-    define ``open`` and ``close``.
+    Subclasses name their ``_port_class`` and ``_port_example``, call :meth:`_init_common`
+    first in ``__init__`` (after checking their arguments), set ``_tick_lo``/``_tick_hi``
+    (from :func:`drivers.family.tick_ranges`), and define ``open`` and ``close``.
     """
 
     config: RobotConfig
     _tick_lo: NDArray[np.int64]
     _tick_hi: NDArray[np.int64]
+    #: The family's port class, opened as ``_port_class(path, latency_ms=...)``, and a
+    #: device path the errors give as an example.
+    _port_class: Callable[..., Any]
+    _port_example: str
 
     def _init_common(
         self,
@@ -275,7 +279,34 @@ class FamilyBus:
 
     def _open_port(self) -> None:
         """Open (or adopt) the port and set ``_port``, ``_owns_port``; ``_lost`` is False."""
-        raise NotImplementedError
+        self._port, self._owns_port = open_or_adopt(
+            self._port_arg,
+            lambda path: self._port_class(path, latency_ms=self._latency_ms),
+            self._baudrate,
+            example=self._port_example,
+        )
+        self._lost = False
+
+    def _checked_goal(self, positions: ArrayLike) -> NDArray[np.float64]:
+        """``positions`` (rad) as a ``(J,)`` array, each within its joint's [min, max].
+
+        Raises
+        ------
+        SetpointOutOfRange
+            The shape is not ``(J,)``, or a value is NaN or outside the limits (name, ID).
+        """
+        q = np.asarray(positions, dtype=float)
+        n = len(self._ids)
+        if q.shape != (n,):
+            raise SetpointOutOfRange(f"positions must have shape ({n},), got {q.shape}")
+        bad = ~np.isfinite(q) | (q < self._lower - 1e-9) | (q > self._upper + 1e-9)
+        if bad.any():
+            k = int(np.flatnonzero(bad)[0])
+            raise SetpointOutOfRange(
+                f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {float(q[k])!r} rad is "
+                f"outside [{self._lower[k]}, {self._upper[k]}]; nothing was sent"
+            )
+        return q
 
     def ping(self) -> tuple[ServoInfo, ...]:
         """Ping every configured servo and check it against the config (each family's own)."""

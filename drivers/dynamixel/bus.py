@@ -54,7 +54,7 @@ from dynamixel_sdk import (
 )
 from numpy.typing import ArrayLike
 
-from drivers._bus_common import FamilyBus, open_or_adopt
+from drivers._bus_common import FamilyBus
 from drivers.bus import JointState, ServoInfo
 from drivers.clock import Clock
 from drivers.dynamixel._close import CLOSE_PASSES, CLOSE_TIMEOUT, close_bus
@@ -81,7 +81,6 @@ from drivers.errors import (
     BusError,
     BusTimeout,
     CorruptPacket,
-    SetpointOutOfRange,
     StatusError,
     UnexpectedStatus,
     WatchdogTripped,
@@ -159,6 +158,9 @@ class DynamixelBus(FamilyBus):
     trajectory.errors.InvalidInput
         Unknown model, Protocol 1.0, or limits outside the servo's position range.
     """
+
+    _port_class = SerialPortHandler
+    _port_example = "/dev/ttyUSB0"
 
     def __init__(
         self,
@@ -243,15 +245,6 @@ class DynamixelBus(FamilyBus):
         return self._watchdog_armed
 
     # ---------------------------------------------------------------- context
-    def _open_port(self) -> None:
-        self._port, self._owns_port = open_or_adopt(
-            self._port_arg,
-            lambda path: SerialPortHandler(path, latency_ms=self._latency_ms),
-            self._baudrate,
-            example="/dev/ttyUSB0",
-        )
-        self._lost = False
-
     # ---------------------------------------------------------------- low level
     def _sdk(self, fn: Callable[..., Any], *args: Any, op: str = "transaction") -> Any:
         """Run one SDK call; a serial/OS failure means the port is gone."""
@@ -431,18 +424,7 @@ class DynamixelBus(FamilyBus):
         WatchdogTripped
             After a host stall, when servos' watchdogs expired.
         """
-        q = np.asarray(positions, dtype=float)
-        if q.shape != (len(self._ids),):
-            raise SetpointOutOfRange(
-                f"positions must have shape ({len(self._ids)},), got {q.shape}"
-            )
-        bad = ~np.isfinite(q) | (q < self._lower - 1e-9) | (q > self._upper + 1e-9)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise SetpointOutOfRange(
-                f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {float(q[k])!r} rad is "
-                f"outside [{self._lower[k]}, {self._upper[k]}]; nothing was sent"
-            )
+        q = self._checked_goal(positions)
         self._check_gap()
         ticks = np.clip(self.units.ticks(q), self._tick_lo, self._tick_hi)
         if profile_velocity is None and profile_acceleration is None:
