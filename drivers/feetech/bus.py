@@ -47,7 +47,7 @@ from typing import TYPE_CHECKING, Any, Literal, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from drivers._bus_common import FamilyBus, check_chain, open_or_adopt
+from drivers._bus_common import FamilyBus, check_chain
 from drivers.bus import JointState, ServoInfo
 from drivers.clock import Clock
 from drivers.errors import (
@@ -56,7 +56,6 @@ from drivers.errors import (
     CorruptPacket,
     HardwareFault,
     MixedFirmware,
-    SetpointOutOfRange,
     UnexpectedStatus,
 )
 from drivers.family import check_operating_mode, check_shadows, tick_ranges
@@ -120,6 +119,9 @@ class FeetechBus(FamilyBus):
     retries : int
         Extra attempts of single-servo transactions during connect/configure/close.
     """
+
+    _port_class = FeetechPort
+    _port_example = "/dev/ttyACM0"
 
     def __init__(
         self,
@@ -210,15 +212,6 @@ class FeetechBus(FamilyBus):
         return ERROR_BITS
 
     # ---------------------------------------------------------------- context
-    def _open_port(self) -> None:
-        self._port, self._owns_port = open_or_adopt(
-            self._port_arg,
-            lambda path: FeetechPort(path, latency_ms=self._latency_ms),
-            self._baudrate,
-            example="/dev/ttyACM0",
-        )
-        self._lost = False
-
     # ---------------------------------------------------------------- transactions
     def _io(self, fn: Callable[[], _T], op: str) -> _T:
         self._check_usable(self._port_label(), op)
@@ -423,17 +416,7 @@ class FeetechBus(FamilyBus):
         SetpointOutOfRange
             A value is NaN or outside the limits (nothing is sent).
         """
-        q = np.asarray(positions, dtype=float)
-        n = len(self._ids)
-        if q.shape != (n,):
-            raise SetpointOutOfRange(f"positions must have shape ({n},), got {q.shape}")
-        bad = ~np.isfinite(q) | (q < self._lower - 1e-9) | (q > self._upper + 1e-9)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
-            raise SetpointOutOfRange(
-                f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {float(q[k])!r} rad is "
-                f"outside [{self._lower[k]}, {self._upper[k]}]; nothing was sent"
-            )
+        q = self._checked_goal(positions)
         ticks = np.clip(self.units.ticks(q), self._tick_lo, self._tick_hi)
         self._sync_write(ticks)
 
