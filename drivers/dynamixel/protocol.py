@@ -46,6 +46,8 @@ import enum
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from drivers.sync_write import FieldTemplate, append_blocks
+
 __all__ = [
     "ALERT_BIT",
     "BROADCAST_ID",
@@ -394,17 +396,11 @@ def sync_write_params(
     >>> sync_write_params(116, 4, {1: (150).to_bytes(4, "little")}).hex(" ")
     '74 00 04 00 01 96 00 00 00'
     """
-    params = bytearray((address & 0xFF, address >> 8, length & 0xFF, length >> 8))
-    for sid, chunk in blocks.items():
-        block = bytes(chunk)
-        if len(block) != length:
-            raise ValueError(f"sync write to ID {sid}: {len(block)} bytes, expected {length}")
-        params.append(sid)
-        params += block
-    return bytes(params)
+    header = bytearray((address & 0xFF, address >> 8, length & 0xFF, length >> 8))
+    return append_blocks(header, length, blocks)
 
 
-class SyncWriteTemplate:
+class SyncWriteTemplate(FieldTemplate):
     """A SYNC WRITE whose blocks change in one field per servo: built once, filled per cycle.
 
     ``template.packet(fields)`` is byte for byte ``build_instruction(BROADCAST_ID,
@@ -432,26 +428,19 @@ class SyncWriteTemplate:
     (25, True)
     """
 
-    __slots__ = ("_at", "_buf")
+    __slots__ = ()
 
     def __init__(
         self, address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]], offset: int
     ) -> None:
-        if not 0 <= offset < length:
-            raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
         params = sync_write_params(address, length, blocks)
         body = HEADER + bytes((BROADCAST_ID, 0, 0, Instruction.SYNC_WRITE)) + params
-        self._buf = bytearray(_finish(body, stuff=False))
         # header ID LEN INST | address length | per servo: ID + block | CRC
-        self._at = [13 + k * (length + 1) + offset for k in range(len(blocks))]
+        super().__init__(_finish(body, stuff=False), 13, length, len(blocks), offset)
 
     def packet(self, fields: Sequence[bytes]) -> bytes:
         """The packet with each servo's field set to its entry of ``fields``."""
-        buf = self._buf
-        if len(fields) != len(self._at):
-            raise ValueError(f"{len(fields)} fields for {len(self._at)} servos")
-        for at, field in zip(self._at, fields, strict=True):
-            buf[at : at + len(field)] = field
+        buf = self.fill(fields)
         if buf.find(b"\xff\xff\xfd", 5, len(buf) - 2) >= 0:  # needs stuffing: the codec
             return build_instruction(BROADCAST_ID, Instruction.SYNC_WRITE, buf[8:-2])
         crc = crc16(memoryview(buf)[:-2])
