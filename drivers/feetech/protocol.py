@@ -45,6 +45,8 @@ import enum
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
+from drivers.sync_write import FieldTemplate, append_blocks
+
 __all__ = [
     "BROADCAST_ID",
     "HEADER",
@@ -180,17 +182,11 @@ def sync_read(address: int, length: int, ids: Iterable[int]) -> bytes:
 
 def sync_write(address: int, length: int, data: Mapping[int, bytes | Sequence[int]]) -> bytes:
     """SYNC WRITE of ``length`` bytes at ``address``: ``data`` maps ID to its bytes."""
-    params = bytearray((address, length))
-    for sid, chunk in data.items():
-        block = bytes(chunk)
-        if len(block) != length:
-            raise ValueError(f"sync write to ID {sid}: {len(block)} bytes, expected {length}")
-        params.append(sid)
-        params += block
+    params = append_blocks(bytearray((address, length)), length, data)
     return build_instruction(BROADCAST_ID, Instruction.SYNC_WRITE, params)
 
 
-class SyncWriteTemplate:
+class SyncWriteTemplate(FieldTemplate):
     """A SYNC WRITE whose blocks change in one field per servo: built once, filled per cycle.
 
     ``template.packet(fields)`` is byte for byte ``sync_write(address, length, blocks)``
@@ -216,24 +212,18 @@ class SyncWriteTemplate:
     True
     """
 
-    __slots__ = ("_at", "_buf")
+    __slots__ = ()
 
     def __init__(
         self, address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]], offset: int
     ) -> None:
-        if not 0 <= offset < length:
-            raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
-        self._buf = bytearray(sync_write(address, length, blocks))
         # FF FF ID LEN INST | address length | per servo: ID + block | CHK
-        self._at = [7 + k * (length + 1) + 1 + offset for k in range(len(blocks))]
+        packet = sync_write(address, length, blocks)
+        super().__init__(packet, 8, length, len(blocks), offset)
 
     def packet(self, fields: Sequence[bytes]) -> bytes:
         """The packet with each servo's field set to its entry of ``fields``."""
-        buf = self._buf
-        if len(fields) != len(self._at):
-            raise ValueError(f"{len(fields)} fields for {len(self._at)} servos")
-        for at, field in zip(self._at, fields, strict=True):
-            buf[at : at + len(field)] = field
+        buf = self.fill(fields)
         buf[-1] = checksum(memoryview(buf)[2:-1])
         return bytes(buf)
 
