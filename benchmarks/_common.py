@@ -178,6 +178,21 @@ def multibus_config(
     return parse_config({"robot": {"name": name}, "buses": buses, "joints": joints})
 
 
+def open_stock_or_ours(
+    kind: str, path: str, stock: Callable[[str], Any], ours: Callable[[str], Any], baud: int
+) -> Any:
+    """Open ``path`` with the vendor SDK's own port (``kind == "stock"``: ``stock(path)``,
+    opened with ``openPort()``) or with ours (``ours(path)``, opened at ``baud``)."""
+    if kind == "stock":
+        port = stock(path)
+        if not port.openPort():
+            raise SystemExit(f"stock PortHandler cannot open {path}")
+        return port
+    port = ours(path)
+    port.open(baud)
+    return port
+
+
 def stream_parser(doc: str | None, port_class: str) -> argparse.ArgumentParser:
     """The options both streaming benchmarks take (``port_class`` names the port whose
     latency allowance ``--latency-ms`` sets); each adds its own."""

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import functools
 import os
 import statistics
 import tempfile
@@ -49,6 +50,7 @@ from _common import (
     long_move_n,
     median_trial,
     multibus_config,
+    open_stock_or_ours,
     served,
     spread,
     stream,
@@ -85,14 +87,8 @@ def wire_limit_hz(n: int, length: int, *, fast: bool, baud: int = BAUD) -> float
 
 
 def open_port(kind: str, path: str, latency_ms: float = 1.0) -> Any:
-    if kind == "stock":
-        port = PortHandler(path)
-        if not port.openPort():
-            raise SystemExit(f"stock PortHandler cannot open {path}")
-        return port
-    port = SerialPortHandler(path, latency_ms=latency_ms)
-    port.open(BAUD)
-    return port
+    ours = functools.partial(SerialPortHandler, latency_ms=latency_ms)
+    return open_stock_or_ours(kind, path, PortHandler, ours, BAUD)
 
 
 def raw_cycle_rate(port: Any, *, fast: bool, seconds: float) -> tuple[float, float, int]:

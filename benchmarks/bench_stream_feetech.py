@@ -22,6 +22,7 @@ machine is shared: every row carries the load average; the ratios are the point.
 from __future__ import annotations
 
 import argparse
+import functools
 import os
 from typing import Any
 
@@ -32,6 +33,7 @@ from _common import (
     load,
     long_move_n,
     median_trial,
+    open_stock_or_ours,
     served,
     stream_header,
     stream_on,
@@ -52,14 +54,8 @@ BAUD = 1_000_000
 
 
 def open_port(kind: str, path: str, latency_ms: float) -> Any:
-    if kind == "stock":
-        port = scs.PortHandler(path)
-        if not port.openPort():
-            raise SystemExit(f"stock PortHandler cannot open {path}")
-        return port
-    port = FeetechPort(path, latency_ms=latency_ms)
-    port.open(BAUD)
-    return port
+    ours = functools.partial(FeetechPort, latency_ms=latency_ms)
+    return open_stock_or_ours(kind, path, scs.PortHandler, ours, BAUD)
 
 
 def process_cpu(pid: int) -> float | None:
