@@ -196,12 +196,10 @@ class SyncWriteTemplate(FieldTemplate):
 
     Parameters
     ----------
-    address, length : int
-        As for :func:`sync_write`.
-    blocks : Mapping[int, bytes]
-        ID to its block of ``length`` bytes (the fixed bytes; the field's are replaced).
+    address, length, blocks
+        As for :func:`sync_write` (``blocks``: the initial bytes of each servo's block).
     offset : int
-        Byte offset of the changing field in each block.
+        Where the field that :meth:`packet` replaces starts in each block, bytes.
 
     Examples
     --------
