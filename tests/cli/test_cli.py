@@ -25,6 +25,14 @@ MOVES = ROOT / "configs" / "moves"
 ARM6_JOINTS = "base,shoulder,elbow,wrist_pitch,wrist_roll,gripper"
 
 
+def _check(path: Path, capsys: pytest.CaptureFixture[str], *, status: int) -> str:
+    """``hermite check PATH -c arm6.toml``, asserted to exit ``status``: its stdout alone
+    (what was printed before is dropped)."""
+    capsys.readouterr()
+    assert main(["check", str(path), "-c", str(ARM6)]) == status
+    return capsys.readouterr().out
+
+
 # --------------------------------------------------------------------------- help
 
 
@@ -135,8 +143,7 @@ def test_plan_pick_and_place_with_each_tangent_method_then_check(
     assert f"velocities  {tangents}" in summary
     for quantity in ("position", "velocity", "acceleration", "jerk"):
         assert quantity in summary
-    assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
-    out = capsys.readouterr().out
+    out = _check(out_path, capsys, status=0)
     assert "OK: within every limit" in out
     assert "wrist_pitch" in out
 
@@ -146,9 +153,7 @@ def test_check_states_the_verdict_once(tmp_path: Path, capsys: pytest.CaptureFix
     assert (
         main(["plan", str(MOVES / "pick_and_place.csv"), "-c", str(ARM6), "-o", str(out_path)]) == 0
     )
-    capsys.readouterr()
-    assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
-    lines = capsys.readouterr().out.splitlines()
+    lines = _check(out_path, capsys, status=0).splitlines()
     # a heading, the table (header, rule, one row per joint), then one verdict line
     assert len(lines) == 1 + 2 + 6 + 1
     assert lines[-1].startswith("OK: within every limit; worst ")
@@ -206,9 +211,7 @@ def test_check_heading_counts_in_the_singular(
     src.write_text(f"{ARM6_JOINTS}\n0,0,0,0,0,0\n0.5,0.1,0.2,0.3,0.4,0.6\n")
     out_path = tmp_path / "m.json"
     assert _plan_file(src, out_path) == 0
-    capsys.readouterr()
-    assert main(["check", str(out_path), "-c", str(ARM6)]) == 0
-    assert ": 6 joints, 1 segment, " in capsys.readouterr().out  # was '1 segments'
+    assert ": 6 joints, 1 segment, " in _check(out_path, capsys, status=0)  # was '1 segments'
 
 
 def test_plan_names_the_file_line_or_key_of_a_waypoint_outside_the_limits(
@@ -313,9 +316,7 @@ def test_plan_force_writes_a_violating_trajectory_but_still_exits_1(
     out_path = tmp_path / "out.json"
     assert _plan_file(_too_fast(tmp_path), out_path, "--force") == 1
     assert read_trajectory(out_path).duration == pytest.approx(0.2)
-    capsys.readouterr()
-    assert main(["check", str(out_path), "-c", str(ARM6)]) == 1
-    out = capsys.readouterr().out
+    out = _check(out_path, capsys, status=1)
     assert "VIOLATED" in out
     assert "base" in out
 
