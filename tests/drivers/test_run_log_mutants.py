@@ -5,6 +5,7 @@ interpolated values, the RMS of known differences, a lookahead planted in synthe
 
 from __future__ import annotations
 
+import dataclasses
 import errno
 import io
 from pathlib import Path
@@ -458,14 +459,7 @@ def test_recorded_lookahead_needs_two_fitted_cycles() -> None:
     n = trace.n_cycles
     for keep in (2, 1):
         flags = tuple("" if i in (100, 160)[:keep] else "clamped" for i in range(n))
-        clamped = _trace(
-            time=trace.time,
-            command=trace.command,
-            reference=trace.reference,
-            measured=trace.measured,
-            stopping=trace.stopping,
-            flags=flags,
-        )
+        clamped = dataclasses.replace(trace, flags=flags)
         expected = 0.02 if keep == 2 else 0.0
         assert recorded_lookahead(clamped, 0.01) == pytest.approx(expected, abs=2e-4)
 
