@@ -5,6 +5,11 @@ config with ``family = "feetech"`` streams, replays and scans like a Dynamixel o
 that only one family has are dropped for the other, as the docstrings say (STS has no Bus
 Watchdog; Dynamixel has no Present Load in its state read).
 
+Rule: nothing here names a family. Family ``name`` (one of
+:data:`trajectory.config_model.FAMILIES`) is the folder ``drivers/<name>/``, whose
+``family.py`` defines ``FAMILY``, a :class:`DriverFamily`; :func:`driver_family` loads it.
+A new family is a new folder and its name in ``FAMILIES``.
+
 Examples
 --------
 >>> from trajectory.config import load_config
@@ -15,8 +20,9 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Sequence
-from typing import TYPE_CHECKING, Any
+import importlib
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Protocol
 
 from trajectory.errors import InvalidInput
 
@@ -29,10 +35,12 @@ if TYPE_CHECKING:
     from trajectory.config import JointConfig, RobotConfig
 
 __all__ = [
+    "DriverFamily",
     "check_models",
     "check_one_turn",
     "check_operating_mode",
     "check_shadows",
+    "driver_family",
     "known_models",
     "make_bus",
     "operating_modes",
@@ -40,6 +48,66 @@ __all__ = [
     "tick_ranges",
     "wire_cycle_time",
 ]
+
+
+class DriverFamily(Protocol):
+    """What every command asks of a servo family (``drivers/<name>/family.py``'s ``FAMILY``)."""
+
+    #: The ``[bus] family`` value; ``label``: how the demo names the family's driver.
+    name: str
+    label: str
+    #: The hint of a position-mode range outside one turn (how else to get there).
+    one_turn_hint: str
+
+    def make_bus(
+        self, config: RobotConfig, *, watchdog: float | None, **options: Any
+    ) -> ServoBus: ...
+
+    def wire_cycle_time(self, n_joints: int, baudrate: int, *, return_delay: float) -> float: ...
+
+    def scan(
+        self,
+        port: str | Any,
+        baudrates: Iterable[int],
+        *,
+        latency_ms: float | None,
+        on_skip: Callable[[int, str], object] | None,
+    ) -> list[ServoInfo]: ...
+
+    def models(self) -> tuple[str, ...]: ...
+
+    def baud_rates(self) -> Mapping[int, int]: ...
+
+    def operating_modes(self, model: str) -> tuple[str, ...]: ...
+
+    def shadow_refusal(self, joint: JointConfig) -> str | None: ...
+
+    def goal_ticks(self, joint: JointConfig) -> tuple[int, int]: ...
+
+
+def driver_family(name: str) -> DriverFamily:
+    """The :class:`DriverFamily` of ``[bus] family = name`` (``drivers/<name>/family.py``).
+
+    Raises
+    ------
+    InvalidInput
+        ``argument="family"``: ``name`` is not one of
+        :data:`trajectory.config_model.FAMILIES`.
+
+    Examples
+    --------
+    >>> driver_family("feetech").operating_modes("STS3215")
+    ('position',)
+    """
+    from trajectory.config_model import FAMILIES
+
+    if name not in FAMILIES:
+        raise InvalidInput(
+            f"family {name!r}: not a servo family; choose one of {', '.join(FAMILIES)}",
+            argument="family",
+        )
+    family: DriverFamily = importlib.import_module(f"drivers.{name}.family").FAMILY
+    return family
 
 
 def make_bus(config: RobotConfig, *, watchdog: float | None = 0.1, **options: Any) -> ServoBus:
@@ -50,13 +118,7 @@ def make_bus(config: RobotConfig, *, watchdog: float | None = 0.1, **options: An
     the Dynamixel Bus Watchdog; STS servos have none, so it is not used there (their
     acceleration and speed registers carry the safety instead).
     """
-    if config.bus.family == "feetech":
-        from drivers.feetech.bus import FeetechBus
-
-        return FeetechBus(config, **options)
-    from drivers.dynamixel import DynamixelBus
-
-    return DynamixelBus(config, watchdog=watchdog, **options)
+    return driver_family(config.bus.family).make_bus(config, watchdog=watchdog, **options)
 
 
 def wire_cycle_time(
@@ -64,13 +126,8 @@ def wire_cycle_time(
 ) -> float:
     """Wire time (s) of one streaming cycle of ``config``'s bus (its family's packets)."""
     baud = config.bus.baudrate if baudrate is None else int(baudrate)
-    if config.bus.family == "feetech":
-        from drivers.feetech.link import wire_cycle_time as feetech_cycle
-
-        return feetech_cycle(config.n_joints, baud, return_delay=return_delay)
-    from drivers.dynamixel import wire_cycle_time as dynamixel_cycle
-
-    return dynamixel_cycle(config.n_joints, baud, return_delay=return_delay)
+    family = driver_family(config.bus.family)
+    return family.wire_cycle_time(config.n_joints, baud, return_delay=return_delay)
 
 
 def scan(
@@ -111,24 +168,12 @@ def scan(
     from drivers._bus_common import check_port_settings
 
     _, latency_ms = check_port_settings(latency_ms=latency_ms)
-    if family == "feetech":
-        from drivers.feetech.link import scan_feetech
-
-        return scan_feetech(port, baudrates, latency_ms=latency_ms, on_skip=on_skip)
-    from drivers.dynamixel import scan_bus
-
-    return scan_bus(port, baudrates, latency_ms=latency_ms, on_skip=on_skip)
+    return driver_family(family).scan(port, baudrates, latency_ms=latency_ms, on_skip=on_skip)
 
 
 def known_models(family: str) -> tuple[str, ...]:
     """The servo model names the driver of ``family`` knows (its models table)."""
-    if family == "feetech":
-        from drivers.feetech.control_table import MODELS as FEETECH
-
-        return tuple(FEETECH)
-    from drivers.dynamixel.models import MODELS as DYNAMIXEL
-
-    return tuple(DYNAMIXEL)
+    return driver_family(family).models()
 
 
 def check_models(config: RobotConfig) -> None:
@@ -177,13 +222,7 @@ def operating_modes(family: str, model: str) -> tuple[str, ...]:
     Feetech STS servos are driven in position mode only; a Dynamixel model has the modes of
     its table (no ``current_based_position`` without current sensing, e.g. XC430-W150).
     """
-    if family == "feetech":
-        return ("position",)
-    from drivers.dynamixel.models import MODELS
-    from trajectory.config_model import OPERATING_MODES
-
-    has = {int(m) for m in MODELS[model].operating_modes}
-    return tuple(name for name, value in OPERATING_MODES.items() if value in has)
+    return driver_family(family).operating_modes(model)
 
 
 def check_operating_mode(joint: JointConfig, family: str) -> None:
@@ -216,13 +255,9 @@ def check_shadows(joint: JointConfig, family: str) -> None:
         ``argument="ids"``, naming the joint, its IDs and what to do.
     """
 
-    if family == "feetech" and joint.shadow_ids:
-        raise InvalidInput(
-            f"joint {joint.name!r}: ids = {list(joint.servo_ids)}, but Feetech STS servos "
-            "have no Secondary ID to make a shadow servo follow its primary; give the joint "
-            f"one servo (id = {joint.id}) and the other servo a joint of its own",
-            argument="ids",
-        )
+    refusal = driver_family(family).shadow_refusal(joint)
+    if refusal is not None:
+        raise InvalidInput(refusal, argument="ids")
 
 
 def check_one_turn(joint: JointConfig, family: str) -> None:
@@ -297,16 +332,7 @@ def tick_ranges(
 
 def _goal_ticks(joint: JointConfig, family: str) -> tuple[int, int]:
     """The Goal Position ticks ``joint``'s servo can go to in its operating mode."""
-    if family == "feetech":
-        from drivers.feetech.control_table import MODELS as FEETECH
-
-        sts = FEETECH[joint.model]["max_angle_limit"]
-        return int(sts.min), int(sts.max)
-    from drivers.dynamixel.models import MODELS as DYNAMIXEL
-
-    one_turn = joint.operating_mode == "position"
-    x = DYNAMIXEL[joint.model].items["max_position_limit" if one_turn else "goal_position"]
-    return int(x.min), int(x.max)
+    return driver_family(family).goal_ticks(joint)
 
 
 def _outside(
@@ -323,13 +349,7 @@ def _outside(
             f"{servo[0]}..{servo[1]} in {joint.operating_mode} mode; narrow min/max or move "
             "the offset"
         )
-    if family == "feetech":
-        extended = (
-            "the STS servos have no multi-turn mode: the range must not cross the 0/4095 "
-            "wrap; hermite calibrate sets an offset that keeps it inside"
-        )
-    else:
-        extended = "or, for a multi-turn joint, operating_mode = 'extended_position'"
+    extended = driver_family(family).one_turn_hint
     return (
         f"joint {joint.name!r}: in position mode the servo turns once (ticks "
         f"{servo[0]}..{servo[1]}, ±π rad around the offset), but {mapped}; narrow min/max "

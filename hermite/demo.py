@@ -36,17 +36,17 @@ __all__ = [
 
 DEFAULT_CONFIG = "configs/arm6.toml"
 DEFAULT_MOVE = "configs/moves/wave.csv"
-#: Path tolerance of the demo run (rad) for joints without one in the config, so that the
-#: plot has a band to stay inside.
-DEMO_PATH_TOLERANCE = 0.01
-#: How far ahead of the period the streamer samples (s): cancels the servos' position-loop
-#: lag (see ``drivers.Streamer(lookahead=...)``).
-DEMO_LOOKAHEAD = 0.03
-#: The same for Feetech STS servos: their own profile (acceleration and speed registers
-#: written from the joint limits, as the bus does since STS has no watchdog) brakes toward
-#: each goal, so they trail a time-optimal move by up to about 0.15 rad.
-FEETECH_DEMO_PATH_TOLERANCE = 0.25
-FEETECH_DEMO_LOOKAHEAD = 0.05
+#: Per family, how far ahead of the period the streamer samples (s: cancels the servos'
+#: position-loop lag, see ``drivers.Streamer(lookahead=...)``) and the path tolerance of
+#: the demo run (rad) for joints without one in the config, so that the plot has a band to
+#: stay inside. Feetech STS servos follow their own profile (acceleration and speed
+#: registers written from the joint limits, as the bus does since STS has no watchdog),
+#: which brakes toward each goal, so they trail a time-optimal move by up to about 0.15 rad.
+#: A family not named here gets the Dynamixel values.
+DEMO_TUNING: dict[str, tuple[float, float]] = {
+    "dynamixel": (0.03, 0.01),
+    "feetech": (0.05, 0.25),
+}
 
 _DESCRIPTION = f"""\
 Run the whole pipeline once, on the simulated arm, in about twenty seconds:
@@ -203,6 +203,7 @@ def run(args: argparse.Namespace) -> int:
     """Plan, scale, stream, report; 0 when the run completed within tolerances, on time."""
     import trajectory as tj
     from drivers import tolerances_from_config
+    from drivers.family import driver_family
     from hermite._common import load_robot_config, stream_rate
     from sim.arm import SimulatedArm
     from trajectory._atomic import check_directory
@@ -240,12 +241,10 @@ def run(args: argparse.Namespace) -> int:
 
     rate = stream_rate(args.rate, config)
     pace = "virtual time" if args.virtual else "real time"
-    feetech = config.bus.family == "feetech"
-    lookahead = FEETECH_DEMO_LOOKAHEAD if feetech else DEMO_LOOKAHEAD
-    band = FEETECH_DEMO_PATH_TOLERANCE if feetech else DEMO_PATH_TOLERANCE
+    lookahead, band = DEMO_TUNING.get(config.bus.family, DEMO_TUNING["dynamixel"])
     print(
         f"stream  {traj.duration:.2f} s to the simulated {config.name} through the "
-        f"{'Feetech driver' if feetech else 'dynamixel-sdk'} "
+        f"{driver_family(config.bus.family).label} "
         f"at {rate:g} Hz, sampling {lookahead * 1e3:.0f} ms ahead ({pace}) ..."
     )
     arm = SimulatedArm(config, initial_positions=traj.position(traj.start_time))

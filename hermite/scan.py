@@ -42,6 +42,8 @@ _HELP = "find servos on a bus: ID, model, firmware, baud rate"
 
 def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     """Add the ``scan`` subcommand to *subparsers*."""
+    from trajectory.config_model import FAMILIES
+
     parser = add_subcommand(subparsers, "scan", _HELP, _DESCRIPTION, _EPILOG, run)
     add_port_argument(parser, help="serial device, e.g. /dev/ttyUSB0")
     parser.add_argument(
@@ -56,7 +58,7 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
     parser.add_argument(
         "--family",
-        choices=("dynamixel", "feetech"),
+        choices=FAMILIES,
         default=None,
         help="servo family (default: the config's, else dynamixel)",
     )
@@ -80,12 +82,10 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
 
 
 def _bauds(args: argparse.Namespace, config: Any, family: str) -> list[int]:
+    from drivers.family import driver_family
     from trajectory.errors import InvalidInput
 
-    if family == "feetech":
-        from drivers.feetech.control_table import BAUD_RATES
-    else:
-        from drivers.dynamixel.control_table import BAUD_RATES
+    rates_table = driver_family(family).baud_rates()
 
     if not args.baud:
         if config is not None:
@@ -94,7 +94,7 @@ def _bauds(args: argparse.Namespace, config: Any, family: str) -> list[int]:
             return rates
         return list(_DEFAULT_BAUDS)
     if [b.lower() for b in args.baud] == ["all"]:
-        return sorted(BAUD_RATES.values())
+        return sorted(rates_table.values())
     out = []
     for text in args.baud:
         try:

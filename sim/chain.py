@@ -166,14 +166,15 @@ class DeviceFamily(Protocol):
 
 
 def family_for(name: str) -> DeviceFamily:
-    """The device model of the config family ``name`` (``[bus] family``)."""
-    if name == "feetech":
-        from sim.feetech import FeetechFamily
+    """The device model of the config family ``name`` (``[bus] family``).
 
-        return FeetechFamily()
-    from sim.dynamixel.instructions import DynamixelFamily
+    Rule: family ``name`` is the folder ``sim/<name>/``, whose package names its
+    :class:`DeviceFamily` class ``DEVICE_FAMILY``.
+    """
+    import importlib
 
-    return DynamixelFamily()
+    family: DeviceFamily = importlib.import_module(f"sim.{name}").DEVICE_FAMILY()
+    return family
 
 
 @dataclass

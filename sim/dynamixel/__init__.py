@@ -13,4 +13,11 @@ from __future__ import annotations
 from sim.dynamixel.instructions import DynamixelFamily
 from sim.dynamixel.servo import SimServo
 
-__all__ = ["DynamixelFamily", "SimServo"]
+#: The device model :func:`sim.chain.family_for` builds for ``[bus] family = "dynamixel"``.
+DEVICE_FAMILY = DynamixelFamily
+
+__all__ = [
+    "DEVICE_FAMILY",
+    "DynamixelFamily",
+    "SimServo",
+]

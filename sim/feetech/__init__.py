@@ -11,4 +11,14 @@ from __future__ import annotations
 from sim.feetech.instructions import FeetechFamily, StsDevices, sts_chain
 from sim.feetech.servo import StsServo, sts_motor_params
 
-__all__ = ["FeetechFamily", "StsDevices", "StsServo", "sts_chain", "sts_motor_params"]
+#: The device model :func:`sim.chain.family_for` builds for ``[bus] family = "feetech"``.
+DEVICE_FAMILY = FeetechFamily
+
+__all__ = [
+    "DEVICE_FAMILY",
+    "FeetechFamily",
+    "StsDevices",
+    "StsServo",
+    "sts_chain",
+    "sts_motor_params",
+]
