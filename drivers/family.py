@@ -21,8 +21,9 @@ Examples
 from __future__ import annotations
 
 import importlib
-from collections.abc import Callable, Iterable, Mapping, Sequence
-from typing import TYPE_CHECKING, Any, Protocol
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 from trajectory.errors import InvalidInput
 
@@ -50,39 +51,56 @@ __all__ = [
 ]
 
 
-class DriverFamily(Protocol):
-    """What every command asks of a servo family (``drivers/<name>/family.py``'s ``FAMILY``)."""
+@dataclass(frozen=True)
+class DriverFamily:
+    """What every command asks of a servo family (``drivers/<name>/family.py``'s ``FAMILY``).
 
-    #: The ``[bus] family`` value; ``label``: how the demo names the family's driver.
+    The ``"module:attribute"`` fields name where the family keeps each piece; they load on
+    first use (:meth:`load`), so that naming a family loads no serial library.
+
+    Attributes
+    ----------
+    name : str
+        The ``[bus] family`` value.
+    label : str
+        How the demo names the family's driver.
+    bus : str
+        The :class:`~drivers.bus.ServoBus` class, built as ``cls(config, **options)`` (plus
+        ``watchdog=`` where ``has_watchdog``).
+    has_watchdog : bool
+        Whether the servos have a Bus Watchdog the bus arms.
+    wire_cycle_time, scan : str
+        ``f(n_joints, baudrate, *, return_delay) -> s`` and ``f(port, baudrates, *,
+        latency_ms, on_skip) -> list[ServoInfo]``.
+    models, baud_rates : str
+        The models table (its keys the model names) and baud register value → bit/s.
+    operating_modes : callable
+        ``model -> tuple of operating_mode names`` a config may give it.
+    shadow_refusal : callable
+        ``joint -> str or None``: why the joint's shadow servos cannot follow it.
+    goal_ticks : callable
+        ``joint -> (first, last)``: the Goal Position ticks its servo can go to.
+    one_turn_hint : str
+        What else to do when position-mode limits leave one turn.
+    """
+
     name: str
     label: str
-    #: The hint of a position-mode range outside one turn (how else to get there).
+    bus: str
+    has_watchdog: bool
+    wire_cycle_time: str
+    scan: str
+    models: str
+    baud_rates: str
+    operating_modes: Callable[[str], tuple[str, ...]]
+    shadow_refusal: Callable[[JointConfig], str | None]
+    goal_ticks: Callable[[JointConfig], tuple[int, int]]
     one_turn_hint: str
 
-    def make_bus(
-        self, config: RobotConfig, *, watchdog: float | None, **options: Any
-    ) -> ServoBus: ...
-
-    def wire_cycle_time(self, n_joints: int, baudrate: int, *, return_delay: float) -> float: ...
-
-    def scan(
-        self,
-        port: str | Any,
-        baudrates: Iterable[int],
-        *,
-        latency_ms: float | None,
-        on_skip: Callable[[int, str], object] | None,
-    ) -> list[ServoInfo]: ...
-
-    def models(self) -> tuple[str, ...]: ...
-
-    def baud_rates(self) -> Mapping[int, int]: ...
-
-    def operating_modes(self, model: str) -> tuple[str, ...]: ...
-
-    def shadow_refusal(self, joint: JointConfig) -> str | None: ...
-
-    def goal_ticks(self, joint: JointConfig) -> tuple[int, int]: ...
+    def load(self, field: str) -> Any:
+        """The object a ``"module:attribute"`` field names, its module imported."""
+        module, attribute = getattr(self, field).split(":")
+        return getattr(importlib.import_module(module), attribute)
 
 
 def driver_family(name: str) -> DriverFamily:
@@ -118,7 +136,11 @@ def make_bus(config: RobotConfig, *, watchdog: float | None = 0.1, **options: An
     the Dynamixel Bus Watchdog; STS servos have none, so it is not used there (their
     acceleration and speed registers carry the safety instead).
     """
-    return driver_family(config.bus.family).make_bus(config, watchdog=watchdog, **options)
+    family = driver_family(config.bus.family)
+    if family.has_watchdog:
+        options["watchdog"] = watchdog
+    bus: ServoBus = family.load("bus")(config, **options)
+    return bus
 
 
 def wire_cycle_time(
@@ -126,8 +148,9 @@ def wire_cycle_time(
 ) -> float:
     """Wire time (s) of one streaming cycle of ``config``'s bus (its family's packets)."""
     baud = config.bus.baudrate if baudrate is None else int(baudrate)
-    family = driver_family(config.bus.family)
-    return family.wire_cycle_time(config.n_joints, baud, return_delay=return_delay)
+    cycle = driver_family(config.bus.family).load("wire_cycle_time")
+    seconds: float = cycle(config.n_joints, baud, return_delay=return_delay)
+    return seconds
 
 
 def scan(
@@ -168,12 +191,14 @@ def scan(
     from drivers._bus_common import check_port_settings
 
     _, latency_ms = check_port_settings(latency_ms=latency_ms)
-    return driver_family(family).scan(port, baudrates, latency_ms=latency_ms, on_skip=on_skip)
+    scan_family = driver_family(family).load("scan")
+    found: list[ServoInfo] = scan_family(port, baudrates, latency_ms=latency_ms, on_skip=on_skip)
+    return found
 
 
 def known_models(family: str) -> tuple[str, ...]:
     """The servo model names the driver of ``family`` knows (its models table)."""
-    return driver_family(family).models()
+    return tuple(driver_family(family).load("models"))
 
 
 def check_models(config: RobotConfig) -> None:

@@ -85,7 +85,7 @@ def _bauds(args: argparse.Namespace, config: Any, family: str) -> list[int]:
     from drivers.family import driver_family
     from trajectory.errors import InvalidInput
 
-    rates_table = driver_family(family).baud_rates()
+    rates_table = driver_family(family).load("baud_rates")
 
     if not args.baud:
         if config is not None:

@@ -7,6 +7,7 @@ below), and a family the registry has never seen plugs in by its name alone.
 from __future__ import annotations
 
 import ast
+import dataclasses
 import sys
 import types
 from pathlib import Path
@@ -28,6 +29,10 @@ def test_each_family_answers_for_its_own_name(name: str) -> None:
     assert driver_family(name).name == name
     assert family_for(name).name == name
     assert (ROOT / "drivers" / name / "family.py").is_file()
+    family = driver_family(name)
+    for field in ("bus", "wire_cycle_time", "scan", "models", "baud_rates"):
+        assert family.load(field) is not None, field  # every named piece exists
+    assert family.load("bus").__module__ == f"drivers.{name}.bus"
 
 
 def test_an_unknown_family_is_refused_naming_the_choices() -> None:
@@ -72,23 +77,28 @@ def test_the_ast_check_sees_a_branch_on_a_family_name(tmp_path: Path) -> None:
 def test_a_new_family_plugs_in_by_its_folder_alone(monkeypatch: pytest.MonkeyPatch) -> None:
     made = []
 
-    class AcmeFamily:
-        name = "acme"
+    acme = types.ModuleType("drivers.acme.bus")
 
-        def make_bus(self, config: object, *, watchdog: float | None, **options: object) -> str:
-            made.append((config, watchdog, options))
-            return "acme bus"
+    def acme_bus(config: object, **options: object) -> str:
+        made.append((config, options))
+        return "acme bus"
 
-        def models(self) -> tuple[str, ...]:
-            return ("A1",)
-
+    acme.AcmeBus = acme_bus  # type: ignore[attr-defined]
+    acme.MODELS = {"A1": None}  # type: ignore[attr-defined]
+    family = dataclasses.replace(
+        driver_family("feetech"),
+        name="acme",
+        bus="drivers.acme.bus:AcmeBus",
+        models="drivers.acme.bus:MODELS",
+    )
     module = types.ModuleType("drivers.acme.family")
-    module.FAMILY = AcmeFamily()  # type: ignore[attr-defined]
+    module.FAMILY = family  # type: ignore[attr-defined]
     monkeypatch.setitem(sys.modules, "drivers.acme", types.ModuleType("drivers.acme"))
     monkeypatch.setitem(sys.modules, "drivers.acme.family", module)
+    monkeypatch.setitem(sys.modules, "drivers.acme.bus", acme)
     monkeypatch.setattr(trajectory.config_model, "FAMILIES", (*FAMILIES, "acme"))
     config = types.SimpleNamespace(bus=types.SimpleNamespace(family="acme"))
     assert make_bus(config, watchdog=None, port="/dev/x") == "acme bus"  # type: ignore[arg-type]
-    assert made == [(config, None, {"port": "/dev/x"})]
+    assert made == [(config, {"port": "/dev/x"})]  # no watchdog= for a family without one
     assert known_models("acme") == ("A1",)
-    assert drivers.family.driver_family("acme") is module.FAMILY  # type: ignore[attr-defined]
+    assert drivers.family.driver_family("acme") is family
