@@ -247,7 +247,7 @@ def stream_header(first: str) -> str:
 def stream_row(first: str, r: Any) -> str:
     """One row: period error p50/p99/max, lateness p99, missed, overruns, CPU, stop, load."""
     per = r.cpu_time / max(r.cycles, 1)
-    late99 = float(np.percentile(r.lateness, 99)) if r.lateness.size else 0.0
+    late99 = r.lateness.percentile(99) if r.lateness.size else 0.0  # no array of samples
     return (
         f"   {first:<8}{r.cycles:7d}{r.period_p50 * 1e3:8.3f}{r.period_p99 * 1e3:8.3f}"
         f"{r.period_max * 1e3:8.3f}{late99 * 1e3:8.3f}{r.missed_deadlines:7d}{r.overruns:8d}"

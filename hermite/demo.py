@@ -203,7 +203,8 @@ def run(args: argparse.Namespace) -> int:
     """Plan, scale, stream, report; 0 when the run completed within tolerances, on time."""
     import trajectory as tj
     from drivers import tolerances_from_config
-    from hermite._common import load_robot_config, stream_rate
+    from drivers.streamer import check_rate
+    from hermite._common import load_robot_config, resolve_rate
     from sim.arm import SimulatedArm
     from trajectory._atomic import check_directory
     from trajectory.trajectory_json import read_trajectory, write_trajectory
@@ -212,6 +213,7 @@ def run(args: argparse.Namespace) -> int:
     out: Path = check_directory(args.output)  # fail now, not after planning and scaling
     config_path, move_path = find_file(args.config), find_file(_move_of(args))
     config = load_robot_config(config_path)
+    rate = check_rate(resolve_rate(args, config))  # as hermite stream: errors name the key
     waypoints = read_waypoints(move_path).reorder(config.joint_names, against=str(config_path))
     planned, traj, solve, waypoint_times = _plan(config, waypoints)
     report = tj.check(traj, config.limits)
@@ -238,7 +240,6 @@ def run(args: argparse.Namespace) -> int:
     write_trajectory(traj_path, traj)
     traj = read_trajectory(traj_path)  # stream what the file says, as 'hermite stream' would
 
-    rate = stream_rate(args.rate, config)
     pace = "virtual time" if args.virtual else "real time"
     feetech = config.bus.family == "feetech"
     lookahead = FEETECH_DEMO_LOOKAHEAD if feetech else DEMO_LOOKAHEAD

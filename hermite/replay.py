@@ -175,11 +175,13 @@ def run(args: argparse.Namespace) -> int:
     """
     from drivers import tolerances_from_config
     from drivers.streamer import check_rate
-    from hermite._common import load_robot_config, stream_rate
+    from hermite._common import load_robot_config, resolve_rate
     from sim import Faults
     from trajectory._atomic import check_directory
 
     config = load_robot_config(args.config)
+    if args.source.suffix.lower() != ".csv":  # a run log replays at its recorded rate
+        resolve_rate(args, config)  # as hermite stream: an error about it names the key
     if args.rate is not None:
         check_rate(args.rate)  # the streamer's own check, before REPORT_DIR is made
     faults = None if args.faults is None else Faults.parse(args.faults)
@@ -216,8 +218,7 @@ def run(args: argparse.Namespace) -> int:
         else:
             from sim.arm import replay
 
-            rate = stream_rate(args.rate, config)
-            result = replay(traj, config, rate=rate, **options)
+            result = replay(traj, config, rate=args.rate, **options)
             summary = result.summary()
             trace, compare, label = result.trace, None, "measured (sim)"
             title = f"replay of {args.source.name} on the simulated {config.name}"

@@ -1,4 +1,4 @@
-"""The stream rate of ``hermite stream`` and ``hermite demo``: the config's ``[robot] rate``
+"""The stream rate of ``hermite stream``, ``replay`` and ``demo``: the config's ``[robot] rate``
 unless ``--rate`` says otherwise; a completed run that did not keep its rate is LATE
 (exit status 1), not a success. Virtual time throughout."""
 
@@ -67,6 +67,40 @@ def test_the_configs_rate_is_used_unless_told(
     assert code == 0, out
     assert f" at {hz:g} Hz over " in out  # the summary
     assert _log_rate(log) == pytest.approx(hz, rel=1e-6)
+
+
+def test_replay_uses_the_configs_rate_unless_told(
+    files: tuple[Path, Path, Path], capsys: pytest.CaptureFixture[str]
+) -> None:
+    config, traj, _ = files
+    assert main(["replay", str(traj), "-c", str(config)]) == 0
+    assert " at 40 Hz over " in capsys.readouterr().out
+    assert main(["replay", str(traj), "-c", str(config), "--rate", "25"]) == 0
+    assert " at 25 Hz over " in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("command", ["stream", "replay", "demo"])
+def test_an_error_about_the_configs_rate_names_its_key(
+    files: tuple[Path, Path, Path],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    command: str,
+) -> None:
+    _, traj, move = files
+    config = tmp_path / "slow.toml"  # 5 Hz: a 200 ms period trips the 100 ms Bus Watchdog
+    config.write_text(_pair_toml().replace("rate = 40", "rate = 5"))
+    argv = {
+        "stream": ["stream", str(traj), "--virtual"],
+        "replay": ["replay", str(traj)],
+        "demo": ["demo", "--move", str(move), "--virtual", "-o", str(tmp_path / "demo")],
+    }[command]
+    assert main([*argv, "-c", str(config)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert err.startswith(
+        f"hermite {command}: error: [robot] rate = 5 in {config}: rate 5 Hz: a period of "
+        "200 ms would trip the servos' Bus Watchdog (100 ms)"
+    ), err
 
 
 def test_a_bad_rate_option_is_bad_input(
