@@ -1,7 +1,8 @@
 """Run ``hermite stream`` as a subprocess against ``hermite sim serve`` on a pty, in real time.
 
-Shared by the real-time tests of ``tests/cli/test_stream_cli.py`` and by anyone who wants
-the table of shutdown scenarios (``python tests/cli/pty_runs.py``). The waits are bounded by
+Shared by the real-time tests of ``tests/cli/test_stream_cli.py`` and by the table of the
+shutdown scenarios (:mod:`tests.cli.pty_table`; ``python tests/cli/pty_table.py``, or this
+file run as a script). The waits are bounded by
 a wall-clock deadline and end as soon as the condition holds: the streamer's log is read as
 it grows, with :func:`select.select` on the streamer's idle stdout as the bounded pause.
 """
@@ -16,9 +17,8 @@ import subprocess
 import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import dynamixel_sdk as sdk
 
@@ -33,6 +33,9 @@ MOVE = ROOT / "configs" / "moves" / "pick_and_place.csv"
 TOLERANT = ("--failure-window", "2.0", "--latency-ms", "20", "--watchdog", "2.5")
 #: Control-table addresses read back (XM430, Protocol 2.0).
 TORQUE_ENABLE, HARDWARE_ERROR, BUS_WATCHDOG, GOAL, VELOCITY, POSITION = 64, 70, 98, 116, 128, 132
+#: The same for an STS3215 (Feetech): torque enable, status (the error byte), goal, present
+#: speed and position; no Bus Watchdog (read as 0).
+STS_REGISTERS = {"torque": 40, "hardware_error": 65, "goal": 42, "velocity": 58, "position": 56}
 
 
 class EndedEarly(AssertionError):
@@ -41,7 +44,7 @@ class EndedEarly(AssertionError):
 
 @dataclass
 class Servo:
-    """One servo read back after the run (raw control-table values)."""
+    """One servo read back after the run (raw control-table values, signed)."""
 
     id: int
     torque: int
@@ -61,6 +64,10 @@ class Outcome:
     stderr: str
     last_row: dict[str, str]
     servos: list[Servo]
+    #: Every row of the log, as read after the run.
+    rows: list[dict[str, str]] = field(default_factory=list)
+    #: The ``hermite stream`` command line that ran.
+    command: list[str] = field(default_factory=list)
 
 
 def wait_for_log(
@@ -96,10 +103,12 @@ def wait_for_log(
     raise AssertionError(f"the run did not reach t = {at} s ({flag or 'any flags'}) in time")
 
 
-def read_servos(path: str, ids: list[int]) -> list[Servo]:
+def read_servos(path: str, ids: list[int], family: str = "dynamixel") -> list[Servo]:
     """Every servo's torque, error, watchdog, goal, velocity and position, over the SDK
     (on our port with a 50 ms latency allowance: the stock port's 2 × 16 ms is shorter than
-    a loaded server's stall)."""
+    a loaded server's stall); ``family="feetech"``: through scservo_sdk."""
+    if family == "feetech":
+        return _read_feetech(path, ids)
     from drivers.dynamixel.port import SerialPortHandler
 
     port = SerialPortHandler(path, latency_ms=50.0)
@@ -135,10 +144,41 @@ def read_servos(path: str, ids: list[int]) -> list[Servo]:
     return out
 
 
-def plan_move(directory: Path, config: Path = CONFIG) -> Path:
+def _read_feetech(path: str, ids: list[int]) -> list[Servo]:
+    """:func:`read_servos` of STS3215 servos, with scservo_sdk's own port and packet handler
+    (each read tried up to five times, a late reply drained before the next try)."""
+    import scservo_sdk as scs
+
+    from tests._helpers import drain, retried
+
+    port = scs.PortHandler(path)
+    if not port.openPort():
+        raise AssertionError(f"cannot open {path}")
+    ph = scs.PacketHandler(0)
+    again = {"between": lambda: drain(port)}
+    out = []
+    try:
+        for sid in ids:
+            got: dict[str, int] = {"watchdog": 0}
+            for name, addr in STS_REGISTERS.items():
+                size = 1 if name in ("torque", "hardware_error") else 2
+                read = ph.read1ByteTxRx if size == 1 else ph.read2ByteTxRx
+                value, result, _error = retried(
+                    lambda r=read, a=addr, i=sid: r(port, i, a), lambda v: v[1] == 0, **again
+                )
+                if result != scs.COMM_SUCCESS:
+                    raise AssertionError(f"ID {sid} address {addr}: {ph.getTxRxResult(result)}")
+                got[name] = scs.SCS_TOHOST(value, 15) if size == 2 else value
+            out.append(Servo(sid, **got))
+    finally:
+        port.closePort()
+    return out
+
+
+def plan_move(directory: Path, config: Path = CONFIG, move: Path = MOVE) -> Path:
     traj = directory / "pnp.json"
     subprocess.run(
-        [sys.executable, "-m", "hermite", "plan", str(MOVE), "-c", str(config), "-o", str(traj)],
+        [sys.executable, "-m", "hermite", "plan", str(move), "-c", str(config), "-o", str(traj)],
         check=True,
         capture_output=True,
     )
@@ -155,6 +195,9 @@ def stream_and_signal(
     act: Callable[[subprocess.Popen[str], ServeProcess], None] | None = None,
     log: Path | None = None,
     config: Path = CONFIG,
+    serve: Path = CONFIG,
+    move: Path = MOVE,
+    preexec: Callable[[], None] | None = None,
 ) -> Outcome:
     """Stream the pick-and-place move to a fresh ``hermite sim serve``; send the first of
     ``signals`` once the run is ``at`` s in, each further one once the controlled stop has
@@ -163,16 +206,22 @@ def stream_and_signal(
 
     ``act(streamer, server)``, if given, runs once the run is ``at`` s in, before the
     signals (freeze or kill the server, stop the streamer...); ``log`` overrides the log
-    path (a small tmpfs, say); ``config`` the robot's limits (the served chain is arm6's).
-    ``timeout`` bounds the whole run, wall-clock s (a loaded machine plays cycles late).
+    path (a small tmpfs, say); ``config`` the robot's limits, ``serve`` the chain served
+    (its family and IDs are read back), ``move`` the waypoints planned (once per
+    ``directory``); ``preexec`` runs in the streamer's process before it starts (a file
+    size limit, say). ``timeout`` bounds the whole run, wall-clock s (a loaded machine
+    plays cycles late).
     """
+    from trajectory.config import load_config
+
     deadline = time.monotonic() + timeout
     traj = directory / "pnp.json"
     if not traj.exists():
-        plan_move(directory, config)
+        plan_move(directory, config, move)
     log = directory / "run.csv" if log is None else log
     log.unlink(missing_ok=True)
-    served: ServeProcess = spawn_server(CONFIG, "--return-delay", "0", timeout=20.0)
+    chain = load_config(serve)
+    served: ServeProcess = spawn_server(serve, "--return-delay", "0", timeout=20.0)
     try:
         cmd = [
             sys.executable, "-m", "hermite", "stream", str(traj), "-c", str(config),
@@ -180,7 +229,9 @@ def stream_and_signal(
         ]  # fmt: skip
         env = {**os.environ, "PYTHONUNBUFFERED": "1"}
         pipe = subprocess.PIPE
-        proc = subprocess.Popen(cmd, stdout=pipe, stderr=pipe, text=True, env=env)
+        proc = subprocess.Popen(
+            cmd, stdout=pipe, stderr=pipe, text=True, env=env, preexec_fn=preexec
+        )
         printed = bytearray()  # what it printed while the signals waited
         try:
             if act is not None:
@@ -194,6 +245,7 @@ def stream_and_signal(
             out = printed.decode() + out
         finally:
             if proc.poll() is None:
+                proc.send_signal(signal.SIGCONT)  # a stalled streamer cannot die stopped
                 proc.kill()
                 proc.wait(5)
         rows = []
@@ -201,64 +253,19 @@ def stream_and_signal(
             with log.open(newline="") as f:
                 rows = list(csv.DictReader(f))
         alive = served.process.poll() is None
-        servos = read_servos(served.path, [1, 2, 3, 4, 5, 6]) if alive else []
+        ids = [j.id for j in chain.joints]
+        servos = read_servos(served.path, ids, chain.bus.family) if alive else []
     finally:
         if served.process.poll() is None:
             served.process.send_signal(signal.SIGCONT)
             served.process.send_signal(signal.SIGTERM)
             served.process.wait(10)
-    return Outcome(proc.returncode, out, err, rows[-1] if rows else {}, servos)
+    last = rows[-1] if rows else {}
+    return Outcome(proc.returncode, out, err, last, servos, rows, cmd)
 
 
-def _pause(process: subprocess.Popen[str], seconds: float) -> None:  # pragma: no cover
-    process.send_signal(signal.SIGSTOP)
-    time.sleep(seconds)  # a tool, not a test: the freeze is real time
-    process.send_signal(signal.SIGCONT)
+if __name__ == "__main__":  # pragma: no cover - the table lives in its own module
+    sys.path.insert(0, str(ROOT))
+    from tests.cli.pty_table import main
 
-
-def _table() -> None:  # pragma: no cover - a tool for the issue's table
-    import tempfile
-
-    full = Path(os.environ.get("FULL_TMPFS", "/nonexistent"))
-    scenarios: list[tuple[str, tuple[signal.Signals, ...], tuple[str, ...], Any, Any]] = [
-        ("SIGTERM", (signal.SIGTERM,), (), None, None),
-        ("SIGHUP", (signal.SIGHUP,), (), None, None),
-        ("SIGQUIT", (signal.SIGQUIT,), (), None, None),
-        ("SIGINT", (signal.SIGINT,), (), None, None),
-        ("SIGINT twice", (signal.SIGINT, signal.SIGINT), (), None, None),
-        ("SIGTERM twice", (signal.SIGTERM, signal.SIGTERM), (), None, None),
-        ("SIGTERM, --hold", (signal.SIGTERM,), ("--hold",), None, None),
-        ("server frozen 0.3 s", (), (), lambda p, s: _pause(s.process, 0.3), None),
-        ("server frozen 2 s", (), (), lambda p, s: _pause(s.process, 2.0), None),
-        ("server killed", (), (), lambda p, s: s.process.kill(), None),
-        ("host stall 0.3 s, --watchdog 0", (), ("--watchdog", "0"),
-         lambda p, s: _pause(p, 0.3), None),
-        ("disk full (64 kB tmpfs)", (), (), None, full / "run.csv"),
-        ("completed", (), (), None, None),
-    ]  # fmt: skip
-    with tempfile.TemporaryDirectory() as tmp:
-        only = os.environ.get("SCENARIOS")
-        for name, sigs, extra, act, log in scenarios:
-            if only and name not in only.split("|"):
-                continue
-            if log is not None and not log.parent.is_dir():
-                print(f"| {name} | skipped: no {log.parent} |")
-                continue
-            o = stream_and_signal(Path(tmp), sigs, extra=extra, act=act, log=log)
-            last = o.stdout.strip().splitlines()[-1] if o.stdout.strip() else ""
-            servos = (
-                f"torque {sorted({s.torque for s in o.servos})}, watchdog "
-                f"{sorted({s.watchdog for s in o.servos})}, hw error "
-                f"{sorted({s.hardware_error for s in o.servos})}, max |goal-pos| "
-                f"{max(abs(s.goal - s.position) for s in o.servos)} ticks"
-                if o.servos
-                else "server gone"
-            )
-            row = f"{o.last_row.get('cycle')}: stop={o.last_row.get('stop')!r} "
-            row += f"flags={o.last_row.get('flags')!r}"
-            tb = "Traceback" in o.stderr
-            print(f"| {name} | {o.code} | {servos} | {row} | traceback: {tb} | {last} |")
-
-
-if __name__ == "__main__":  # pragma: no cover
-    _table()
+    main()
