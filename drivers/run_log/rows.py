@@ -2,8 +2,9 @@
 
 Rules: the streamer makes one row per cycle and hands it to every sink; the CSV writer
 flushes each row (append-only: the file is complete up to the last cycle even when the
-process dies) and reports a failed write as :class:`LogWriteFailed`, naming the file; the
-in-memory recorder gives the same :class:`~drivers.run_log.trace.RunTrace` the reader
+process dies) and reports a failed write as :class:`LogWriteFailed`, naming the file; a file
+it opened itself is then cut back to its last whole row (a full disk takes part of a row);
+the in-memory recorder gives the same :class:`~drivers.run_log.trace.RunTrace` the reader
 gives for the file.
 """
 
@@ -11,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import csv
+import io
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -117,18 +119,31 @@ class RunLogWriter:
     ) -> None:
         self.path = Path(path)
         self._n = len(joint_names)
+        self._own = False  # a file opened here is cut back to whole rows on failure
+        self._whole = 0  # bytes of whole rows flushed so far (header included)
+        self._line = io.StringIO()  # one row's CSV text, written to the file in one piece
+        self._rows = csv.writer(self._line)
+        self._f: IO[str] | None = None
         try:
-            self._f: IO[str] | None = (
-                file if file is not None else open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
-            )
+            f = file if file is not None else open(self.path, "w", newline="", encoding="utf-8")  # noqa: SIM115
+            self._f, self._own = f, file is None
             header = ["cycle", "time", "clock", "flags", "stop"]
             for suffix in COLUMN_GROUPS:
                 header += [f"{name}:{suffix}" for name in joint_names]
-            self._writer = csv.writer(self._f)
-            self._writer.writerow(header)
-            self._f.flush()
+            self._put(f, header)
         except OSError as exc:
+            self._abandon()
             raise LogWriteFailed(self.path, exc) from exc
+
+    def _put(self, f: IO[str], cells: list[str]) -> None:
+        """Write one row to ``f`` and flush it; count its bytes once they are in the file."""
+        self._line.seek(0)
+        self._line.truncate()
+        self._rows.writerow(cells)
+        text = self._line.getvalue()
+        f.write(text)
+        f.flush()
+        self._whole += len(text.encode("utf-8"))
 
     def _fmt(self, a: FloatArray | None) -> list[str]:
         return [""] * self._n if a is None else [f"{x:.6f}" for x in a]
@@ -150,8 +165,7 @@ class RunLogWriter:
         for values in (row.command, row.reference, row.measured, row.velocity, err):
             cells += self._fmt(values)
         try:
-            self._writer.writerow(cells)
-            self._f.flush()
+            self._put(self._f, cells)
         except OSError as exc:
             self._abandon()
             raise LogWriteFailed(self.path, exc) from exc
@@ -161,6 +175,9 @@ class RunLogWriter:
         if f is not None:  # the data that did not fit is lost either way; the first error says so
             with contextlib.suppress(OSError):
                 f.close()
+        if self._own:  # the part of a row the disk took: the log ends on its last whole row
+            with contextlib.suppress(OSError):
+                os.truncate(self.path, self._whole)
 
     def close(self) -> None:
         """Close the file.
