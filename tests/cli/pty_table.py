@@ -53,8 +53,6 @@ SO101 = ROOT / "configs" / "so101.toml"
 SO101_MOVE = ROOT / "configs" / "moves" / "so101.csv"
 #: Slack on the acceleration check, rad/s per cycle: the log's commands have 6 decimals.
 ROUNDING = 3e-4
-#: A servo read within this of its previous goal (rad) after a stall waited there.
-AT_GOAL = 0.01
 
 
 @dataclass
@@ -118,7 +116,7 @@ def shown(cmd: list[str], tmp: Path, port: str | None = None) -> str:
     text = text.replace(" ".join(TOLERANT), "[tolerant]")
     if port:
         text = text.replace(port, "PTY")
-    return text.replace(f"{ROOT}/", "").replace(f"{tmp}/", "")
+    return text.replace(f"{ROOT}/", "").replace(f"{tmp}/", "").replace(f"{tmp.parent}/", "")
 
 
 def printed_stop(stdout: str) -> str:
@@ -148,17 +146,31 @@ def last_line(text: str) -> str:
     return lines[-1].strip() if lines else "(empty)"
 
 
-def acceleration_check(rows: list[dict[str, str]], config: Path) -> tuple[float, int, str]:
-    """(worst velocity step / (max acceleration × period), rejoins, where) over the log.
+@dataclass
+class Steps:
+    """What :func:`acceleration_check` found in a log."""
 
-    Each command's velocity is its step from the previous one over the period; it may
-    differ from the velocity before by one acceleration-limited step, or, once the servos
-    have come to rest at their last goal, from rest. A row's wall clock is taken after its
-    read: a gap of :data:`~drivers.streamer.SERVOS_AT_REST_AFTER` + 2 periods before row
-    ``k`` is a stall before its goal was written when its read finds every servo at the
-    previous goal (within :data:`AT_GOAL`), else after its read (the next command starts
-    from rest); a shorter gap of at least the bound allows either velocity. The oracle is
-    the log's commands, clock and measured positions and the config's limits.
+    worst: float  # the largest velocity step / (max acceleration × period)
+    where: str  # its cycle
+    rejoins: int  # rows flagged rejoin
+    stall_rejoined: bool  # the longest gap (> 0.25 s) was followed by a rejoin
+    unseen: int  # servos found stopped at their previous goal, then a command at speed
+
+
+def acceleration_check(rows: list[dict[str, str]], config: Path) -> Steps:
+    """The velocity steps of the commands in a log, against the config's acceleration limits.
+
+    Each command's velocity is its step from the previous one over the period. It may
+    differ from the velocity before by one acceleration-limited step (the documented
+    contract: the timeline waits for a late cycle, the commands stay continuous), and from
+    rest on a row flagged ``rejoin`` (a missed-deadline gap the streamer counted). A row's
+    wall clock is taken after its read, so a gap of
+    :data:`~drivers.streamer.SERVOS_AT_REST_AFTER` + 2 periods before row ``k`` may have
+    been before goal ``k`` or goal ``k + 1``: either may start from rest. Independently
+    of the flags, the longest gap (a 0.3 s stall) must be followed by a rejoin, and
+    ``unseen`` counts the stalls after which the read found the servos stopped at their
+    previous goal and the next command went on at speed (:func:`_stall_before`): gaps that
+    began after the streamer's lateness check.
     """
     from drivers.streamer import SERVOS_AT_REST_AFTER
     from trajectory.config import load_config
@@ -166,35 +178,60 @@ def acceleration_check(rows: list[dict[str, str]], config: Path) -> tuple[float,
     robot = load_config(config)
     names = robot.joint_names
     if len(rows) < 3:
-        return 0.0, 0, ""
+        return Steps(0.0, "", 0, False, 0)
 
     def column(suffix: str) -> np.ndarray:
         cells = [[r[f"{n}:{suffix}"] or "nan" for n in names] for r in rows]
         return np.array(cells, dtype=float)
 
-    q, meas = column("cmd"), column("meas")
+    q, meas, speed = column("cmd"), column("meas"), column("vel")
     clock = np.array([float(r["clock"]) for r in rows])
+    rejoin = ["rejoin" in r["flags"].split(";") for r in rows] + [False]
     period = float(np.median(np.diff([float(r["time"]) for r in rows])))
     bound = np.asarray(robot.limits.acceleration) * period + ROUNDING
     v = np.vstack([np.zeros(len(names)), np.diff(q, axis=0) / period])  # v[k]: command k's
-    may_rest, must_rest = set(), set()
-    for k in range(1, len(rows)):
-        gap = clock[k] - clock[k - 1]
-        if gap >= SERVOS_AT_REST_AFTER + 2 * period:
-            waited = float(np.max(np.abs(meas[k] - q[k - 1]))) <= AT_GOAL
-            must_rest.add(k if waited else k + 1)
-        elif gap >= SERVOS_AT_REST_AFTER:
-            may_rest.update((k, k + 1))
+    gaps = np.diff(clock)
+    either, unseen = set(), 0
+    for k in np.flatnonzero(gaps >= SERVOS_AT_REST_AFTER + 2 * period) + 1:
+        either.update((k, k + 1))
+        if _stall_before(k, q, meas, speed, v[k - 1], 2 * bound) == k and not rejoin[k]:
+            unseen += 1
+    longest = int(np.argmax(gaps)) + 1
+    rejoined = bool(gaps[longest - 1] > 0.25 and (rejoin[longest] or rejoin[longest + 1]))
     worst, where = 0.0, ""
+    rest = np.zeros(len(names))
     for k in range(2, len(rows)):
-        before = [np.zeros(len(names))] if k in must_rest else [v[k - 1]]
-        if k in may_rest:
-            before.append(np.zeros(len(names)))
+        before = [rest] if rejoin[k] else [v[k - 1], rest] if k in either else [v[k - 1]]
         ratio = min(float(np.max(np.abs(v[k] - b) / bound)) for b in before)
         if ratio > worst:
             worst, where = ratio, f"cycle {rows[k]['cycle']}"
-    rejoins = sum("rejoin" in r["flags"].split(";") for r in rows)
-    return worst, rejoins, where
+    return Steps(worst, where, sum(rejoin), rejoined, unseen)
+
+
+def _stall_before(
+    k: int,
+    q: np.ndarray,
+    meas: np.ndarray,
+    speed: np.ndarray,
+    moving: np.ndarray,
+    least: np.ndarray,
+) -> int | None:
+    """The first command after a stall between rows ``k - 1`` and ``k``: ``k`` when read
+    ``k`` found the joints that were moving (``|moving| > least``, rad/s) stopped at the
+    previous goal (the stall came before goal ``k`` was written), ``k + 1`` when it found
+    them moving, or stopped at goal ``k`` (the stall came after that write); None when read
+    ``k`` failed (either)."""
+    joints = np.abs(moving) > least
+    if not np.any(joints):
+        return k + 1  # nothing was moving: from rest and going on are the same step
+    if np.any(np.isnan(meas[k])) or np.any(np.isnan(speed[k])):
+        return None
+    stopped = bool(np.all(np.abs(speed[k][joints]) < 0.5 * np.abs(moving[joints])))
+    if not stopped:
+        return k + 1
+    to_previous = float(np.max(np.abs(meas[k] - q[k - 1])[joints]))
+    to_this = float(np.max(np.abs(meas[k] - q[k])[joints]))
+    return k if to_previous < to_this else k + 1
 
 
 def judge(row: Row, o: Outcome, expect: Expect, config: Path) -> None:
@@ -221,14 +258,16 @@ def judge(row: Row, o: Outcome, expect: Expect, config: Path) -> None:
         if stop != expect.last_stop or not flags >= set(expect.flags):
             p.append(f"last row {stop!r} {sorted(flags)}")
     if expect.accel and o.rows:
-        worst, rejoins, where = acceleration_check(o.rows, config)
-        row.checks.append(f"commands within the acceleration limits: worst {worst:.2f} of a·T")
-        if worst > 1.0:
-            p.append(f"a velocity step {worst:.2f} × a·T at {where}")
+        steps = acceleration_check(o.rows, config)
+        row.checks.append(f"velocity steps at most {steps.worst:.2f} of a·T")
+        if steps.worst > 1.0:
+            p.append(f"a velocity step {steps.worst:.2f} × a·T at {steps.where}")
+        if steps.unseen:
+            row.checks.append(f"{steps.unseen} stall(s) after the lateness check")
         if expect.rejoin:
-            row.checks.append(f"{rejoins} rejoin(s) from rest")
-            if rejoins == 0:
-                p.append("no rejoin in the log")
+            row.checks.append(f"{steps.rejoins} rejoin(s) from rest")
+            if not steps.stall_rejoined:
+                p.append("no rejoin after the 0.3 s stall")
 
 
 def stream_row(
@@ -236,6 +275,7 @@ def stream_row(
 ) -> tuple[Row, Outcome]:
     """Run :func:`stream_and_signal` (``kwargs``) in a fresh folder under ``tmp``; its row."""
     directory = tmp / re.sub(r"\W+", "_", name)
+    shutil.rmtree(directory, ignore_errors=True)  # a retried scenario starts afresh
     directory.mkdir()
     o = stream_and_signal(directory, **kwargs)  # type: ignore[arg-type]
     config = Path(str(kwargs.get("config", CONFIG)))
@@ -256,6 +296,9 @@ def stream_row(
         last_line(o.stderr),
     )
     judge(row, o, expect, config)
+    keep = os.environ.get("PTY_TABLE_KEEP")  # a folder: the runs not as documented go there
+    if keep and row.problems:
+        shutil.copytree(directory, Path(keep) / directory.name, dirs_exist_ok=True)
     return row, o
 
 
@@ -276,20 +319,40 @@ def signal_rows(tmp: Path) -> Iterator[Row]:
         signum = getattr(signal, sig)
         yield stream_row(sig, tmp, done, f"; {sig} at 3.4 s", signals=(signum,))[0]
     for sig in ("SIGINT", "SIGTERM"):
-        signum = getattr(signal, sig)
-        forced = Expect(128 + signum, "interrupted", 1, "interrupted", ("forced",), accel=False)
-        # the second signal must land during the controlled stop: a quarter of arm6's
-        # accelerations makes it last 0.6 s from 7.2 s in (as the real-time test does)
-        slow = slow_config(tmp)
-        yield stream_row(
-            f"{sig} twice", tmp, forced, f"; {sig} at 7.2 s, again while stopping",
-            signals=(signum, signum), at=7.2, config=slow,
-        )[0]  # fmt: skip
+        yield twice_row(tmp, getattr(signal, sig))
     hold = Expect(1, "interrupted", 1, "interrupted", ("stopping", "done"))
     yield stream_row(
         "SIGTERM, --hold", tmp, hold, "; SIGTERM at 3.4 s",
         signals=(signal.SIGTERM,), extra=("--hold",),
     )[0]  # fmt: skip
+
+
+def twice_row(tmp: Path, signum: signal.Signals) -> Row:
+    """The same signal twice, the second during the controlled stop: a quarter of arm6's
+    accelerations makes that stop last 0.6 s from 7.2 s in (as the real-time test does).
+    A starved streamer may finish its stop before the second signal lands (exit 1, the
+    stop done): that run says nothing of a second signal, and is tried again (3 at most)."""
+    from tests.cli.pty_runs import EndedEarly
+
+    forced = Expect(128 + signum, "interrupted", 1, "interrupted", ("forced",), accel=False)
+    for attempt in range(1, 4):
+        try:
+            row, o = stream_row(
+                f"{signum.name} twice", tmp, forced,
+                f"; {signum.name} at 7.2 s, again while stopping",
+                signals=(signum, signum), at=7.2, config=slow_config(tmp),
+            )  # fmt: skip
+        except EndedEarly as exc:
+            if attempt == 3:
+                raise
+            print(f"<!-- {signum.name} twice, attempt {attempt}: {exc} -->", flush=True)
+            continue
+        lost = o.code == 1 and o.last_row.get("flags", "").endswith("done")
+        if not lost or attempt == 3:
+            row.checks.append(f"attempt {attempt} of 3")
+            return row
+        print(f"<!-- {signum.name} twice, attempt {attempt}: the stop was over first -->")
+    raise AssertionError("unreachable")
 
 
 def slow_config(tmp: Path) -> Path:
