@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import replace
 from functools import partial
 from typing import TYPE_CHECKING, Any, Literal, TypeVar
 
@@ -64,13 +65,13 @@ from drivers.feetech import protocol as p
 from drivers.feetech.control_table import (
     ERROR_BITS,
     MODELS,
-    ControlItem,
     OperatingMode,
     Phase,
     ServoModel,
     model_by_number,
 )
-from drivers.feetech.link import exchange, firmware_number, send
+from drivers.feetech.cycle import GoalWrite, StateRead
+from drivers.feetech.link import collect, exchange, firmware_number, request, send
 from drivers.feetech.port import FeetechPort
 from drivers.feetech.units import FeetechUnits
 from drivers.port import TRANSPORT_ERRORS, settle
@@ -180,8 +181,9 @@ class FeetechBus(FamilyBus):
         #: Present Load per joint (fraction of full torque) from the last read, or None.
         self.last_load: NDArray[np.float64] | None = None
         self.stats = {"reads": 0, "read_failures": 0, "writes": 0}
-        self._goal_template: p.SyncWriteTemplate | None = None  # built at the first write
-        self._read_packet: bytes | None = None  # the cycle's SYNC READ, built at the first read
+        self._goal_write: GoalWrite | None = None  # built at the first write
+        self._state_read = StateRead(self._models[0], self._ids, self._read_items)
+        self._q_lo, self._q_hi = self._lower - 1e-9, self._upper + 1e-9
 
     @staticmethod
     def _model_of(joint: str, name: str) -> ServoModel:
@@ -201,8 +203,7 @@ class FeetechBus(FamilyBus):
     @property
     def read_length(self) -> int:
         """Bytes each servo returns per cycle (4: position and speed; more with load/current)."""
-        items = [self._models[0][name] for name in self._read_items]
-        return max(i.end for i in items) - items[0].address
+        return self._state_read.length
 
     @property
     def error_bit_names(self) -> Mapping[int, str]:
@@ -221,7 +222,8 @@ class FeetechBus(FamilyBus):
 
     # ---------------------------------------------------------------- transactions
     def _io(self, fn: Callable[[], _T], op: str) -> _T:
-        self._check_usable(self._port_label(), op)
+        if self._lost or not (self._open or self._closing):
+            self._check_usable(self._port_label(), op)
         try:
             return fn()
         except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
@@ -285,7 +287,7 @@ class FeetechBus(FamilyBus):
         ChainMismatch
             Missing IDs and wrong models, in one message.
         MixedFirmware
-            The servos' firmware differs (unless ``allow_mixed_firmware``).
+            The servos' firmware differs (unless ``allow_mixed_firmware``), read twice.
         """
 
         def probe(k: int, sid: int) -> int | None:
@@ -309,6 +311,12 @@ class FeetechBus(FamilyBus):
             joints=self._names,
             port=self._port_label(),
         )
+        if len({i.firmware for i in infos}) > 1:
+            # The firmware read follows the Model Number read of the same servo with the
+            # same length: a late Model Number reply (a stalled host or adapter, later than
+            # the retry's settle time) is taken for the firmware. Settle, then read all again.
+            self._io(lambda: settle(self._port, self.clock), "settle")
+            infos = tuple(replace(i, firmware=firmware(k)) for k, i in enumerate(infos))
         versions = {i.id: f"{i.firmware // 100}.{i.firmware % 100}" for i in infos if i.firmware}
         if len(set(versions.values())) > 1 and not self.allow_mixed_firmware:
             raise MixedFirmware(versions, port=self._port_label())
@@ -427,27 +435,25 @@ class FeetechBus(FamilyBus):
         n = len(self._ids)
         if q.shape != (n,):
             raise SetpointOutOfRange(f"positions must have shape ({n},), got {q.shape}")
-        bad = ~np.isfinite(q) | (q < self._lower - 1e-9) | (q > self._upper + 1e-9)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
+        if not ((q >= self._q_lo) & (q <= self._q_hi)).all():  # NaN fails both
+            k = int(np.flatnonzero(~((q >= self._q_lo) & (q <= self._q_hi)))[0])
             raise SetpointOutOfRange(
                 f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {float(q[k])!r} rad is "
                 f"outside [{self._lower[k]}, {self._upper[k]}]; nothing was sent"
             )
-        ticks = np.clip(self.units.ticks(q), self._tick_lo, self._tick_hi)
+        ticks = np.minimum(np.maximum(self.units.ticks(q), self._tick_lo), self._tick_hi)
         self._sync_write(ticks)
 
     def _sync_write(self, ticks: NDArray[np.int64]) -> None:
-        if self._goal_template is None:  # the blocks' fixed bytes (acceleration, time, speed)
+        """The goal SYNC WRITE; no drain first: the next read drains before it asks."""
+        if self._goal_write is None:  # the blocks' fixed bytes (acceleration, time, speed)
             blocks = {sid: self._goal_block(k, 0) for k, sid in enumerate(self._ids)}
-            offset = self._models[0]["goal_position"].address - self._goal_address(0)
-            self._goal_template = p.SyncWriteTemplate(
-                self._goal_address(0), len(blocks[self._ids[0]]), blocks, offset
-            )
-        goals = [
-            m["goal_position"].encode(v) for m, v in zip(self._models, ticks.tolist(), strict=True)
-        ]
-        self._send_only(self._goal_template.packet(goals), "sync write")
+            item = self._models[0]["goal_position"]
+            self._goal_write = GoalWrite(item, self._goal_address(0), blocks)
+        packet = self._goal_write.packet(ticks.tolist())
+        written = self._io(lambda: self._port.writePort(packet), "sync write")
+        if written != len(packet):
+            raise BusError("sync write: the port took only part of the packet", self._ids)
         self.last_goal_ticks = ticks
         self.stats["writes"] += 1
 
@@ -458,28 +464,38 @@ class FeetechBus(FamilyBus):
         ------
         BusTimeout, CorruptPacket, UnexpectedStatus, PortError
         """
-        items = [self._models[0][name] for name in self._read_items]
-        start, length = items[0].address, self.read_length
-        if self._read_packet is None:
-            self._read_packet = p.sync_read(start, length, self._ids)
+        read = self._state_read
         self.stats["reads"] += 1
         try:
-            frames = self._transact(self._read_packet, self._ids, length, "sync read")
+            data = self._io(
+                lambda: request(self._port, read.packet, read.reply_length, "sync read", self._ids),
+                "sync read",
+            )
+            got = read.decode(data)
+            if got is None:  # anything but the whole reply in order: the full decoder
+                frames = self._io(
+                    lambda: collect(
+                        self._port, data, self._ids, read.length, "sync read", self._names_of
+                    ),
+                    "sync read",
+                )
+                got = read.of_frames(frames)
         except BusError:
             self.stats["read_failures"] += 1
             raise
-        values = {i.name: np.array([_field(f.params, start, i) for f in frames]) for i in items}
-        self.errors = [f.error for f in frames]
+        errors, values = got
+        self.errors = list(errors)
         if "present_load" in values:
             self.last_load = self.units.load(values["present_load"])
-        n = len(self._ids)
         current = values.get("present_current")
         return JointState(
             time=self.clock.now(),
             position=self.units.radians(values["present_position"]),
             velocity=self.units.velocity(values["present_speed"]),
-            current=self.units.current(current) if current is not None else np.full(n, np.nan),
-            hardware_error=tuple(self.errors),
+            current=(
+                self.units.current(current) if current is not None else np.full(len(errors), np.nan)
+            ),
+            hardware_error=tuple(errors),
         )
 
     # ---------------------------------------------------------------- calibration
@@ -509,8 +525,3 @@ class FeetechBus(FamilyBus):
         """Hold every joint where it is now."""
         state = self.read_state()
         self._sync_write(np.clip(self.units.ticks(state.position), self._tick_lo, self._tick_hi))
-
-
-def _field(data: bytes, start: int, item: ControlItem) -> int:
-    a = item.address - start
-    return item.decode(data[a : a + item.size])

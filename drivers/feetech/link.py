@@ -23,8 +23,10 @@ from drivers.feetech.port import FeetechPort
 from drivers.port import TRANSPORT_ERRORS
 
 __all__ = [
+    "collect",
     "exchange",
     "firmware_number",
+    "request",
     "scan_feetech",
     "send",
     "wire_cycle_time",
@@ -70,6 +72,17 @@ def _drain(port: Any) -> None:
         port.readPort(waiting)
 
 
+def request(port: Any, packet: bytes, reply_length: int, op: str, ids: Sequence[int]) -> bytes:
+    """Drop what arrived, write ``packet``, wait for a reply of ``reply_length`` bytes.
+
+    The packet timeout counts the instruction and the reply; returns what arrived by then
+    (all of it, or less when the deadline passed).
+    """
+    send(port, packet, op, ids)
+    port.setPacketTimeout(len(packet) + reply_length)
+    return bytes(port.readPort(reply_length))  # waits until all of it is there, or the deadline
+
+
 def exchange(
     port: Any,
     packet: bytes,
@@ -87,15 +100,28 @@ def exchange(
     CorruptPacket, UnexpectedStatus
         A bad checksum, a short status, or a status from an ID nobody asked.
     """
+    data = request(port, packet, (6 + length) * len(ids), op, ids)
+    return collect(port, data, ids, length, op, names_of)
+
+
+def collect(
+    port: Any,
+    data: bytes,
+    ids: Sequence[int],
+    length: int,
+    op: str,
+    names_of: Callable[[Sequence[int]], list[str | None]] | None = None,
+) -> list[p.Frame]:
+    """The statuses of ``ids`` (``length`` bytes each) of a reply that began with ``data``.
+
+    The fast check first; else the full decoder, reading the rest until the packet
+    deadline. Raises as :func:`exchange`.
+    """
     names_of = names_of or _nones
-    send(port, packet, op, ids)
-    per = 6 + length
-    expected = per * len(ids)
-    port.setPacketTimeout(len(packet) + expected)
-    data = port.readPort(expected)  # waits until all of it is there, or the deadline
     fast = p.statuses_in_order(data, ids, length)
     if fast is not None:
         return fast
+    expected = (6 + length) * len(ids)
     decoder = p.FrameDecoder(status=True)
     frames: list[p.Frame | p.BadChecksum] = decoder.feed(data)
     got = len(data)

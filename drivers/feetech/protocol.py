@@ -65,6 +65,7 @@ __all__ = [
     "ping",
     "read",
     "reg_write",
+    "status_errors",
     "statuses_in_order",
     "sync_read",
     "sync_write",
@@ -195,8 +196,9 @@ class SyncWriteTemplate:
 
     ``template.packet(fields)`` is byte for byte ``sync_write(address, length, blocks)``
     with the ``len(field)`` bytes at ``offset`` of each servo's block replaced by that
-    servo's entry of ``fields`` (in the order of ``blocks``); only those bytes and the
-    checksum are written.
+    servo's entry of ``fields`` (in the order of ``blocks``); ``template.fill(raw)`` the
+    same with each field given as its register value (``size`` bytes, little-endian,
+    sign-magnitude already applied). Only those bytes and the checksum are written.
 
     Parameters
     ----------
@@ -206,6 +208,9 @@ class SyncWriteTemplate:
         ID to its block of ``length`` bytes (the fixed bytes; the field's are replaced).
     offset : int
         Byte offset of the changing field in each block.
+    size : int
+        Bytes of the field that :meth:`fill` writes (1 or 2; where it does not fit the
+        block after ``offset``, only :meth:`packet` fills the template).
 
     Examples
     --------
@@ -214,16 +219,27 @@ class SyncWriteTemplate:
     'ff ff fe 0a 83 2a 02 01 00 08 02 ff 07 37'
     >>> _ == sync_write(42, 2, {1: b"\\x00\\x08", 2: b"\\xff\\x07"}).hex(" ")
     True
+    >>> t.fill([0x0800, 0x07FF]) == t.packet([b"\\x00\\x08", b"\\xff\\x07"])
+    True
     """
 
-    __slots__ = ("_at", "_buf")
+    __slots__ = ("_at", "_buf", "_size")
 
     def __init__(
-        self, address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]], offset: int
+        self,
+        address: int,
+        length: int,
+        blocks: Mapping[int, bytes | Sequence[int]],
+        offset: int,
+        *,
+        size: int = 2,
     ) -> None:
         if not 0 <= offset < length:
             raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
+        if size not in (1, 2):
+            raise ValueError(f"size must be 1 or 2 bytes, got {size!r}")
         self._buf = bytearray(sync_write(address, length, blocks))
+        self._size = size if offset + size <= length else 0  # 0: packet() only
         # FF FF ID LEN INST | address length | per servo: ID + block | CHK
         self._at = [7 + k * (length + 1) + 1 + offset for k in range(len(blocks))]
 
@@ -236,6 +252,69 @@ class SyncWriteTemplate:
             buf[at : at + len(field)] = field
         buf[-1] = checksum(memoryview(buf)[2:-1])
         return bytes(buf)
+
+    def fill(self, raw: Sequence[int]) -> bytes:
+        """The packet with each servo's field set to the register value ``raw[k]``.
+
+        Raises
+        ------
+        ValueError
+            A wrong count, a value that does not fit ``size`` unsigned bytes, or a field
+            that does not fit its block.
+        """
+        buf = self._buf
+        if len(raw) != len(self._at):
+            raise ValueError(f"{len(raw)} fields for {len(self._at)} servos")
+        if not self._size:
+            raise ValueError("the field does not fit its block at this offset; give size=1")
+        top = 1 << (8 * self._size)
+        two = self._size == 2
+        for at, v in zip(self._at, raw, strict=True):
+            if not 0 <= v < top:
+                raise ValueError(f"register value {v!r} does not fit {self._size} bytes")
+            buf[at] = v & 0xFF
+            if two:
+                buf[at + 1] = v >> 8
+        buf[-1] = checksum(memoryview(buf)[2:-1])
+        return bytes(buf)
+
+
+def status_errors(data: bytes, ids: bytes, length: int) -> bytes | None:
+    """The ERR bytes of ``data`` when it is exactly one well-formed status per ID of
+    ``ids`` (in order), each with ``length`` parameter bytes; otherwise None.
+
+    One pass at fixed offsets (header, ID, LEN, ERR <= 0x7F, checksum of each status):
+    the fast path of a host collecting a sync read. Where it returns ERR bytes,
+    :class:`FrameDecoder` decodes the same frames; anything else (a corrupt, short,
+    foreign or missing status, noise) is left to the decoder. Status ``k``'s parameters
+    are ``data[k * (length + 6) + 5 :][:length]``.
+
+    Examples
+    --------
+    >>> status_errors(bytes.fromhex("ffff0104011805dc"), bytes([1]), 2)   # ERR 1: voltage
+    b'\\x01'
+    >>> status_errors(bytes.fromhex("ffff0104001805de"), bytes([1]), 2) is None   # checksum
+    True
+    """
+    per = length + 6
+    n = len(ids)
+    if len(data) != per * n or (n and max(ids) > MAX_ID):
+        return None
+    ffs = b"\xff" * n
+    errors = data[4::per]
+    if (
+        data[0::per] != ffs
+        or data[1::per] != ffs
+        or data[2::per] != ids
+        or data[3::per] != bytes((length + 2,)) * n
+        or (n and max(errors) > _MAX_ERROR)
+    ):
+        return None
+    end = per - 3  # from the ID to the checksum
+    for i in range(2, per * n, per):
+        if ~sum(data[i : i + end]) & 0xFF != data[i + end]:
+            return None
+    return errors
 
 
 def statuses_in_order(data: bytes, ids: Sequence[int], length: int) -> list[Frame] | None:
@@ -253,25 +332,15 @@ def statuses_in_order(data: bytes, ids: Sequence[int], length: int) -> list[Fram
     >>> statuses_in_order(bytes.fromhex("ffff0104001805de"), [1], 2) is None   # checksum
     True
     """
-    per = length + 6
-    if len(data) != per * len(ids):
+    if not all(0 <= sid <= MAX_ID for sid in ids):
         return None
-    out: list[Frame] = []
-    view = memoryview(data)
-    for k, sid in enumerate(ids):
-        i = k * per
-        if (
-            data[i] != 0xFF
-            or data[i + 1] != 0xFF
-            or data[i + 2] != sid
-            or sid > MAX_ID
-            or data[i + 3] != length + 2
-            or data[i + 4] > _MAX_ERROR
-            or checksum(view[i + 2 : i + per - 1]) != data[i + per - 1]
-        ):
-            return None
-        out.append(Frame(sid, data[i + 4], data[i + 5 : i + per - 1]))
-    return out
+    errors = status_errors(data, bytes(ids), length)
+    if errors is None:
+        return None
+    per = length + 6
+    return [
+        Frame(sid, errors[k], data[k * per + 5 : k * per + 5 + length]) for k, sid in enumerate(ids)
+    ]
 
 
 def to_sign_magnitude(value: int, sign_bit: int) -> int:
