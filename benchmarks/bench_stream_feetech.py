@@ -11,6 +11,9 @@ drives the same cycle in the same run, next to :class:`drivers.feetech.port.Feet
    same packets (:func:`drivers.feetech.link.wire_cycle_time`: 130 bytes, 769 Hz) as a
    ratio; the median of ``--repeat`` trials. Target >= 85 %. ``srv CPU`` is the server
    process's CPU time per cycle over all the trials (Linux ``/proc``; ``?`` elsewhere).
+   The ``floor`` row is the same two packets and the same reply with no driver at all
+   (prebuilt bytes, one ``poll`` + ``read``, nothing checked): the rate the server and the
+   pty allow any client on this machine at this moment.
 2. ``Streamer`` at 200 Hz (default 5 s; ``--full`` 30 s): p50/p99/max period error,
    missed deadlines, CPU per cycle, stock handler vs ours. Target p99 <= 0.3 ms, no missed
    deadline.
@@ -23,6 +26,8 @@ from __future__ import annotations
 
 import argparse
 import os
+import select
+from collections.abc import Callable
 from typing import Any
 
 import scservo_sdk as scs
@@ -42,6 +47,7 @@ from _common import (
     write_read_cycle,
 )
 
+from drivers.feetech import protocol as p
 from drivers.feetech.bus import FeetechBus
 from drivers.feetech.link import wire_cycle_time
 from drivers.feetech.port import FeetechPort
@@ -80,6 +86,8 @@ def max_rate(
     try:
         with FeetechBus(config, port=port) as bus:
             cycle = write_read_cycle(bus, config.n_joints)
+            if kind == "floor":
+                cycle = floor_cycle(port, bus.ids)
             count = [0]
 
             def counted() -> bool:
@@ -96,6 +104,30 @@ def max_rate(
     return trial, (cpu1 - cpu0) / count[0]
 
 
+def floor_cycle(port: FeetechPort, ids: tuple[int, ...]) -> Callable[[], bool]:
+    """The cycle's bytes with no driver: prebuilt SYNC WRITE (goal 2048, acceleration and
+    speed 0) and SYNC READ, then one ``poll`` + ``read`` per burst until the reply's length
+    (20 ms at most); False when it did not all come."""
+    write = p.sync_write(41, 7, {sid: bytes((0, 0, 8, 0, 0, 0, 0)) for sid in ids})
+    read = p.sync_read(56, 4, ids)
+    fd = port.ser.fileno()
+    poller = select.poll()
+    poller.register(fd, select.POLLIN)
+    want = 10 * len(ids)
+
+    def cycle() -> bool:
+        os.write(fd, write)
+        os.write(fd, read)
+        got = 0
+        while got < want:
+            if not poller.poll(20):
+                return False
+            got += len(os.read(fd, want - got))
+        return True
+
+    return cycle
+
+
 def streamed(kind: str, path: str, config: Any, traj: Any, args: argparse.Namespace) -> Any:
     return stream_on(lambda: open_port(kind, path, args.latency_ms), config, traj, args)
 
@@ -108,6 +140,7 @@ def main() -> int:
     config = load_config(CONFIG_PATH)
     wire = 1.0 / wire_cycle_time(6, BAUD)
     kinds = ("ours",) if args.skip_stock else ("ours", "stock")
+    rate_kinds = (*kinds, "floor")
     with served(CONFIG_PATH) as server:
         path = server.path
         print(f"pty server: {path} (6 x STS3215, {BAUD} bps, wire time emulated), {load()}")
@@ -117,7 +150,7 @@ def main() -> int:
             f"{'srv CPU':>11}{'fails':>6}  load"
         )
         pid = server.process.pid
-        for kind in kinds:
+        for kind in rate_kinds:
             got = attempt(kind, lambda kind=kind: max_rate(kind, path, config, args, pid))
             if got is not None:
                 (rate, cpu, fails), srv = got

@@ -101,7 +101,7 @@ def test_state_reads_parse_what_the_sdk_group_sync_read_parses(
             for sid in ids
         ]
         assert values[name] == sdk_values == [v[names.index(name)] for _, v in rows]
-    assert read.of_frames(p.FrameDecoder(status=True).feed(reply)) == got
+    assert read.of_frames(p.FrameDecoder(status=True).feed(reply)) == got  # type: ignore[arg-type]
 
 
 @given(ids_st, st.sampled_from(["flip", "cut", "insert"]), st.data())
