@@ -223,7 +223,7 @@ class SyncWriteTemplate:
     True
     """
 
-    __slots__ = ("_at", "_buf", "_size")
+    __slots__ = ("_at", "_buf", "_fixed", "_size")
 
     def __init__(
         self,
@@ -242,6 +242,9 @@ class SyncWriteTemplate:
         self._size = size if offset + size <= length else 0  # 0: packet() only
         # FF FF ID LEN INST | address length | per servo: ID + block | CHK
         self._at = [7 + k * (length + 1) + 1 + offset for k in range(len(blocks))]
+        field = [at + i for at in self._at for i in range(self._size)]
+        #: Sum of the bytes under the checksum outside the fields (they never change).
+        self._fixed = sum(self._buf[2:-1]) - sum(self._buf[i] for i in field)
 
     def packet(self, fields: Sequence[bytes]) -> bytes:
         """The packet with each servo's field set to its entry of ``fields``."""
@@ -267,15 +270,22 @@ class SyncWriteTemplate:
             raise ValueError(f"{len(raw)} fields for {len(self._at)} servos")
         if not self._size:
             raise ValueError("the field does not fit its block at this offset; give size=1")
-        top = 1 << (8 * self._size)
-        two = self._size == 2
-        for at, v in zip(self._at, raw, strict=True):
-            if not 0 <= v < top:
-                raise ValueError(f"register value {v!r} does not fit {self._size} bytes")
-            buf[at] = v & 0xFF
-            if two:
-                buf[at + 1] = v >> 8
-        buf[-1] = checksum(memoryview(buf)[2:-1])
+        total = self._fixed
+        try:  # a bytearray item refuses anything outside 0..255: so does a field's byte
+            if self._size == 2:
+                for at, v in zip(self._at, raw, strict=True):
+                    low, high = v & 0xFF, v >> 8
+                    buf[at + 1] = high
+                    buf[at] = low
+                    total += low + high
+            else:
+                for at, v in zip(self._at, raw, strict=True):
+                    buf[at] = v
+                    total += v
+        except ValueError:
+            bad = next(v for v in raw if not 0 <= v < 1 << (8 * self._size))
+            raise ValueError(f"register value {bad!r} does not fit {self._size} bytes") from None
+        buf[-1] = ~total & 0xFF
         return bytes(buf)
 
 

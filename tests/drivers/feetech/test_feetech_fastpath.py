@@ -8,6 +8,7 @@ for any reply the one-pass check refuses or accepts.
 
 from __future__ import annotations
 
+import pytest
 import scservo_sdk as sdk
 from hypothesis import given
 from hypothesis import strategies as st
@@ -138,3 +139,30 @@ def test_what_the_one_pass_check_accepts_the_full_decoder_decodes_the_same(
     if got is not None:
         assert whole
         assert read.of_frames(frames) == got  # type: ignore[arg-type]
+
+
+@given(st.lists(st.integers(0, 255), min_size=1, max_size=8), st.integers(0, 2))
+def test_one_byte_fields_fill_as_the_codec_builds(values: list[int], offset: int) -> None:
+    blocks = {sid: bytes((7, 8, 9)) for sid in range(1, len(values) + 1)}
+    template = p.SyncWriteTemplate(0x29, 3, blocks, offset, size=1)
+    expected = {
+        sid: bytes(v if i == offset else b for i, b in enumerate(block))
+        for (sid, block), v in zip(blocks.items(), values, strict=True)
+    }
+    assert template.fill(values) == p.sync_write(0x29, 3, expected)
+
+
+def test_fill_refuses_what_its_bytes_cannot_hold() -> None:
+    two = p.SyncWriteTemplate(42, 2, {1: b"\x00\x00", 2: b"\x00\x00"}, 0)
+    for bad in (-1, 1 << 16):
+        with pytest.raises(ValueError, match=f"register value {bad} does not fit 2 bytes"):
+            two.fill([5, bad])
+    with pytest.raises(ValueError, match="3 fields for 2 servos"):
+        two.fill([1, 2, 3])
+    one = p.SyncWriteTemplate(42, 2, {1: b"\x00\x00"}, 1, size=1)
+    with pytest.raises(ValueError, match="register value 256 does not fit 1 bytes"):
+        one.fill([256])
+    last = p.SyncWriteTemplate(42, 2, {1: b"\x00\x00"}, 1)  # 2 bytes do not fit at offset 1
+    with pytest.raises(ValueError, match="give size=1"):
+        last.fill([1])
+    assert two.fill([0x0102, 0xFFFF]) == p.sync_write(42, 2, {1: b"\x02\x01", 2: b"\xff\xff"})
