@@ -8,18 +8,21 @@ its ``writePort`` / ``readPort`` / ``setPacketTimeout`` / ``isPacketTimeout`` /
 
 - **Connect** pings every configured ID, reads its model number (3) and firmware (0, 1) and
   fails with one message naming the missing IDs and wrong models, or the firmware of each
-  servo when they differ. **Configure** (torque off; each EEPROM write only when the value
-  differs, between Lock = 0 and Lock = 1): operating mode 0, Min/Max Angle Limit from the
-  config's position limits, Phase bit 4 (multi-turn feedback) cleared unless asked, Max
-  Torque from the joint's ``torque_limit``, Return Delay 0; then RAM: Torque Limit, goal =
-  present position, torque on.
+  servo when they differ (read a second time, after a settle, before it says so).
+  **Configure** (torque off; each EEPROM write only when the value differs, between
+  Lock = 0 and Lock = 1): operating mode 0, Min/Max Angle Limit from the config's position
+  limits, Phase bit 4 (multi-turn feedback) cleared unless asked, Max Torque from the
+  joint's ``torque_limit``, Return Delay 0; then RAM: Torque Limit, goal = present
+  position, torque on.
 - **No Bus Watchdog on STS.** A host that stops sending leaves each servo moving to its last
   goal, one period ahead of the last sample. So every goal goes out in the SDK's 7-byte
   block from Acceleration (41): acceleration and goal speed come from the joint's
   ``max_acceleration`` / ``max_velocity`` (times ``profile_scale``), and a stalled host's
   servos stop within those limits.
 - **Per cycle** one SYNC WRITE of the goal blocks and one SYNC READ of present position and
-  speed (+ load with ``read_load``, + current with ``read_current``). Reads are
+  speed (+ load with ``read_load``, + current with ``read_current``), their packets built
+  once (:mod:`drivers.feetech.cycle`). The SYNC WRITE, which has no reply, goes out without
+  dropping the input first; every read drops it before it asks. Reads are
   all-or-nothing: a missing, corrupt, short or wrong-ID status raises
   (:class:`~drivers.errors.BusTimeout`, ``CorruptPacket``, ``UnexpectedStatus``); the
   streamer retries within its cycle and never sees stale values.

@@ -3,9 +3,11 @@
 A port is :class:`drivers.feetech.port.FeetechPort` or any object with its ``writePort`` /
 ``readPort`` / ``setPacketTimeout`` / ``setPacketTimeoutMillis`` / ``isPacketTimeout`` /
 ``getBytesAvailable`` / ``setBaudRate`` methods (the simulator's in-process port). Bytes that
-arrived before a transaction are dropped first, so a late reply is never taken for a new one;
-the packet timeout counts the instruction, the expected replies and the port's latency
-allowance; ``readPort`` waits on the descriptor (no busy-wait).
+arrived before a transaction are dropped first (:func:`send`, :func:`request`), so a late
+reply is never taken for a new one; the packet timeout counts the instruction, the
+expected replies and the port's latency allowance; ``readPort`` waits on the descriptor
+(no busy-wait). :func:`collect` checks a reply at fixed offsets first and hands anything
+else to the full decoder.
 """
 
 from __future__ import annotations
