@@ -120,6 +120,8 @@ class FamilyBus:
         self._names = tuple(j.name for j in self._joints)
         self._lower = np.array([j.min for j in self._joints], dtype=float)
         self._upper = np.array([j.max for j in self._joints], dtype=float)
+        #: What a goal may be (rad): the limits with a rounding allowance.
+        self._goal_lo, self._goal_hi = self._lower - 1e-9, self._upper + 1e-9
         self._port_arg = port if port is not None else config.bus.port
         self._baudrate = baudrate if baudrate is not None else config.bus.baudrate
         self._latency_ms = latency_ms
@@ -299,9 +301,9 @@ class FamilyBus:
         n = len(self._ids)
         if q.shape != (n,):
             raise SetpointOutOfRange(f"positions must have shape ({n},), got {q.shape}")
-        bad = ~np.isfinite(q) | (q < self._lower - 1e-9) | (q > self._upper + 1e-9)
-        if bad.any():
-            k = int(np.flatnonzero(bad)[0])
+        ok = (q >= self._goal_lo) & (q <= self._goal_hi)  # NaN fails both
+        if not ok.all():
+            k = int(np.flatnonzero(~ok)[0])
             raise SetpointOutOfRange(
                 f"joint {self._names[k]!r} (ID {self._ids[k]}): goal {float(q[k])!r} rad is "
                 f"outside [{self._lower[k]}, {self._upper[k]}]; nothing was sent"

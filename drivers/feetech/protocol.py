@@ -67,6 +67,7 @@ __all__ = [
     "ping",
     "read",
     "reg_write",
+    "status_errors",
     "statuses_in_order",
     "sync_read",
     "sync_write",
@@ -191,15 +192,19 @@ class SyncWriteTemplate(FieldTemplate):
 
     ``template.packet(fields)`` is byte for byte ``sync_write(address, length, blocks)``
     with the ``len(field)`` bytes at ``offset`` of each servo's block replaced by that
-    servo's entry of ``fields`` (in the order of ``blocks``); only those bytes and the
-    checksum are written.
+    servo's entry of ``fields`` (in the order of ``blocks``); ``template.fill_values(raw)``
+    the same with each field given as its register value (``size`` bytes, little-endian,
+    sign-magnitude already applied). Only those bytes and the checksum are written.
 
     Parameters
     ----------
     address, length, blocks
         As for :func:`sync_write` (``blocks``: the initial bytes of each servo's block).
     offset : int
-        Where the field that :meth:`packet` replaces starts in each block, bytes.
+        Where the field starts in each block, bytes.
+    size : int
+        Bytes of the field that :meth:`fill_values` writes (1 or 2; where it does not fit
+        the block after ``offset``, only :meth:`packet` fills the template).
 
     Examples
     --------
@@ -208,22 +213,105 @@ class SyncWriteTemplate(FieldTemplate):
     'ff ff fe 0a 83 2a 02 01 00 08 02 ff 07 37'
     >>> _ == sync_write(42, 2, {1: b"\\x00\\x08", 2: b"\\xff\\x07"}).hex(" ")
     True
+    >>> t.fill_values([0x0800, 0x07FF]) == t.packet([b"\\x00\\x08", b"\\xff\\x07"])
+    True
     """
 
-    __slots__ = ()
+    __slots__ = ("_fixed", "_size")
 
     def __init__(
-        self, address: int, length: int, blocks: Mapping[int, bytes | Sequence[int]], offset: int
+        self,
+        address: int,
+        length: int,
+        blocks: Mapping[int, bytes | Sequence[int]],
+        offset: int,
+        *,
+        size: int = 2,
     ) -> None:
+        if size not in (1, 2):
+            raise ValueError(f"size must be 1 or 2 bytes, got {size!r}")
         # FF FF ID LEN INST | address length | per servo: ID + block | CHK
-        packet = sync_write(address, length, blocks)
-        super().__init__(packet, 8, length, len(blocks), offset)
+        super().__init__(sync_write(address, length, blocks), 8, length, len(blocks), offset)
+        self._size = size if offset + size <= length else 0  # 0: packet() only
+        field = [at + i for at in self._at for i in range(self._size)]
+        #: Sum of the bytes under the checksum outside the fields (they never change).
+        self._fixed = sum(self._buf[2:-1]) - sum(self._buf[i] for i in field)
 
     def packet(self, fields: Sequence[bytes]) -> bytes:
         """The packet with each servo's field set to its entry of ``fields``."""
         buf = self.fill(fields)
         buf[-1] = checksum(memoryview(buf)[2:-1])
         return bytes(buf)
+
+    def fill_values(self, raw: Sequence[int]) -> bytes:
+        """The packet with each servo's field set to the register value ``raw[k]``.
+
+        Raises
+        ------
+        ValueError
+            A wrong count, a value that does not fit ``size`` unsigned bytes, or a field
+            that does not fit its block.
+        """
+        buf = self._buf
+        if len(raw) != len(self._at):
+            raise ValueError(f"{len(raw)} fields for {len(self._at)} servos")
+        if not self._size:
+            raise ValueError("the field does not fit its block at this offset; give size=1")
+        total = self._fixed
+        try:  # a bytearray item refuses anything outside 0..255: so does a field's byte
+            if self._size == 2:
+                for at, v in zip(self._at, raw, strict=True):
+                    low, high = v & 0xFF, v >> 8
+                    buf[at + 1] = high
+                    buf[at] = low
+                    total += low + high
+            else:
+                for at, v in zip(self._at, raw, strict=True):
+                    buf[at] = v
+                    total += v
+        except ValueError:
+            bad = next(v for v in raw if not 0 <= v < 1 << (8 * self._size))
+            raise ValueError(f"register value {bad!r} does not fit {self._size} bytes") from None
+        buf[-1] = ~total & 0xFF
+        return bytes(buf)
+
+
+def status_errors(data: bytes, ids: bytes, length: int) -> bytes | None:
+    """The ERR bytes of ``data`` when it is exactly one well-formed status per ID of
+    ``ids`` (in order), each with ``length`` parameter bytes; otherwise None.
+
+    One pass at fixed offsets (header, ID, LEN, ERR <= 0x7F, checksum of each status):
+    the fast path of a host collecting a sync read. Where it returns ERR bytes,
+    :class:`FrameDecoder` decodes the same frames; anything else (a corrupt, short,
+    foreign or missing status, noise) is left to the decoder. Status ``k``'s parameters
+    are ``data[k * (length + 6) + 5 :][:length]``.
+
+    Examples
+    --------
+    >>> status_errors(bytes.fromhex("ffff0104011805dc"), bytes([1]), 2)   # ERR 1: voltage
+    b'\\x01'
+    >>> status_errors(bytes.fromhex("ffff0104001805de"), bytes([1]), 2) is None   # checksum
+    True
+    """
+    per = length + 6
+    n = len(ids)
+    if len(data) != per * n or (n and max(ids) > MAX_ID):
+        return None
+    ffs = b"\xff" * n
+    errors = data[4::per]
+    if (
+        data[0::per] != ffs
+        or data[1::per] != ffs
+        or data[2::per] != ids
+        or data[3::per] != bytes((length + 2,)) * n
+        or (n and max(errors) > _MAX_ERROR)
+    ):
+        return None
+    end = per - 3  # from the ID to the checksum
+    for i in range(2, per * n, per):
+        if ~sum(data[i : i + end]) & 0xFF != data[i + end]:
+            return None
+    return errors
 
 
 def statuses_in_order(data: bytes, ids: Sequence[int], length: int) -> list[Frame] | None:
@@ -241,25 +329,15 @@ def statuses_in_order(data: bytes, ids: Sequence[int], length: int) -> list[Fram
     >>> statuses_in_order(bytes.fromhex("ffff0104001805de"), [1], 2) is None   # checksum
     True
     """
-    per = length + 6
-    if len(data) != per * len(ids):
+    if not all(0 <= sid <= MAX_ID for sid in ids):
         return None
-    out: list[Frame] = []
-    view = memoryview(data)
-    for k, sid in enumerate(ids):
-        i = k * per
-        if (
-            data[i] != 0xFF
-            or data[i + 1] != 0xFF
-            or data[i + 2] != sid
-            or sid > MAX_ID
-            or data[i + 3] != length + 2
-            or data[i + 4] > _MAX_ERROR
-            or checksum(view[i + 2 : i + per - 1]) != data[i + per - 1]
-        ):
-            return None
-        out.append(Frame(sid, data[i + 4], data[i + 5 : i + per - 1]))
-    return out
+    errors = status_errors(data, bytes(ids), length)
+    if errors is None:
+        return None
+    per = length + 6
+    return [
+        Frame(sid, errors[k], data[k * per + 5 : k * per + 5 + length]) for k, sid in enumerate(ids)
+    ]
 
 
 def to_sign_magnitude(value: int, sign_bit: int) -> int:
