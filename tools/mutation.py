@@ -86,15 +86,27 @@ MODULES: dict[str, Module] = {
         ("tests/drivers/test_run_log*.py",),
         900,
     ),
+    # the path-mode rows and exact check, and the uniform stretch (reach.py is retime_path's);
+    # the 200-case seeded sweeps are left out as in retime_path
     "retime": Module(
         (
-            "trajectory/retime/reach.py",
             "trajectory/retime/rows.py",
             "trajectory/retime/exact.py",
             "trajectory/retime/stretch.py",
         ),
-        ("tests/trajectory/test_retime_*.py",),
-        900,
+        (
+            "tests/trajectory/test_retime_path*.py",
+            "tests/trajectory/test_retime_reach*.py",
+            "tests/trajectory/test_retime_optimality.py",
+            "tests/trajectory/test_retime_stretch*.py",
+            "tests/trajectory/test_retime_knots.py",
+        ),
+        2400,
+        deselect=(
+            "tests/trajectory/test_retime_path.py::test_robustness_200_seeded_cases",
+            "tests/trajectory/test_retime_path.py::test_adaptive_grid_robustness_200_seeded_cases",
+            "tests/trajectory/test_retime_knots.py::test_robustness_200_seeded_cases",
+        ),
     ),
     "retime_path": Module(
         (
