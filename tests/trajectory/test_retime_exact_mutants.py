@@ -1,0 +1,159 @@
+"""The exact check of a path-mode profile (:mod:`trajectory.retime.exact`), pinned for
+mutation testing (``tools/mutation.py retime``).
+
+Oracles: the chain rule along hand-written path polynomials, ``q̇ = q'(s) ṡ`` and
+``q̈ = q'(s) s̈ + q''(s) ṡ²`` with ``b = ṡ²`` linear on an interval; the ratios as functions
+of the interval fraction λ (a quadratic for acceleration, a quintic for the squared velocity
+ratio, ``q'² b``) are recovered by ``numpy.polyfit`` through samples of those functions and maximised
+with ``numpy.roots`` of their derivative; interval times by constant-acceleration kinematics,
+``h = 2 Δs / (ṡ_i + ṡ_{i+1})``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trajectory.errors import Infeasible
+from trajectory.retime.exact import profile_from_b, worst_factor
+from trajectory.retime.grid import PathGrid
+
+# Two segments on knots 0, 1, 3 (local u = s - knot), two joints (as in the rows tests).
+COEF = np.array(
+    [
+        [[1.0, 0.0], [2.0, -1.0], [-1.0, 3.0], [0.5, -2.0]],
+        [[2.5, 1.0], [0.5, 0.2], [1.0, -0.6], [-0.25, 0.1]],
+    ]
+)
+KNOTS = np.array([0.0, 1.0, 3.0])
+S = np.array([0.0, 0.4, 1.0, 1.5, 3.0])
+SEGMENT = np.array([0, 0, 1, 1], dtype=np.intp)
+
+
+def _grid() -> PathGrid:
+    return PathGrid.of(KNOTS, COEF, S, SEGMENT)
+
+
+def _slopes(i: int, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """q' and q'' (each (L, J)) at fractions ``lam`` of interval ``i``, by hand."""
+    u = S[i] + lam * (S[i + 1] - S[i]) - KNOTS[SEGMENT[i]]
+    _c0, c1, c2, c3 = COEF[SEGMENT[i]]
+    u = u[:, None]
+    return c1 + 2.0 * c2 * u + 3.0 * c3 * u * u, 2.0 * c2 + 6.0 * c3 * u
+
+
+def _acc_ratio(i: int, lam: np.ndarray, b: np.ndarray, amax: np.ndarray) -> np.ndarray:
+    ds = S[i + 1] - S[i]
+    d1, d2 = _slopes(i, lam)
+    bl = ((1.0 - lam) * b[i] + lam * b[i + 1])[:, None]
+    return (d1 * (b[i + 1] - b[i]) / (2.0 * ds) + d2 * bl) / amax  # signed, (L, J)
+
+
+def _vel_ratio2(i: int, lam: np.ndarray, b: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+    d1, _ = _slopes(i, lam)
+    bl = ((1.0 - lam) * b[i] + lam * b[i + 1])[:, None]
+    return (d1 / vmax) ** 2 * bl  # squared velocity ratios, (L, J)
+
+
+def _poly_max(fun, degree: int) -> tuple[float, float]:
+    """Largest |fun| over [0, 1] of a polynomial of ``degree`` in λ, and where."""
+    x = np.linspace(0.0, 1.0, degree + 3)
+    p = np.polyfit(x, fun(x), degree)
+    crit = np.roots(np.polyder(p))
+    crit = crit[np.isreal(crit)].real
+    cand = np.concatenate(([0.0, 1.0], crit[(crit > 0.0) & (crit < 1.0)]))
+    vals = np.abs(np.polyval(p, cand))
+    k = int(np.argmax(vals))
+    return float(vals[k]), float(cand[k])
+
+
+def _oracle(b, vmax, amax):
+    n = S.size - 1
+    a = (b[1:] - b[:-1]) / (2.0 * np.diff(S))
+    acc = max(
+        _poly_max(lambda x, i=i, j=j: _acc_ratio(i, x, b, amax)[:, j], 2)[0]
+        for i in range(n)
+        for j in range(2)
+    )
+    vel = [
+        max(
+            (_poly_max(lambda x, i=i, j=j: _vel_ratio2(i, x, b, vmax)[:, j], 5) for j in range(2)),
+            key=lambda r: r[0],
+        )
+        for i in range(n)
+    ]
+    return a, acc, vel
+
+
+CASES = [
+    (np.array([0.05, 0.8, 1.5, 0.6, 0.1]), np.array([1.5, 0.5]), np.array([2.0, 5.0])),
+    (np.array([0.3, 2.0, 0.2, 1.0, 0.45]), np.array([0.7, 2.0]), np.array([6.0, 1.0])),
+    (np.array([1.0, 1.0, 1.0, 1.0, 1.0]), np.array([3.0, 3.0]), np.array([0.5, 0.5])),
+]
+
+
+@pytest.mark.parametrize(("b", "vmax", "amax"), CASES)
+def test_the_factor_is_the_exact_worst_of_velocity_and_root_acceleration(b, vmax, amax) -> None:
+    a, acc, vel = _oracle(b, vmax, amax)
+    c, _j, _lam, _vlam = worst_factor(_grid(), b, a, vmax, amax)
+    vel_max = max(v for v, _ in vel)
+    assert c == pytest.approx(max(np.sqrt(vel_max), np.sqrt(acc)), rel=1e-9)
+
+
+@pytest.mark.parametrize(("b", "vmax", "amax"), CASES)
+def test_the_velocity_peaks_where_the_squared_ratio_is_largest(b, vmax, amax) -> None:
+    a, _acc, vel = _oracle(b, vmax, amax)
+    _c, _j, _lam, vel_lam = worst_factor(_grid(), b, a, vmax, amax)
+    assert vel_lam.shape == (S.size - 1,)
+    for i, (peak, where) in enumerate(vel):
+        # the reported fraction attains the interval's peak (up to the sub-grid's guard)
+        got = float(np.max(_vel_ratio2(i, np.array([vel_lam[i]]), b, vmax)))
+        assert got == pytest.approx(peak, rel=1e-9), (i, where, vel_lam[i])
+
+
+@pytest.mark.parametrize(("b", "vmax", "amax"), CASES)
+def test_the_worst_acceleration_joint_and_fraction_are_its_interior_peak(b, vmax, amax) -> None:
+    # per interval: among the joints whose acceleration has its vertex inside (0, 1), the
+    # one with the largest |q̈| / a_max there, at that vertex; none inside: joint 0 at 0.5
+    a, _acc, _vel = _oracle(b, vmax, amax)
+    _c, worst_j, worst_lam, _vlam = worst_factor(_grid(), b, a, vmax, amax)
+    x = np.linspace(0.0, 1.0, 5)
+    for i in range(S.size - 1):
+        best, best_j, best_lam = 0.0, 0, 0.5
+        for j in range(2):
+            p = np.polyfit(x, _acc_ratio(i, x, b, amax)[:, j], 2)
+            if abs(p[0]) < 1e-12:
+                continue
+            vertex = -p[1] / (2.0 * p[0])
+            assert min(abs(vertex), abs(vertex - 1.0)) > 1e-6  # the cases avoid the edges
+            if 0.0 < vertex < 1.0 and abs(np.polyval(p, vertex)) > best:
+                best, best_j, best_lam = abs(np.polyval(p, vertex)), j, vertex
+        assert int(worst_j[i]) == best_j, i
+        assert worst_lam[i] == pytest.approx(best_lam, rel=1e-9, abs=1e-12), i
+
+
+def test_a_profile_from_b_is_slowed_by_c_and_timed_by_constant_acceleration() -> None:
+    s = np.array([0.0, 1.0, 3.0])
+    segment = np.array([0, 0], dtype=np.intp)
+    b = np.array([0.0, 4.0, 1.0])
+    profile, c = profile_from_b(s, segment, b, np.diff(s), 2.0)
+    assert c == 2.0
+    # b / c² = 0, 1, 0.25: speeds 0, 1, 0.5; s̈ = Δb / (2 Δs) / c² = 0.5, -0.1875
+    np.testing.assert_allclose(profile.sd, [0.0, 1.0, 0.5])
+    np.testing.assert_allclose(profile.sdd, [0.5, -0.1875])
+    np.testing.assert_allclose(profile.h, [2.0, 2.0 * 2.0 / 1.5])
+    np.testing.assert_array_equal(profile.s, s)
+    np.testing.assert_array_equal(profile.segment, segment)
+    assert profile.jerk_profile is False
+    assert profile.duration == pytest.approx(2.0 + 4.0 / 1.5)
+
+
+def test_two_stops_in_a_row_are_a_stalled_profile_naming_the_grid_points() -> None:
+    s = np.array([0.0, 0.5, 2.0, 3.0])
+    b = np.array([1.0, 0.0, 0.0, 1.0])
+    with pytest.raises(Infeasible) as info:
+        profile_from_b(s, np.zeros(3, dtype=np.intp), b, np.diff(s), 1.0)
+    assert info.value.status == "stalled"
+    assert info.value.binding == ("path speed at s=0.5",)
+    assert "(s = 0.5 and 2)" in str(info.value)
+    assert "at least two intervals per segment" in str(info.value)
