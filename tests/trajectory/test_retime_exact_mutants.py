@@ -3,13 +3,15 @@ mutation testing (``tools/mutation.py retime``).
 
 Oracles: the chain rule along hand-written path polynomials, ``q̇ = q'(s) ṡ`` and
 ``q̈ = q'(s) s̈ + q''(s) ṡ²`` with ``b = ṡ²`` linear on an interval; the ratios as functions
-of the interval fraction λ (a quadratic for acceleration, a quintic for the squared velocity
-ratio, ``q'² b``) are recovered by ``numpy.polyfit`` through samples of those functions and maximised
-with ``numpy.roots`` of their derivative; interval times by constant-acceleration kinematics,
-``h = 2 Δs / (ṡ_i + ṡ_{i+1})``.
+of the interval fraction λ (a quadratic for acceleration, a quintic for the squared
+velocity ratio ``q'² b``) are recovered by ``numpy.polyfit`` through samples of those
+functions and maximised with ``numpy.roots`` of their derivative; interval times by
+constant-acceleration kinematics, ``h = 2 Δs / (ṡ_i + ṡ_{i+1})``.
 """
 
 from __future__ import annotations
+
+import warnings
 
 import numpy as np
 import pytest
@@ -157,3 +159,38 @@ def test_two_stops_in_a_row_are_a_stalled_profile_naming_the_grid_points() -> No
     assert info.value.binding == ("path speed at s=0.5",)
     assert "(s = 0.5 and 2)" in str(info.value)
     assert "at least two intervals per segment" in str(info.value)
+
+
+# One interval [0, 1] of one segment, three joints: q0 = s (no acceleration bulge: its
+# quadratic is 0/0), q1 = s + s³ (vertex of q̈(λ) by hand below), q2 = s² (q̈ linear in λ:
+# a division by zero for the vertex).
+EDGE_COEF = np.array([[[0.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]])
+
+
+def _edge_grid() -> PathGrid:
+    return PathGrid.of(
+        np.array([0.0, 1.0]), EDGE_COEF, np.array([0.0, 1.0]), np.zeros(1, dtype=np.intp)
+    )
+
+
+@pytest.mark.parametrize(
+    ("b", "why"),
+    [
+        # q1: q̈ = (b1 - b0)/2 (1 + 3λ²) + 6λ (b0 + (b1 - b0) λ); with b = (2.5, 1.5):
+        # -0.5 + 15 λ - 7.5 λ², vertex at λ = 1 exactly (an end, not inside)
+        (np.array([2.5, 1.5]), "vertex exactly at 1"),
+        # with b = (0, 1): 0.5 + 7.5 λ², vertex at λ = 0 exactly (an end, not inside)
+        (np.array([0.0, 1.0]), "vertex exactly at 0"),
+    ],
+)
+def test_a_vertex_at_an_end_of_the_interval_is_not_an_interior_peak(b, why) -> None:
+    amax = np.ones(3)
+    a = (b[1:] - b[:-1]) / 2.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # 0/0 (q0) and x/0 (q2) for the vertex, silenced
+        c, worst_j, worst_lam, _vel_lam = worst_factor(_edge_grid(), b, a, np.full(3, 100.0), amax)
+    # no joint has its vertex strictly inside: the defaults, joint 0 at 0.5
+    assert (int(worst_j[0]), float(worst_lam[0])) == (0, 0.5), why
+    # velocity far below its limit; |q̈| peaks at an end: q1's 7 at λ = 1 (first case; q2's
+    # q̈ = 5 - 3 λ), q1's 8 at λ = 1 (second; q2's 3 λ)
+    assert c == pytest.approx(np.sqrt(7.0 if b[0] else 8.0), rel=1e-12)

@@ -40,3 +40,12 @@ def test_a_factor_within_the_fine_band_is_applied_with_the_fine_margin() -> None
     overshoot = out.times[-1] / need - 1.0
     assert overshoot < 0.1 * tuning.STRETCH_MARGIN
     assert tuning.STRETCH_MARGIN_FINE < 0.1 * tuning.STRETCH_MARGIN  # the two bands differ
+
+
+def test_a_factor_outside_the_fine_band_is_applied_with_the_coarse_margin() -> None:
+    # need = 2 (velocity 1.5 against 0.75): the stretch overshoots it by the coarse margin,
+    # the room for rounding in the check's extrema
+    limits = JointLimits([[-2.0, 2.0]], 0.75, 60.0, joint_names=("j",))
+    out = stretch_until_ok(_rest_to_rest(), limits)
+    overshoot = out.times[-1] / 2.0 - 1.0
+    assert 0.5 * tuning.STRETCH_MARGIN < overshoot < 2.0 * tuning.STRETCH_MARGIN
