@@ -91,6 +91,8 @@ CASES = [
     (np.array([0.05, 0.8, 1.5, 0.6, 0.1]), np.array([1.5, 0.5]), np.array([2.0, 5.0])),
     (np.array([0.3, 2.0, 0.2, 1.0, 0.45]), np.array([0.7, 2.0]), np.array([6.0, 1.0])),
     (np.array([1.0, 1.0, 1.0, 1.0, 1.0]), np.array([3.0, 3.0]), np.array([0.5, 0.5])),
+    # slow and acceleration-bound: every |q̈| well below 1 rad/s², the factor below 1
+    (np.array([0.02, 0.05, 0.03, 0.04, 0.01]), np.array([50.0, 50.0]), np.array([0.1, 0.2])),
 ]
 
 
