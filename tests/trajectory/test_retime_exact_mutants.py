@@ -196,3 +196,15 @@ def test_a_vertex_at_an_end_of_the_interval_is_not_an_interior_peak(b, why) -> N
     # velocity far below its limit; |q̈| peaks at an end: q1's 7 at λ = 1 (first case; q2's
     # q̈ = 5 - 3 λ), q1's 8 at λ = 1 (second; q2's 3 λ)
     assert c == pytest.approx(np.sqrt(7.0 if b[0] else 8.0), rel=1e-12)
+
+
+def test_a_slowing_interval_keeps_the_joint_that_holds_the_velocity_peak() -> None:
+    # one interval [0, 1], b falls from 1 to 0.1; joint p: q = 2 s (q' = 2, its squared
+    # ratio 4 b peaks at λ = 0: 4), joint k: q = 1.5 s² (q' = 3 λ, 9 λ² b(λ) peaks near
+    # λ = 0.74 at about 1.64): the factor is sqrt(4) = 2, at λ = 0
+    coef = np.array([[[0.0, 0.0], [2.0, 0.0], [0.0, 1.5], [0.0, 0.0]]])
+    grid = PathGrid.of(np.array([0.0, 1.0]), coef, np.array([0.0, 1.0]), np.zeros(1, dtype=np.intp))
+    b = np.array([1.0, 0.1])
+    c, _j, _lam, vel_lam = worst_factor(grid, b, np.array([-0.45]), np.ones(2), np.full(2, 1e6))
+    assert c == pytest.approx(2.0, rel=1e-12)
+    assert vel_lam[0] == 0.0
