@@ -208,3 +208,28 @@ def test_a_slowing_interval_keeps_the_joint_that_holds_the_velocity_peak() -> No
     c, _j, _lam, vel_lam = worst_factor(grid, b, np.array([-0.45]), np.ones(2), np.full(2, 1e6))
     assert c == pytest.approx(2.0, rel=1e-12)
     assert vel_lam[0] == 0.0
+
+
+def _one_interval(coef: list[list[float]]) -> PathGrid:
+    return PathGrid.of(
+        np.array([0.0, 1.0]), np.array([coef]), np.array([0.0, 1.0]), np.zeros(1, dtype=np.intp)
+    )
+
+
+def test_a_steep_joint_at_its_end_peak_is_the_factor() -> None:
+    # q = 4 s, b from 1 to 0.5: the squared velocity ratio 16 b peaks at λ = 0 (16)
+    grid = _one_interval([[0.0], [4.0], [0.0], [0.0]])
+    c, _j, _lam, vel_lam = worst_factor(
+        grid, np.array([1.0, 0.5]), np.array([-0.25]), np.ones(1), np.full(1, 1e6)
+    )
+    assert c == pytest.approx(4.0, rel=1e-12)
+    assert vel_lam[0] == 0.0
+
+
+def test_a_path_that_does_not_move_needs_no_slow_down() -> None:
+    grid = _one_interval([[0.5, -1.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0]])
+    c, worst_j, worst_lam, vel_lam = worst_factor(
+        grid, np.array([1.0, 2.0]), np.array([0.5]), np.ones(2), np.ones(2)
+    )
+    assert c == 0.0
+    assert (worst_j.tolist(), worst_lam.tolist(), vel_lam.shape) == ([0], [0.5], (1,))
