@@ -1,0 +1,47 @@
+"""Two edges of the Hermite evaluation found by the complete mutation run of ``hermite``
+(``tools/mutation.py hermite``): ``evaluate_coefficients`` without a caller's buffer, and a
+compact motion of one zero-length segment.
+
+Oracles: the closed form of ``q(τ) = 3 τ² − 2 τ³`` (``q̇ = 6 τ − 6 τ²``, ``q̈ = 6 − 12 τ``,
+jerk ``−12``) and :class:`~trajectory.hermite.CubicHermite`, whose evaluation is separate code.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from trajectory.hermite import CubicHermite
+from trajectory.hermite_basis import evaluate_coefficients
+from trajectory.hermite_compact import CompactHermite
+
+
+@pytest.mark.parametrize(
+    ("order", "want"),
+    [
+        (0, lambda x: 3 * x**2 - 2 * x**3),
+        (1, lambda x: 6 * x - 6 * x**2),
+        (2, lambda x: 6 - 12 * x),
+        (3, lambda x: -12 + 0 * x),
+    ],
+)
+def test_evaluate_coefficients_allocates_its_own_output(order, want) -> None:
+    # three queries, two joints: q and -2 q (power-basis coefficients c0..c3 per joint)
+    one = np.array([[0.0, 0.0], [0.0, 0.0], [3.0, -6.0], [-2.0, 4.0]])
+    coef = np.stack([one, one, one])  # (3, 4, 2)
+    tau = np.array([0.0, 0.25, 1.0])
+    out = evaluate_coefficients(coef, tau, order)
+    assert out.shape == (3, 2)
+    np.testing.assert_allclose(out[:, 0], want(tau), atol=1e-12)
+    np.testing.assert_allclose(out[:, 1], -2.0 * want(tau), atol=1e-12)
+
+
+def test_a_compact_motion_of_one_zero_length_segment_holds_its_point() -> None:
+    t = np.array([1.0, 1.0])
+    p = np.array([[0.5, -0.5], [0.5, -0.5]])
+    v = np.zeros((2, 2))
+    compact, full = CompactHermite(t, p, v), CubicHermite(t, p, v)
+    s = np.array([0.0, 1.0, 2.0])
+    for order in range(4):
+        np.testing.assert_array_equal(compact.evaluate(s, order), full.evaluate(s, order))
+    np.testing.assert_array_equal(compact.position(1.0), [0.5, -0.5])
