@@ -99,6 +99,8 @@ MODULES: dict[str, Module] = {
             "tests/trajectory/test_retime_reach*.py",
             "tests/trajectory/test_retime_optimality.py",
             "tests/trajectory/test_retime_stretch*.py",
+            "tests/trajectory/test_retime_rows*.py",
+            "tests/trajectory/test_retime_exact*.py",
             "tests/trajectory/test_retime_knots.py",
         ),
         2400,
