@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from trajectory.errors import InvalidInput
 from trajectory.hermite import CubicHermite
 from trajectory.hermite_basis import evaluate_coefficients
 from trajectory.hermite_compact import CompactHermite
@@ -45,3 +46,16 @@ def test_a_compact_motion_of_one_zero_length_segment_holds_its_point() -> None:
     for order in range(4):
         np.testing.assert_array_equal(compact.evaluate(s, order), full.evaluate(s, order))
     np.testing.assert_array_equal(compact.position(1.0), [0.5, -0.5])
+
+
+def test_a_compact_motion_names_its_time_argument_like_the_full_form() -> None:
+    # the message of a bad time is CubicHermite's (separate evaluation code), naming t
+    t, p, v = [0.0, 1.0], [[0.0], [1.0]], [[0.0], [0.0]]
+    compact, full = CompactHermite(t, p, v), CubicHermite(t, p, v)
+    for bad in ([np.nan], [[np.inf]], "x"):
+        with pytest.raises(InvalidInput) as want:
+            full.evaluate(bad)
+        with pytest.raises(InvalidInput) as got:
+            compact.evaluate(bad)
+        assert str(got.value) == str(want.value)
+        assert str(got.value).startswith("t must be")
