@@ -59,3 +59,17 @@ def test_a_compact_motion_names_its_time_argument_like_the_full_form() -> None:
             compact.evaluate(bad)
         assert str(got.value) == str(want.value)
         assert str(got.value).startswith("t must be")
+
+
+def test_long_segments_are_found_by_the_bucket_lookup() -> None:
+    # ten 10 s segments (lookup buckets 2.5 s wide), 300 unsorted times: against scipy
+    from scipy.interpolate import CubicHermiteSpline
+
+    t = np.arange(11) * 10.0
+    rng = np.random.default_rng(3)
+    p = rng.uniform(-1.0, 1.0, (11, 2))
+    v = rng.uniform(-0.1, 0.1, (11, 2))
+    traj = CubicHermite(t, p, v)
+    s = rng.uniform(0.0, 100.0, 300)
+    want = CubicHermiteSpline(t, p, v)(s)
+    np.testing.assert_allclose(traj.position(s), want, atol=1e-12)
