@@ -84,7 +84,13 @@ MODULES: dict[str, Module] = {
     "run_log": Module(
         ("drivers/run_log/*",),
         ("tests/drivers/test_run_log*.py",),
-        900,
+        1800,
+        # a 10^6-row memory test (minutes per pass); the windowed-reference and chunk
+        # tests of the same file check the same answers
+        deselect=(
+            "tests/drivers/test_run_log_stream.py::"
+            "test_the_streaming_pipelines_memory_does_not_grow_with_the_log",
+        ),
     ),
     "retime": Module(
         (
@@ -144,6 +150,20 @@ MODULES: dict[str, Module] = {
             "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
         ),
     ),
+    # the run state machine behind the streamer, with streamer_core's selection
+    "streamer_run": Module(
+        ("drivers/_run.py",),
+        (
+            "tests/drivers/test_streamer_logic.py",
+            "tests/drivers/test_streamer_shutdown.py",
+            "tests/drivers/test_streamer*_mutants.py",
+        ),
+        1800,
+        deselect=(
+            "tests/drivers/test_streamer_logic.py::test_property_replace_stays_within_the_limits",
+            "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
+        ),
+    ),
     "protocol": Module(
         ("drivers/dynamixel/protocol.py",),
         ("tests/drivers/test_dynamixel_protocol*.py", "tests/drivers/test_dynamixel_bus.py"),
@@ -153,6 +173,17 @@ MODULES: dict[str, Module] = {
         ("drivers/feetech/protocol.py",),
         ("tests/drivers/feetech/test_feetech_protocol*.py",),
         900,
+    ),
+    # the simulated Feetech servo: its memory, instruction set and device model
+    "sim_feetech": Module(
+        ("sim/feetech/servo.py", "sim/feetech/instructions.py", "sim/feetech/memory.py"),
+        (
+            "tests/sim/test_feetech_conformance.py",
+            "tests/sim/test_feetech_memory.py",
+            "tests/sim/test_sim_trace_golden.py",
+            "tests/sim/test_feetech*_mutants.py",
+        ),
+        1800,
     ),
     "sim_dynamixel": Module(
         ("sim/dynamixel/*",),

@@ -23,8 +23,9 @@ from drivers.stream_checks import (
 )
 from sim import VirtualClock
 from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus
-from trajectory import CubicHermite
+from trajectory import CubicHermite, JointLimits
 from trajectory.errors import InvalidInput
+from trajectory.limits import LimitReport
 
 FloatArray = NDArray[np.float64]
 
@@ -247,3 +248,56 @@ def test_tolerance_and_rate_edges_and_their_messages() -> None:
     assert str(refused.value).endswith(
         "; refusing to stream it (the full report is on the exception's .report)"
     )
+
+
+def test_a_motion_shorter_than_3_ms_is_sampled_at_its_two_ends() -> None:
+    # 1 sample per ms, at least the two ends: a 2.9 ms motion has samples at 0 and 2.9 ms
+    # only. Its velocity 2000 t (a's limit 1 rad/s) is within the limit at 0 only, so the
+    # first sample beyond is the end (a third sample would be the middle, t = 1.45 ms)
+    with pytest.raises(StreamRefused) as info:
+        _check(Quadratic(0.0029, [0.0, 0.0], [0.0, 0.0], [1000.0, 0.0]))
+    assert str(info.value) == (
+        "trajectory violates the velocity limit of joint 'a' at t = 0.003 s; refusing to stream it"
+    )
+
+
+class TimedQuadratic(Quadratic):
+    """A sampled motion that has knot ``times`` but no Hermite ``coefficients``."""
+
+    times = np.array([0.0, 0.5])
+
+
+def test_a_motion_with_times_but_no_coefficients_gets_the_dense_check() -> None:
+    with pytest.raises(StreamRefused) as info:
+        _check(TimedQuadratic(0.5, [-1.5, 0.0], [0.0, 0.0], [0.0, 0.0]))
+    assert str(info.value) == (
+        "trajectory violates the position limit of joint 'a' at t = 0.000 s; refusing to stream it"
+    )
+    assert info.value.report is None  # the dense check has no limit report
+
+
+def test_a_default_named_motion_is_checked_against_the_jerk_limit_too() -> None:
+    # p = 0.1 (3 s² - 2 s³) on [0, 1]: peak velocity 0.15 rad/s, acceleration 0.6 rad/s²,
+    # jerk 12 * 0.1 = 1.2 rad/s³ throughout; only the jerk limit (1.0) is exceeded
+    jerk = JointLimits(
+        LIMITS.position, LIMITS.velocity, LIMITS.acceleration, [1.0, 1.0], joint_names=NAMES
+    )
+    motion = CubicHermite([0.0, 1.0], [[0.0, 0.0], [0.1, 0.0]], np.zeros((2, 2)))
+    assert motion.joint_names == ("j0", "j1")
+    check_motion(motion, NAMES, LIMITS)  # without a jerk limit: accepted
+    with pytest.raises(StreamRefused) as info:
+        check_motion(motion, NAMES, jerk)
+    report = info.value.report
+    assert isinstance(report, LimitReport)
+    worst = report.worst()
+    assert (worst.joint, worst.quantity.value) == ("j0", "jerk")
+    assert worst.ratio == pytest.approx(1.2)
+
+
+def test_joint_arrays_of_integers_are_float_rad() -> None:
+    arr = joint_array(1, 2, "goal_tolerance")
+    assert arr is not None
+    assert arr.dtype == np.float64
+    arr[0] = 0.5  # a writable float copy
+    np.testing.assert_array_equal(arr, [0.5, 1.0])
+    assert joint_array([1, 2], 2, "x").dtype == np.float64  # type: ignore[union-attr]

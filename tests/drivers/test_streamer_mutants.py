@@ -834,3 +834,28 @@ def test_a_callback_failing_in_the_last_cycle_of_a_stop_is_the_reason() -> None:
     assert result.cycles == plain.cycles
     assert result.reason is StopReason.CALLBACK_FAILED
     assert result.message == "the on_cycle callback raised RuntimeError: plot window closed"
+
+
+def test_a_stall_that_no_move_from_rest_can_rejoin_is_a_stalled_stop_naming_the_lateness() -> None:
+    # streamed without the precheck, joint a's goal 1.2 rad lies beyond its limit (1.0): the
+    # commands follow it at the velocity limit (1 rad/s). The host stalls 0.3 s at 0.5 s; the
+    # servos rest at the last goal, and every splice from rest ends beyond the limit, so the
+    # run stops, in control, saying how late the loop woke (the 0.3 s stall)
+    clock = StallingClock(at=0.5, stall=0.3)
+    bus = FakeBus(clock, LIMITS)
+    traj = CubicHermite(
+        [0.0, 0.4, 10.0], [[0.0, 0.0], [1.2, 0.0], [1.2, 0.0]], np.zeros((3, 2)), joint_names=NAMES
+    )
+    result = Streamer(bus, clock, precheck=False).run(traj)
+    assert result.reason is StopReason.STALLED
+    assert result.message.startswith(
+        "the loop woke 0.300 s late and no move from rest rejoins the trajectory within the "
+        "limits ("
+    )
+    assert "1.2 is outside its position limits [-1.0, 1.0]" in result.message
+    before = [w for t, w in bus.writes if t < 0.5]
+    after = [w for t, w in bus.writes if t > 0.5]
+    assert 0.0 < before[-1][0] < 1.0  # on its way, within the limit
+    assert after  # the stop is commanded...
+    for w in after:  # ...and holds the goal the servos rest at
+        np.testing.assert_array_equal(w, before[-1])
