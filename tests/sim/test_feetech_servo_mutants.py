@@ -233,7 +233,7 @@ def test_recovery_leaves_ram_and_read_only_items_alone() -> None:
 
 def test_an_overload_after_a_power_cycle_is_timed_afresh() -> None:
     # a stalled shaft pushing at full torque: the overload bit comes after Protection Time
-    # (20 × 10 ms = 0.2 s) of overload, before and after a power cycle alike
+    # (200 × 10 ms = 2 s) of overload, before and after a power cycle alike
     def overload_time(servo: StsServo, t0: float) -> float:
         servo.write(40, b"\x01", t0)
         servo.write(42, (3000).to_bytes(2, "little"), t0)
@@ -251,3 +251,94 @@ def test_an_overload_after_a_power_cycle_is_timed_afresh() -> None:
     assert not servo.status & ErrorBit.OVERLOAD
     again = overload_time(servo, 10.0)
     assert again == pytest.approx(first, abs=0.02)
+
+
+def _goal(servo: StsServo, t: float, goal: int, *, acc: int = 0, speed: int = 0) -> None:
+    """Torque on, then the goal block as the SDK's WritePosEx writes it."""
+    servo.write(40, b"\x01", t)
+    servo.write(41, bytes([acc, goal & 0xFF, goal >> 8, 0, 0, speed & 0xFF, speed >> 8]), t)
+
+
+def test_acceleration_0_is_as_fast_as_possible_at_the_goal_speed() -> None:
+    # Acceleration 0: no acceleration limit; Goal Speed 20 × 50 = 1000 step/s: 500 steps
+    # take 0.5 s (the position loop lags the reference by a few tens of steps)
+    servo = StsServo(1)
+    _goal(servo, 0.0, 2048 + 500, speed=20)
+    servo.advance(0.25)
+    assert abs(servo.get("present_position") - (2048 + 250)) < 60
+    servo.advance(0.8)
+    assert abs(servo.get("present_position") - (2048 + 500)) <= 3
+
+
+def test_acceleration_1_is_100_steps_per_s2() -> None:
+    # speed unlimited, 100 step/s²: 200 steps as a triangle, 2 × sqrt(200 / 100) = 2.83 s;
+    # at 1 s the reference is 0.5 × 100 × 1² = 50 steps on
+    servo = StsServo(1)
+    _goal(servo, 0.0, 2048 + 200, acc=1)
+    servo.advance(1.0)
+    assert abs(servo.get("present_position") - (2048 + 50)) < 25
+    assert servo.get("moving") == 1
+    servo.advance(3.5)
+    assert abs(servo.get("present_position") - (2048 + 200)) <= 3
+
+
+@pytest.mark.parametrize(
+    ("lo", "hi", "error"), [(74, 80, False), (75, 80, True), (40, 74, False), (40, 73, True)]
+)
+def test_a_supply_exactly_at_a_voltage_limit_is_no_error(lo: int, hi: int, error: bool) -> None:
+    # the supply is the model's nominal 7.4 V = 74 × 0.1 V; the range [Min, Max] is closed
+    # (checked while the servo works: moving to a goal)
+    servo = StsServo(1)
+    servo.set("min_voltage", lo)
+    servo.set("max_voltage", hi)
+    _goal(servo, 0.0, 2048 + 100, acc=10, speed=10)
+    servo.advance(0.1)
+    assert bool(servo.status & ErrorBit.VOLTAGE) is error
+
+
+def test_over_current_latches_and_stays_when_an_overload_then_limits_the_torque() -> None:
+    # a stalled shaft at full push draws about the stall current (2.7 A). Protection Current
+    # 100 × 6.5 mA = 0.65 A for 50 × 10 ms latches over-current; nothing unloads (Unload
+    # Condition 0), so after 2 s the overload latches too and limits the torque to
+    # Protective Torque (20 %): Present Load 200 (0.1 % units), the current drops below
+    # 0.65 A, and the latched over-current stays
+    servo = StsServo(1)
+    servo.set("protection_current", 100)
+    servo.set("overcurrent_time", 50)
+    servo.set("unload_condition", 0)
+    servo.start(0.0, Faults.parse("stall=1@0.0"))
+    _goal(servo, 0.0, 3000)
+    servo.advance(0.3)
+    assert servo.status == 0
+    servo.advance(1.0)
+    assert servo.status == ErrorBit.OVERCURRENT
+    servo.advance(4.0)
+    assert servo.status == ErrorBit.OVERCURRENT | ErrorBit.OVERLOAD
+    assert abs(servo.get("present_load")) == pytest.approx(200, abs=5)
+    assert abs(servo.get("present_current")) * 6.5e-3 < 0.65
+    assert servo.get("torque_enable") == 1
+
+
+def test_an_over_current_time_of_0_latches_only_on_an_over_current() -> None:
+    servo = StsServo(1)
+    servo.set("overcurrent_time", 0)
+    _goal(servo, 0.0, 2048 + 100, acc=10, speed=10)
+    servo.advance(2.0)
+    assert servo.status == 0
+
+
+def test_a_latched_over_current_stays_when_the_overload_latches_later() -> None:
+    # over-current latches at 0.5 s (Protection Current 0.65 A); from 1 s on the limit is
+    # 511 × 6.5 mA = 3.3 A, above the stall current: no over-current any more, but the
+    # latched bit stays, also when the overload (torque > 80 % for 2 s) latches beside it
+    servo = StsServo(1)
+    servo.set("protection_current", 100)
+    servo.set("overcurrent_time", 50)
+    servo.set("unload_condition", 0)
+    servo.start(0.0, Faults.parse("stall=1@0.0"))
+    _goal(servo, 0.0, 3000)
+    servo.advance(1.0)
+    assert servo.status == ErrorBit.OVERCURRENT
+    servo.write(28, (511).to_bytes(2, "little"), 1.0)
+    servo.advance(4.0)
+    assert servo.status == ErrorBit.OVERCURRENT | ErrorBit.OVERLOAD
