@@ -10,6 +10,7 @@ little-endian items, 4096 steps a turn). Virtual time only.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -342,3 +343,97 @@ def test_a_latched_over_current_stays_when_the_overload_latches_later() -> None:
     servo.write(28, (511).to_bytes(2, "little"), 1.0)
     servo.advance(4.0)
     assert servo.status == ErrorBit.OVERCURRENT | ErrorBit.OVERLOAD
+
+
+def test_an_overload_event_keeps_a_latched_over_current() -> None:
+    # as above, with an injected overload at 1.5 s (before the torque's own 2 s)
+    servo = StsServo(1)
+    servo.set("protection_current", 100)
+    servo.set("overcurrent_time", 50)
+    servo.set("unload_condition", 0)
+    servo.start(0.0, Faults.parse("stall=1@0.0,overload=1@1.5"))
+    _goal(servo, 0.0, 3000)
+    servo.advance(1.0)
+    servo.write(28, (511).to_bytes(2, "little"), 1.0)
+    servo.advance(1.4)
+    assert servo.status == ErrorBit.OVERCURRENT
+    servo.advance(1.6)
+    assert servo.status == ErrorBit.OVERCURRENT | ErrorBit.OVERLOAD
+
+
+def test_an_overload_is_timed_while_the_servo_holds_still() -> None:
+    # Overload Torque 0: any holding torque is an overload; Protection Time 100 × 10 ms
+    servo = StsServo(1)
+    servo.set("overload_torque", 0)
+    servo.set("protection_time", 100)
+    servo.set("unload_condition", 0)
+    _goal(servo, 0.0, 2050)
+    servo.advance(0.8)
+    assert servo.motor.velocity == 0.0
+    assert servo.status == 0
+    servo.advance(1.2)
+    assert servo.status == ErrorBit.OVERLOAD
+
+
+def test_action_answers_an_empty_status() -> None:
+    servo = StsServo(1)
+    dev = StsDevices([servo])
+    assert dev.execute(p.reg_write(1, 40, b"\x01"), 0.0)[0].data == p.build_status(1, 0)
+    (reply,) = dev.execute(p.action(1), 0.0)
+    assert reply.data == p.build_status(1, 0)
+    assert servo.get("torque_enable") == 1
+
+
+def test_a_silent_servo_neither_hears_nor_answers_in_its_window() -> None:
+    servo = StsServo(2)
+    servo.start(0.0, Faults.parse("silent=2@1.0-2.0"))
+    dev = StsDevices([servo])
+    assert [servo.listening(t) for t in (0.5, 1.5, 2.0)] == [True, False, True]
+    assert dev.execute(p.ping(2), 1.5) == []
+    assert len(dev.execute(p.ping(2), 2.5)) == 1
+
+
+def test_an_unlocked_id_change_survives_a_power_cycle() -> None:
+    servo = StsServo(1)
+    dev = StsDevices([servo])
+    dev.execute(p.write(1, 55, b"\x00"), 0.0)
+    (reply,) = dev.execute(p.write(1, 5, b"\x07"), 0.0)
+    assert reply.data == p.build_status(1, 0)  # answered under the old ID
+    reply.then(0.0)  # type: ignore[misc]
+    assert servo.id == 7
+    servo.power_cycle(1.0)
+    assert servo.id == 7
+    locked = StsServo(1)
+    (reply,) = StsDevices([locked]).execute(p.write(1, 5, b"\x07"), 0.0)
+    reply.then(0.0)  # type: ignore[misc]
+    locked.power_cycle(1.0)
+    assert locked.id == 1
+
+
+def test_servo_arguments_are_refused_by_name() -> None:
+    with pytest.raises(SimConfigError) as info:
+        StsServo(1, "XL430-W250")
+    assert str(info.value) == (
+        "servo 1: unknown Feetech model 'XL430-W250'; known: " + ", ".join(MODELS)
+    )
+    with pytest.raises(SimConfigError) as info:
+        StsServo(1, return_delay=-1e-6)
+    assert info.value.argument == "return_delay"
+    assert StsServo(1, speed_unit=0.5).speed_unit == 0.5  # any positive unit
+    with pytest.raises(SimConfigError):
+        StsServo(1, speed_unit=0.0)
+
+
+def test_a_model_needs_the_sts3215_layout_but_not_every_item() -> None:
+    items = dict(STS.items)
+    del items["goal_time"]
+    StsServo(1, dataclasses.replace(STS, name="STS-lite", items=items))
+    moved = dict(STS.items)
+    moved["goal_speed"] = dataclasses.replace(moved["goal_speed"], address=47)
+    with pytest.raises(SimConfigError) as info:
+        StsServo(1, dataclasses.replace(STS, name="STS-odd", items=moved))
+    assert str(info.value) == (
+        "servo 1: STS-odd lays out goal_speed unlike the STS3215; the simulated servo needs "
+        "the STS3215 layout"
+    )
+    assert info.value.argument == "model"
