@@ -25,6 +25,7 @@ from sim.faults import Faults
 from sim.feetech import StsDevices, StsServo, sts_chain
 from sim.feetech.instructions import FeetechFamily
 from sim.feetech.memory import encode, store
+from sim.feetech.servo import sts_motor_params
 from sim.inprocess import InProcessPort
 
 STS = MODELS["STS3215"]
@@ -437,3 +438,10 @@ def test_a_model_needs_the_sts3215_layout_but_not_every_item() -> None:
         "the STS3215 layout"
     )
     assert info.value.argument == "model"
+
+
+def test_given_motor_parameters_are_the_servos() -> None:
+    heavy = sts_motor_params(STS, inertia=2e-3)
+    servo = StsServo(1, motor=heavy)
+    assert servo.params is heavy
+    assert StsServo(1).params == sts_motor_params(STS)
