@@ -166,7 +166,11 @@ MODULES: dict[str, Module] = {
     ),
     "protocol": Module(
         ("drivers/dynamixel/protocol.py",),
-        ("tests/drivers/test_dynamixel_protocol*.py", "tests/drivers/test_dynamixel_bus.py"),
+        (
+            "tests/drivers/test_dynamixel_protocol*.py",
+            "tests/drivers/test_dynamixel_bus.py",
+            "tests/drivers/test_dynamixel_fastpath.py",  # the fast-path codec's own tests
+        ),
         1800,
     ),
     "feetech_protocol": Module(
