@@ -158,7 +158,7 @@ MODULES: dict[str, Module] = {
             "tests/drivers/test_streamer_shutdown.py",
             "tests/drivers/test_streamer*_mutants.py",
         ),
-        1800,
+        900,
         deselect=(
             "tests/drivers/test_streamer_logic.py::test_property_replace_stays_within_the_limits",
             "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
