@@ -84,7 +84,7 @@ MODULES: dict[str, Module] = {
     "run_log": Module(
         ("drivers/run_log/*",),
         ("tests/drivers/test_run_log*.py",),
-        1800,
+        900,
         # a 10^6-row memory test (minutes per pass); the windowed-reference and chunk
         # tests of the same file check the same answers
         deselect=(
@@ -171,7 +171,7 @@ MODULES: dict[str, Module] = {
             "tests/drivers/test_dynamixel_bus.py",
             "tests/drivers/test_dynamixel_fastpath.py",  # the fast-path codec's own tests
         ),
-        1800,
+        900,
     ),
     "feetech_protocol": Module(
         ("drivers/feetech/protocol.py",),
