@@ -103,3 +103,19 @@ def test_the_windowed_samplers_named_derivatives_are_the_whole_samplers(
         np.testing.assert_allclose(sampler.position(t), p, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(sampler.velocity(t), v, rtol=1e-12, atol=1e-15)
         np.testing.assert_allclose(sampler.acceleration(t), a, rtol=1e-12, atol=1e-15)
+
+
+def test_a_reading_missing_across_a_block_boundary_is_resampled_from_both_sides() -> None:
+    # the replay reads 0.001 t, except at cycles 4094-4096 (the end of the first block
+    # of 4096 and the start of the next): resampled linearly from cycles 4093 and 4097,
+    # 0.001 t there too. The recording is 0.001 t, 0.3 more at cycle 4096: max 0.3
+    n = 9000
+    t = np.arange(n, dtype=float)
+    replay = 0.001 * t
+    replay[4094:4097] = np.nan
+    recorded = 0.001 * t
+    recorded[4096] += 0.3
+    cmp = compare_traces(_trace(n, recorded), _trace(n, replay))
+    assert cmp.cycles == n
+    np.testing.assert_allclose(cmp.max, [0.3], rtol=1e-9)
+    np.testing.assert_allclose(cmp.rms, [0.3 / np.sqrt(n)], rtol=1e-9)
