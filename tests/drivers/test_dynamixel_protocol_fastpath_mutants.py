@@ -81,3 +81,32 @@ def test_find_fast_frame_waits_for_a_header_cut_short() -> None:
     frame = build_fast_frame([(0, 1, b"\x01\x02")])
     for cut in range(5, 8):
         assert find_fast_frame(frame[:cut]) is None
+
+
+def test_a_template_whose_fixed_bytes_need_stuffing_is_the_codecs_packet() -> None:
+    # the fixed bytes FF FF FD of each block need stuffing in every packet
+    fixed = {1: bytes([0xFF, 0xFF, 0xFD, 0, 0, 0]), 2: bytes([0xFF, 0xFF, 0xFD, 0, 0, 0])}
+    template = SyncWriteTemplate(116, 6, fixed, 4)
+    want = build_instruction(
+        BROADCAST_ID,
+        Instruction.SYNC_WRITE,
+        sync_write_params(
+            116, 6, {1: bytes([0xFF, 0xFF, 0xFD, 0, 5, 6]), 2: bytes([0xFF, 0xFF, 0xFD, 0, 7, 8])}
+        ),
+    )
+    assert template.packet([b"\x05\x06", b"\x07\x08"]) == want
+
+
+def test_a_template_longer_than_255_bytes_is_the_codecs_packet() -> None:
+    # 60 servos of 4 bytes: LEN = INST + 4 + 60 × 5 + CRC = 1 + 304 + 2 = 307 = 0x0133
+    blocks = {sid: bytes(4) for sid in range(1, 61)}
+    template = SyncWriteTemplate(116, 4, blocks, 0)
+    fields = [(sid * 1000).to_bytes(4, "little") for sid in blocks]
+    packet = template.packet(fields)
+    assert packet[5:7] == b"\x33\x01"
+    want = build_instruction(
+        BROADCAST_ID,
+        Instruction.SYNC_WRITE,
+        sync_write_params(116, 4, dict(zip(blocks, fields, strict=True))),
+    )
+    assert packet == want
