@@ -52,7 +52,7 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -123,6 +123,15 @@ _SEGMENT_ROWS = (
     "hull1",
 )
 _POSITION_ROWS = tuple(f"pos_{side}_{r}" for side in ("up", "lo") for r in ("a", "g", "ac", "dg"))
+# An element is one segment and joint (or, for "c2", one interior knot and joint): its rows are
+# a casadi function of the element's variables z and parameters q, named here in order. a0, a1
+# are the two knots' shape variables (c2: the knot velocity; c1: the knot's speed factor, or 1
+# at the first and last knot) and the knot velocity is a · d (c1: d the input's velocity; c2: 1).
+_SEGMENT_VARS = ("T", "a0", "a1", "w_up", "w_lo")
+_POSITION_VARS = ("b_up", "e_up", "b_lo", "e_lo")
+_SEGMENT_PARAMS = ("d0", "d1", "p0", "p1", "vmax", "amax", "jmax", "lower", "upper")
+_KNOT_VARS = ("Ta", "Tb", "va", "vk", "vb")
+_KNOT_PARAMS = ("pa", "pk", "pb", "amax")
 
 
 def _row_names(jerk: bool, exact_position: bool) -> list[str]:
@@ -135,16 +144,19 @@ def _row_names(jerk: bool, exact_position: bool) -> list[str]:
     return names
 
 
-def _segment_function(n_j: int, jerk: bool, exact_position: bool) -> Any:
-    """The rows of one segment (each ``(J,)``, named by :func:`_row_names`), as a casadi
-    function to map over segments."""
+def _segment_function(jerk: bool, exact_position: bool) -> Any:
+    """The rows of one segment and joint (a vector in :func:`_row_names` order) as a casadi
+    function ``(z, q)`` (:data:`_SEGMENT_VARS`, :data:`_POSITION_VARS` under the exact position
+    rows, :data:`_SEGMENT_PARAMS`)."""
     import casadi as ca  # lazy: importing trajectory must stay light
 
-    sym = ca.SX.sym
-    t = sym("T")
-    v0, v1, w_up, w_lo, p0, p1, vm, am, jm = (
-        sym(n, n_j) for n in ["v0", "v1", "wu", "wl", "p0", "p1", "vm", "am", "jm"]
-    )
+    z_names = _SEGMENT_VARS + (_POSITION_VARS if exact_position else ())
+    z, q = ca.SX.sym("z", len(z_names)), ca.SX.sym("q", len(_SEGMENT_PARAMS))
+    var = dict(zip(z_names, ca.vertsplit(z), strict=True))
+    par = dict(zip(_SEGMENT_PARAMS, ca.vertsplit(q), strict=True))
+    t, w_up, w_lo = var["T"], var["w_up"], var["w_lo"]
+    v0, v1 = var["a0"] * par["d0"], var["a1"] * par["d1"]
+    p0, p1, vm, am, jm = (par[n] for n in ("p0", "p1", "vmax", "amax", "jmax"))
     dp = p1 - p0
     # Every row is normalized by its limit (relative, so short segments are as exact as long
     # ones); T > 0 is a variable bound.
@@ -164,14 +176,11 @@ def _segment_function(n_j: int, jerk: bool, exact_position: bool) -> Any:
         "hull0": hull[1],
         "hull1": hull[2],
     }
-    inputs = [t, v0, v1, w_up, w_lo, p0, p1, vm, am, jm]
     if exact_position:
-        b_up, e_up, b_lo, e_lo, lower, upper = (
-            sym(n, n_j) for n in ["bu", "eu", "bl", "el", "lo", "up"]
-        )
-        inputs += [b_up, e_up, b_lo, e_lo, lower, upper]
+        lower, upper = par["lower"], par["upper"]
         span = upper - lower
-        for side, b_s, e_s in (("up", b_up, e_up), ("lo", b_lo, e_lo)):
+        for side in ("up", "lo"):
+            b_s, e_s = var[f"b_{side}"], var[f"e_{side}"]
             f0, f1, f2, f3 = (
                 (upper - h for h in hull) if side == "up" else (h - lower for h in hull)
             )
@@ -181,22 +190,144 @@ def _segment_function(n_j: int, jerk: bool, exact_position: bool) -> Any:
             rows[f"pos_{side}_g"] = g_s / span
             rows[f"pos_{side}_ac"] = (a_s * f3 - b_s * b_s) / (span * span)
             rows[f"pos_{side}_dg"] = (f0 * g_s - e_s * e_s) / (span * span)
-    outs = [rows[n] for n in _row_names(jerk, exact_position)]
-    return ca.Function("hermite_knot_segment", inputs, outs)
+    out = ca.vertcat(*(rows[n] for n in _row_names(jerk, exact_position)))
+    return ca.Function("hermite_knot_segment", [z, q], [out])
 
 
-def _knot_function(n_j: int) -> Any:
-    """The C2 condition at one interior knot, ``(J,)``: a(T) of segment k-1 = a(0) of k."""
+def _knot_function() -> Any:
+    """The C2 condition at one interior knot and joint, a(T) of segment k-1 = a(0) of k, as a
+    casadi function ``(z, q)`` (:data:`_KNOT_VARS`, :data:`_KNOT_PARAMS`)."""
     import casadi as ca  # lazy: importing trajectory must stay light
 
-    sym = ca.SX.sym
-    ta, tb = sym("Ta"), sym("Tb")
-    va, vk, vb, da, db, am = (sym(n, n_j) for n in ["va", "vk", "vb", "da", "db", "am"])
+    z, q = ca.SX.sym("z", len(_KNOT_VARS)), ca.SX.sym("q", len(_KNOT_PARAMS))
+    ta, tb, va, vk, vb = ca.vertsplit(z)
+    pa, pk, pb, am = ca.vertsplit(q)
+    da, db = pk - pa, pb - pk
     ia, ib = 1.0 / ta, 1.0 / tb
     # 2 v_{k-1}/T_{k-1} + 4 v_k (1/T_{k-1} + 1/T_k) + 2 v_{k+1}/T_k
     #     - 6 Δ_{k-1}/T_{k-1}² - 6 Δ_k/T_k² = 0   (over amax).
     c2 = (2 * va * ia + 4 * vk * (ia + ib) + 2 * vb * ib - 6 * da * ia * ia - 6 * db * ib * ib) / am
-    return ca.Function("hermite_knot_c2", [ta, tb, va, vk, vb, da, db, am], [c2])
+    return ca.Function("hermite_knot_c2", [z, q], [c2])
+
+
+def _pairs(n_a: int, b: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """All pairs ``(a, b_i)``, ``a < n_a``, ``a``-major: two flat index arrays."""
+    a_grid, b_grid = np.meshgrid(np.arange(n_a), b, indexing="ij")
+    return a_grid.ravel(), b_grid.ravel()
+
+
+def _index_tables(
+    n_k: int, n_j: int, continuity: str
+) -> tuple[int, int, list[tuple[NDArray[np.intp], NDArray[np.intp]]]]:
+    """The NLP's sizes ``(n_x, n_p)`` and, per element function (the segments; c2: then the
+    interior knots), where each element's ``z`` and ``q`` are in the vector ``(x, p, 1)``:
+    index tables of shape ``(len(z), n)`` and ``(len(q), n)`` for ``n`` elements.
+
+    ``x`` is ``[T (K-1), shape (c1: σ, K-2; c2: v, (K-2) x J by joint), w_up, w_lo (c2: then
+    b_up, e_up, b_lo, e_lo), each (K-1) x J by joint]``; ``p`` is ``[positions, input
+    velocities (K x J by joint), vmax, amax, jmax, lower, upper (J each)]``. Segment element
+    ``s`` is segment ``s mod (K-1)`` of joint ``s div (K-1)``; knot element ``s`` is interior
+    knot ``1 + s mod (K-2)`` of joint ``s div (K-2)``.
+    """
+    exact = continuity == "c2"
+    n_seg = n_k - 1
+    n_shape = (n_k - 2) * (n_j if exact else 1)
+    n_x = n_seg + n_shape + (6 if exact else 2) * n_seg * n_j
+    n_p = 2 * n_k * n_j + 5 * n_j
+    one = n_x + n_p  # the constant 1 after x and p
+
+    def pos(knot: Any, j: Any) -> Any:
+        return n_x + j * n_k + knot
+
+    def v_in(knot: Any, j: Any) -> Any:
+        return n_x + n_k * n_j + j * n_k + knot
+
+    def limit(i: int, j: Any) -> Any:  # i: vmax, amax, jmax, lower, upper
+        return n_x + 2 * n_k * n_j + i * n_j + j
+
+    def shape(knot: Any, j: Any) -> Any:  # a knot's shape variable (or its fixed value)
+        inner = (knot > 0) & (knot < n_k - 1)
+        if exact:
+            return np.where(inner, n_seg + j * (n_k - 2) + knot - 1, v_in(knot, j))
+        return np.where(inner, n_seg + knot - 1, one)
+
+    j, k = _pairs(n_j, np.arange(n_seg))
+    blocks = [n_seg + n_shape + b * n_seg * n_j + j * n_seg + k for b in range(6 if exact else 2)]
+    seg_z = [k, shape(k, j), shape(k + 1, j), *blocks]
+    d = [np.full_like(k, one)] * 2 if exact else [v_in(k, j), v_in(k + 1, j)]
+    seg_q = [*d, pos(k, j), pos(k + 1, j), *(limit(i, j) for i in range(5))]
+    tables = [(np.array(seg_z), np.array(seg_q))]
+    if exact:
+        j, i = _pairs(n_j, np.arange(1, n_k - 1))
+        knot_z = [i - 1, i, shape(i - 1, j), shape(i, j), shape(i + 1, j)]
+        knot_q = [pos(i - 1, j), pos(i, j), pos(i + 1, j), limit(1, j)]
+        tables.append((np.array(knot_z), np.array(knot_q)))
+    return n_x, n_p, tables
+
+
+class _Entries(NamedTuple):
+    """Sparse matrix entries: entry ``i`` at ``(rows[i], cols[i])`` is ``values[picks[i]]``
+    (a casadi column); entries at the same place add up."""
+
+    values: Any
+    rows: NDArray[np.intp]
+    cols: NDArray[np.intp]
+    picks: NDArray[np.intp]
+
+
+def _mapped(
+    function: Any, ext: Any, tables: tuple[NDArray[np.intp], NDArray[np.intp]], row0: int,
+    lam_g: Any, n_x: int,
+) -> tuple[Any, _Entries, _Entries]:  # fmt: skip
+    """One element function mapped over its ``n`` elements (index ``tables`` into ``ext = (x,
+    p, 1)``; row ``r`` of element ``s`` is ``g[row0 + r n + s]``): its rows in ``g``'s order,
+    its Jacobian entries and the upper triangle of the Hessian of its rows weighted by
+    ``lam_g``. Both derivatives are taken on the one small function, once."""
+    import casadi as ca  # lazy: importing trajectory must stay light
+
+    z_at, _q_at = tables
+    n_z, n = z_at.shape
+    n_rows = function.size1_out(0)
+    zq_sym = [ca.SX.sym("z", n_z), ca.SX.sym("q", function.size1_in(1))]
+    lam_sym = ca.SX.sym("lam", n_rows)
+    rows_sym = function(*zq_sym)
+    jac_sym = ca.jacobian(rows_sym, zq_sym[0])
+    hess_sym = ca.triu(ca.hessian(ca.dot(lam_sym, rows_sym), zq_sym[0])[0])
+    jac_f = ca.Function(f"{function.name()}_jac", zq_sym, [jac_sym.nz[:]])
+    hess_f = ca.Function(f"{function.name()}_hess", [*zq_sym, lam_sym], [hess_sym.nz[:]])
+    zq = [ca.reshape(ext[t.ravel(order="F").tolist()], t.shape[0], n) for t in tables]
+    lam = ca.reshape(lam_g[row0 : row0 + n_rows * n], n, n_rows).T
+    out = []
+    for values, sym in ((jac_f.map(n)(*zq), jac_sym), (hess_f.map(n)(*zq, lam), hess_sym)):
+        local_r, local_c = (np.asarray(a) for a in sym.sparsity().get_triplet())
+        s, e = _pairs(n, np.arange(local_r.size))  # entry e of element s: values[e, s]
+        out.append((ca.vec(values), local_r[e], local_c[e], s))
+    (jac_v, jac_r, jac_c, jac_s), (hess_v, hess_r, hess_c, hess_s) = out
+    col = z_at[jac_c, jac_s]
+    keep = col < n_x  # derivatives by fixed values (the first and last knot's) are dropped
+    jac = _Entries(jac_v, (row0 + jac_r * n + jac_s)[keep], col[keep], np.flatnonzero(keep))
+    a, b = z_at[hess_r, hess_s], z_at[hess_c, hess_s]
+    keep = (a < n_x) & (b < n_x)
+    hess = _Entries(hess_v, np.minimum(a, b)[keep], np.maximum(a, b)[keep], np.flatnonzero(keep))
+    return ca.vec(function.map(n)(*zq).T), jac, hess
+
+
+def _sparse(shape: tuple[int, int], parts: list[_Entries]) -> Any:
+    """The sparse casadi matrix of ``shape`` holding the entries of ``parts``."""
+    import casadi as ca  # lazy: importing trajectory must stay light
+
+    n_r, n_c = shape
+    offsets = np.cumsum([0, *(part.values.shape[0] for part in parts)])
+    values = ca.vertcat(*(part.values for part in parts))
+    rows, cols = (np.concatenate([getattr(part, a) for part in parts]) for a in ("rows", "cols"))
+    picks = np.concatenate([part.picks + at for part, at in zip(parts, offsets, strict=False)])
+    places, place_of = np.unique(cols * n_r + rows, return_inverse=True)
+    colind = np.searchsorted(places // n_r, np.arange(n_c + 1))
+    sparsity = ca.Sparsity(n_r, n_c, colind.tolist(), (places % n_r).tolist())
+    if places.size == rows.size:  # one entry per place: a permutation
+        return ca.MX(sparsity, values[picks[np.argsort(place_of)].tolist()])
+    add = ca.Sparsity.triplet(places.size, values.shape[0], place_of.tolist(), picks.tolist())
+    return ca.MX(sparsity, ca.mtimes(ca.DM(add, 1.0), values))
 
 
 def _build_solver(
@@ -204,73 +335,47 @@ def _build_solver(
 ) -> tuple[Any, dict[str, slice]]:
     """Build the casadi NLP of one shape (cached by the caller). Returns it and g's layout.
 
-    The rows of every segment come from one small function mapped over the segments (and the
-    C2 condition from one mapped over the interior knots), so building costs about the same
-    at any number of knots and the derivatives stay banded.
+    Every row is one element's (a segment and joint, or an interior knot and joint): one small
+    function mapped over the elements. Its Jacobian and the Hessian of its weighted rows are
+    derived on that small function and scattered into the NLP's sparse derivatives by index
+    tables, so IPOPT gets exact derivatives without casadi differentiating the whole NLP (that
+    cost more than a solve at every new shape).
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
-    n_seg = n_knots - 1
-    n_j = n_joints
-    sym = ca.MX.sym
-    t_var = sym("T", n_seg)
-    p = sym("p", n_knots, n_j)  # waypoints
-    v_in = sym("v_in", n_knots, n_j)  # c1 directions / boundary velocities
-    limits = [sym(name, 1, n_j) for name in ("vmax", "amax", "jmax", "lower", "upper")]
-    if continuity == "c1":
-        sigma = sym("sigma", n_knots - 2)
-        vel = ca.vertcat(v_in[0, :], ca.repmat(sigma, 1, n_j) * v_in[1:-1, :], v_in[-1, :])
-        shape_vars = sigma
-    else:
-        v_int = sym("v", n_knots - 2, n_j)
-        vel = ca.vertcat(v_in[0, :], v_int, v_in[-1, :])
-        shape_vars = ca.vec(v_int)
-    w_up = sym("w_up", n_seg, n_j)
-    w_lo = sym("w_lo", n_seg, n_j)
-    extra = [sym(name, n_seg, n_j) for name in ("b_up", "e_up", "b_lo", "e_lo")]
     exact = continuity == "c2"
-    x = ca.vertcat(
-        t_var, shape_vars, ca.vec(w_up), ca.vec(w_lo), *(ca.vec(v) for v in extra if exact)
-    )
-
-    def columns(m: Any) -> Any:  # (segments, J) -> (J, segments), the mapped layout
-        return m.T
-
-    def each(row: Any, n: int) -> Any:  # a (1, J) limit for every one of n columns
-        return ca.repmat(row.T, 1, n)
-
-    vmax, amax, jmax, lower, upper = limits
-    args = [t_var.T, columns(vel[:-1, :]), columns(vel[1:, :]), columns(w_up), columns(w_lo)]
-    args += [columns(p[:-1, :]), columns(p[1:, :])] + [each(m, n_seg) for m in (vmax, amax, jmax)]
-    names = _row_names(jerk, exact)
+    n_x, n_p, tables = _index_tables(n_knots, n_joints, continuity)
+    functions = [_segment_function(jerk, exact)] + ([_knot_function()] if exact else [])
+    sizes = [f.size1_out(0) * t[0].shape[1] for f, t in zip(functions, tables, strict=True)]
+    row0 = [int(r) for r in np.cumsum([0, *sizes])]
+    x, p = ca.MX.sym("x", n_x), ca.MX.sym("p", n_p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", row0[-1])
+    ext = ca.vertcat(x, p, ca.MX(1.0))
+    parts = [
+        _mapped(f, ext, t, r0, lam_g, n_x)
+        for f, t, r0 in zip(functions, tables, row0, strict=False)
+    ]
+    g = ca.vertcat(*(part[0] for part in parts))
+    n_elements = tables[0][0].shape[1]
+    layout = {
+        name: slice(r * n_elements, (r + 1) * n_elements)
+        for r, name in enumerate(_row_names(jerk, exact))
+    }
     if exact:
-        args += [columns(v) for v in extra] + [each(lower, n_seg), each(upper, n_seg)]
-    outs = _segment_function(n_j, jerk, exact).map(n_seg)(*args)
-    groups = [(name, out.T) for name, out in zip(names, outs, strict=True)]
-    if exact:
-        dp = columns(p[1:, :] - p[:-1, :])
-        knot = _knot_function(n_j).map(n_seg - 1)
-        vc = columns(vel)
-        c2 = knot(
-            t_var[:-1].T, t_var[1:].T, vc[:, :-2], vc[:, 1:-1], vc[:, 2:], dp[:, :-1], dp[:, 1:],
-            each(amax, n_seg - 1),
-        )  # fmt: skip
-        groups.append(("c2", c2.T))
-    layout: dict[str, slice] = {}
-    parts = []
-    at = 0
-    for name, expr in groups:
-        flat = ca.vec(expr)
-        layout[name] = slice(at, at + flat.shape[0])
-        at += flat.shape[0]
-        parts.append(flat)
-    params = ca.vertcat(ca.vec(p), ca.vec(v_in), *(m.T for m in limits))
-    nlp = {"x": x, "p": params, "f": ca.sum1(t_var), "g": ca.vertcat(*parts)}
+        layout["c2"] = slice(row0[1], row0[2])
     opts: dict[str, Any] = {
         "ipopt": dict(tuning.KNOT_IPOPT),
         "print_time": False,
         "error_on_fail": False,
+        "jac_g": ca.Function(
+            "nlp_jac_g", [x, p], [g, _sparse((row0[-1], n_x), [q[1] for q in parts])]
+        ),
+        # f (the total duration) is linear: the Lagrangian's Hessian is the rows' alone
+        "hess_lag": ca.Function(
+            "nlp_hess_l", [x, p, lam_f, lam_g], [_sparse((n_x, n_x), [q[2] for q in parts])]
+        ),
     }
+    nlp = {"x": x, "p": p, "f": ca.sum1(x[: n_knots - 1]), "g": g}
     solver = ca.nlpsol(f"hermite_knots_{continuity}_{n_knots}x{n_joints}", "ipopt", nlp, opts)
     return solver, layout
 
