@@ -396,7 +396,84 @@ def bench_issue13_knots() -> None:
         print(row(n_k, took, cpu, peak, what))
 
 
+KNOTS_COLD_CHILD = """
+import json, sys, time
+cpu = time.process_time()
+import casadi  # noqa: F401 (imports are timed apart: they are not a shape's construction)
+import numpy as np
+import trajectory as tj
+import trajectory.retime.knots, trajectory.retime.path  # noqa: F401
+imports = time.process_time() - cpu
+mode, n_j, n_k = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
+wp = np.random.default_rng(2024).uniform(-2.0, 2.0, (n_k, n_j))
+jerk = 50.0 if mode == "c2+jerk" else None
+limits = tj.JointLimits(np.tile([-4.0, 4.0], (n_j, 1)), 2.0, 5.0, jerk=jerk)
+if mode == "path":
+    planned = tj.plan(wp, limits, tangents="monotone")
+    def call():
+        return tj.retime(planned, limits, "path")
+else:
+    cont = mode[:2]
+    planned = tj.plan(wp, limits, tangents="monotone" if cont == "c1" else "c2")
+    def call():
+        return tj.retime(planned, limits, "knots", continuity=cont, jerk=jerk is not None)
+cpu = time.process_time()
+first = call()
+first_cpu = time.process_time() - cpu
+warm = []
+for _ in range(5):
+    cpu = time.process_time()
+    again = call()
+    warm.append(time.process_time() - cpu)
+assert again.duration == first.duration
+print(json.dumps({"imports": imports, "first": first_cpu, "warm": float(np.median(warm)),
+                  "solver": first.stats.solver}))
+"""
+
+
+def bench_knots_cold() -> None:
+    """First call of a shape against a warm call, CPU (``process_time``), each run in a fresh
+    process (nothing built, casadi and ``trajectory.retime`` imported first: their import is
+    shown apart), for knots mode c1, c2 and c2 with a jerk limit (50 rad/s³) and path mode:
+    waypoints ``default_rng(2024)`` in [-2, 2] rad, ±4 rad, 2 rad/s, 5 rad/s², c1 and path from
+    monotone tangents, c2 from C2 ones. first / warm is the median over 3 processes of each
+    process's first call / median of its 5 warm calls. Target (issue 13): ≤ 2."""
+    import json
+    import statistics
+
+    print("\n## Issue 13: cold start, first call / warm call (CPU), 3 fresh processes each")
+    print(f"(load {' '.join(f'{x:.2f}' for x in os.getloadavg())} at start)")
+    print(row("mode", "joints x waypoints", "imports ms", "first ms", "warm ms", "first / warm",
+              "solver"))  # fmt: skip
+    cases = [(m, 6, 10) for m in ("c1", "c2", "c2+jerk")]
+    cases += [(m, 7, 40) for m in ("c1", "c2", "c2+jerk")]
+    cases += [(m, 6, 100) for m in ("c1", "c2", "c2+jerk")] + [("path", 7, 40)]
+    for mode, n_j, n_k in cases:
+        runs = []
+        for _ in range(3):
+            proc = subprocess.run(
+                [sys.executable, "-c", KNOTS_COLD_CHILD, mode, str(n_j), str(n_k)],
+                capture_output=True, text=True, timeout=600, check=False,
+            )  # fmt: skip
+            if proc.returncode != 0:
+                print(row(mode, f"{n_j} x {n_k}", f"failed: {proc.stderr.strip()[-200:]}"))
+                break
+            runs.append(json.loads(proc.stdout))
+        else:
+
+            def median(key: str) -> float:
+                return statistics.median(r[key] for r in runs) * 1e3  # noqa: B023
+
+            ratio = statistics.median(r["first"] / r["warm"] for r in runs)
+            print(row(mode, f"{n_j} x {n_k}", f"{median('imports'):.0f}", f"{median('first'):.1f}",
+                      f"{median('warm'):.1f}", f"{ratio:.2f}", runs[0]["solver"]))  # fmt: skip
+    print(f"(load {' '.join(f'{x:.2f}' for x in os.getloadavg())} at end)")
+
+
 def main() -> None:
+    if "--only" in sys.argv and "knots-cold" in sys.argv:
+        bench_knots_cold()  # first / warm call per shape, fresh processes (no toppra)
+        return
     logging.getLogger("toppra").setLevel(logging.ERROR)
     only_issue13 = "--only" in sys.argv and "issue13" in sys.argv
     if "--only" in sys.argv and "knots13" in sys.argv:
@@ -411,6 +488,7 @@ def main() -> None:
         bench_knots("7 joints, 30 waypoints", 7, 30, 2025)
     bench_issue13_path()
     bench_issue13_knots()
+    bench_knots_cold()
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"\n(this process's peak RSS: {peak:.0f} MB)")
 
