@@ -367,6 +367,9 @@ def _build_solver(
         "ipopt": dict(tuning.KNOT_IPOPT),
         "print_time": False,
         "error_on_fail": False,
+        # only x is read: no multipliers after the solve, so no gradient function to build
+        "calc_lam_p": False,
+        "no_nlp_grad": True,
         "jac_g": ca.Function(
             "nlp_jac_g", [x, p], [g, _sparse((row0[-1], n_x), [q[1] for q in parts])]
         ),
