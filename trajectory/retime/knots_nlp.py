@@ -3,9 +3,11 @@
 The classic formulation (Lin, Chang & Luh 1983) on cubic Hermite segments: the waypoints stay,
 the variables are the segment durations ``T_k``, and the limits hold *exactly* because a cubic's
 extrema on a segment are known in closed form. One casadi NLP (IPOPT, exact Hessian) is built
-per problem shape and cached; repeated solves of the same shape pay only the solve. Its rows are
-one segment's (and one knot's) function mapped over the segments, so the problem is banded and
-its construction does not grow with the number of knots.
+per problem shape and cached; repeated solves of the same shape pay only the solve. Every row
+belongs to one element, a segment and joint (or, for ``"c2"``, an interior knot and joint): one
+small function mapped over the elements, so the problem is banded. IPOPT's Jacobian and Hessian
+are that function's own, derived once on it and scattered into place by index tables; casadi
+never differentiates the whole NLP, which would cost more than a solve at every new shape.
 
 Knot velocities
 ---------------
@@ -335,11 +337,8 @@ def _build_solver(
 ) -> tuple[Any, dict[str, slice]]:
     """Build the casadi NLP of one shape (cached by the caller). Returns it and g's layout.
 
-    Every row is one element's (a segment and joint, or an interior knot and joint): one small
-    function mapped over the elements. Its Jacobian and the Hessian of its weighted rows are
-    derived on that small function and scattered into the NLP's sparse derivatives by index
-    tables, so IPOPT gets exact derivatives without casadi differentiating the whole NLP (that
-    cost more than a solve at every new shape).
+    The rows and their derivatives are the elements' (:func:`_mapped`), handed to IPOPT as
+    ``jac_g`` and ``hess_lag``: nothing is differentiated at the size of the NLP.
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
