@@ -129,6 +129,9 @@ def _build_jerk_solver(n_int: int, n_slots: int, n_joints: int) -> Any:
         "ipopt": dict(tuning.JERK_IPOPT),
         "print_time": False,
         "error_on_fail": False,
+        # x and IPOPT's own multipliers are read, never lam_p: no gradient function to build
+        "calc_lam_p": False,
+        "no_nlp_grad": True,
     }
     return ca.nlpsol(f"hermite_path_jerk_{n}x{n_j}", "ipopt", nlp, opts)
 
