@@ -406,10 +406,10 @@ import trajectory.retime.knots, trajectory.retime.path  # noqa: F401
 imports = time.process_time() - cpu
 mode, n_j, n_k = sys.argv[1], int(sys.argv[2]), int(sys.argv[3])
 wp = np.random.default_rng(2024).uniform(-2.0, 2.0, (n_k, n_j))
-jerk = 50.0 if mode == "c2+jerk" else None
+jerk = 50.0 if mode.endswith("+jerk") else None
 limits = tj.JointLimits(np.tile([-4.0, 4.0], (n_j, 1)), 2.0, 5.0, jerk=jerk)
-if mode == "path":
-    planned = tj.plan(wp, limits, tangents="monotone")
+if mode.startswith("path"):
+    planned = tj.plan(wp, limits, tangents="monotone" if jerk is None else "c2")
     def call():
         return tj.retime(planned, limits, "path")
 else:
@@ -434,10 +434,11 @@ print(json.dumps({"imports": imports, "first": first_cpu, "warm": float(np.media
 def bench_knots_cold() -> None:
     """First call of a shape against a warm call, CPU (``process_time``), each run in a fresh
     process (nothing built, casadi and ``trajectory.retime`` imported first: their import is
-    shown apart), for knots mode c1, c2 and c2 with a jerk limit (50 rad/s³) and path mode:
-    waypoints ``default_rng(2024)`` in [-2, 2] rad, ±4 rad, 2 rad/s, 5 rad/s², c1 and path from
-    monotone tangents, c2 from C2 ones. first / warm is the median over 3 processes of each
-    process's first call / median of its 5 warm calls. Target (issue 13): ≤ 2."""
+    shown apart), for knots mode c1, c2 and c2 with a jerk limit (50 rad/s³) and path mode
+    without and with that jerk limit: waypoints ``default_rng(2024)`` in [-2, 2] rad, ±4 rad,
+    2 rad/s, 5 rad/s², c1 and path from monotone tangents, c2 and path+jerk from C2 ones.
+    first / warm is the median over 3 processes of each process's first call / median of its 5
+    warm calls. Target (issue 13): ≤ 2."""
     import json
     import statistics
 
@@ -448,6 +449,7 @@ def bench_knots_cold() -> None:
     cases = [(m, 6, 10) for m in ("c1", "c2", "c2+jerk")]
     cases += [(m, 7, 40) for m in ("c1", "c2", "c2+jerk")]
     cases += [(m, 6, 100) for m in ("c1", "c2", "c2+jerk")] + [("path", 7, 40)]
+    cases += [("path+jerk", 6, 10)]
     for mode, n_j, n_k in cases:
         runs = []
         for _ in range(3):
