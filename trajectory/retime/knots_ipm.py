@@ -194,23 +194,32 @@ def _rows_at(rows: _Rows, sigma: FloatArray, u: FloatArray, derivs: bool) -> lis
     return out
 
 
-def _in_log_time(row: _Row, t: FloatArray) -> _Row:
-    """The row's derivatives on ``log T`` instead of ``T`` (the chain rule: ``∂/∂log T = T
-    ∂/∂T``), ``t`` ``(K − 1, 1)``. Newton steps on ``log T`` keep ``T > 0`` and follow the
-    rows' ``1 / T^n`` shape, so a segment whose optimum is many times shorter than its start
-    gets there in a few steps instead of crawling toward ``T = 0``."""
-    g_t = row.grad[1]
-    live = not (isinstance(g_t, float) and g_t == 0.0)
-    hess = {}
-    for key, value in row.hess.items():
-        if key == (1, 1):
-            hess[key] = t * t * value + t * g_t
-        else:
-            hess[key] = t * value if 1 in key else value
-    if live and (1, 1) not in hess:
-        hess[(1, 1)] = t * g_t
-    grad = (row.grad[0], t * g_t if live else g_t, row.grad[2])
-    return _Row(row.c, grad, hess, row.cols, row.c_w, row.c_ww)
+def _in_logs(
+    row: _Row,
+    scales: tuple[FloatArray, FloatArray, FloatArray],
+    logs: tuple[FloatArray, FloatArray, FloatArray],
+) -> _Row:
+    """The row's derivatives on ``(log σ_k, log T_k, log σ_{k+1})`` instead of ``(σ_k, T_k,
+    σ_{k+1})``: the chain rule ``∂/∂log x = x ∂/∂x``, ``∂²/∂log x² = x² ∂²/∂x² + x ∂/∂x``;
+    ``scales`` are ``(σ_k, T_k, σ_{k+1})``, ``(K − 1, 1)`` each.
+
+    Why logs: the rows go as ``1 / T^n`` and as ``σ / T`` (a cubic retimed by a factor ``c``
+    is the same curve at knot speeds ``σ / c``), so in logs a segment whose optimum is many
+    times faster than its start lies along a straight line (``log T`` down, both ``log σ``
+    up by as much), where Newton's model holds and a step goes the whole way; in ``(σ, T)``
+    that valley is the curve ``σ T`` constant, and the steps crawl along it. ``T`` and the
+    free ``σ`` stay positive (as the barrier keeps them anyway)."""
+    grad = tuple(
+        g if _is_zero(g) else x * g for g, x in zip(row.grad, scales, strict=True)
+    )
+    hess: dict[tuple[int, int], Any] = {}
+    for (i, j), value in row.hess.items():
+        hess[(i, j)] = scales[i] * scales[j] * value
+    for i in range(3):
+        if not _is_zero(grad[i]):
+            extra = grad[i] * logs[i]
+            hess[(i, i)] = hess[(i, i)] + extra if (i, i) in hess else extra
+    return _Row(row.c, (grad[0], grad[1], grad[2]), hess, row.cols, row.c_w, row.c_ww)
 
 
 class _Newton:
@@ -284,7 +293,8 @@ class _Barrier:
         self.cap = cap[free]
         self.t_bar = float(np.mean(problem.durations))
 
-    def _gaps(self, sigma: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def gaps(self, sigma: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The free knots' ``σ`` and ``cap − σ``."""
         sf = sigma[self.free]
         return sf, self.cap - sf
 
@@ -296,7 +306,7 @@ class _Barrier:
 
     def at(self, sigma: FloatArray, u: FloatArray, mu: float) -> float:
         """The barrier function (``inf`` outside the strictly feasible set)."""
-        lo, hi = self._gaps(sigma)
+        lo, hi = self.gaps(sigma)
         if np.any(lo <= 0) or np.any(hi <= 0):
             return np.inf
         total = -float(np.sum(np.log(lo)) + np.sum(np.log(hi)))
@@ -315,7 +325,7 @@ class _Barrier:
         for c in self.values(sigma, u):
             with np.errstate(divide="ignore", invalid="ignore"):
                 logs -= np.sum(np.where(c > 0, np.log(np.where(c > 0, c, 1.0)), -np.inf), axis=1)
-        lo, hi = self._gaps(sigma)
+        lo, hi = self.gaps(sigma)
         knot = np.zeros(sigma.size)
         with np.errstate(divide="ignore", invalid="ignore"):
             knot[self.free] = -np.where((lo > 0) & (hi > 0), np.log(lo) + np.log(hi), -np.inf)
@@ -323,10 +333,29 @@ class _Barrier:
         logs[-1] += knot[-1]
         return u[:, 0] / self.t_bar + mu * logs
 
-    def prepare(self, sigma: FloatArray, u: FloatArray, lam: list[FloatArray], mu: float) -> _Point:
-        """The rows and the Newton system at one point (for :meth:`direction`)."""
-        t = u[:, :1]
-        rows = [_in_log_time(row, t) for row in _rows_at(self.rows, sigma, u, True)]
+    def prepare(
+        self,
+        sigma: FloatArray,
+        u: FloatArray,
+        duals: tuple[list[FloatArray], FloatArray],
+        rising: NDArray[np.bool_],
+        mu: float,
+    ) -> _Point:
+        """The rows and the Newton system at one point (for :meth:`direction`); ``duals`` the
+        rows' multipliers and ``(2, free knots)`` those of ``σ > 0`` and ``σ < cap``.
+
+        Knots whose speed factor is at least ``tuning.IPM_LOG_SPEED_FROM`` and ``rising``
+        (their last step raised it) step on ``log σ`` (see :func:`_in_logs`); the others on
+        ``σ``: a ``σ`` falling toward 0 is held by the curvature of its bound ``σ > 0``, which
+        ``log σ`` takes away."""
+        lam, z = duals
+        log_s = self.free & (sigma >= tuning.IPM_LOG_SPEED_FROM) & rising
+        log_s[self.free] &= sigma[self.free] <= tuning.IPM_LOG_SPEED_CAP * self.cap
+        x = np.where(log_s, sigma, 1.0)
+        on = log_s.astype(float)
+        scales = (x[:-1, None], u[:, :1], x[1:, None])
+        logs = (on[:-1, None], np.ones_like(u[:, :1]), on[1:, None])
+        rows = [_in_logs(row, scales, logs) for row in _rows_at(self.rows, sigma, u, True)]
         sys = _Newton(u.shape[0], u.shape[1] - 1)
         for row, la in zip(rows, lam, strict=True):
             sys.add(row, la, mu)
@@ -334,19 +363,32 @@ class _Barrier:
         sys.g[1] += share
         sys.lag[1] += share
         sys.h[1, 1] += share
-        lo, hi = self._gaps(sigma)
-        g_knot = np.zeros(sigma.size)
-        h_knot = np.zeros(sigma.size)
-        g_knot[self.free] = mu * (-1.0 / lo + 1.0 / hi)
-        h_knot[self.free] = mu * (1.0 / lo**2 + 1.0 / hi**2)
-        err = self._error(sys, g_knot, rows, lam, mu)
-        return _Point(rows, sys, g_knot, h_knot, err)
+        # The bounds 0 < σ < cap as rows c = σ, c = cap − σ (primal-dual, like the others):
+        # on σ, or on log σ (the chain rule as in _in_logs).
+        lo, hi = self.gaps(sigma)
+        on = log_s[self.free]
+        xs = x[self.free]
+        g_knot, lag_knot, h_knot = (np.zeros(sigma.size) for _ in range(3))
+        g_knot[self.free] = xs * mu * (-1.0 / lo + 1.0 / hi)
+        lag_knot[self.free] = xs * (z[1] - z[0])
+        h_knot[self.free] = xs * xs * (z[0] / lo + z[1] / hi) + on * xs * (z[1] - z[0])
+        err = self._error(sys, lag_knot, rows, lam, mu)
+        comp = np.abs(np.concatenate((z[0] * lo, z[1] * hi)) - mu)
+        err = max(err, float(np.max(comp))) if comp.size else err
+        return _Point(rows, sys, g_knot, h_knot, err, log_s, xs)
 
     def direction(
-        self, point: _Point, lam: list[FloatArray], mu: float, shift: float, damping: FloatArray
+        self,
+        point: _Point,
+        sigma: FloatArray,
+        duals: tuple[list[FloatArray], FloatArray],
+        mu: float,
+        shift: float,
+        damping: FloatArray,
     ) -> _Step | None:
         """The primal-dual Newton step, the Hessian's diagonal scaled by ``1 + damping`` and
         shifted by ``shift`` (or more, until it is positive definite); None if no shift did."""
+        lam, z = duals
         scale = float(max(np.max(np.abs(point.sys.h[1, 1])), 1e-300))
         for _ in range(tuning.IPM_SHIFTS):
             found = _arrowhead_step(
@@ -358,18 +400,22 @@ class _Barrier:
                     mu / row.c - la - la / row.c * _directional(row, d_s, d_u)
                     for row, la in zip(point.rows, lam, strict=True)
                 ]
-                return _Step(d_s, d_u, d_lam, slope, shift)
+                lo, hi = self.gaps(sigma)
+                d_lo = point.knot_scale * d_s[self.free]  # the change of σ, linearized
+                d_z = np.stack((mu / lo - z[0] - z[0] / lo * d_lo, mu / hi - z[1] + z[1] / hi * d_lo))
+                return _Step(d_s, d_u, d_lam, d_z, slope, point.log_speed, shift)
             shift = max(1e-12 * scale, 10.0 * shift)
         return None
 
     def _error(
-        self, sys: _Newton, g_knot: FloatArray, rows: list[_Row], lam: list[FloatArray], mu: float
+        self, sys: _Newton, lag_knot: FloatArray, rows: list[_Row], lam: list[FloatArray], mu: float
     ) -> float:
-        """The barrier problem's optimality error: Lagrangian gradient and complementarity."""
-        lag_sig = np.zeros(g_knot.size)
+        """The barrier problem's optimality error: Lagrangian gradient and the rows'
+        complementarity."""
+        lag_sig = np.zeros(lag_knot.size)
         lag_sig[:-1] += sys.lag[0]
         lag_sig[1:] += sys.lag[2]
-        lag_sig += g_knot
+        lag_sig += lag_knot
         lag_sig[~self.free] = 0.0
         dual = max(
             float(np.max(np.abs(lag_sig))),
@@ -391,6 +437,8 @@ class _Point:
     g_knot: FloatArray
     h_knot: FloatArray
     error: float
+    log_speed: NDArray[np.bool_]
+    knot_scale: FloatArray  # ∂σ / ∂(the free knots' step variable): σ on log σ, else 1
 
 
 @dataclass(frozen=True)
@@ -400,7 +448,20 @@ class _Step:
     d_sigma: FloatArray
     d_u: FloatArray
     d_lam: list[FloatArray]
-    slope: float  # barrier gradient · step (negative: a descent direction)
+    d_z: FloatArray  # (2, free knots): the bounds' multipliers
+    slope: tuple[FloatArray, FloatArray, FloatArray, FloatArray]  # see local_slopes
+    log_speed: NDArray[np.bool_]  # the knots whose step is on log σ (the others': on σ)
+
+    def local_slopes(self, lengths: FloatArray) -> FloatArray:
+        """The slope of each segment's share of the barrier function (its rows and ``T``,
+        its first knot's bounds, the last segment also the last knot's; see
+        :meth:`_Barrier.per_segment`) along the step with one length per segment (each
+        knot's the smaller of its two segments'); they sum to the whole function's slope."""
+        at_a, at_b, own, bound = self.slope
+        a_knot = _knot_lengths(lengths)
+        out = at_a * a_knot[:-1] + at_b * a_knot[1:] + own * lengths + bound[:-1] * a_knot[:-1]
+        out[-1] += bound[-1] * a_knot[-1]
+        return out
     shift: float
 
 
@@ -461,12 +522,10 @@ def _arrowhead_step(
     d_t = -(gc[1] + hc[0, 1] * da + hc[2, 1] * db) / p_t
     core = (da[:, None], d_t[:, None], db[:, None])
     d_w = -(g_w + sum(h_wc[i] * core[i] for i in range(3))) / h_ww
-    g_sig = np.zeros(d_s.size)
-    g_sig[:-1] += g[0]
-    g_sig[1:] += g[2]
-    g_sig += g_knot
-    g_sig[fixed] = 0.0
-    slope = float(g_sig @ d_s + g[1] @ d_t + np.sum(g_w * d_w))
+    # gᵀΔ split over the segments' shares of the barrier function (see _Step.local_slopes).
+    bound = g_knot * d_s
+    bound[fixed] = 0.0
+    slope = (g[0] * da, g[2] * db, g[1] * d_t + np.sum(g_w * d_w, axis=1), bound)
     return d_s, np.hstack((d_t[:, None], d_w)), slope
 
 
@@ -522,11 +581,13 @@ def _barrier_loop(
     if not np.isfinite(barrier.at(sigma, u, mu)):
         return sigma, u, 0, False, "start not strictly feasible"
     lam = [mu / c for c in barrier.values(sigma, u)]
+    z = mu / np.stack(barrier.gaps(sigma))
+    rising = np.ones(sigma.size, dtype=bool)
     shift = 0.0
     damping = np.zeros(u.shape[0])
     acceptable = 0
     for steps in range(1, tuning.IPM_MAX_STEPS + 1):
-        point = barrier.prepare(sigma, u, lam, mu)
+        point = barrier.prepare(sigma, u, (lam, z), rising, mu)
         near = mu <= tuning.IPM_MU_FINAL and point.error <= tuning.IPM_ACCEPTABLE
         acceptable = acceptable + 1 if near else 0
         if acceptable > tuning.IPM_ACCEPTABLE_STEPS:
@@ -536,12 +597,13 @@ def _barrier_loop(
                 return sigma, u, steps, True, "Solve_Succeeded"
             mu = max(tuning.IPM_MU_FINAL, min(tuning.IPM_MU_FACTOR * mu, mu**1.5))
             continue  # the system was for the old μ
-        step = barrier.direction(point, lam, mu, shift / 3.0, damping)
+        step = barrier.direction(point, sigma, (lam, z), mu, shift / 3.0, damping)
         if step is None:
             return sigma, u, steps, False, "no positive definite Newton system"
         moved = _segment_line_search(barrier, sigma, u, step, mu)
         if moved is None:
             return sigma, u, steps, False, "line search failed"
+        rising = np.where(step.d_sigma != 0, step.d_sigma > 0, rising)
         sigma, u, alpha = moved
         # Levenberg-Marquardt per segment: a segment whose step was cut short gets a damped
         # (shorter, better predicted) Newton step next time; one that went far, less damping.
@@ -551,6 +613,8 @@ def _barrier_loop(
         shift = step.shift
         d_lam = [dl * alpha[:, None] for dl in step.d_lam]
         lam = _dual_update(lam, d_lam, barrier.values(sigma, u), mu)
+        d_z = step.d_z * _knot_lengths(alpha)[barrier.free]
+        z = np.stack(_dual_update(list(z), list(d_z), list(barrier.gaps(sigma)), mu))
     return sigma, u, tuning.IPM_MAX_STEPS, False, "iteration limit"
 
 
@@ -562,10 +626,11 @@ def _segment_line_search(
 
     Segment ``k``'s variables ``u_k`` move by ``α_k``, knot ``k``'s speed factor by the smaller
     length of its two segments. First every segment whose rows would not all stay positive
-    has its length halved, until all do; then all lengths are halved together until the
-    barrier function decreases (Armijo on the full step's slope at full length). A segment
-    near its boundary does not hold back the others, as one global length would, so the
-    number of steps does not grow with the number of segments.
+    has its length halved, until all do; then the segments whose own share of the barrier
+    function does not decrease enough (Armijo on its own slope) are halved until the whole
+    function does (Armijo on the slope along the step with these lengths). A segment near
+    its boundary or with a poor Newton model does not hold back the others, as one global
+    length would, so the number of steps does not grow with the number of segments.
     """
     current = barrier.per_segment(sigma, u, mu)
     total = float(np.sum(current))
@@ -573,10 +638,12 @@ def _segment_line_search(
     alpha = np.ones(n_seg)
 
     def trial(lengths: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        a_knot = np.minimum(np.append(lengths, lengths[-1]), np.insert(lengths, 0, lengths[0]))
-        s_try = sigma + a_knot * step.d_sigma
+        a_knot = _knot_lengths(lengths)
+        s_try = np.where(
+            step.log_speed, sigma * np.exp(a_knot * step.d_sigma), sigma + a_knot * step.d_sigma
+        )
         u_try = u + lengths[:, None] * step.d_u
-        u_try[:, 0] = u[:, 0] * np.exp(lengths * step.d_u[:, 0])  # the step is on log T
+        u_try[:, 0] = u[:, 0] * np.exp(lengths * step.d_u[:, 0])
         return s_try, u_try, barrier.per_segment(s_try, u_try, mu)
 
     for _ in range(tuning.IPM_BACKTRACKS):
@@ -588,13 +655,31 @@ def _segment_line_search(
         alpha[bad & (alpha < tuning.IPM_MIN_STEP)] = 0.0
     else:
         return None
-    beta = 1.0
+    # Lengths that differ per segment change the direction: keep them while it descends, else
+    # take the shortest length everywhere.
+    if not float(np.sum(step.local_slopes(alpha))) < 0.0:
+        alpha[:] = np.min(alpha)
+        s_try, u_try, shares = trial(alpha)
     for _ in range(tuning.IPM_BACKTRACKS):
-        if float(np.sum(shares)) <= total + 1e-4 * beta * float(np.min(alpha)) * step.slope:
-            return s_try, u_try, alpha * beta
-        beta *= 0.5
-        s_try, u_try, shares = trial(alpha * beta)
+        local = step.local_slopes(alpha)
+        if float(np.sum(shares)) <= total + 1e-4 * float(np.sum(local)):
+            return s_try, u_try, alpha
+        # Halve the segments whose own share the linear model mispredicts by more than half
+        # (if the direction still descends), else all: one segment's poor Newton model does
+        # not hold back the others.
+        fail = shares - current > local + 0.5 * np.abs(local)
+        fewer = np.where(fail, 0.5 * alpha, alpha)
+        if fail.any() and not fail.all() and float(np.sum(step.local_slopes(fewer))) < 0.0:
+            alpha = fewer
+        else:
+            alpha = 0.5 * alpha
+        s_try, u_try, shares = trial(alpha)
     return None
+
+
+def _knot_lengths(lengths: FloatArray) -> FloatArray:
+    """Each knot's step length: the smaller of its segments' (an end knot: its one)."""
+    return np.minimum(np.append(lengths, lengths[-1]), np.insert(lengths, 0, lengths[0]))
 
 
 def _dual_update(

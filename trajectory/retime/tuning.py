@@ -85,6 +85,13 @@ IPM_DAMP_BELOW = 0.1
 IPM_DAMP_MIN = 1e-2
 #: Hessian shifts tried (each 10× the last) until the Newton system is positive definite.
 IPM_SHIFTS = 40
+#: Knots whose speed factor σ is at least this (and rising) take their Newton steps on log σ
+#: (a segment retimed by c is the same curve at speeds σ / c: in logs that valley is
+#: straight); the others on σ (the bound's curvature holds a σ falling toward 0).
+IPM_LOG_SPEED_FROM = 1.0
+#: ... and at most this share of its cap (the bound σ < cap is linear in σ: a step on log σ
+#: toward it overshoots and is cut short).
+IPM_LOG_SPEED_CAP = 0.5
 #: Newton steps in all.
 IPM_MAX_STEPS = 120
 #: Step-length halvings per line search; a segment's length below this share is 0.
