@@ -9,6 +9,7 @@ import pytest
 import trajectory as tj
 from tests.trajectory.test_retime_knots_barrier import _problem
 from trajectory.retime import SolverCache, knots_ipm, tuning
+from trajectory.retime import knots as knots_mode
 from trajectory.retime.knots_nlp import solve_knots
 
 #: The barrier's total duration is IPOPT's within this share (both stop at a KKT tolerance:
@@ -45,3 +46,44 @@ def test_retime_uses_the_converged_barrier_without_fallback() -> None:
     assert isinstance(result.trajectory, tj.CubicHermite)
     assert tj.check(result.trajectory, limits).ok
     assert result.duration < planned.duration
+
+
+def _walk(n_k: int, seed: int) -> tuple[tj.CubicHermite, tj.JointLimits]:
+    """The benchmark's 6-joint random walk (clipped at ±2.5 rad): it has stops and
+    single-joint segments whose optimum is many times shorter than the input's."""
+    rng = np.random.default_rng(seed)
+    limits = tj.JointLimits(np.tile([-3.0, 3.0], (6, 1)), 2.0, 5.0)
+    wp = np.clip(np.cumsum(rng.uniform(-0.3, 0.3, (n_k, 6)), axis=0), -2.5, 2.5)
+    return tj.plan(wp, limits), limits
+
+
+def test_barrier_converges_to_ipopts_optimum_on_300_waypoints() -> None:
+    # Oracle: IPOPT (knots_nlp) on the same NLP from the same feasible guess.
+    planned, limits = _walk(300, 5)
+    distinct = np.concatenate(([True], np.diff(planned.times) > 0))
+
+    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
+        t = np.concatenate(([0.0], np.cumsum(durations)))
+        return tj.CubicHermite(t, planned.positions[distinct], velocities)
+
+    _guess, problem = knots_mode._feasible_guess(
+        planned.times[distinct],
+        planned.positions[distinct],
+        planned.velocities[distinct],
+        limits,
+        "c1",
+        build,
+    )
+    assert problem.positions.shape[0] > 250  # most waypoints are distinct
+    ours = knots_ipm.solve_knots_c1(problem)
+    assert ours.status == "Solve_Succeeded", (ours.status, ours.iterations)
+    ref = solve_knots(problem, None, cache=SolverCache())
+    assert ref.success, ref.status
+    total, best = float(ours.durations.sum()), float(ref.durations.sum())
+    assert abs(total / best - 1.0) <= SAME_OPTIMUM, (total, best)
+    result = tj.retime(planned, limits, "knots", cache=SolverCache())
+    assert result.stats.solver == "barrier"
+    assert result.stats.status == "Solve_Succeeded"  # no fallback, not a last iterate
+    assert isinstance(result.trajectory, tj.CubicHermite)
+    assert tj.check(result.trajectory, limits).ok
+    assert result.duration <= planned.duration

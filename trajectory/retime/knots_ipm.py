@@ -17,11 +17,14 @@ Method: IPOPT's monotone barrier strategy on ``Σ T_k / T̄ − μ Σ log c_i`` 
 feasible start (the caller's feasible guess stretched by ``1 + tuning.IPM_START_STRETCH``:
 times up, velocities down, the Bézier hull points unchanged), primal-dual Hessian
 ``Σ (λ_i / c_i) ∇c_i ∇c_iᵀ − λ_i ∇²c_i``, ``μ`` lowered when the barrier problem's error is
-below ``tuning.IPM_CENTRED μ``. Every iterate stays feasible; the line search gives each
-segment its own step length (:func:`_segment_line_search`) and each multiplier its own
-fraction to the boundary. Newton steps are taken on ``log T`` (the rows go as ``1 / T^n``;
-``T`` stays positive), and a segment whose last step was cut short gets its Hessian diagonal
-damped (Levenberg-Marquardt per segment, ``tuning.IPM_DAMP_*``).
+below ``tuning.IPM_CENTRED μ``; the bounds ``0 < σ < cap`` are rows like the others (with
+multipliers). Every iterate stays feasible; the line search gives each segment its own step
+length (:func:`_segment_line_search`) and each multiplier its own fraction to the boundary.
+Newton steps are taken on ``log T`` and, for a rising ``σ`` of at least
+``tuning.IPM_LOG_SPEED_FROM``, on ``log σ`` (:func:`_in_logs`: a segment many times faster
+than its start then lies along a straight line), and a segment whose last step was cut
+short gets its Hessian diagonal damped (Levenberg-Marquardt per segment,
+``tuning.IPM_DAMP_*``).
 
 Rules: never raises for solver trouble: ``success`` False (start not strictly feasible, no
 positive definite system, iteration limit) and the caller falls back.
@@ -209,9 +212,7 @@ def _in_logs(
     up by as much), where Newton's model holds and a step goes the whole way; in ``(σ, T)``
     that valley is the curve ``σ T`` constant, and the steps crawl along it. ``T`` and the
     free ``σ`` stay positive (as the barrier keeps them anyway)."""
-    grad = tuple(
-        g if _is_zero(g) else x * g for g, x in zip(row.grad, scales, strict=True)
-    )
+    grad = tuple(g if _is_zero(g) else x * g for g, x in zip(row.grad, scales, strict=True))
     hess: dict[tuple[int, int], Any] = {}
     for (i, j), value in row.hess.items():
         hess[(i, j)] = scales[i] * scales[j] * value
@@ -350,7 +351,6 @@ class _Barrier:
         ``log σ`` takes away."""
         lam, z = duals
         log_s = self.free & (sigma >= tuning.IPM_LOG_SPEED_FROM) & rising
-        log_s[self.free] &= sigma[self.free] <= tuning.IPM_LOG_SPEED_CAP * self.cap
         x = np.where(log_s, sigma, 1.0)
         on = log_s.astype(float)
         scales = (x[:-1, None], u[:, :1], x[1:, None])
@@ -402,7 +402,9 @@ class _Barrier:
                 ]
                 lo, hi = self.gaps(sigma)
                 d_lo = point.knot_scale * d_s[self.free]  # the change of σ, linearized
-                d_z = np.stack((mu / lo - z[0] - z[0] / lo * d_lo, mu / hi - z[1] + z[1] / hi * d_lo))
+                d_z = np.stack(
+                    (mu / lo - z[0] - z[0] / lo * d_lo, mu / hi - z[1] + z[1] / hi * d_lo)
+                )
                 return _Step(d_s, d_u, d_lam, d_z, slope, point.log_speed, shift)
             shift = max(1e-12 * scale, 10.0 * shift)
         return None
@@ -441,6 +443,11 @@ class _Point:
     knot_scale: FloatArray  # ∂σ / ∂(the free knots' step variable): σ on log σ, else 1
 
 
+#: gᵀΔ split: per segment at its first knot, at its second, on its own variables; per knot on
+#: its bounds (see _Step.local_slopes).
+_Slopes = tuple[FloatArray, FloatArray, FloatArray, FloatArray]
+
+
 @dataclass(frozen=True)
 class _Step:
     """A primal-dual Newton step and what it was computed with."""
@@ -449,8 +456,9 @@ class _Step:
     d_u: FloatArray
     d_lam: list[FloatArray]
     d_z: FloatArray  # (2, free knots): the bounds' multipliers
-    slope: tuple[FloatArray, FloatArray, FloatArray, FloatArray]  # see local_slopes
+    slope: _Slopes  # see local_slopes
     log_speed: NDArray[np.bool_]  # the knots whose step is on log σ (the others': on σ)
+    shift: float
 
     def local_slopes(self, lengths: FloatArray) -> FloatArray:
         """The slope of each segment's share of the barrier function (its rows and ``T``,
@@ -462,7 +470,6 @@ class _Step:
         out = at_a * a_knot[:-1] + at_b * a_knot[1:] + own * lengths + bound[:-1] * a_knot[:-1]
         out[-1] += bound[-1] * a_knot[-1]
         return out
-    shift: float
 
 
 def _arrowhead_step(
@@ -472,7 +479,7 @@ def _arrowhead_step(
     free: NDArray[np.bool_],
     shift: float,
     damping: FloatArray,
-) -> tuple[FloatArray, FloatArray, float] | None:
+) -> tuple[FloatArray, FloatArray, _Slopes] | None:
     """The Newton step ``(Δσ, Δu, gᵀΔ)`` by block elimination: every slack (a diagonal block
     coupled to its segment's core only), then every ``T_k``, leaves a tridiagonal system in
     ``σ``. None when a pivot is not positive (the shifted Hessian is not positive definite)."""
@@ -525,8 +532,8 @@ def _arrowhead_step(
     # gᵀΔ split over the segments' shares of the barrier function (see _Step.local_slopes).
     bound = g_knot * d_s
     bound[fixed] = 0.0
-    slope = (g[0] * da, g[2] * db, g[1] * d_t + np.sum(g_w * d_w, axis=1), bound)
-    return d_s, np.hstack((d_t[:, None], d_w)), slope
+    own = g[1] * d_t + np.sum(g_w * d_w, axis=1)
+    return d_s, np.hstack((d_t[:, None], d_w)), (g[0] * da, g[2] * db, own, bound)
 
 
 def _tridiagonal_pd(diag: FloatArray, off: FloatArray, rhs: FloatArray) -> FloatArray | None:

@@ -89,11 +89,8 @@ IPM_SHIFTS = 40
 #: (a segment retimed by c is the same curve at speeds σ / c: in logs that valley is
 #: straight); the others on σ (the bound's curvature holds a σ falling toward 0).
 IPM_LOG_SPEED_FROM = 1.0
-#: ... and at most this share of its cap (the bound σ < cap is linear in σ: a step on log σ
-#: toward it overshoots and is cut short).
-IPM_LOG_SPEED_CAP = 0.5
-#: Newton steps in all.
-IPM_MAX_STEPS = 120
+#: Newton steps in all (10 000 waypoints take about 85; seeded 20-40-knot moves up to 80).
+IPM_MAX_STEPS = 200
 #: Step-length halvings per line search; a segment's length below this share is 0.
 IPM_BACKTRACKS = 60
 IPM_MIN_STEP = 1e-12
