@@ -85,8 +85,12 @@ IPM_DAMP_BELOW = 0.1
 IPM_DAMP_MIN = 1e-2
 #: Hessian shifts tried (each 10× the last) until the Newton system is positive definite.
 IPM_SHIFTS = 40
-#: Newton steps in all.
-IPM_MAX_STEPS = 120
+#: Knots whose speed factor σ is at least this (and rising) take their Newton steps on log σ
+#: (a segment retimed by c is the same curve at speeds σ / c: in logs that valley is
+#: straight); the others on σ (the bound's curvature holds a σ falling toward 0).
+IPM_LOG_SPEED_FROM = 1.0
+#: Newton steps in all (10 000 waypoints take about 85; seeded 20-40-knot moves up to 80).
+IPM_MAX_STEPS = 200
 #: Step-length halvings per line search; a segment's length below this share is 0.
 IPM_BACKTRACKS = 60
 IPM_MIN_STEP = 1e-12
