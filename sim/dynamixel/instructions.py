@@ -244,16 +244,27 @@ def _g_sync_write(chain: SimulatedChain, servos: list[SimServo], params: bytes, 
     length = params[2] | params[3] << 8
     if length == 0 or (len(params) - 4) % (length + 1):
         return
+    # a RAM write cannot change an ID (EEPROM), so who executes each part is known up front
+    by_id = _ram_targets(servos) if address >= EEPROM_END else None
     for k in range(4, len(params), length + 1):
-        _group_write(servos, params[k], address, params[k + 1 : k + 1 + length], t)
+        data = params[k + 1 : k + 1 + length]
+        targets = by_id.get(params[k], ()) if by_id is not None else servos
+        for s in targets:
+            if by_id is not None or s.id == params[k]:
+                s.write(address, data, t)
 
 
-def _group_write(servos: list[SimServo], sid: int, address: int, data: bytes, t: float) -> None:
-    """A sync/bulk write's part for ``sid``: the servo with that ID, and every servo whose
-    Secondary ID it is (RAM only; a Secondary ID cannot write EEPROM)."""
+def _ram_targets(servos: list[SimServo]) -> dict[int, list[SimServo]]:
+    """Per ID, who executes a sync/bulk write's RAM part for it, in chain order: the servo
+    with that ID and every servo whose Secondary ID it is. (An EEPROM part is executed by
+    the ID only: a Secondary ID cannot write EEPROM.)"""
+    by_id: dict[int, list[SimServo]] = {}
     for s in servos:
-        if s.id == sid or (s.secondary_id == sid and address >= EEPROM_END):
-            s.write(address, data, t)
+        mem = s.memory
+        by_id.setdefault(mem[7], []).append(s)
+        if mem[12] != mem[7]:
+            by_id.setdefault(mem[12], []).append(s)
+    return by_id
 
 
 def _g_bulk_write(chain: SimulatedChain, servos: list[SimServo], params: bytes, t: float) -> None:
@@ -265,7 +276,13 @@ def _g_bulk_write(chain: SimulatedChain, servos: list[SimServo], params: bytes, 
         data = params[k + 5 : k + 5 + length]
         if len(data) < length:
             return
-        _group_write(servos, sid, address, data, t)
+        if address >= EEPROM_END:
+            for s in _ram_targets(servos).get(sid, ()):
+                s.write(address, data, t)
+        else:
+            for s in servos:
+                if s.id == sid:
+                    s.write(address, data, t)
         k += 5 + length
 
 

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from drivers.dynamixel.control_table import DriveMode, HardwareError, MovingStatus, OperatingMode
 from drivers.dynamixel.units import POSITION_CENTER, VELOCITY_TICKS
 from sim.dynamics import hold_profile, velocity_profile
-from sim.dynamixel.registers import POSITION_MODES, WATCHDOG_TRIPPED_BYTE, decode
+from sim.dynamixel.registers import POSITION_MODE_VALUES, WATCHDOG_TRIPPED_BYTE
 
 if TYPE_CHECKING:
     from sim.dynamixel.servo import SimServo
@@ -32,23 +32,24 @@ _MS_FOLLOWING = int(MovingStatus.FOLLOWING_ERROR)
 _HW_VOLTAGE = int(HardwareError.INPUT_VOLTAGE)
 _HW_OVERHEAT = int(HardwareError.OVERHEATING)
 _HW_OVERLOAD = int(HardwareError.OVERLOAD)
-
-
-def _clamp32(x: int) -> int:
-    return max(-(2**31), min(2**31 - 1, x))
+_I32_MIN, _I32_MAX = -(2**31), 2**31 - 1
 
 
 def quiescent(servo: SimServo) -> bool:
     m = servo.motor
     if m.velocity != 0.0 or m.blocked or servo._fault_kinds:
         return False
-    if not servo.torque_enabled:
+    mem = servo.memory
+    if mem[64] != 1:
         return True
-    if servo._mode not in POSITION_MODES or not servo._profile.done(servo._t):
+    prof = servo._profile
+    if mem[11] not in POSITION_MODE_VALUES or not servo._t >= prof.end_time:
         return False
-    wn = servo._controls().wn
-    err = servo._to_phys_rad(servo._profile.p_end) - m.position
-    return abs(servo.params.inertia * wn * wn * err) <= servo.params.coulomb_friction
+    ctl = servo._ctl or servo._controls()
+    wn = ctl.wn
+    err = (prof.p_end - POSITION_CENTER - ctl.homing) * ctl.sign * servo._tick - m.position
+    p = servo.params
+    return abs(p.inertia * wn * wn * err) <= p.coulomb_friction
 
 
 def skip_to(servo: SimServo, t: float) -> None:
@@ -99,14 +100,14 @@ def step(servo: SimServo, t: float, dt: float) -> None:
             servo._profile = velocity_profile(t, servo.present_ticks(), 0.0, 0.0, math.inf)
         else:
             servo._profile = hold_profile(t, servo.present_ticks())
-    ctl = servo._controls()
+    ctl = servo._ctl or servo._controls()
     mode = ctl.mode
     u_max = ctl.u_max
     if kinds and "voltage" in kinds:
         u_max *= supply_voltage(servo, t) / servo.params.supply_voltage
     if not servo.memory[64]:
         m.step(dt, 0, 0.0, 0.0, 0.0, u_max, ctl.torque_limit)
-    elif mode in POSITION_MODES:
+    elif mode in POSITION_MODE_VALUES:
         ref_p, ref_v, _ = servo._profile.state(t)
         m.step(
             dt,
@@ -186,28 +187,39 @@ def refresh(servo: SimServo) -> None:
     t = servo._t
     m = servo.motor
     mem = servo.memory
-    ctl = servo._controls()
+    ctl = servo._ctl or servo._controls()
     sign = ctl.sign
+    tick = servo._tick
     torque = mem[64] == 1
-    pos = _clamp32(round(sign * m.position / servo._tick + POSITION_CENTER + ctl.homing))
-    vel = _clamp32(round(sign * m.velocity / servo._tick / VELOCITY_TICKS))
+    pos = round(sign * m.position / tick + POSITION_CENTER + ctl.homing)
+    pos = _I32_MIN if pos < _I32_MIN else _I32_MAX if pos > _I32_MAX else pos
+    vel = round(sign * m.velocity / tick / VELOCITY_TICKS)
+    vel = _I32_MIN if vel < _I32_MIN else _I32_MAX if vel > _I32_MAX else vel
     prof = servo._profile
-    ref_p, ref_v, _ = prof.state(t)
     ongoing = torque and t < prof.end_time
-    if servo.model.current_unit is not None:
-        load = round(sign * m.current / servo.model.current_unit)
+    unit = servo.model.current_unit
+    if unit is not None:
+        load = round(sign * m.current / unit)
     else:
         load = round(sign * m.torque / servo.params.stall_torque * 1000.0)
     moving = ongoing or abs(vel) > servo._u("moving_threshold")
     status = prof.kind << 4
     if ongoing:
         status |= _MS_ONGOING
-    elif torque and ctl.mode in POSITION_MODES:
-        goal = decode(mem[116:120], servo._items["goal_position"])
+    elif torque and ctl.mode in POSITION_MODE_VALUES:
+        goal = servo._u("goal_position")
         status |= _MS_IN_POSITION if abs(goal - pos) <= _IN_POSITION_TICKS else _MS_FOLLOWING
     kinds = servo._fault_kinds
     volts = supply_voltage(servo, t) if kinds else servo.params.supply_voltage
     temp = temperature(servo, t) if kinds else m.temperature
+    if torque:
+        ref_p, ref_v, _ = prof.state(t)
+        vtraj = round(ref_v / VELOCITY_TICKS)
+        vtraj = _I32_MIN if vtraj < _I32_MIN else _I32_MAX if vtraj > _I32_MAX else vtraj
+        ptraj = round(ref_p)
+        ptraj = _I32_MIN if ptraj < _I32_MIN else _I32_MAX if ptraj > _I32_MAX else ptraj
+    else:
+        vtraj, ptraj = 0, pos
     _PRESENT.pack_into(
         mem,
         120,
@@ -218,8 +230,8 @@ def refresh(servo: SimServo) -> None:
         max(-32768, min(32767, load)),
         vel,
         pos,
-        _clamp32(round(ref_v / VELOCITY_TICKS)) if torque else 0,
-        _clamp32(round(ref_p)) if torque else pos,
+        vtraj,
+        ptraj,
         max(0, min(65535, round(volts * 10.0))),
         max(0, min(255, round(temp))),
     )

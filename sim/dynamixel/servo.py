@@ -134,9 +134,12 @@ from sim.dynamixel.registers import (
     ERR_LENGTH,
     ERR_OK,
     ERR_RANGE,
+    POSITION_MODE_VALUES,
     POSITION_MODES,
+    WritePlan,
     decode,
     plan_write,
+    reader,
     resolve,
 )
 from sim.errors import SimConfigError
@@ -161,6 +164,20 @@ _CONTROL_ITEMS = frozenset(
         "temperature_limit",
     }
 )
+#: Items whose write has an effect beyond storing it (:meth:`SimServo._after_write`).
+_EFFECT_ITEMS = frozenset(
+    {
+        "torque_enable",
+        "goal_position",
+        "goal_velocity",
+        "bus_watchdog",
+        "operating_mode",
+        "homing_offset",
+        "drive_mode",
+    }
+)
+_TORQUE_ON_BY_GOAL = int(DriveMode.TORQUE_ON_BY_GOAL_UPDATE)
+_TIME_BASED = int(DriveMode.TIME_BASED_PROFILE)
 
 
 class SimServo(FaultSubject):
@@ -214,6 +231,12 @@ class SimServo(FaultSubject):
         self._init_faults()
         self._ctl: Controls | None = None
         self._items = model.items
+        #: per item name: its address and the unpacker of its encoding (fixed offsets)
+        self._readers = {
+            name: (item.address, reader(item).unpack_from) for name, item in model.items.items()
+        }
+        #: compiled direct writes per (address, length) (sim.dynamixel.registers)
+        self._write_plans: dict[tuple[int, int], WritePlan | None] = {}
         self._tick = model.position_unit
         self.memory = bytearray(model.table_size)
         self._factory_defaults(keep_id=False, keep_baud=False)
@@ -275,8 +298,9 @@ class SimServo(FaultSubject):
         self._ctl = None
 
     def _u(self, name: str) -> int:
-        item = self._items[name]
-        return decode(self.memory[item.address : item.end], item)
+        address, unpack = self._readers[name]
+        value: int = unpack(self.memory, address)[0]
+        return value
 
     @property
     def id(self) -> int:
@@ -357,7 +381,7 @@ class SimServo(FaultSubject):
 
     def present_ticks(self) -> float:
         """Present position (ticks, unrounded) in the register frame."""
-        ctl = self._controls()
+        ctl = self._ctl or self._controls()
         return ctl.sign * self.motor.position / self._tick + POSITION_CENTER + ctl.homing
 
     def _to_phys_rad(self, ticks: float) -> float:
@@ -383,6 +407,8 @@ class SimServo(FaultSubject):
     def advance(self, t: float) -> None:
         """Integrate the servo up to time ``t`` (s); earlier times are ignored."""
         dt = self.params.step
+        if self._t + dt > t + 1e-12:
+            return
         while self._t + dt <= t + 1e-12:
             if quiescent(self):
                 skip_to(self, t)  # jumps to t, or steps across a watchdog expiry
@@ -429,12 +455,18 @@ class SimServo(FaultSubject):
         err, plan = plan_write(self, address, bytes(data))
         if err:
             return err
+        mem = self.memory
         for item, value in plan:
-            old = self._u(item.name)
-            self._store(item.name, value)
-            if item.name in _CONTROL_ITEMS:
+            name = item.name
+            size = item.size
+            old = self._u(name) if name in _EFFECT_ITEMS else 0
+            mem[item.address : item.address + size] = (value & ((1 << 8 * size) - 1)).to_bytes(
+                size, "little"
+            )
+            if name in _CONTROL_ITEMS:
                 self._ctl = None
-            self._after_write(item.name, old, value, t)
+            if name in _EFFECT_ITEMS:
+                self._after_write(name, old, value, t)
         return ERR_OK
 
     def _after_write(self, name: str, old: int, value: int, t: float) -> None:
@@ -446,11 +478,11 @@ class SimServo(FaultSubject):
             elif not value:
                 self._profile = hold_profile(t, self.present_ticks())
         elif name == "goal_position":
-            by_goal = self.memory[10] & DriveMode.TORQUE_ON_BY_GOAL_UPDATE
-            if by_goal and not self.torque_enabled and not self._shutdown:
-                self.memory[64] = 1
+            mem = self.memory
+            if mem[10] & _TORQUE_ON_BY_GOAL and mem[64] != 1 and not self._shutdown:
+                mem[64] = 1
                 self._last_heard = t
-            if self.torque_enabled and self._mode in POSITION_MODES:
+            if mem[64] == 1 and mem[11] in POSITION_MODE_VALUES:
                 self._plan_position(t, float(value))
         elif name == "goal_velocity":
             if self.torque_enabled and self._mode == OperatingMode.VELOCITY:
@@ -493,8 +525,9 @@ class SimServo(FaultSubject):
 
     def _present_state(self) -> tuple[float, float]:
         """Present position (ticks) and velocity (ticks/s) in the register frame."""
-        sign = self._sign
-        return self.present_ticks(), sign * self.motor.velocity / self._tick
+        ctl = self._ctl or self._controls()
+        sign, m, tick = ctl.sign, self.motor, self._tick
+        return sign * m.position / tick + POSITION_CENTER + ctl.homing, sign * m.velocity / tick
 
     def _plan_position(self, t: float, goal: float) -> None:
         # e-Manual: the profile starts from the present position and present velocity
@@ -502,7 +535,7 @@ class SimServo(FaultSubject):
         p0, v0 = self._present_state()
         pv = self._u("profile_velocity")
         pa = self._u("profile_acceleration")
-        if self.memory[10] & DriveMode.TIME_BASED_PROFILE:
+        if self.memory[10] & _TIME_BASED:
             self._profile = time_based_profile(t, p0, goal, pv * 1e-3, pa * 1e-3)
             return
         vlim = self._u("velocity_limit")
