@@ -19,7 +19,7 @@ Examples
 >>> plan = compile_write(MODELS["XM430-W350"], 108, 12)   # profile + goal block
 >>> [row.item.name for row in plan.rows], plan.error
 (['profile_acceleration', 'profile_velocity', 'goal_position'], 0)
->>> compile_write(MODELS["XM430-W350"], 121, 1).error      # a reserved byte
+>>> compile_write(MODELS["XM430-W350"], 14, 1).error       # a reserved byte
 7
 >>> compile_write(MODELS["XM430-W350"], 224, 2) is None   # Indirect Data: general path
 True
