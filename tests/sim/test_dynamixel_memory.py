@@ -19,8 +19,8 @@ from sim.dynamixel.registers import _plan_general, compile_write, plan_write
 
 NAMES = sorted(MODELS)
 # the addresses a client writes (goal blocks, gains, limits, EEPROM) and anywhere at all
-HOT = (7, 8, 10, 11, 12, 20, 24, 31, 32, 36, 38, 44, 48, 52, 63, 64, 84, 98, 100, 102, 104)
-HOT += (108, 112, 116, 120, 168)
+HOT = [7, 8, 10, 11, 12, 20, 24, 31, 32, 36, 38, 44, 48, 52, 63, 64, 84, 98, 100, 102, 104]
+HOT += [108, 112, 116, 120, 168]
 
 
 @st.composite
@@ -55,7 +55,7 @@ def test_a_compiled_write_decides_and_decodes_as_the_byte_by_byte_path(
         assert value == int.from_bytes(data[k : k + item.size], "little", signed=item.signed)
         assert item.access is Access.RW
     if err == 0 and items:
-        assert not (servo.torque_enabled and items[0].address < EEPROM_END)
+        assert not (servo.torque_enabled and items[0][0].address < EEPROM_END)
 
 
 @given(servo=servos(), address=st.sampled_from(HOT), data=payloads)
