@@ -127,11 +127,11 @@ def _status(
 
 def _listening(chain: SimulatedChain, t: float) -> list[SimServo]:
     """The servos that hear the host at ``t``: the chain's, if they speak Protocol 2.0."""
-    return [s for s in chain.listening(t) if isinstance(s, SimServo) and s.protocol_type == 2]
+    return [s for s in chain.listening(t) if isinstance(s, SimServo) and s.memory[13] == 2]
 
 
 def _execute(chain: SimulatedChain, packet: InstructionPacket | CorruptFrame, t: float) -> None:
-    chain.advance(t)
+    chain.advance(t)  # every servo integrated up to t: what follows executes at t
     servos = _listening(chain, t)
     if isinstance(packet, CorruptFrame):
         chain.stats.crc_errors += 1

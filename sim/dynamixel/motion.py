@@ -212,6 +212,13 @@ def refresh(servo: SimServo) -> None:
     kinds = servo._fault_kinds
     volts = supply_voltage(servo, t) if kinds else servo.params.supply_voltage
     temp = temperature(servo, t) if kinds else m.temperature
+    pwm = round(sign * m.duty * 885.0)
+    pwm = -885 if pwm < -885 else 885 if pwm > 885 else pwm
+    load = -32768 if load < -32768 else 32767 if load > 32767 else load
+    volts10 = round(volts * 10.0)
+    volts10 = 0 if volts10 < 0 else 65535 if volts10 > 65535 else volts10
+    celsius = round(temp)
+    celsius = 0 if celsius < 0 else 255 if celsius > 255 else celsius
     if torque:
         ref_p, ref_v, _ = prof.state(t)
         vtraj = round(ref_v / VELOCITY_TICKS)
@@ -226,14 +233,14 @@ def refresh(servo: SimServo) -> None:
         int((t - servo._boot_t) * 1000.0) % 32768,
         1 if moving else 0,
         status,
-        max(-885, min(885, round(sign * m.duty * 885.0))),
-        max(-32768, min(32767, load)),
+        pwm,
+        load,
         vel,
         pos,
         vtraj,
         ptraj,
-        max(0, min(65535, round(volts * 10.0))),
-        max(0, min(255, round(temp))),
+        volts10,
+        celsius,
     )
     mem[69] = 1 if servo._registered is not None else 0
 

@@ -402,7 +402,7 @@ class SimServo(FaultSubject):
         """Whether the servo hears the bus at ``t`` (not rebooting, not silenced by a fault)."""
         if t < self.booting_until:
             return False
-        return not self._fault("silent", t)
+        return not (self._fault_kinds and self._fault("silent", t))
 
     def advance(self, t: float) -> None:
         """Integrate the servo up to time ``t`` (s); earlier times are ignored."""
