@@ -13,7 +13,9 @@ every :data:`_POLL` s. On Linux the serving thread runs with a 1 µs timer slack
 not deferred by the kernel's default 50 µs. It follows the baud
 rate the client sets on the slave (``termios`` input speed), so ``setBaudRate`` on the
 client behaves as on a USB adapter. The server keeps its own slave descriptor open so a
-client may close and reopen the port.
+client may close and reopen the port. Several servers (one chain and one pty per bus) can be
+served from one thread with one wait (:func:`serve_all`): no thread hand-offs, and the
+servers answer in the order their ptys became readable.
 
 Shutdown order (reference §7, gotcha 9): a client should close its SDK port *before* the
 server stops; the server closes its slave descriptor before the master.
@@ -44,6 +46,7 @@ from __future__ import annotations
 
 import array
 import contextlib
+import math
 import os
 import select
 import subprocess
@@ -53,7 +56,7 @@ import threading
 import time
 import tty
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -63,7 +66,15 @@ from sim.errors import PtyError, SimConfigError
 if TYPE_CHECKING:
     from sim.chain import SimulatedChain
 
-__all__ = ["OUTPUT_LIMIT", "PtyServer", "PtyStats", "ServeProcess", "serve_pty", "spawn_server"]
+__all__ = [
+    "OUTPUT_LIMIT",
+    "PtyServer",
+    "PtyStats",
+    "ServeProcess",
+    "serve_all",
+    "serve_pty",
+    "spawn_server",
+]
 
 _POLL = 0.05  # s: longest sleep, so stop requests are seen promptly
 #: Timer slack of the serving thread, ns (Linux ``PR_SET_TIMERSLACK``; the default is 50 µs).
@@ -199,6 +210,7 @@ class PtyServer:
         self._stop = threading.Event()
         self.closed = False
         self._pending = bytearray()  # status bytes the pty has not taken yet
+        self._advanced = -math.inf  # when the dynamics were last brought up to date
         try:
             self._master, self._slave = os.openpty()
             tty.setraw(self._slave)
@@ -250,59 +262,48 @@ class PtyServer:
 
     def serve_forever(self) -> PtyStats:
         """Answer the client until :meth:`stop`; then close the pty and return the stats."""
-        chain = self.chain
-        clock = chain.clock
-        stats = self.stats
-        cpu0, wall0 = time.thread_time(), time.monotonic()
-        master = self._master
-        hand_over = self.hand_over
-        advanced = clock.now()
-        slack = _set_timer_slack(TIMER_SLACK)
-        try:
-            while not self._stop.is_set():
-                due = chain.next_packet_arrival(hand_over)
-                now = clock.now()
-                timeout = _POLL if due is None else min(_POLL, max(0.0, due - now))
-                waiting = [master] if self._pending else []
-                readable, writable, _ = select.select([master], waiting, [], timeout)
-                if writable:
-                    self._write(b"")  # the client read some: send what was waiting
-                now = clock.now()
-                if now - advanced >= _POLL:  # keep the dynamics current while idle
-                    chain.advance(now)
-                    advanced = now
-                if readable:
-                    try:
-                        data = os.read(master, 65536)
-                    except BlockingIOError:
-                        data = b""
-                    except OSError:  # EIO: no client has the slave open (we hold one)
-                        data = b""
-                    if data:
-                        if self.follow_baud:
-                            baud = self._host_baud()
-                            if baud is not None and baud != chain.baudrate:
-                                chain.set_host_baudrate(baud)
-                        stats.reads += 1
-                        stats.bytes_in += len(data)
-                        chain.transmit(data, now)
-                        advanced = now
-                n = chain.available(now)
-                if n:
-                    due_at = chain.arrival_time(n)
-                    out = chain.receive(n, now)
-                    self._write(out)
-                    if due_at is not None:
-                        stats.handover_late.append(clock.now() - due_at)
-                    stats.writes += 1
-                    stats.bytes_out += len(out)
-        finally:
-            if slack is not None:
-                _set_timer_slack(slack)
-            stats.cpu_time += time.thread_time() - cpu0
-            stats.wall_time += time.monotonic() - wall0
-            self.close()
-        return stats
+        return serve_all([self])[0]
+
+    def _timeout(self, now: float) -> float:
+        """Seconds until this server has status bytes to hand over (at most :data:`_POLL`)."""
+        due = self.chain.next_packet_arrival(self.hand_over)
+        return _POLL if due is None else min(_POLL, max(0.0, due - now))
+
+    def _service(self, readable: bool, writable: bool) -> None:
+        """One turn of the serving loop after the wait: take the client's bytes, hand over
+        the status bytes that are due, keep the dynamics current while idle."""
+        chain, stats, clock = self.chain, self.stats, self.chain.clock
+        if writable:
+            self._write(b"")  # the client read some: send what was waiting
+        now = clock.now()
+        if now - self._advanced >= _POLL:  # keep the dynamics current while idle
+            chain.advance(now)
+            self._advanced = now
+        if readable:
+            try:
+                data = os.read(self._master, 65536)
+            except BlockingIOError:
+                data = b""
+            except OSError:  # EIO: no client has the slave open (we hold one)
+                data = b""
+            if data:
+                if self.follow_baud:
+                    baud = self._host_baud()
+                    if baud is not None and baud != chain.baudrate:
+                        chain.set_host_baudrate(baud)
+                stats.reads += 1
+                stats.bytes_in += len(data)
+                chain.transmit(data, now)
+                self._advanced = now
+        n = chain.available(now)
+        if n:
+            due_at = chain.arrival_time(n)
+            out = chain.receive(n, now)
+            self._write(out)
+            if due_at is not None:
+                stats.handover_late.append(clock.now() - due_at)
+            stats.writes += 1
+            stats.bytes_out += len(out)
 
     def close(self) -> None:
         """Close the slave descriptor, then the master."""
@@ -312,6 +313,50 @@ class PtyServer:
         for fd in (self._slave, self._master):
             with contextlib.suppress(OSError):
                 os.close(fd)
+
+
+def serve_all(servers: Sequence[PtyServer]) -> list[PtyStats]:
+    """Serve every server's chain from the calling thread, one wait for all of them.
+
+    One ``select`` waits on every pty and on the earliest status hand-over due among the
+    chains, so several buses cost one thread and no hand-offs between threads. Returns
+    when any server is stopped (:meth:`PtyServer.stop`), after closing all of them. The
+    loop's CPU time is shared out evenly among the servers' stats.
+
+    Parameters
+    ----------
+    servers : sequence of PtyServer
+        At least one; each serves its own chain on its own pty.
+
+    Returns
+    -------
+    list of PtyStats
+        Each server's, in order.
+    """
+    if not servers:
+        raise SimConfigError("serve_all needs at least one PtyServer", argument="servers")
+    cpu0, wall0 = time.thread_time(), time.monotonic()
+    masters = [srv._master for srv in servers]
+    stops = [srv._stop for srv in servers]
+    for srv in servers:
+        srv._advanced = srv.chain.clock.now()
+    slack = _set_timer_slack(TIMER_SLACK)
+    try:
+        while not any(stop.is_set() for stop in stops):
+            timeout = min(srv._timeout(srv.chain.clock.now()) for srv in servers)
+            waiting = [srv._master for srv in servers if srv._pending]
+            readable, writable, _ = select.select(masters, waiting, [], timeout)
+            for srv in servers:
+                srv._service(srv._master in readable, srv._master in writable)
+    finally:
+        if slack is not None:
+            _set_timer_slack(slack)
+        cpu, wall = time.thread_time() - cpu0, time.monotonic() - wall0
+        for srv in servers:
+            srv.stats.cpu_time += cpu / len(servers)
+            srv.stats.wall_time += wall
+            srv.close()
+    return [srv.stats for srv in servers]
 
 
 def serve_pty(
