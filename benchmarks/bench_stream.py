@@ -12,8 +12,9 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
 2. ``Streamer`` at 200 Hz (default 5 s; ``--full`` for 30 s): p50/p99/max period error,
    missed deadlines, overruns, CPU per cycle; stock handler vs ours.
 3. The cost of one timeout (a servo that does not answer): wall and CPU time.
-4. Several buses (issue 11): four buses x 7 XM430-W350 (ALOHA-sized), each its own
-   ``hermite sim serve`` process on its own pty (four adapters), driven by one
+4. Several buses (issue 11): four buses x 7 XM430-W350 (ALOHA-sized), each on its own pty
+   (four adapters), served by one ``hermite sim serve`` process with one wait for all
+   (``--servers per-bus``: one process per bus), driven by one
    :class:`drivers.multibus.MultiBus` (every bus driven from the calling thread: all
    writes, all read requests, then each reply), next to one bus of the same 7 servos in the
    same run: back-to-back cycle time in ``--trials`` rounds (one bus, then four, each the
@@ -23,7 +24,7 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
    buses cost <= 1.3x one bus's cycle time (the adapters work in parallel).
 
 Run: ``python benchmarks/bench_stream.py [--full] [--duration S] [--repeat K] [--trials R]
-[--only-multibus]``; the median of ``--repeat`` max-rate trials counts, every row carries
+[--only-multibus] [--servers one|per-bus]``; the median of ``--repeat`` max-rate trials counts, every row carries
 the load average, a bus that fails to connect is a row, not a traceback (shared machine).
 Targets: sustained rate ≥ 75 % of the wire limit, p99 period error ≤ 0.3 ms at 200 Hz, no
 missed deadline, CPU per cycle well below the stock handler's. The machine is shared (two
@@ -150,15 +151,11 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
         # switch interval also bounds how long a thread whose reply arrived waits for it
         sys.setswitchinterval(args.switch_interval_ms * 1e-3)
     with contextlib.ExitStack() as stack:
-        servers = []
-        for name in ALOHA_BUSES:
-            path = tmp / f"{name}.toml"
-            path.write_text(config_to_toml(four.for_bus(name)))
-            servers.append(stack.enter_context(served(path, "--return-delay", "0")))
-        paths = [s.path for s in servers]
+        servers, paths = multibus_servers(stack, four, tmp, one_process=args.servers == "one")
+        how = "one pty server process for all" if args.servers == "one" else "one pty server each"
         print(
-            f"\n4. several buses: {len(ALOHA_BUSES)} buses x {SERVOS_PER_BUS} XM430-W350, one "
-            f"pty server process each, MultiBus (one client thread) vs one bus, same run, {load()}"
+            f"\n4. several buses: {len(ALOHA_BUSES)} buses x {SERVOS_PER_BUS} XM430-W350, {how}, "
+            f"MultiBus (one client thread) vs one bus, same run, {load()}"
         )
 
         def make(n_buses: int, clock: Any) -> MultiBus:
@@ -174,9 +171,10 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
         def trial(n_buses: int) -> Any:
             with make(n_buses, MonotonicClock()) as bus:
                 cycle = write_read_cycle(bus, n_buses * SERVOS_PER_BUS)
-                cpu0, t0 = servers_cpu(servers[:n_buses]), time.perf_counter()
+                used = servers[:n_buses] if len(servers) > 1 else servers
+                cpu0, t0 = servers_cpu(used), time.perf_counter()
                 best = median_trial(lambda: timed_cycles(cycle, args.rate_seconds), args.repeat)
-                busy = (servers_cpu(servers[:n_buses]) - cpu0) / (time.perf_counter() - t0)
+                busy = (servers_cpu(used) - cpu0) / (time.perf_counter() - t0)
                 return (*best, busy)
 
         print(
@@ -222,6 +220,27 @@ def multibus_section(args: argparse.Namespace, tmp: Path) -> None:
                 r = attempt(f"{rate:g} Hz, {n_buses} buses", run)
                 if r is not None:
                     print(stream_row(f"{rate:g}/{n_buses}", r))
+
+
+def multibus_servers(
+    stack: contextlib.ExitStack[Any], config: Any, tmp: Path, *, one_process: bool
+) -> tuple[list[Any], list[str]]:
+    """The ``hermite sim serve`` processes of ``config``'s buses and the pty path of each
+    bus in [[buses]] order: one process serving every bus (``one_process``; it prints one
+    line per bus), or one process per bus."""
+    if one_process:
+        path = tmp / "buses.toml"
+        path.write_text(config_to_toml(config))
+        server = stack.enter_context(served(path, "--return-delay", "0"))
+        out = server.process.stdout
+        rest = [out.readline().split()[-1] for _ in config.bus_names[1:]] if out else []
+        return [server], [server.path, *rest]
+    servers = []
+    for name in config.bus_names:
+        path = tmp / f"{name}.toml"
+        path.write_text(config_to_toml(config.for_bus(name)))
+        servers.append(stack.enter_context(served(path, "--return-delay", "0")))
+    return servers, [s.path for s in servers]
 
 
 def servers_cpu(servers: list[Any]) -> float:
@@ -337,6 +356,12 @@ def main() -> int:
         help="section 4: sys.setswitchinterval in ms for the bus threads (0: keep Python's 5 ms)",
     )
     ap.add_argument("--trials", type=int, default=5, help="section 4: rounds of 1 vs 4 buses")
+    ap.add_argument(
+        "--servers",
+        choices=("one", "per-bus"),
+        default="one",
+        help="section 4: one 'hermite sim serve' for all buses (default) or one per bus",
+    )
     args = ap.parse_args()
     if args.only_multibus:
         with tempfile.TemporaryDirectory() as tmp:
