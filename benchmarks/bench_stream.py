@@ -24,8 +24,9 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
    buses cost <= 1.3x one bus's cycle time (the adapters work in parallel).
 
 Run: ``python benchmarks/bench_stream.py [--full] [--duration S] [--repeat K] [--trials R]
-[--only-multibus] [--servers one|per-bus]``; the median of ``--repeat`` max-rate trials counts, every row carries
-the load average, a bus that fails to connect is a row, not a traceback (shared machine).
+[--only-multibus] [--servers one|per-bus]``; the median of ``--repeat`` max-rate trials
+counts, every row carries the load average, a bus that fails to connect is a row, not a
+traceback (shared machine).
 Targets: sustained rate ≥ 75 % of the wire limit, p99 period error ≤ 0.3 ms at 200 Hz, no
 missed deadline, CPU per cycle well below the stock handler's. The machine is shared (two
 cores): absolute figures drift between runs, the ratios are the point.
