@@ -142,8 +142,8 @@ def _execute(chain: SimulatedChain, packet: InstructionPacket | CorruptFrame, t:
                     break
         return
     chain.stats.instructions += 1
-    for s in servos:
-        s.heard(t)  # any instruction packet feeds every listening servo's watchdog
+    for s in servos:  # any instruction packet feeds every listening servo's watchdog
+        s._last_heard = t  # what heard(t) does for a servo already integrated up to t
     inst = packet.instruction
     if inst == Instruction.STATUS:
         return
