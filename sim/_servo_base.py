@@ -1,20 +1,30 @@
-"""What every simulated servo family shares: constructor checks and the faults it is under.
+"""What every simulated servo family shares: constructor checks, faults, register walks.
 
 Each family's servo class passes its own model table and highest ID to
 :func:`servo_model`; a bad argument is a :class:`~sim.errors.SimConfigError` naming the
 servo, the argument and what is allowed. :class:`FaultSubject` holds the faults the chain
 gives a servo; a fault window counts from ``fault_epoch`` (chain time, s).
+:func:`covered_items` walks the items a register access covers, for the families' write
+compilers.
+
+Examples
+--------
+>>> from drivers.dynamixel.models import MODELS
+>>> [(k, item.name if item else None, first, take)
+...  for k, item, first, take in covered_items(MODELS["XM430-W350"], 12, 3)]
+[(0, 'secondary_id', 0, 1), (1, 'protocol_type', 0, 1), (2, None, 0, 1)]
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from typing import TypeVar
 
+from drivers.registers import R, RegisterTable
 from sim.errors import SimConfigError
 from sim.faults import Faults
 
-__all__ = ["FaultSubject", "servo_model"]
+__all__ = ["FaultSubject", "covered_items", "servo_model"]
 
 _M = TypeVar("_M")
 
@@ -85,3 +95,25 @@ class FaultSubject:
         return kind in self._fault_kinds and self._faults.active(
             kind, self.uid, t - self.fault_epoch
         )
+
+
+def covered_items(
+    table: RegisterTable[R], address: int, length: int
+) -> Iterator[tuple[int, R | None, int, int]]:
+    """The items ``length`` bytes at ``address`` cover, in address order.
+
+    Yields ``(offset, item, first, take)``: the index of the item's first covered byte in
+    the access, the item, its first covered byte (0 = its own first) and how many bytes
+    are covered. A reserved byte yields ``(offset, None, 0, 1)``.
+    """
+    k = 0
+    while k < length:
+        item = table.item_at(address + k)
+        if item is None:
+            yield k, None, 0, 1
+            k += 1
+            continue
+        first = address + k - item.address
+        take = min(item.size - first, length - k)
+        yield k, item, first, take
+        k += take

@@ -40,6 +40,7 @@ from drivers.dynamixel.control_table import (
     ServoModel,
 )
 from drivers.dynamixel.protocol import StatusErrorCode
+from sim._servo_base import covered_items
 
 if TYPE_CHECKING:
     from sim.dynamixel.servo import SimServo
@@ -161,15 +162,11 @@ def compile_write(model: ServoModel, address: int, length: int) -> WritePlan | N
     if address < 0 or address + length > model.table_size:
         return WritePlan(ERR_ACCESS, ())
     rows: list[WriteRow] = []
-    k = 0
-    while k < length:
-        item = model.item_at(address + k)
+    for k, item, _, take in covered_items(model, address, length):
         if item is None:
             return WritePlan(ERR_ACCESS, ())
         if item.name.startswith("indirect_data_"):
             return None
-        first = address + k - item.address
-        take = min(item.size - first, length - k)
         rows.append(
             WriteRow(
                 item,
@@ -180,7 +177,6 @@ def compile_write(model: ServoModel, address: int, length: int) -> WritePlan | N
                 item.name not in _CHECKED,
             )
         )
-        k += take
     return WritePlan(ERR_OK, tuple(rows))
 
 

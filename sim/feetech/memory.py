@@ -37,6 +37,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 
 from drivers.feetech.control_table import EEPROM_END, Access, ControlItem, ServoModel
+from sim._servo_base import covered_items
 from sim.errors import SimConfigError
 
 __all__ = [
@@ -145,14 +146,9 @@ def compile_write(model: ServoModel, address: int, length: int) -> WritePlan:
     WritePlan
     """
     fields: list[Field] = []
-    k = 0
-    while k < length:
-        item = model.item_at(address + k)
+    for k, item, first, take in covered_items(model, address, length):
         if item is None or item.access is not Access.RW:
-            k += 1
             continue
-        first = address + k - item.address
-        take = min(item.size - first, length - k)
         mask, sign = codec(item)
         fields.append(
             Field(
@@ -170,7 +166,6 @@ def compile_write(model: ServoModel, address: int, length: int) -> WritePlan:
                 item.name in DEFERRED,
             )
         )
-        k += take
     names = {f.name for f in fields}
     rows = tuple(
         (f.address, f.size, f.first, f.take, f.offset, f.mask, f.sign, f.lo, f.hi, *flags)
