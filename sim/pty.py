@@ -343,11 +343,24 @@ def serve_all(servers: Sequence[PtyServer]) -> list[PtyStats]:
     slack = _set_timer_slack(TIMER_SLACK)
     try:
         while not any(stop.is_set() for stop in stops):
-            timeout = min(srv._timeout(srv.chain.clock.now()) for srv in servers)
+            deadlines = []  # each on its own chain's clock
+            waits = []
+            for srv in servers:
+                now = srv.chain.clock.now()
+                waits.append(srv._timeout(now))
+                deadlines.append(now + waits[-1])
+            timeout = min(waits)
             waiting = [srv._master for srv in servers if srv._pending]
             readable, writable, _ = select.select(masters, waiting, [], timeout)
-            for srv in servers:
-                srv._service(srv._master in readable, srv._master in writable)
+            timed_out = not readable and not writable
+            # a server whose pty is quiet and whose own wait has not run out has nothing
+            # to do (its status bytes are not due yet: no partial hand-over for it)
+            for srv, wait, deadline in zip(servers, waits, deadlines, strict=True):
+                r, w = srv._master in readable, srv._master in writable
+                if r or w or (timed_out and wait == timeout):
+                    srv._service(r, w)
+                elif srv.chain.clock.now() >= deadline:
+                    srv._service(False, False)
     finally:
         if slack is not None:
             _set_timer_slack(slack)

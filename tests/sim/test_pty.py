@@ -234,3 +234,42 @@ def test_handover_percentiles_of_the_server_latency() -> None:
     stats.handover_late.extend([0.004, 0.001, 0.002, 0.003, 0.0])
     assert (stats.handover_percentile(0), stats.handover_percentile(50)) == (0.0, 0.002)
     assert stats.handover_percentile(100) == 0.004
+
+
+def test_serve_all_answers_every_pty_from_one_thread() -> None:
+    # Two chains, two ptys, one serving thread with one wait: a ping on each pty gets the
+    # status of that pty's own servo (not the other's); stopping one server ends the loop
+    # and closes both. Each read waits up to 10 s, so a stalled server delays, not fails.
+    import select
+    import threading
+
+    from drivers.clock import MonotonicClock
+    from drivers.dynamixel import protocol as p
+    from sim import SimServo, SimulatedChain
+    from sim.pty import PtyServer, serve_all
+
+    # the raw descriptors below set no baud rate: the chains keep their 1 Mbps
+    chains = [SimulatedChain([SimServo(sid)], clock=MonotonicClock()) for sid in (3, 7)]
+    servers = [PtyServer(chain, follow_baud=False) for chain in chains]
+    results: list[object] = []
+    thread = threading.Thread(target=lambda: results.append(serve_all(servers)), daemon=True)
+    thread.start()
+    fds = [os.open(srv.path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK) for srv in servers]
+    try:
+        for fd in fds:  # both pings on the wire before either reply is read
+            os.write(fd, p.build_instruction(p.BROADCAST_ID, p.Instruction.PING))
+        for fd, sid in zip(fds, (3, 7), strict=True):
+            want = p.build_status(sid, 0, bytes((0xFC, 0x03, 0x2E)))  # XM430-W350, fw 46
+            got = b""
+            while len(got) < len(want) and select.select([fd], [], [], 10.0)[0]:
+                got += os.read(fd, 64)
+            assert got == want
+    finally:
+        for fd in fds:
+            os.close(fd)
+        servers[0].stop()
+        thread.join(10.0)
+    assert not thread.is_alive()
+    assert all(srv.closed for srv in servers)
+    (stats,) = results
+    assert [s.writes for s in stats] == [1, 1]  # type: ignore[attr-defined]
