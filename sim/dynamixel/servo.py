@@ -21,6 +21,9 @@ Access and errors (error numbers as in Protocol 2.0)
       |Goal Current| > Current Limit.
     * Reads may span reserved gaps (they read 0) but not the end of the table (Access
       Error). Indirect Data reads and writes go to the addresses in Indirect Address.
+    * What a direct write touches is worked out once per ``(address, length)``
+      (:func:`sim.dynamixel.registers.compile_write`); registers are read at fixed
+      offsets. Either way the outcome is that of the rules above.
 
 Torque, shutdown and reboot
     * Reverse drive mode mirrors positions about tick 2048 (0 rad stays 0 rad):
