@@ -127,11 +127,11 @@ def _status(
 
 def _listening(chain: SimulatedChain, t: float) -> list[SimServo]:
     """The servos that hear the host at ``t``: the chain's, if they speak Protocol 2.0."""
-    return [s for s in chain.listening(t) if isinstance(s, SimServo) and s.protocol_type == 2]
+    return [s for s in chain.listening(t) if isinstance(s, SimServo) and s.memory[13] == 2]
 
 
 def _execute(chain: SimulatedChain, packet: InstructionPacket | CorruptFrame, t: float) -> None:
-    chain.advance(t)
+    chain.advance(t)  # every servo integrated up to t: what follows executes at t
     servos = _listening(chain, t)
     if isinstance(packet, CorruptFrame):
         chain.stats.crc_errors += 1
@@ -142,8 +142,8 @@ def _execute(chain: SimulatedChain, packet: InstructionPacket | CorruptFrame, t:
                     break
         return
     chain.stats.instructions += 1
-    for s in servos:
-        s.heard(t)  # any instruction packet feeds every listening servo's watchdog
+    for s in servos:  # any instruction packet feeds every listening servo's watchdog
+        s._last_heard = t  # what heard(t) does for a servo already integrated up to t
     inst = packet.instruction
     if inst == Instruction.STATUS:
         return
@@ -244,16 +244,27 @@ def _g_sync_write(chain: SimulatedChain, servos: list[SimServo], params: bytes, 
     length = params[2] | params[3] << 8
     if length == 0 or (len(params) - 4) % (length + 1):
         return
+    # a RAM write cannot change an ID (EEPROM), so who executes each part is known up front
+    by_id = _ram_targets(servos) if address >= EEPROM_END else None
     for k in range(4, len(params), length + 1):
-        _group_write(servos, params[k], address, params[k + 1 : k + 1 + length], t)
+        data = params[k + 1 : k + 1 + length]
+        targets = by_id.get(params[k], ()) if by_id is not None else servos
+        for s in targets:
+            if by_id is not None or s.id == params[k]:
+                s.write(address, data, t)
 
 
-def _group_write(servos: list[SimServo], sid: int, address: int, data: bytes, t: float) -> None:
-    """A sync/bulk write's part for ``sid``: the servo with that ID, and every servo whose
-    Secondary ID it is (RAM only; a Secondary ID cannot write EEPROM)."""
+def _ram_targets(servos: list[SimServo]) -> dict[int, list[SimServo]]:
+    """Per ID, who executes a sync/bulk write's RAM part for it, in chain order: the servo
+    with that ID and every servo whose Secondary ID it is. (An EEPROM part is executed by
+    the ID only: a Secondary ID cannot write EEPROM.)"""
+    by_id: dict[int, list[SimServo]] = {}
     for s in servos:
-        if s.id == sid or (s.secondary_id == sid and address >= EEPROM_END):
-            s.write(address, data, t)
+        mem = s.memory
+        by_id.setdefault(mem[7], []).append(s)
+        if mem[12] != mem[7]:
+            by_id.setdefault(mem[12], []).append(s)
+    return by_id
 
 
 def _g_bulk_write(chain: SimulatedChain, servos: list[SimServo], params: bytes, t: float) -> None:
@@ -265,7 +276,13 @@ def _g_bulk_write(chain: SimulatedChain, servos: list[SimServo], params: bytes, 
         data = params[k + 5 : k + 5 + length]
         if len(data) < length:
             return
-        _group_write(servos, sid, address, data, t)
+        if address >= EEPROM_END:
+            for s in _ram_targets(servos).get(sid, ()):
+                s.write(address, data, t)
+        else:
+            for s in servos:
+                if s.id == sid:
+                    s.write(address, data, t)
         k += 5 + length
 
 
