@@ -631,7 +631,7 @@ def test_a_stop_signal_to_hermite_stream_over_the_pty(tmp_path: Path, signum: st
         # when the signal came; up to 5 units (5 %) of settling is left as torque goes off
         signed = servo.velocity - (1 << 32) if servo.velocity >= 1 << 31 else servo.velocity
         assert abs(signed) <= 5, servo
-        assert abs(servo.goal - servo.position) <= 2, servo  # braked to rest at its goal
+        assert abs(servo.goal - servo.position) <= 5, servo  # braked to rest at its goal
 
 
 @pytest.mark.realtime

@@ -23,7 +23,8 @@ from drivers.errors import BusError, PortError, WatchdogTripped
 from drivers.streamer import _source
 from sim import VirtualClock
 from tests.drivers._fake_bus import LIMITS, NAMES, FakeBus, InterruptingClock, Rows, move, read_log
-from trajectory import JointLimits
+from tests.drivers.test_streamer_shutdown import StallingClock
+from trajectory import CubicHermite, JointLimits
 from trajectory.errors import InvalidInput
 
 

@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from trajectory.retime import tuning
+from trajectory.retime.banded import tridiagonal_pd
 from trajectory.retime.knots_nlp import KnotProblem, KnotSolution
 
 __all__ = ["solve_knots_c1"]
@@ -522,7 +523,7 @@ def _arrowhead_step(
     diag[fixed] = 1.0
     rhs[fixed] = 0.0
     off[fixed[:-1] | fixed[1:]] = 0.0
-    d_s = _tridiagonal_pd(diag, off, rhs)
+    d_s = tridiagonal_pd(diag, off, rhs)
     if d_s is None:
         return None
     da, db = d_s[:-1], d_s[1:]
@@ -534,27 +535,6 @@ def _arrowhead_step(
     bound[fixed] = 0.0
     own = g[1] * d_t + np.sum(g_w * d_w, axis=1)
     return d_s, np.hstack((d_t[:, None], d_w)), (g[0] * da, g[2] * db, own, bound)
-
-
-def _tridiagonal_pd(diag: FloatArray, off: FloatArray, rhs: FloatArray) -> FloatArray | None:
-    """Solve the symmetric tridiagonal system, or None if a pivot is not positive."""
-    d = diag.tolist()
-    e = off.tolist()
-    y = rhs.tolist()
-    n = len(d)
-    if d[0] <= 0:
-        return None
-    for i in range(1, n):
-        m = e[i - 1] / d[i - 1]
-        d[i] -= m * e[i - 1]
-        y[i] -= m * y[i - 1]
-        if d[i] <= 0:
-            return None
-    x = [0.0] * n
-    x[-1] = y[-1] / d[-1]
-    for i in range(n - 2, -1, -1):
-        x[i] = (y[i] - e[i] * x[i + 1]) / d[i]
-    return np.asarray(x)
 
 
 def _start(problem: KnotProblem, t0: FloatArray, sigma0: FloatArray) -> FloatArray:
