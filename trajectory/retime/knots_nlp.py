@@ -54,13 +54,14 @@ from __future__ import annotations
 
 import time as _time
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from trajectory.retime import tuning
 from trajectory.retime.cache import SolverCache
+from trajectory.retime.elements import block_rows, map_element, pairs, rows_in_order, sparse
 
 __all__ = ["KnotProblem", "KnotSolution", "solve_knots"]
 
@@ -212,12 +213,6 @@ def _knot_function() -> Any:
     return ca.Function("hermite_knot_c2", [z, q], [c2])
 
 
-def _pairs(n_a: int, b: NDArray[np.intp]) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
-    """All pairs ``(a, b_i)``, ``a < n_a``, ``a``-major: two flat index arrays."""
-    a_grid, b_grid = np.meshgrid(np.arange(n_a), b, indexing="ij")
-    return a_grid.ravel(), b_grid.ravel()
-
-
 def _index_tables(
     n_k: int, n_j: int, continuity: str
 ) -> tuple[int, int, list[tuple[NDArray[np.intp], NDArray[np.intp]]]]:
@@ -253,83 +248,18 @@ def _index_tables(
             return np.where(inner, n_seg + j * (n_k - 2) + knot - 1, v_in(knot, j))
         return np.where(inner, n_seg + knot - 1, one)
 
-    j, k = _pairs(n_j, np.arange(n_seg))
+    j, k = pairs(n_j, np.arange(n_seg))
     blocks = [n_seg + n_shape + b * n_seg * n_j + j * n_seg + k for b in range(6 if exact else 2)]
     seg_z = [k, shape(k, j), shape(k + 1, j), *blocks]
     d = [np.full_like(k, one)] * 2 if exact else [v_in(k, j), v_in(k + 1, j)]
     seg_q = [*d, pos(k, j), pos(k + 1, j), *(limit(i, j) for i in range(5))]
     tables = [(np.array(seg_z), np.array(seg_q))]
     if exact:
-        j, i = _pairs(n_j, np.arange(1, n_k - 1))
+        j, i = pairs(n_j, np.arange(1, n_k - 1))
         knot_z = [i - 1, i, shape(i - 1, j), shape(i, j), shape(i + 1, j)]
         knot_q = [pos(i - 1, j), pos(i, j), pos(i + 1, j), limit(1, j)]
         tables.append((np.array(knot_z), np.array(knot_q)))
     return n_x, n_p, tables
-
-
-class _Entries(NamedTuple):
-    """Sparse matrix entries: entry ``i`` at ``(rows[i], cols[i])`` is ``values[picks[i]]``
-    (a casadi column); entries at the same place add up."""
-
-    values: Any
-    rows: NDArray[np.intp]
-    cols: NDArray[np.intp]
-    picks: NDArray[np.intp]
-
-
-def _mapped(
-    function: Any, ext: Any, tables: tuple[NDArray[np.intp], NDArray[np.intp]], row0: int,
-    lam_g: Any, n_x: int,
-) -> tuple[Any, _Entries, _Entries]:  # fmt: skip
-    """One element function mapped over its ``n`` elements (index ``tables`` into ``ext = (x,
-    p, 1)``; row ``r`` of element ``s`` is ``g[row0 + r n + s]``): its rows in ``g``'s order,
-    its Jacobian entries and the upper triangle of the Hessian of its rows weighted by
-    ``lam_g``. Both derivatives are taken on the one small function, once."""
-    import casadi as ca  # lazy: importing trajectory must stay light
-
-    z_at, _q_at = tables
-    n_z, n = z_at.shape
-    n_rows = function.size1_out(0)
-    zq_sym = [ca.SX.sym("z", n_z), ca.SX.sym("q", function.size1_in(1))]
-    lam_sym = ca.SX.sym("lam", n_rows)
-    rows_sym = function(*zq_sym)
-    jac_sym = ca.jacobian(rows_sym, zq_sym[0])
-    hess_sym = ca.triu(ca.hessian(ca.dot(lam_sym, rows_sym), zq_sym[0])[0])
-    jac_f = ca.Function(f"{function.name()}_jac", zq_sym, [jac_sym.nz[:]])
-    hess_f = ca.Function(f"{function.name()}_hess", [*zq_sym, lam_sym], [hess_sym.nz[:]])
-    zq = [ca.reshape(ext[t.ravel(order="F").tolist()], t.shape[0], n) for t in tables]
-    lam = ca.reshape(lam_g[row0 : row0 + n_rows * n], n, n_rows).T
-    out = []
-    for values, sym in ((jac_f.map(n)(*zq), jac_sym), (hess_f.map(n)(*zq, lam), hess_sym)):
-        local_r, local_c = (np.asarray(a) for a in sym.sparsity().get_triplet())
-        s, e = _pairs(n, np.arange(local_r.size))  # entry e of element s: values[e, s]
-        out.append((ca.vec(values), local_r[e], local_c[e], s))
-    (jac_v, jac_r, jac_c, jac_s), (hess_v, hess_r, hess_c, hess_s) = out
-    col = z_at[jac_c, jac_s]
-    keep = col < n_x  # derivatives by fixed values (the first and last knot's) are dropped
-    jac = _Entries(jac_v, (row0 + jac_r * n + jac_s)[keep], col[keep], np.flatnonzero(keep))
-    a, b = z_at[hess_r, hess_s], z_at[hess_c, hess_s]
-    keep = (a < n_x) & (b < n_x)
-    hess = _Entries(hess_v, np.minimum(a, b)[keep], np.maximum(a, b)[keep], np.flatnonzero(keep))
-    return ca.vec(function.map(n)(*zq).T), jac, hess
-
-
-def _sparse(shape: tuple[int, int], parts: list[_Entries]) -> Any:
-    """The sparse casadi matrix of ``shape`` holding the entries of ``parts``."""
-    import casadi as ca  # lazy: importing trajectory must stay light
-
-    n_r, n_c = shape
-    offsets = np.cumsum([0, *(part.values.shape[0] for part in parts)])
-    values = ca.vertcat(*(part.values for part in parts))
-    rows, cols = (np.concatenate([getattr(part, a) for part in parts]) for a in ("rows", "cols"))
-    picks = np.concatenate([part.picks + at for part, at in zip(parts, offsets, strict=False)])
-    places, place_of = np.unique(cols * n_r + rows, return_inverse=True)
-    colind = np.searchsorted(places // n_r, np.arange(n_c + 1))
-    sparsity = ca.Sparsity(n_r, n_c, colind.tolist(), (places % n_r).tolist())
-    if places.size == rows.size:  # one entry per place: a permutation
-        return ca.MX(sparsity, values[picks[np.argsort(place_of)].tolist()])
-    add = ca.Sparsity.triplet(places.size, values.shape[0], place_of.tolist(), picks.tolist())
-    return ca.MX(sparsity, ca.mtimes(ca.DM(add, 1.0), values))
 
 
 def _build_solver(
@@ -337,8 +267,8 @@ def _build_solver(
 ) -> tuple[Any, dict[str, slice]]:
     """Build the casadi NLP of one shape (cached by the caller). Returns it and g's layout.
 
-    The rows and their derivatives are the elements' (:func:`_mapped`), handed to IPOPT as
-    ``jac_g`` and ``hess_lag``: nothing is differentiated at the size of the NLP.
+    The rows and their derivatives are the elements' (:func:`.elements.map_element`), handed
+    to IPOPT as ``jac_g`` and ``hess_lag``: nothing is differentiated at the size of the NLP.
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
@@ -351,10 +281,10 @@ def _build_solver(
     lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", row0[-1])
     ext = ca.vertcat(x, p, ca.MX(1.0))
     parts = [
-        _mapped(f, ext, t, r0, lam_g, n_x)
+        map_element(f, ext, t, block_rows(r0, f.size1_out(0), t[0].shape[1]), lam_g, n_x)
         for f, t, r0 in zip(functions, tables, row0, strict=False)
     ]
-    g = ca.vertcat(*(part[0] for part in parts))
+    g = rows_in_order(parts)
     n_elements = tables[0][0].shape[1]
     layout = {
         name: slice(r * n_elements, (r + 1) * n_elements)
@@ -370,11 +300,11 @@ def _build_solver(
         "calc_lam_p": False,
         "no_nlp_grad": True,
         "jac_g": ca.Function(
-            "nlp_jac_g", [x, p], [g, _sparse((row0[-1], n_x), [q[1] for q in parts])]
+            "nlp_jac_g", [x, p], [g, sparse((row0[-1], n_x), [q.jac for q in parts])]
         ),
         # f (the total duration) is linear: the Lagrangian's Hessian is the rows' alone
         "hess_lag": ca.Function(
-            "nlp_hess_l", [x, p, lam_f, lam_g], [_sparse((n_x, n_x), [q[2] for q in parts])]
+            "nlp_hess_l", [x, p, lam_f, lam_g], [sparse((n_x, n_x), [q.hess for q in parts])]
         ),
     }
     nlp = {"x": x, "p": p, "f": ca.sum1(x[: n_knots - 1]), "g": g}
