@@ -14,6 +14,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
+from tests.trajectory._nlp_derivatives import assert_derivatives_are_casadis
 from trajectory.retime import SolverCache, knots_nlp, tuning
 from trajectory.retime import knots as knots_mode
 
@@ -39,22 +40,7 @@ def test_scattered_derivatives_are_casadis_of_the_whole_nlp(
     p[-5 * n_j : -2 * n_j] = rng.uniform(0.5, 3.0, 3 * n_j)  # vmax, amax, jmax > 0
     p[-2 * n_j :] = np.concatenate((rng.uniform(-3, -2, n_j), rng.uniform(2, 3, n_j)))
     lam_g = rng.uniform(-1.0, 1.0, nlp.size1_out(1))
-    auto_jac = nlp.factory("auto_jac", ["x", "p"], ["g", "jac:g:x"])
-    auto_hess = nlp.factory(
-        "auto_hess", ["x", "p", "lam:f", "lam:g"], ["triu:hess:gamma:x:x"], {"gamma": ["f", "g"]}
-    )
-    g, jac = solver.get_function("nlp_jac_g")(x, p)
-    g_ref, jac_ref = auto_jac(x, p)
-    hess = solver.get_function("nlp_hess_l")(x, p, 1.0, lam_g)
-    hess_ref = auto_hess(x, p, 1.0, lam_g)
-    for ours, ref in ((g, g_ref), (jac, jac_ref), (hess, hess_ref)):
-        ours_d, ref_d = np.asarray(ca.densify(ours)), np.asarray(ca.densify(ref))
-        scale = max(1.0, float(np.max(np.abs(ref_d))))
-        np.testing.assert_allclose(ours_d, ref_d, rtol=0, atol=1e-12 * scale)
-    # Every place casadi's derivatives can be nonzero is in ours (upper triangle for H).
-    for ours, ref in ((jac, jac_ref), (hess, hess_ref)):
-        mine = set(zip(*ours.sparsity().get_triplet(), strict=True))
-        assert set(zip(*ref.sparsity().get_triplet(), strict=True)) <= mine
+    assert_derivatives_are_casadis(solver, x, p, lam_g)
 
 
 def _casadi_derivatives(monkeypatch: pytest.MonkeyPatch) -> None:

@@ -29,6 +29,7 @@ from numpy.typing import NDArray
 from trajectory.errors import Infeasible, PathNotC2
 from trajectory.retime import tuning
 from trajectory.retime.cache import SolverCache
+from trajectory.retime.elements import map_element, rows_in_order, sparse
 from trajectory.retime.profile import (
     PathProfile,
     PathSolution,
@@ -41,90 +42,165 @@ from trajectory.retime.profile import (
 __all__ = ["require_c2", "solve_path_jerk"]
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.intp]
+
+
+def _interval_function(n_slots: int) -> Any:
+    """The rows of one grid interval as a casadi function ``(z, q)``.
+
+    ``z = (ṡ_a, ṡ_b, s̈_a, s̈_b, h)`` (its two nodes' states and its duration); ``q = (Δs,
+    q' q'' q''' at its start (``n_slots`` each), the same at its end, vmid, m1, m2 (``n_slots``
+    each))``. Rows: the two continuity equations, the jerk at its start and at its end (per
+    slot), the velocity (tightest joint) and the acceleration (per slot) at its time midpoint.
+    """
+    import casadi as ca  # lazy: importing trajectory must stay light
+
+    k = n_slots
+    z, q = ca.SX.sym("z", 5), ca.SX.sym("q", 8 * k + 2)
+    sd_a, sd_b, a_a, a_b, h = ca.vertsplit(z)
+    ds, vmid = q[0], q[6 * k + 1]
+    p1s, p2s, p3s, p1e, p2e, p3e = (q[1 + i * k : 1 + (i + 1) * k] for i in range(6))
+    m1, m2 = q[6 * k + 2 : 7 * k + 2], q[7 * k + 2 :]
+    e1 = sd_b - sd_a - 0.5 * (a_a + a_b) * h
+    e2 = ds - sd_a * h - (2.0 * a_a + a_b) * h * h / 6.0
+    jk = (a_b - a_a) / h
+    jerk_s = p3s * sd_a * sd_a * sd_a + 3.0 * p2s * sd_a * a_a + p1s * jk
+    jerk_e = p3e * sd_b * sd_b * sd_b + 3.0 * p2e * sd_b * a_b + p1e * jk
+    # At the interval's time midpoint, with the path derivatives taken where the LP profile is
+    # at that time (parameters).
+    sd_m = sd_a + (3.0 * a_a + a_b) * h / 8.0
+    sdd_m = 0.5 * (a_a + a_b)
+    acc_mid = m1 * sdd_m + m2 * sd_m * sd_m
+    out = ca.vertcat(e1, e2, jerk_s, jerk_e, vmid * sd_m, acc_mid)
+    return ca.Function("hermite_jerk_interval", [z, q], [out])
+
+
+def _node_function(n_slots: int) -> Any:
+    """The acceleration rows of one node, ``z = (ṡ, s̈)``, ``q = (q', q'')`` (per slot)."""
+    import casadi as ca  # lazy: importing trajectory must stay light
+
+    z, q = ca.SX.sym("z", 2), ca.SX.sym("q", 2 * n_slots)
+    sd, sdd = ca.vertsplit(z)
+    out = q[:n_slots] * sdd + q[n_slots:] * sd * sd
+    return ca.Function("hermite_jerk_node", [z, q], [out])
+
+
+def _end_function(n_joints: int) -> Any:
+    """Acceleration and jerk of every joint inside the first or last interval, at ``τ = h f``
+    for each ``f`` in ``tuning.END_FRACTIONS`` (per fraction: the ``n_joints`` accelerations,
+    then the jerks), with the path evaluated exactly at ``s(τ)``; ``z`` as for
+    :func:`_interval_function`, ``q = (the segment's power-basis coefficients, 4 x n_joints by
+    joint, s_i minus its knot)``. There ``q' = 0`` at rest hides ``ṡ``, ``s̈`` from the node
+    rows."""
+    import casadi as ca  # lazy: importing trajectory must stay light
+
+    z, q = ca.SX.sym("z", 5), ca.SX.sym("q", 4 * n_joints + 1)
+    sd_a, _sd_b, a_a, a_b, h = ca.vertsplit(z)
+    cf = ca.reshape(q[: 4 * n_joints], 4, n_joints)
+    off = q[4 * n_joints]
+    jj = (a_b - a_a) / h
+    rows = []
+    for f in tuning.END_FRACTIONS:
+        tau = f * h
+        u = off + sd_a * tau + a_a * tau * tau / 2 + jj * tau * tau * tau / 6
+        v_s = sd_a + a_a * tau + jj * tau * tau / 2
+        a_s = a_a + jj * tau
+        d1 = cf[1, :] + u * (2 * cf[2, :] + 3 * u * cf[3, :])
+        d2 = 2 * cf[2, :] + 6 * u * cf[3, :]
+        d3 = 6 * cf[3, :]
+        rows.append((d1 * a_s + d2 * v_s * v_s).T)  # bounded by ±amax
+        rows.append((d3 * v_s**3 + 3 * d2 * v_s * a_s + d1 * jj).T)  # by ±jmax
+    return ca.Function("hermite_jerk_end", [z, q], [ca.vertcat(*rows)])
+
+
+def _jerk_tables(
+    n: int, k: int, n_joints: int
+) -> tuple[int, int, list[tuple[tuple[IntArray, IntArray], IntArray]]]:
+    """The jerk NLP's sizes ``(n_x, n_p)`` and, per element function (intervals, nodes, the
+    first and last interval's inside), the index tables of its ``z`` and ``q`` into ``(x, p)``
+    and the place in ``g`` of each of its rows (see :func:`.elements.map_element`).
+
+    ``x = [ṡ (N+1), s̈ (N+1), h (N)]``; ``p = [Δs (N), q', q'' at the nodes ((N+1) x k by
+    slot), q', q'', q''' at the interval starts, the same at the ends (N x k by slot each),
+    vmid (N), m1, m2 (N x k by slot each), the first interval's coefficients (4 x J by joint)
+    and offset, the same for the last]``; ``g = [continuity (2N), node acceleration ((N+1) x k
+    by slot), jerk at the starts, at the ends (N x k by slot each), midpoint velocity (N),
+    midpoint acceleration (N x k by slot), inside the first and the last interval]``.
+    """
+    n_x = 3 * n + 2
+    i = np.arange(n)
+    slots = np.arange(k)[:, None]
+    interval_z = np.array([i, i + 1, n + 1 + i, n + 2 + i, 2 * n + 2 + i])
+    p_node = n_x + n  # q' at the nodes, then q''
+    p_ends = p_node + 2 * (n + 1) * k  # the six interval-end blocks
+    p_vmid = p_ends + 6 * n * k
+    p_mid = p_vmid + n  # m1, then m2
+    p_end = p_mid + 2 * n * k  # the first and last interval's coefficients and offset
+    n_end = 4 * n_joints + 1
+    n_p = p_end + 2 * n_end - n_x
+    interval_q = np.concatenate(
+        (
+            (n_x + i)[None, :],
+            *(p_ends + b * n * k + slots * n + i for b in range(6)),
+            (p_vmid + i)[None, :],
+            *(p_mid + b * n * k + slots * n + i for b in range(2)),
+        )
+    )
+    g_node = 2 * n
+    g_jerk = g_node + (n + 1) * k
+    g_mid = g_jerk + 2 * n * k  # velocity, then acceleration
+    g_end = g_mid + n + n * k
+    interval_rows = np.concatenate(
+        (
+            i[None, :],
+            (n + i)[None, :],
+            *(g_jerk + b * n * k + slots * n + i for b in range(2)),
+            (g_mid + i)[None, :],
+            g_mid + n + slots * n + i,
+        )
+    )
+    node = np.arange(n + 1)
+    node_z = np.array([node, n + 1 + node])
+    node_q = np.concatenate([p_node + b * (n + 1) * k + slots * (n + 1) + node for b in range(2)])
+    node_rows = g_node + slots * (n + 1) + node
+    ends = np.array([0, n - 1])
+    n_end_rows = 2 * n_joints * len(tuning.END_FRACTIONS)
+    end_q = p_end + np.arange(n_end)[:, None] + n_end * np.arange(2)[None, :]
+    end_rows = g_end + np.arange(n_end_rows)[:, None] + n_end_rows * np.arange(2)[None, :]
+    return (
+        n_x,
+        n_p,
+        [
+            ((interval_z, interval_q), interval_rows),
+            ((node_z, node_q), node_rows),
+            ((interval_z[:, ends], end_q), end_rows),
+        ],
+    )
 
 
 def _build_jerk_solver(n_int: int, n_slots: int, n_joints: int) -> Any:
     """IPOPT NLP of the jerk-limited profile for ``n_int`` intervals (cached by the caller).
 
-    Variables ``x = [ṡ_0..ṡ_N, s̈_0..s̈_N, h_0..h_{N-1}]``; ``s(t)`` is cubic on each interval
-    with jerk ``(s̈_{i+1} − s̈_i) / h_i``. Parameters: the interval lengths, the path
-    derivatives q', q'' at the nodes (over the acceleration limit) and q', q'', q''' one-sided
-    at both interval ends (over the jerk limit), each for ``n_slots`` joints per row family and
-    node or interval (which joint fills a slot is data, see :class:`_JerkRows`). Rows: 2N
-    continuity equations, then per node and slot the acceleration, then per interval and slot
-    the jerk at its start and its end, then per interval the velocity (tightest joint) and the
-    acceleration (per slot) at its time midpoint, then acceleration and jerk of all
-    ``n_joints`` joints at fractions of the first and last interval.
+    Variables, parameters and rows as in :func:`_jerk_tables`; ``s(t)`` is cubic on each
+    interval with jerk ``(s̈_{i+1} − s̈_i) / h_i``; which joint fills a slot is data (see
+    :class:`_JerkRows`). Every row belongs to one element (a grid interval, a node, or the
+    inside of the first or last interval): the rows' Jacobian and Hessian are the elements'
+    own, scattered by index tables (:func:`.elements.map_element`) and handed to IPOPT as
+    ``jac_g`` and ``hess_lag``.
     """
     import casadi as ca  # lazy: importing trajectory must stay light
 
-    n = n_int
-    n_j = n_slots
-    sd = ca.SX.sym("sd", n + 1)
-    sdd = ca.SX.sym("sdd", n + 1)
-    h = ca.SX.sym("h", n)
-    ds = ca.SX.sym("ds", n)
-    q1 = ca.SX.sym("q1", n + 1, n_j)
-    q2 = ca.SX.sym("q2", n + 1, n_j)
-    p1s = ca.SX.sym("p1s", n, n_j)
-    p2s = ca.SX.sym("p2s", n, n_j)
-    p3s = ca.SX.sym("p3s", n, n_j)
-    p1e = ca.SX.sym("p1e", n, n_j)
-    p2e = ca.SX.sym("p2e", n, n_j)
-    p3e = ca.SX.sym("p3e", n, n_j)
-    sd_a, sd_b = sd[:-1], sd[1:]
-    a_a, a_b = sdd[:-1], sdd[1:]
-    e1 = sd_b - sd_a - 0.5 * (a_a + a_b) * h
-    e2 = ds - sd_a * h - (2.0 * a_a + a_b) * h * h / 6.0
-    rep = ca.repmat
-    acc = q1 * rep(sdd, 1, n_j) + q2 * rep(sd * sd, 1, n_j)
-    jk = rep((a_b - a_a) / h, 1, n_j)
-    sda, sdb = rep(sd_a, 1, n_j), rep(sd_b, 1, n_j)
-    aa, ab = rep(a_a, 1, n_j), rep(a_b, 1, n_j)
-    jerk_s = p3s * sda * sda * sda + 3.0 * p2s * sda * aa + p1s * jk
-    jerk_e = p3e * sdb * sdb * sdb + 3.0 * p2e * sdb * ab + p1e * jk
-    # Inside every interval, at its time midpoint: velocity (tightest joint) and acceleration,
-    # with the path derivatives taken where the LP profile is at that time (parameters).
-    vmid = ca.SX.sym("vmid", n)  # max_j |q'_j| / vmax_j there
-    m1 = ca.SX.sym("m1", n, n_j)  # q' / amax there
-    m2 = ca.SX.sym("m2", n, n_j)  # q'' / amax there
-    sd_m = sd_a + (3.0 * a_a + a_b) * h / 8.0
-    sdd_m = 0.5 * (a_a + a_b)
-    vel_mid = vmid * sd_m
-    acc_mid = m1 * rep(sdd_m, 1, n_j) + m2 * rep(sd_m * sd_m, 1, n_j)
-    # The first and last interval start/end at rest in the usual case, where q' = 0 hides ṡ, s̈
-    # from the node rows: impose acceleration and jerk also inside them, at τ = h·f, with the
-    # path evaluated exactly at s(τ) (segment coefficients over the limits are parameters).
-    inner = []
-    cpar = []
-    for i in (0, n - 1):
-        cf = ca.SX.sym(f"cf{i}", 4, n_joints)  # power-basis coefficients of its segment,
-        off = ca.SX.sym(f"off{i}")  # and s_i minus that segment's knot
-        cpar += [ca.vec(cf), off]
-        jj = (sdd[i + 1] - sdd[i]) / h[i]
-        for f in tuning.END_FRACTIONS:
-            tau = f * h[i]
-            u = off + sd[i] * tau + sdd[i] * tau * tau / 2 + jj * tau * tau * tau / 6
-            v_s = sd[i] + sdd[i] * tau + jj * tau * tau / 2
-            a_s = sdd[i] + jj * tau
-            d1 = cf[1, :] + u * (2 * cf[2, :] + 3 * u * cf[3, :])
-            d2 = 2 * cf[2, :] + 6 * u * cf[3, :]
-            d3 = 6 * cf[3, :]
-            inner.append((d1 * a_s + d2 * v_s * v_s).T)  # bounded by ±amax
-            inner.append((d3 * v_s**3 + 3 * d2 * v_s * a_s + d1 * jj).T)  # by ±jmax
-    g = ca.vertcat(
-        e1, e2, ca.vec(acc), ca.vec(jerk_s), ca.vec(jerk_e), vel_mid, ca.vec(acc_mid), *inner
-    )
-    x = ca.vertcat(sd, sdd, h)
-    par = ca.vertcat(
-        ds,
-        *(ca.vec(m) for m in (q1, q2, p1s, p2s, p3s, p1e, p2e, p3e)),
-        vmid,
-        ca.vec(m1),
-        ca.vec(m2),
-        *cpar,
-    )
-    nlp = {"x": x, "p": par, "f": ca.sum1(h), "g": g}
+    n_x, n_p, tables = _jerk_tables(n_int, n_slots, n_joints)
+    functions = [_interval_function(n_slots), _node_function(n_slots), _end_function(n_joints)]
+    n_g = sum(rows.size for _t, rows in tables)
+    x, p = ca.MX.sym("x", n_x), ca.MX.sym("p", n_p)
+    lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", n_g)
+    ext = ca.vertcat(x, p, ca.MX(1.0))
+    parts = [
+        map_element(f, ext, t, rows, lam_g, n_x)
+        for f, (t, rows) in zip(functions, tables, strict=True)
+    ]
+    g = rows_in_order(parts)
     opts: dict[str, Any] = {
         "ipopt": dict(tuning.JERK_IPOPT),
         "print_time": False,
@@ -132,8 +208,14 @@ def _build_jerk_solver(n_int: int, n_slots: int, n_joints: int) -> Any:
         # x and IPOPT's own multipliers are read, never lam_p: no gradient function to build
         "calc_lam_p": False,
         "no_nlp_grad": True,
+        "jac_g": ca.Function("nlp_jac_g", [x, p], [g, sparse((n_g, n_x), [q.jac for q in parts])]),
+        # f (the total duration) is linear: the Lagrangian's Hessian is the rows' alone
+        "hess_lag": ca.Function(
+            "nlp_hess_l", [x, p, lam_f, lam_g], [sparse((n_x, n_x), [q.hess for q in parts])]
+        ),
     }
-    return ca.nlpsol(f"hermite_path_jerk_{n}x{n_j}", "ipopt", nlp, opts)
+    nlp = {"x": x, "p": p, "f": ca.sum1(x[2 * n_int + 2 :]), "g": g}
+    return ca.nlpsol(f"hermite_path_jerk_{n_int}x{n_slots}", "ipopt", nlp, opts)
 
 
 def require_c2(knots: FloatArray, coef: FloatArray, joint_names: tuple[str, ...]) -> None:
