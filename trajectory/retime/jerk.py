@@ -11,7 +11,10 @@ profile, then re-chosen from the solution if a joint left out exceeds its limit;
 :class:`_JerkRows`): the slots are data, so the NLP is still built once per shape, and IPOPT's
 linear systems shrink by about ``J / 2``. The result is checked on
 ``tuning.JERK_CHECK_SUBSAMPLES`` sub-samples per interval and slowed uniformly by the factor
-needed (jerk scales by ``1/c³``).
+needed (jerk scales by ``1/c³``). Every row belongs to one element (a grid interval, a node,
+or the inside of the first or last interval), a small casadi function whose Jacobian and
+Hessian are derived once and scattered into IPOPT's matrices (:mod:`.elements`); casadi never
+differentiates the whole NLP.
 
 Rules: continuous ``q̈`` needs a C2 path; a path whose acceleration jumps at knots is refused
 (:func:`require_c2`) before anything is built.
