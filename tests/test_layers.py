@@ -36,7 +36,10 @@ SIM_FACADE = frozenset({"sim.arm", "sim.pytest_plugin"})
 
 #: What the rest of sim may import from drivers: I/O-free modules, at the top of drivers
 #: or in a servo family's folder (``drivers.<family>.protocol`` and so on).
-SIM_MAY_USE = frozenset({"bus", "clock", "control_table", "errors", "models", "protocol", "units"})
+SIM_MAY_USE = frozenset(
+    {"bus", "clock", "control_table", "errors", "models", "protocol", "registers", "units"}
+)
+
 #: Of those, the ones that are a family's at ``drivers.<family>.<name>`` (``drivers.bus``
 #: is the protocol the streamer talks to; ``drivers.dynamixel.bus`` is the real bus).
 #: (``models``: a family's servo models, plain data like its control tables.)
