@@ -37,10 +37,12 @@ def test_evaluate_defaults_to_position() -> None:
     np.testing.assert_allclose(m.evaluate(s), CubicHermite(t, p, v).position(s), atol=1e-12)
 
 
-def test_a_motion_of_only_zero_length_segments_holds_its_point() -> None:
-    t = np.array([1.0, 1.0, 1.0])
-    p = np.array([[0.5, -0.5], [0.5, -0.5], [0.5, -0.5]])
-    v = np.zeros((3, 2))
+@pytest.mark.parametrize("k", [2, 3])
+def test_a_motion_of_only_zero_length_segments_holds_its_point(k: int) -> None:
+    # k = 2: one zero-length segment; k = 3: every segment has zero length
+    t = np.full(k, 1.0)
+    p = np.tile([0.5, -0.5], (k, 1))
+    v = np.zeros((k, 2))
     compact, full = CompactHermite(t, p, v), CubicHermite(t, p, v)
     s = np.array([0.0, 1.0, 2.0])
     for order in range(4):

@@ -1,6 +1,7 @@
 """Two edges of the Hermite evaluation found by the complete mutation run of ``hermite``
 (``tools/mutation.py hermite``): ``evaluate_coefficients`` without a caller's buffer, and a
-compact motion of one zero-length segment.
+compact motion's time-argument message (its zero-length segment case is in
+test_hermite_compact_mutants.py).
 
 Oracles: the closed form of ``q(τ) = 3 τ² − 2 τ³`` (``q̇ = 6 τ − 6 τ²``, ``q̈ = 6 − 12 τ``,
 jerk ``−12``) and :class:`~trajectory.hermite.CubicHermite`, whose evaluation is separate code.
@@ -35,17 +36,6 @@ def test_evaluate_coefficients_allocates_its_own_output(order, want) -> None:
     assert out.shape == (3, 2)
     np.testing.assert_allclose(out[:, 0], want(tau), atol=1e-12)
     np.testing.assert_allclose(out[:, 1], -2.0 * want(tau), atol=1e-12)
-
-
-def test_a_compact_motion_of_one_zero_length_segment_holds_its_point() -> None:
-    t = np.array([1.0, 1.0])
-    p = np.array([[0.5, -0.5], [0.5, -0.5]])
-    v = np.zeros((2, 2))
-    compact, full = CompactHermite(t, p, v), CubicHermite(t, p, v)
-    s = np.array([0.0, 1.0, 2.0])
-    for order in range(4):
-        np.testing.assert_array_equal(compact.evaluate(s, order), full.evaluate(s, order))
-    np.testing.assert_array_equal(compact.position(1.0), [0.5, -0.5])
 
 
 def test_a_compact_motion_names_its_time_argument_like_the_full_form() -> None:
