@@ -16,24 +16,10 @@ import warnings
 import numpy as np
 import pytest
 
+from tests.trajectory._two_segments import COEF, KNOTS, SEGMENT, S, two_segment_grid
 from trajectory.errors import Infeasible
 from trajectory.retime.exact import profile_from_b, worst_factor
 from trajectory.retime.grid import PathGrid
-
-# Two segments on knots 0, 1, 3 (local u = s - knot), two joints (as in the rows tests).
-COEF = np.array(
-    [
-        [[1.0, 0.0], [2.0, -1.0], [-1.0, 3.0], [0.5, -2.0]],
-        [[2.5, 1.0], [0.5, 0.2], [1.0, -0.6], [-0.25, 0.1]],
-    ]
-)
-KNOTS = np.array([0.0, 1.0, 3.0])
-S = np.array([0.0, 0.4, 1.0, 1.5, 3.0])
-SEGMENT = np.array([0, 0, 1, 1], dtype=np.intp)
-
-
-def _grid() -> PathGrid:
-    return PathGrid.of(KNOTS, COEF, S, SEGMENT)
 
 
 def _slopes(i: int, lam: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +85,7 @@ CASES = [
 @pytest.mark.parametrize(("b", "vmax", "amax"), CASES)
 def test_the_factor_is_the_exact_worst_of_velocity_and_root_acceleration(b, vmax, amax) -> None:
     a, acc, vel = _oracle(b, vmax, amax)
-    c, _j, _lam, _vlam = worst_factor(_grid(), b, a, vmax, amax)
+    c, _j, _lam, _vlam = worst_factor(two_segment_grid(), b, a, vmax, amax)
     vel_max = max(v for v, _ in vel)
     assert c == pytest.approx(max(np.sqrt(vel_max), np.sqrt(acc)), rel=1e-9)
 
@@ -107,7 +93,7 @@ def test_the_factor_is_the_exact_worst_of_velocity_and_root_acceleration(b, vmax
 @pytest.mark.parametrize(("b", "vmax", "amax"), CASES)
 def test_the_velocity_peaks_where_the_squared_ratio_is_largest(b, vmax, amax) -> None:
     a, _acc, vel = _oracle(b, vmax, amax)
-    _c, _j, _lam, vel_lam = worst_factor(_grid(), b, a, vmax, amax)
+    _c, _j, _lam, vel_lam = worst_factor(two_segment_grid(), b, a, vmax, amax)
     assert vel_lam.shape == (S.size - 1,)
     for i, (peak, where) in enumerate(vel):
         # the reported fraction attains the interval's peak (up to the sub-grid's guard)
@@ -120,7 +106,7 @@ def test_the_worst_acceleration_joint_and_fraction_are_its_interior_peak(b, vmax
     # per interval: among the joints whose acceleration has its vertex inside (0, 1), the
     # one with the largest |q̈| / a_max there, at that vertex; none inside: joint 0 at 0.5
     a, _acc, _vel = _oracle(b, vmax, amax)
-    _c, worst_j, worst_lam, _vlam = worst_factor(_grid(), b, a, vmax, amax)
+    _c, worst_j, worst_lam, _vlam = worst_factor(two_segment_grid(), b, a, vmax, amax)
     x = np.linspace(0.0, 1.0, 5)
     for i in range(S.size - 1):
         best, best_j, best_lam = 0.0, 0, 0.5

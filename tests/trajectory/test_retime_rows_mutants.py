@@ -13,27 +13,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from trajectory.retime.grid import PathGrid
+from tests.trajectory._two_segments import COEF, KNOTS, SEGMENT, S, two_segment_grid
 from trajectory.retime.rows import SpeedProblem, acc_row, refined
 
-# Two segments on knots 0, 1, 3 (local parameter u = s - knot), two joints:
-#   segment 0: qa = 1 + 2u - u² + 0.5u³,   qb = -u + 3u² - 2u³
-#   segment 1: qa = 2.5 + 0.5u + u² - 0.25u³, qb = 1 + 0.2u - 0.6u² + 0.1u³
-COEF = np.array(
-    [
-        [[1.0, 0.0], [2.0, -1.0], [-1.0, 3.0], [0.5, -2.0]],
-        [[2.5, 1.0], [0.5, 0.2], [1.0, -0.6], [-0.25, 0.1]],
-    ]
-)
-KNOTS = np.array([0.0, 1.0, 3.0])
-S = np.array([0.0, 0.4, 1.0, 1.5, 3.0])
-SEGMENT = np.array([0, 0, 1, 1], dtype=np.intp)
 AMAX = np.array([2.0, 5.0])
 VMAX = np.array([1.5, 0.5])
-
-
-def _grid() -> PathGrid:
-    return PathGrid.of(KNOTS, COEF, S, SEGMENT)
 
 
 def _slopes(seg: int, joint: int, u: float) -> tuple[float, float]:
@@ -54,7 +38,7 @@ def test_an_acceleration_row_is_the_joints_acceleration_over_its_limit() -> None
     rng = np.random.default_rng(7)
     joint = np.array([1, 0, 1, 0], dtype=np.intp)
     lam = np.array([0.3, 0.9, 0.0, 0.55])
-    row = acc_row(_grid(), AMAX, joint, lam)
+    row = acc_row(two_segment_grid(), AMAX, joint, lam)
     assert row.shape == (4, 2)
     for b0, b1 in rng.uniform(0.0, 3.0, size=(5, 2)):
         got = row[:, 0] * b0 + row[:, 1] * b1
@@ -77,7 +61,7 @@ def test_refined_adds_the_acceleration_and_velocity_rows_where_the_check_peaked(
     worst_lam = np.array([0.25, 0.5, 0.8, 0.1])
     vel_lam = np.array([0.6, 0.2, 0.0, 0.95])
     base = _problem(n_rows=3)
-    out = refined(base, _grid(), VMAX, AMAX, (worst_j, worst_lam, vel_lam))
+    out = refined(base, two_segment_grid(), VMAX, AMAX, (worst_j, worst_lam, vel_lam))
     assert out.coeff.shape == (4, 5, 2)
     np.testing.assert_array_equal(out.coeff[:, :3], base.coeff)
     np.testing.assert_array_equal(out.lower, [-1.0, -1.0, -1.0, -1.0, -np.inf])
