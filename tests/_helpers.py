@@ -4,7 +4,7 @@ limit ratios and the strategies of a generated case; for the import-cost tests, 
 top-level packages a statement loads in a fresh interpreter; for the pty tests, stopping a
 served simulator, a real-time client's heap kept out of the garbage collector, and SDK
 calls retried; for config and unit tests, a joint table and the strategies of a joint's
-limits and mounting."""
+limits and mounting; for stream reports, a made-up :class:`~drivers.stream_result.StreamResult`."""
 
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 import trajectory as tj
 from drivers._heap import frozen_heap as frozen_heap  # re-exported for the pty tests
+from drivers.stream_result import StopReason, StreamResult
 
 T = TypeVar("T")
 
@@ -226,3 +227,33 @@ def mounted_limits(
         "offset": st.floats(-offset, offset),
         "direction": st.sampled_from([1, -1]),
     }
+
+
+def stream_result(names: tuple[str, ...] = ("a", "b"), **fields: Any) -> StreamResult:
+    """A :class:`StreamResult` of joints ``names``: 1000 cycles at 50 Hz, completed, no timing
+    error, missed deadline or failure, 1 mrad RMS error (2 mrad max), with ``fields``
+    replaced (a stopped run's message names joint 'a')."""
+    n = len(names)
+    reason = fields.get("reason", StopReason.COMPLETED)
+    cycles = fields.get("cycles", 1000)
+    made: dict[str, Any] = {
+        "reason": reason,
+        "message": "" if reason is StopReason.COMPLETED else "joint 'a' is off its path",
+        "joint_names": names,
+        "cycles": cycles,
+        "duration": cycles / 50.0,
+        "rms_error": np.full(n, 0.001),
+        "max_error": np.full(n, 0.002),
+        "path_margin": np.full(n, 0.1),
+        "final_error": np.zeros(n),
+        "period_p50": 0.0,
+        "period_p99": 0.0,
+        "period_max": 0.0,
+        "missed_deadlines": 0,
+        "overruns": 0,
+        "retries": 0,
+        "read_failures": 0,
+        "cpu_time": 0.0,
+        "rate": 50.0,
+    }
+    return StreamResult(**{**made, **fields})

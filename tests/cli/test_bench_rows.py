@@ -3,13 +3,14 @@ bounded sample set itself, never an array of every sample."""
 
 from __future__ import annotations
 
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from benchmarks._common import stream_row
 from drivers._samples import Samples
+from drivers.stream_result import StreamResult
+from tests._helpers import stream_result
 
 
 class _Unmaterialised(Samples):
@@ -19,18 +20,15 @@ class _Unmaterialised(Samples):
         raise AssertionError("the row materialised every lateness sample")
 
 
-def _result(lateness: Samples) -> SimpleNamespace:
-    return SimpleNamespace(
+def _result(lateness: Samples) -> StreamResult:
+    return stream_result(
         cpu_time=0.5,
-        cycles=1000,
         period_p50=0.01,
         period_p99=0.011,
         period_max=0.02,
         lateness=lateness,
         missed_deadlines=3,
         overruns=1,
-        read_failures=0,
-        reason=SimpleNamespace(value="completed"),
     )
 
 

@@ -5,10 +5,10 @@ from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 import pytest
 
 from drivers.stream_result import MISSED_DEADLINES_ALLOWED, StopReason, StreamResult
+from tests._helpers import stream_result
 
 
 def _result(
@@ -18,28 +18,7 @@ def _result(
     names: tuple[str, ...] = ("a", "b"),
     **extra: Any,
 ) -> StreamResult:
-    n = len(names)
-    return StreamResult(
-        reason=reason,
-        message="" if reason is StopReason.COMPLETED else "joint 'a' is off its path",
-        joint_names=names,
-        cycles=cycles,
-        duration=cycles / 50.0,
-        rms_error=np.full(n, 0.001),
-        max_error=np.full(n, 0.002),
-        path_margin=np.full(n, 0.1),
-        final_error=np.zeros(n),
-        period_p50=0.0,
-        period_p99=0.0,
-        period_max=0.0,
-        missed_deadlines=missed,
-        overruns=0,
-        retries=0,
-        read_failures=0,
-        cpu_time=0.0,
-        rate=50.0,
-        **extra,
-    )
+    return stream_result(names, cycles=cycles, missed_deadlines=missed, reason=reason, **extra)
 
 
 def test_the_allowance_is_one_percent() -> None:
