@@ -261,6 +261,19 @@ def _goal(servo: StsServo, t: float, goal: int, *, acc: int = 0, speed: int = 0)
     servo.write(41, bytes([acc, goal & 0xFF, goal >> 8, 0, 0, speed & 0xFF, speed >> 8]), t)
 
 
+def _pushing_a_stalled_shaft(faults: str = "stall=1@0.0") -> StsServo:
+    """A servo whose shaft stalls (``faults``) while it pushes at full torque to 3000 from
+    0 s: Protection Current 100 × 6.5 mA = 0.65 A for 50 × 10 ms, nothing unloads (Unload
+    Condition 0)."""
+    servo = StsServo(1)
+    servo.set("protection_current", 100)
+    servo.set("overcurrent_time", 50)
+    servo.set("unload_condition", 0)
+    servo.start(0.0, Faults.parse(faults))
+    _goal(servo, 0.0, 3000)
+    return servo
+
+
 def test_acceleration_0_is_as_fast_as_possible_at_the_goal_speed() -> None:
     # Acceleration 0: no acceleration limit; Goal Speed 20 × 50 = 1000 step/s: 500 steps
     # take 0.5 s (the position loop lags the reference by a few tens of steps)
@@ -304,12 +317,7 @@ def test_over_current_latches_and_stays_when_an_overload_then_limits_the_torque(
     # Condition 0), so after 2 s the overload latches too and limits the torque to
     # Protective Torque (20 %): Present Load 200 (0.1 % units), the current drops below
     # 0.65 A, and the latched over-current stays
-    servo = StsServo(1)
-    servo.set("protection_current", 100)
-    servo.set("overcurrent_time", 50)
-    servo.set("unload_condition", 0)
-    servo.start(0.0, Faults.parse("stall=1@0.0"))
-    _goal(servo, 0.0, 3000)
+    servo = _pushing_a_stalled_shaft()
     servo.advance(0.3)
     assert servo.status == 0
     servo.advance(1.0)
@@ -333,29 +341,19 @@ def test_a_latched_over_current_stays_when_the_overload_latches_later() -> None:
     # over-current latches at 0.5 s (Protection Current 0.65 A); from 1 s on the limit is
     # 511 × 6.5 mA = 3.3 A, above the stall current: no over-current any more, but the
     # latched bit stays, also when the overload (torque > 80 % for 2 s) latches beside it
-    servo = StsServo(1)
-    servo.set("protection_current", 100)
-    servo.set("overcurrent_time", 50)
-    servo.set("unload_condition", 0)
-    servo.start(0.0, Faults.parse("stall=1@0.0"))
-    _goal(servo, 0.0, 3000)
+    servo = _pushing_a_stalled_shaft()
     servo.advance(1.0)
     assert servo.status == ErrorBit.OVERCURRENT
-    servo.write(28, (511).to_bytes(2, "little"), 1.0)
+    servo.write(28, (511).to_bytes(2, "little"), 1.0)  # Protection Current 3.3 A
     servo.advance(4.0)
     assert servo.status == ErrorBit.OVERCURRENT | ErrorBit.OVERLOAD
 
 
 def test_an_overload_event_keeps_a_latched_over_current() -> None:
     # as above, with an injected overload at 1.5 s (before the torque's own 2 s)
-    servo = StsServo(1)
-    servo.set("protection_current", 100)
-    servo.set("overcurrent_time", 50)
-    servo.set("unload_condition", 0)
-    servo.start(0.0, Faults.parse("stall=1@0.0,overload=1@1.5"))
-    _goal(servo, 0.0, 3000)
+    servo = _pushing_a_stalled_shaft("stall=1@0.0,overload=1@1.5")
     servo.advance(1.0)
-    servo.write(28, (511).to_bytes(2, "little"), 1.0)
+    servo.write(28, (511).to_bytes(2, "little"), 1.0)  # Protection Current 3.3 A
     servo.advance(1.4)
     assert servo.status == ErrorBit.OVERCURRENT
     servo.advance(1.6)
