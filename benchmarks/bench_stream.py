@@ -13,8 +13,8 @@ in the same run, against the same server, next to :class:`drivers.port.SerialPor
    missed deadlines, overruns, CPU per cycle; stock handler vs ours.
 3. The cost of one timeout (a servo that does not answer): wall and CPU time.
 4. Several buses (issue 11): four buses x 7 XM430-W350 (ALOHA-sized), each on its own pty
-   (four adapters), served by one ``hermite sim serve`` process with one wait for all
-   (``--servers per-bus``: one process per bus), driven by one
+   (four adapters), each served by its own ``hermite sim serve`` process (``--servers
+   one``: one process for all, a thread per bus), driven by one
    :class:`drivers.multibus.MultiBus` (every bus driven from the calling thread: all
    writes, all read requests, then each reply), next to one bus of the same 7 servos in the
    same run: back-to-back cycle time in ``--trials`` rounds (one bus, then four, each the
@@ -356,8 +356,8 @@ def main() -> int:
     ap.add_argument(
         "--servers",
         choices=("one", "per-bus"),
-        default="one",
-        help="section 4: one 'hermite sim serve' for all buses (default) or one per bus",
+        default="per-bus",
+        help="section 4: one 'hermite sim serve' per bus (default, as adapters) or one for all",
     )
     args = ap.parse_args()
     if args.only_multibus:

@@ -80,24 +80,47 @@ def register(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) ->
     )
 
 
-def _serve_all(chains: list[Any], servers: list[Any], buses: list[str]) -> Any:
-    """Serve every chain on its pty at once, from this thread with one wait for all
-    (:func:`sim.pty.serve_all`), until the servers stop; the statistics summed over them.
+def _serve_all(chains: list[Any], servers: list[Any], serve_pty: Any, buses: list[str]) -> Any:
+    """Serve every chain on its pty at once (the last in this thread, the others in their
+    own threads) until the servers stop; the statistics summed over the servers.
 
     One line per pty, in ``buses`` order: ``serving N servos on PATH``, or for a named bus
     ``serving N servos on bus NAME: PATH`` (the path stays the last word).
     """
-    from sim.pty import serve_all
+    import threading
 
-    for chain, server, bus in zip(chains, servers, buses, strict=True):
+    def line(chain: Any, bus: str, path: str) -> str:
         on = f"bus {bus}: " if bus else ""
-        print(f"serving {len(chain.servos)} servos on {on}{server.path}", flush=True)
-    first, *others = serve_all(servers)
-    for other in others:
+        return f"serving {len(chain.servos)} servos on {on}{path}"
+
+    if len(servers) > 1:
+        # every server thread waits on its pty and must answer within the client's packet
+        # timeout (a few ms): hand the interpreter lock over every 0.5 ms, not every 5 ms
+        sys.setswitchinterval(5e-4)
+    for chain, server, bus in zip(chains[:-1], servers[:-1], buses[:-1], strict=True):
+        print(line(chain, bus, server.path), flush=True)
+    results: list[Any] = []
+    threads = [
+        threading.Thread(target=lambda srv=srv: results.append(srv.serve_forever()), daemon=True)
+        for srv in servers[:-1]
+    ]
+    for thread in threads:
+        thread.start()
+    last = chains[-1]
+    stats = serve_pty(
+        last,
+        on_ready=lambda path: print(line(last, buses[-1], path), flush=True),
+        server=servers[-1],
+    )
+    for server in servers:
+        server.stop()
+    for thread in threads:
+        thread.join()
+    for other in results:
         for name in ("reads", "writes", "bytes_in", "bytes_out", "bytes_dropped", "cpu_time"):
-            setattr(first, name, getattr(first, name) + getattr(other, name))
-        first.handover_late.extend(other.handover_late)
-    return first
+            setattr(stats, name, getattr(stats, name) + getattr(other, name))
+        stats.handover_late.extend(other.handover_late)
+    return stats
 
 
 def run(args: Any) -> int:
@@ -106,7 +129,7 @@ def run(args: Any) -> int:
     from hermite._common import load_robot_config
     from sim import Faults, SimulatedChain
     from sim.multi import faults_by_bus
-    from sim.pty import PtyServer
+    from sim.pty import PtyServer, serve_pty
 
     config = load_robot_config(args.config)
     faults = faults_by_bus(config, Faults.parse(args.faults))  # each bus's own
@@ -141,7 +164,7 @@ def run(args: Any) -> int:
     gc.collect()
     gc.freeze()
     try:
-        stats = _serve_all(chains, servers, list(parts))
+        stats = _serve_all(chains, servers, serve_pty, list(parts))
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
