@@ -63,13 +63,14 @@ class FieldTemplate:
         ``offset`` is not inside a block.
     """
 
-    __slots__ = ("_at", "_buf")
+    __slots__ = ("_at", "_buf", "_room")
 
     def __init__(self, packet: bytes, first: int, length: int, count: int, offset: int) -> None:
         if not 0 <= offset < length:
             raise ValueError(f"offset must be in 0..{length - 1}, got {offset!r}")
         self._buf = bytearray(packet)
         self._at = [first + k * (length + 1) + offset for k in range(count)]
+        self._room = length - offset  # a longer field would overwrite the next servo's ID
 
     def fill(self, fields: Sequence[bytes]) -> bytearray:
         """The packet (the template's own buffer) with each servo's field from ``fields``.
@@ -77,11 +78,14 @@ class FieldTemplate:
         Raises
         ------
         ValueError
-            Not one field per servo.
+            Not one field per servo, or a field longer than its block leaves after ``offset``.
         """
         buf = self._buf
         if len(fields) != len(self._at):
             raise ValueError(f"{len(fields)} fields for {len(self._at)} servos")
+        room = self._room
         for at, field in zip(self._at, fields, strict=True):
+            if len(field) > room:
+                raise ValueError(f"a field of {len(field)} bytes does not fit {room} bytes")
             buf[at : at + len(field)] = field
         return buf

@@ -71,6 +71,9 @@ class GoalWrite:
         """
         sign = self._sign
         if sign:
+            if ticks and (min(ticks) <= -sign or max(ticks) >= sign):
+                bad = next(v for v in ticks if not -sign < v < sign)
+                raise ValueError(f"goal {bad!r} does not fit the sign-magnitude register")
             ticks = [v if v >= 0 else -v | sign for v in ticks]
         return self._template.fill_values(ticks)
 

@@ -172,12 +172,18 @@ class RunLogWriter:
 
     def _abandon(self) -> None:
         f, self._f = self._f, None
-        if f is not None:  # the data that did not fit is lost either way; the first error says so
+        if f is None:
+            return
+        fd = -1
+        if self._own:  # the same file after close, whatever its path names by then
+            with contextlib.suppress(OSError, ValueError):
+                fd = os.dup(f.fileno())
+        with contextlib.suppress(OSError):  # what did not fit is lost; the first error says so
+            f.close()
+        if fd >= 0:  # the part of a row the disk took: the log ends on its last whole row
             with contextlib.suppress(OSError):
-                f.close()
-        if self._own:  # the part of a row the disk took: the log ends on its last whole row
-            with contextlib.suppress(OSError):
-                os.truncate(self.path, self._whole)
+                os.ftruncate(fd, self._whole)
+            os.close(fd)
 
     def close(self) -> None:
         """Close the file.

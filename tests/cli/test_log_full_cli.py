@@ -60,3 +60,28 @@ def test_a_full_disk_leaves_a_log_of_whole_rows(
     widths = {len(line.split(",")) for line in lines}
     assert widths == {5 + 5 * n}, widths  # every row whole: cycle, time, clock, flags, stop
     assert [int(line.split(",")[0]) for line in lines[1:]] == list(range(len(lines) - 1))
+
+
+def test_the_cut_goes_to_the_log_it_wrote_even_when_its_path_is_replaced(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    robot = load_config(CONFIG_PATH)
+    n = robot.n_joints
+    traj = tmp_path / "move.json"
+    points = np.vstack([np.zeros(n), np.full(n, 0.5), np.zeros(n)])
+    write_trajectory(traj, plan(points, robot.limits, joint_names=robot.joint_names))
+    log, moved = tmp_path / "run.csv", tmp_path / "rotated.csv"
+
+    def open_then_rotate(path: Any, mode: str, newline: str, encoding: str) -> io.TextIOWrapper:
+        handle = _open_on_full_disk(path, mode, newline, encoding)
+        Path(path).rename(moved)  # log rotation: another file now has the log's name
+        Path(path).write_bytes(b"another file\n")
+        return handle
+
+    monkeypatch.setattr(rows_module, "open", open_then_rotate, raising=False)
+    code = main(["stream", str(traj), "-c", str(CONFIG_PATH), "--virtual", "--log", str(log)])
+    assert code == 1
+    assert log.read_bytes() == b"another file\n"  # not cut, not padded
+    data = moved.read_bytes()
+    assert 0 < len(data) < ROOM
+    assert data.endswith(b"\n")  # the log itself ends on a whole row
