@@ -176,7 +176,7 @@ class RunLogWriter:
             return
         fd = -1
         if self._own:  # the same file after close, whatever its path names by then
-            with contextlib.suppress(OSError, ValueError):
+            with contextlib.suppress(OSError, ValueError, AttributeError):  # no descriptor: no cut
                 fd = os.dup(f.fileno())
         with contextlib.suppress(OSError):  # what did not fit is lost; the first error says so
             f.close()
