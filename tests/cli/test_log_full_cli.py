@@ -39,14 +39,21 @@ def _open_on_full_disk(path: Any, mode: str, newline: str, encoding: str) -> io.
     return io.TextIOWrapper(io.BufferedWriter(raw), encoding=encoding, newline=newline)
 
 
-def test_a_full_disk_leaves_a_log_of_whole_rows(
-    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
-) -> None:
+def _move(tmp_path: Path) -> Path:
+    """A planned out-and-back move of arm6, written to ``tmp_path``."""
     robot = load_config(CONFIG_PATH)
     n = robot.n_joints
     traj = tmp_path / "move.json"
     points = np.vstack([np.zeros(n), np.full(n, 0.5), np.zeros(n)])
     write_trajectory(traj, plan(points, robot.limits, joint_names=robot.joint_names))
+    return traj
+
+
+def test_a_full_disk_leaves_a_log_of_whole_rows(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    traj = _move(tmp_path)
+    n = load_config(CONFIG_PATH).n_joints
     log = tmp_path / "run.csv"
     monkeypatch.setattr(rows_module, "open", _open_on_full_disk, raising=False)
     code = main(["stream", str(traj), "-c", str(CONFIG_PATH), "--virtual", "--log", str(log)])
@@ -65,11 +72,7 @@ def test_a_full_disk_leaves_a_log_of_whole_rows(
 def test_the_cut_goes_to_the_log_it_wrote_even_when_its_path_is_replaced(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    robot = load_config(CONFIG_PATH)
-    n = robot.n_joints
-    traj = tmp_path / "move.json"
-    points = np.vstack([np.zeros(n), np.full(n, 0.5), np.zeros(n)])
-    write_trajectory(traj, plan(points, robot.limits, joint_names=robot.joint_names))
+    traj = _move(tmp_path)
     log, moved = tmp_path / "run.csv", tmp_path / "rotated.csv"
 
     def open_then_rotate(path: Any, mode: str, newline: str, encoding: str) -> io.TextIOWrapper:

@@ -28,3 +28,10 @@ def assert_derivatives_are_casadis(solver: Any, x: Any, p: Any, lam_g: Any) -> N
     for ours, ref in ((jac, jac_ref), (hess, hess_ref)):
         mine = set(zip(*ours.sparsity().get_triplet(), strict=True))
         assert set(zip(*ref.sparsity().get_triplet(), strict=True)) <= mine
+
+
+def whole_nlp_solver(solver: Any, ipopt: dict[str, Any]) -> Any:
+    """``solver``'s NLP as an IPOPT solver on casadi's own derivatives of the whole problem
+    (the reference the scattered element derivatives are compared with)."""
+    opts = {"ipopt": dict(ipopt), "print_time": False, "error_on_fail": False}
+    return ca.nlpsol("reference", "ipopt", solver.oracle(), opts)

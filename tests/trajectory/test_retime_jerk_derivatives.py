@@ -8,7 +8,6 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -16,7 +15,7 @@ from hypothesis import strategies as st
 
 import trajectory as tj
 from tests._helpers import no_jerk
-from tests.trajectory._nlp_derivatives import assert_derivatives_are_casadis
+from tests.trajectory._nlp_derivatives import assert_derivatives_are_casadis, whole_nlp_solver
 from trajectory.retime import SolverCache, jerk, tuning
 
 
@@ -68,8 +67,7 @@ def _casadi_derivatives(monkeypatch: pytest.MonkeyPatch) -> None:
     build = jerk._build_jerk_solver
 
     def whole_nlp_ad(*args: Any) -> Any:
-        opts = {"ipopt": dict(tuning.JERK_IPOPT), "print_time": False, "error_on_fail": False}
-        return ca.nlpsol("reference", "ipopt", build(*args).oracle(), opts)
+        return whole_nlp_solver(build(*args), tuning.JERK_IPOPT)
 
     monkeypatch.setattr(jerk, "_build_jerk_solver", whole_nlp_ad)
 

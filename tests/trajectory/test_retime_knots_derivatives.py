@@ -7,14 +7,13 @@ from __future__ import annotations
 
 from typing import Any
 
-import casadi as ca
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
-from tests.trajectory._nlp_derivatives import assert_derivatives_are_casadis
+from tests.trajectory._nlp_derivatives import assert_derivatives_are_casadis, whole_nlp_solver
 from trajectory.retime import SolverCache, knots_nlp, tuning
 from trajectory.retime import knots as knots_mode
 
@@ -49,8 +48,7 @@ def _casadi_derivatives(monkeypatch: pytest.MonkeyPatch) -> None:
 
     def whole_nlp_ad(*args: Any) -> tuple[Any, dict[str, slice]]:
         solver, layout = build(*args)
-        opts = {"ipopt": dict(tuning.KNOT_IPOPT), "print_time": False, "error_on_fail": False}
-        return ca.nlpsol("reference", "ipopt", solver.oracle(), opts), layout
+        return whole_nlp_solver(solver, tuning.KNOT_IPOPT), layout
 
     monkeypatch.setattr(knots_nlp, "_build_solver", whole_nlp_ad)
 
