@@ -214,9 +214,9 @@ class StreamResult:
     def _lateness(self) -> str:
         share = self.missed_deadlines / max(self.cycles, 1)
         return (
-            f"rate not kept: {self.missed_deadlines} of {self.cycles} cycles missed their "
-            f"deadline at {self.rate:g} Hz ({share:.0%}; at most {MISSED_DEADLINES_ALLOWED:.0%}"
-            " may)"
+            f"rate not kept: {self.missed_deadlines} deadlines missed in {self.cycles} cycles "
+            f"at {self.rate:g} Hz ({share:.0%} of the cycles; at most "
+            f"{MISSED_DEADLINES_ALLOWED:.0%} may)"
         )
 
     def summary(self) -> str:

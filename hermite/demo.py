@@ -77,7 +77,7 @@ examples:
 The stream runs at the config's [robot] rate (ALOHA: 50 Hz), else 100 Hz; --rate overrides.
 
 exit status: 0 the run completed within tolerances and kept its rate; 1 it stopped early,
-or more than 1% of its cycles missed their deadline (LATE: this machine could not keep
+or it missed more deadlines than 1% of its cycles (LATE: this machine could not keep
 the rate); 2 bad input.
 """
 

@@ -57,7 +57,7 @@ examples:
   hermite replay run.csv -c configs/arm6.toml -o report/
 
 exit status: 0 the replay completed within tolerances and kept its rate, 1 it stopped
-early (the reason is printed), more than 1% of its cycles missed their deadline on the
+early (the reason is printed), it missed more deadlines than 1% of its cycles on the
 simulator's clock (LATE: the simulated bus is slower than the rate), or the trajectory
 exceeds the config's limits (the report is printed, nothing is replayed), 2 bad input
 (nothing is written).

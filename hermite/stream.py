@@ -61,7 +61,7 @@ examples:
 
 exit status: 0 completed within tolerances, on time; 1 aborted with a controlled stop (the
 reason is printed: a fault, a signal, log_failed...), completed but late (more than 1% of
-the cycles missed their deadline: LATE is printed), or the trajectory exceeds the config's limits
+its cycles in missed deadlines: LATE is printed), or the trajectory exceeds the config's limits
 (the report is printed, nothing is streamed); 2 bad input (file, config, start too far,
 port cannot be opened; nothing moved); 128+N only when signal N came again before the
 controlled stop was over (the servos hold where they were, torque on), 130 when the

@@ -128,8 +128,8 @@ def printed_stop(stdout: str) -> str:
     stop = next((x.removeprefix("stop: ") for x in lines if x.startswith("stop: ")), "")
     late = next((x for x in lines if x.startswith("LATE: ")), "")
     if late:
-        m = re.search(r"(\d+) of (\d+) cycles missed", late)
-        return f"{stop}, LATE ({m.group(1)} of {m.group(2)} missed)" if m else f"{stop}, LATE"
+        m = re.search(r"(\d+) deadlines missed in (\d+) cycles", late)
+        return f"{stop}, LATE ({m.group(1)} missed in {m.group(2)})" if m else f"{stop}, LATE"
     return stop or "(none printed)"
 
 

@@ -145,7 +145,7 @@ def test_a_completed_run_that_missed_deadlines_is_late_not_a_success(
     cycles = int(out.split("cycles ")[1].split(" ")[0])
     assert missed >= 2
     assert missed > 0.01 * cycles
-    assert f"LATE: rate not kept: {missed} of {cycles} cycles missed their deadline" in out
+    assert f"LATE: rate not kept: {missed} deadlines missed in {cycles} cycles" in out
     assert "ABORTED" not in out
     assert "STOPPED" not in out
 

@@ -48,7 +48,10 @@ def test_kept_rate_allows_one_percent_of_the_cycles_one_at_least(
 
 def test_a_late_run_says_how_late_in_its_verdict_and_summary() -> None:
     r = _result(818, 282)
-    line = "rate not kept: 282 of 818 cycles missed their deadline at 50 Hz (34%; at most 1% may)"
+    line = (
+        "rate not kept: 282 deadlines missed in 818 cycles at 50 Hz (34% of the cycles; "
+        "at most 1% may)"
+    )
     verdict = r.verdict()
     assert verdict is not None
     assert verdict.startswith(line)
