@@ -598,6 +598,19 @@ class Streamer:
                 run.overruns += 1
             deadline += period
 
+    def _rested(self, run: Run, cycle: _Cycle) -> float:
+        """How long the servos have rested at their last goal before this cycle's write, s.
+
+        The cycle's lateness (at the wake-up or since), but no longer than the time since a
+        goal last reached the bus, less the period that goal was meant for (a late cycle
+        right after a late write finds the servos still moving).
+        """
+        now = self.clock.now()
+        rested = max(cycle.late, now - cycle.deadline)
+        if run.cycles:
+            rested = min(rested, now - run.last_write - self.period + 1e-9)
+        return rested
+
     def _cycle(
         self,
         run: Run,
@@ -614,12 +627,19 @@ class Streamer:
             self._force_hold(run, t, sinks)
             return True
         # late at the wake-up, or stalled since (before this cycle's goal is sent)
-        late = max(cycle.late, self.clock.now() - cycle.deadline)
-        if late >= SERVOS_AT_REST_AFTER:
-            run.rejoin(t, late, flags)
+        rested = self._rested(run, cycle)
+        if rested >= SERVOS_AT_REST_AFTER:
+            run.rejoin(t, rested, flags)
+        before = len(flags)
+        cmd = run.command(t, flags)
+        if "rejoin" not in flags:  # a stall while the command was computed
+            rested = self._rested(run, cycle)
+            if rested >= SERVOS_AT_REST_AFTER:
+                del flags[before:]
+                run.rejoin(t, rested, flags)
+                cmd = run.command(t, flags)
         if "splice" in flags or "rejoin" in flags:
             bar.duration = max(run.timeline.end, 1e-9)
-        cmd = run.command(t, flags)
         try:
             self.bus.write_positions(cmd)
             run.sent(cmd, t + self.period)

@@ -228,3 +228,33 @@ def test_lookahead_beyond_a_few_periods_and_an_infinite_window_are_refused() -> 
     with pytest.raises(InvalidInput, match="an infinite one never would") as info:
         Streamer(bus, clock, failure_window=float("inf"))
     assert info.value.argument == "failure_window"
+
+
+@pytest.mark.parametrize("stall", [0.02, 0.05, 0.3])
+def test_a_stall_between_the_lateness_check_and_the_write_is_seen(
+    tmp_path: Path, stall: float, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    # the host stalls once while the command is computed, after the cycle checked how late
+    # it woke: the servos rest at the last goal that reached the bus, so the goal sent after
+    # the stall must start from rest (the oracle reads the write times of the bus)
+    from drivers import _run
+
+    clock = VirtualClock()
+    command = _run.Run.command
+    stalled = []
+
+    def stalling_command(self: _run.Run, t: float, flags: list[str]) -> NDArray[np.float64]:
+        if not stalled and t >= 0.5:
+            stalled.append(t)
+            clock.advance(stall)
+        return command(self, t, flags)
+
+    monkeypatch.setattr(_run.Run, "command", stalling_command)
+    bus = FakeBus(clock, LIMITS)
+    log = tmp_path / "run.csv"
+    result = Streamer(bus, clock, log=log).run(move([[0, 0], [0.9, -1.8]]))
+    assert result.ok, result.summary()
+    assert stalled
+    assert_acceleration_limited(bus)
+    flags = read_run_log(log).flags
+    assert sum("rejoin" in f for f in flags) == (stall >= SERVOS_AT_REST_AFTER)
