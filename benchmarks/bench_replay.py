@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import io
 import json
 import math
 import os
@@ -55,10 +56,16 @@ LOOKAHEAD = 0.02
 ROOT = Path(__file__).resolve().parents[1]
 
 
+#: Per joint, the centre of the synthetic motion (its swing is ±0.6 rad): inside
+#: configs/arm6.toml's position limits (the gripper's are -0.4..1.2 rad).
+CENTRE = np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.4])
+
+
 def motion(t: np.ndarray) -> np.ndarray:
     """The synthetic reference at times ``t``, ``(M, 6)`` rad."""
     j = np.arange(len(JOINTS))
-    return 0.4 * np.sin(0.05 * (j + 1) * t[:, None]) + 0.2 * np.cos(0.31 * t[:, None] + j)
+    swing = 0.4 * np.sin(0.05 * (j + 1) * t[:, None]) + 0.2 * np.cos(0.31 * t[:, None] + j)
+    return CENTRE + swing
 
 
 def write_log(path: Path, seconds: float) -> int:
@@ -139,8 +146,13 @@ def sim_replay(path: Path) -> str:
     from hermite.__main__ import main
 
     out = path.parent / "report"
-    code = main(["replay", str(path), "-c", str(ROOT / "configs" / "arm6.toml"), "-o", str(out)])
-    return f"hermite replay exit {code}"
+    printed = io.StringIO()
+    with contextlib.redirect_stdout(printed):
+        code = main(
+            ["replay", str(path), "-c", str(ROOT / "configs" / "arm6.toml"), "-o", str(out)]
+        )
+    stop = next((x for x in printed.getvalue().splitlines() if "stop: " in x), "")
+    return f"hermite replay exit {code}, {stop or 'no stop line printed'}"
 
 
 #: Modules imported before any measurement, the same for every task.
