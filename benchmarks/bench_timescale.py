@@ -33,7 +33,8 @@ converged, no overshoot (≤ 0.1%); knots 1000 waypoints ≤ 2 s, 10 000 ≤ 30 
 refused before allocating).
 
 Run: ``python benchmarks/bench_timescale.py`` (a few minutes); ``--only issue13`` runs the
-issue-13 tables alone, ``--only knots13`` the knots-mode table alone. The machine may be
+issue-13 tables alone, ``--only path`` the issue-13 path-mode table alone (with the first call
+in a fresh process as well), ``--only knots13`` the knots-mode table alone. The machine may be
 shared: compare ratios measured in the same run.
 """
 
@@ -341,6 +342,50 @@ def bench_issue13_path() -> None:
         )  # fmt: skip
 
 
+PATH_FIRST_CHILD = """
+import sys, time
+sys.path.insert(0, sys.argv[3])
+import bench_timescale as bench
+import trajectory as tj
+traj, limits = bench.franka_path(int(sys.argv[1]))
+cpu = time.process_time()
+tj.retime(traj, limits, "path", gridpoints=int(sys.argv[2]))  # imports trajectory.retime too
+print(time.process_time() - cpu)
+"""
+
+
+def path_first_in_process(n_k: int, n: int) -> float:
+    """CPU seconds of the first ``retime(mode="path")`` call in a fresh process (the lazy
+    import of ``trajectory.retime`` included; numpy, toppra and the package root imported
+    before), median of 3 processes."""
+    here = os.path.dirname(os.path.abspath(__file__))
+    runs = []
+    for _ in range(3):
+        proc = subprocess.run(
+            [sys.executable, "-c", PATH_FIRST_CHILD, str(n_k), str(n), here],
+            capture_output=True, text=True, timeout=600, check=True,
+        )  # fmt: skip
+        runs.append(float(proc.stdout.strip().splitlines()[-1]))
+    return sorted(runs)[1]
+
+
+def bench_path_first() -> None:
+    print("\n## Issue 13: path mode, the first call in a fresh process (CPU; toppra warm, CPU)")
+    print(f"(load {' '.join(f'{x:.2f}' for x in os.getloadavg())} at start)")
+    print(row("path", "N", "toppra ms", "first call ms", "first / toppra"))
+    for n_k in (10, 40, 200):
+        traj, limits = franka_path(n_k)
+        for n in ISSUE_GRIDS:
+            toppra_simple(traj, limits, n)  # warm-up
+            top_cpu = Timing()
+            for _ in range(5):
+                top_cpu.run(lambda n=n, t=traj, lim=limits: toppra_simple(t, lim, n))
+            first = path_first_in_process(n_k, n)
+            print(row(f"7j x {n_k}", n, f"{top_cpu.cpu * 1e3:.1f}", f"{first * 1e3:.1f}",
+                      f"{first / top_cpu.cpu:.2f}"))  # fmt: skip
+    print(f"(load {' '.join(f'{x:.2f}' for x in os.getloadavg())} at end)")
+
+
 def retime_fresh(traj: tj.CubicHermite, limits: tj.JointLimits, n: int) -> Any:
     """``retime(mode="path")`` with a fresh solver cache (nothing built for any shape)."""
     return tj.retime(traj, limits, "path", gridpoints=n, cache=tj_cache())
@@ -478,6 +523,11 @@ def main() -> None:
         return
     logging.getLogger("toppra").setLevel(logging.ERROR)
     only_issue13 = "--only" in sys.argv and "issue13" in sys.argv
+    if "--only" in sys.argv and "path" in sys.argv:
+        print(f"(machine load at start: {' '.join(f'{x:.2f}' for x in os.getloadavg())})")
+        bench_issue13_path()  # the issue-13 path-mode table alone, then first calls
+        bench_path_first()
+        return
     if "--only" in sys.argv and "knots13" in sys.argv:
         bench_issue13_knots()  # the knots-mode table alone (no toppra)
         return

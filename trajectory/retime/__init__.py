@@ -54,7 +54,6 @@ from trajectory.hermite import CubicHermite
 from trajectory.limits import JointLimits, check
 from trajectory.retime.cache import DEFAULT_CACHE, SolverCache
 from trajectory.retime.grid import default_gridpoints
-from trajectory.retime.knots import retime_knots
 from trajectory.retime.lp import LP_SOLVERS
 from trajectory.retime.motion import PathMotion, PathSampler
 from trajectory.retime.path import distinct_knots, retime_path
@@ -180,6 +179,9 @@ def retime(
     if mode == "knots":
         cont = "c1" if continuity is None else continuity
         _one_of("continuity", cont, _CONTINUITY)
+        # (imported here: path mode, and a process that only uses it, need none of its NLPs)
+        from trajectory.retime.knots import retime_knots
+
         return retime_knots(traj, eff, cont, cache)
     options = _path_options(traj, given, jerk=eff.jerk is not None)
     return retime_path(traj, eff, cache=cache, report=report, **options)

@@ -199,7 +199,7 @@ class Reach:
         lo_x, hi_x = _pair_bounds(cols, lbx[:-1], ubx[:-1])
         lbx[:-1] = np.maximum(lbx[:-1], lo_x)
         ubx[:-1] = np.minimum(ubx[:-1], hi_x)
-        sweeps = _Sweeps(cols, lbx, float(problem.lbx[0]), self.picks)
+        sweeps = _Sweeps(cols, lbx, problem.ubx, float(problem.lbx[0]), self.picks)
         # The relaxation without the crossing rows first: its greatest element bounds every
         # feasible b from above, so when it meets the crossing rows too it is the optimum.
         b = sweeps.solve(lbx, ubx)
@@ -297,9 +297,16 @@ class _Sweeps:
     updated by every solve.
     """
 
-    def __init__(self, cols: _Columns, lbx: FloatArray, start: float, picks: Picks) -> None:
+    def __init__(
+        self, cols: _Columns, lbx: FloatArray, ubx0: FloatArray, start: float, picks: Picks
+    ) -> None:
         # up: x <= e + f kmax_{i+1}; low: -x <= e_lo + f (-kmin_{i+1}); forward: y <= g + h b_i.
-        self._pieces = {"up": (cols.up_e, cols.f), "fwd": (cols.g, cols.h)}
+        n = cols.f.shape[0]
+        top = np.zeros((n, 1))
+        self._pieces = {
+            "up": (np.hstack((ubx0[:-1, None], cols.up_e)), np.hstack((top, cols.f))),
+            "fwd": (np.hstack((ubx0[1:, None], cols.g)), np.hstack((top, cols.h))),
+        }
         # Without a positive lower bound after the start, (0, 0) meeting every row keeps
         # kmin = lbx.
         if np.any(lbx[1:] > 0):
@@ -342,18 +349,28 @@ def _recursion(
     Policy iteration from the pieces ``pick`` (default: the minima at ``u = cap``); returns
     ``u`` and the pieces it settled on (None when the plain loop finished it).
     """
-    rows = np.arange(e.shape[0])
+    n, width = e.shape
+    at = np.arange(n) * width  # flat index of each interval's first piece
+    flat_e, flat_f = e.reshape(-1), f.reshape(-1)
     nonneg = bool(np.min(cap) >= 0.0) and bool(np.min(e, initial=0.0) >= 0.0)
-    u = cap if pick is None else _scan(cap, e[rows, pick], f[rows, pick], backward, nonneg)
+
+    def chain(pick: NDArray[np.intp]) -> FloatArray:
+        k = at + pick
+        return _scan(cap, flat_e.take(k), flat_f.take(k), backward, nonneg)
+
+    u = cap if pick is None else chain(pick)
     last = pick
+    value = np.empty_like(e)
     for _round in range(tuning.REACH_POLICY_ROUNDS):
         if not np.isfinite(u).all():
             break
         nxt = u[1:] if backward else u[:-1]
-        pick = np.argmin(e + f * nxt[:, None], axis=1)
+        np.multiply(f, nxt[:, None], out=value)
+        value += e
+        pick = np.argmin(value, axis=1)
         if last is not None and (pick == last).all():
             return u, pick  # every piece is the minimum at the solution: the recursion holds
-        u = _scan(cap, e[rows, pick], f[rows, pick], backward, nonneg)
+        u = chain(pick)
         last = pick
     return _settle(cap, e, f, backward), None
 

@@ -76,7 +76,7 @@ def lp_rows(
     acc_points: tuple[float, ...],
     vel_rows: NDArray[np.bool_],
     known: dict[float, tuple[FloatArray, FloatArray]] | None = None,
-    qd_points: FloatArray | None = None,
+    vel_peaks: FloatArray | None = None,
 ) -> tuple[FloatArray, FloatArray]:
     """Constraint rows of the LP, normalized to ``-1 <= row <= 1`` (or ``<= 1``).
 
@@ -86,8 +86,9 @@ def lp_rows(
     fractions ``tuning.VEL_ROW_POINTS`` for the tightest joint there,
     ``q'(s_λ)² ((1 − λ) b_i + λ b_{i+1}) / v² <= 1``, nonzero only in the intervals ``vel_rows``
     (elsewhere :func:`velocity_bounds` tightened the node bounds instead). ``known`` maps
-    fractions to already evaluated ``(q', q'')``, each ``(N, J)``, ``qd_points`` is ``q'`` at
-    ``tuning.VEL_POINTS`` ``(N, L, J)`` (both optional, to avoid evaluating twice). At interior
+    fractions to already evaluated ``(q', q'')``, each ``(N, J)``, ``vel_peaks`` is
+    ``max_j (q'_j / v_j)²`` at ``tuning.VEL_POINTS`` ``(N, L)`` (both optional, to avoid
+    evaluating twice). At interior
     fractions (``0 < λ < 1``) only the ``tuning.MID_JOINTS`` joints with the largest
     ``|c3| / a_max`` per interval get rows.
 
@@ -120,11 +121,11 @@ def lp_rows(
     n_acc = sum(b.shape[1] for b in blocks)
     vel_points = tuning.VEL_ROW_POINTS if vel_rows.any() else ()  # no rows at all when none needed
     for lam in vel_points:
-        if qd_points is not None:
-            qd = qd_points[:, tuning.VEL_POINTS.index(lam)]
+        if vel_peaks is not None:
+            peak = vel_peaks[:, tuning.VEL_POINTS.index(lam)]
         else:
-            qd = grid.slopes(lam)[0]
-        tight = np.where(vel_rows, np.max((qd / vmax) ** 2, axis=1), 0.0)  # 1 / w(λ) or 0
+            peak = np.max((grid.slopes(lam)[0] / vmax) ** 2, axis=1)
+        tight = np.where(vel_rows, peak, 0.0)  # 1 / w(λ) or 0
         blocks.append(np.stack((tight * (1.0 - lam), tight * lam), axis=-1)[:, None, :])
     coeff = np.concatenate(blocks, axis=1)
     lower = np.concatenate((np.full(n_acc, -1.0), np.full(len(vel_points), -np.inf)))
@@ -156,26 +157,29 @@ def velocity_bounds(
     rows : ndarray of bool, shape (N,)
         Intervals where tightening the bounds would lose more than ``tuning.VEL_ROW_LOSS``: they
         keep ``w`` at their nodes and get exact velocity rows in the LP instead.
-    qd : ndarray, shape (N, L, J)
-        ``q'`` at the fractions ``tuning.VEL_POINTS`` of every interval.
+    peaks : ndarray, shape (N, L)
+        ``max_j (q'_j / v_j)²`` at the fractions ``tuning.VEL_POINTS`` of every interval.
 
     ``d1`` (``|q'|`` at the grid points, ``(N+1, J)``) may be passed when already known.
     """
-    ds = grid.ds
     if d1 is None:
         d1 = np.abs(np.concatenate((grid.slopes(0.0)[0], grid.slopes(1.0)[0][-1:])))
     cap = tuning.SPEED_CAP**2
     lam = np.asarray(tuning.VEL_POINTS)[None, :]
-    tau = grid.tau(0.0)[:, None] + lam * ds[:, None]  # (N, L)
-    c = grid.c  # (N, 4, J)
-    qd = c[:, None, 1] + tau[..., None] * (
-        2.0 * c[:, None, 2] + 3.0 * tau[..., None] * c[:, None, 3]
-    )  # (N, L, J)
     inv_v = 1.0 / vmax
+    # q'/v = (e0 + e1 λ + e2 λ²) / v at the fractions, (N, L, J), in place
+    e0, e1, e2 = grid.in_interval[:3]
+    lam3 = lam[:, :, None]
+    qv = (e2 * inv_v)[:, None, :] * lam3
+    qv += (e1 * inv_v)[:, None, :]
+    qv *= lam3
+    qv += (e0 * inv_v)[:, None, :]
+    np.abs(qv, out=qv)
+    peaks = np.max(qv, axis=2) ** 2  # (N, L)
     with np.errstate(divide="ignore"):
         # min_j (v_j / q'_j)² as 1 / max_j (q'_j / v_j)² (one division per point, not per joint)
         w = np.minimum(1.0 / np.max((d1 * inv_v) ** 2, axis=1), cap)
-        w_in = np.minimum(1.0 / np.max((qd * inv_v) ** 2, axis=2), cap)  # (N, L)
+        w_in = np.minimum(1.0 / peaks, cap)  # (N, L)
     left, right = w[:-1], w[1:]
     chord = left[:, None] * (1.0 - lam) + right[:, None] * lam
     f = np.minimum(1.0, np.min(w_in / chord, axis=1))
@@ -198,7 +202,7 @@ def velocity_bounds(
     ub = w.copy()
     ub[:-1] = np.minimum(ub[:-1], new_left)
     ub[1:] = np.minimum(ub[1:], new_right)
-    return ub, d1, rows, qd
+    return ub, d1, rows, peaks
 
 
 def acceleration_bound(q1: FloatArray, q2: FloatArray, amax: FloatArray) -> FloatArray:
@@ -270,7 +274,7 @@ def build_problem(
     d_start = grid.slopes(0.0)
     d_end = grid.slopes(1.0)
     d1 = np.abs(np.concatenate((d_start[0], d_end[0][-1:])))
-    ub_b, d1, vel_rows, qd_points = velocity_bounds(grid, vmax, d1)
+    ub_b, d1, vel_rows, vel_peaks = velocity_bounds(grid, vmax, d1)
     _check_boundary(b_ends, ub_b, d1, vmax, joint_names)
     coeff, lower = lp_rows(
         grid,
@@ -279,7 +283,7 @@ def build_problem(
         tuning.ACC_POINTS,
         vel_rows,
         known={0.0: d_start, 1.0: d_end},
-        qd_points=qd_points,
+        vel_peaks=vel_peaks,
     )
     # The acceleration rows at both ends of every interval imply a bound on each b alone (the
     # largest b any path acceleration allows there): the same feasible set, but solvers start
