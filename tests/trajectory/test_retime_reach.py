@@ -178,3 +178,36 @@ def test_crossing_row_between_fixed_nodes_is_infeasible() -> None:
         solve_lp(problem, "highs", SolverCache())
     with pytest.raises(Infeasible):
         solve_reach(problem)
+
+
+def _franka_like_path(n_k: int) -> tuple[tj.CubicHermite, tj.JointLimits]:
+    """The issue-13 benchmark path: 7 joints, Franka-like limits, monotone tangents."""
+    lower = np.array([-2.8973, -1.7628, -2.8973, -3.0718, -2.8973, -0.0175, -2.8973])
+    upper = np.array([2.8973, 1.7628, 2.8973, -0.0698, 2.8973, 3.7525, 2.8973])
+    vel = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])
+    acc = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])
+    rng = np.random.default_rng(13)
+    wp = 0.5 * (lower + upper) + 0.4 * (upper - lower) * rng.uniform(-1.0, 1.0, (n_k, 7))
+    limits = tj.JointLimits(np.c_[lower, upper], vel, acc)
+    return tj.plan(wp, limits, tangents="monotone"), limits
+
+
+@pytest.mark.parametrize(("n_k", "gridpoints"), [(10, 3000), (40, 500)])
+def test_policy_rounds_settle_without_the_plain_loop(
+    monkeypatch: pytest.MonkeyPatch, n_k: int, gridpoints: int
+) -> None:
+    """On the benchmark's paths every sweep settles by re-chosen pieces within the round cap
+    (the plain loop, O(N·R) Python steps, is the fallback only): a guard against choices of
+    the first pieces that make the rounds crawl along a long chain one interval at a time."""
+    calls: list[int] = []
+    settle = reach._settle
+
+    def counted(*args: object, **kwargs: object) -> np.ndarray:
+        calls.append(1)
+        return settle(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(reach, "_settle", counted)
+    traj, limits = _franka_like_path(n_k)
+    res = tj.retime(traj, limits, "path", gridpoints=gridpoints)
+    assert res.duration > 0
+    assert calls == []

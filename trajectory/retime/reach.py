@@ -199,7 +199,7 @@ class Reach:
         lo_x, hi_x = _pair_bounds(cols, lbx[:-1], ubx[:-1])
         lbx[:-1] = np.maximum(lbx[:-1], lo_x)
         ubx[:-1] = np.minimum(ubx[:-1], hi_x)
-        sweeps = _Sweeps(cols, lbx, problem.ubx, float(problem.lbx[0]), self.picks)
+        sweeps = _Sweeps(cols, lbx, float(problem.lbx[0]), self.picks)
         # The relaxation without the crossing rows first: its greatest element bounds every
         # feasible b from above, so when it meets the crossing rows too it is the optimum.
         b = sweeps.solve(lbx, ubx)
@@ -297,16 +297,9 @@ class _Sweeps:
     updated by every solve.
     """
 
-    def __init__(
-        self, cols: _Columns, lbx: FloatArray, ubx0: FloatArray, start: float, picks: Picks
-    ) -> None:
+    def __init__(self, cols: _Columns, lbx: FloatArray, start: float, picks: Picks) -> None:
         # up: x <= e + f kmax_{i+1}; low: -x <= e_lo + f (-kmin_{i+1}); forward: y <= g + h b_i.
-        n = cols.f.shape[0]
-        top = np.zeros((n, 1))
-        self._pieces = {
-            "up": (np.hstack((ubx0[:-1, None], cols.up_e)), np.hstack((top, cols.f))),
-            "fwd": (np.hstack((ubx0[1:, None], cols.g)), np.hstack((top, cols.h))),
-        }
+        self._pieces = {"up": (cols.up_e, cols.f), "fwd": (cols.g, cols.h)}
         # Without a positive lower bound after the start, (0, 0) meeting every row keeps
         # kmin = lbx.
         if np.any(lbx[1:] > 0):
