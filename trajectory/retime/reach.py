@@ -88,9 +88,12 @@ class _Columns:
     ``α β > 0`` the side with both coefficients positive is a crossing row: one entry of
     ``(cross_row, ca, cc, cd)`` (its interval, and ``ca x + cc y <= cd``).
     A coefficient zero against the other makes a bound on one node alone (``x_hi`` … per node).
-    Unused entries are padding: ``e = inf``, ``f = 0``.
+    Unused entries are padding: ``e = inf``, ``f = 0``; the piece arrays keep only the row
+    columns with a monotone entry in some interval (at least one), ``width`` counts the
+    problem's row columns they were sorted from.
     """
 
+    width: int
     up_e: FloatArray
     lo_e: FloatArray
     f: FloatArray
@@ -129,13 +132,19 @@ class _Columns:
         ri, rc = np.nonzero(np.isfinite(cd))
         x_alone = zb & (alpha != 0)
         y_alone = za & (beta != 0)
+        # (a column without a monotone entry, e.g. a velocity row, is padding in every piece)
+        keep = np.flatnonzero(np.any(mono, axis=0))
+        if keep.size == 0 and mono.shape[1] > 0:
+            keep = np.zeros(1, dtype=np.intp)
+        mk = mono[:, keep]
         return _Columns(
-            up_e=np.where(mono, ax_pos, inf),
-            lo_e=np.where(mono, ax_neg, inf),
-            f=f,
-            g=np.where(mono, by_pos, inf),
-            g_dn=np.where(mono, by_neg, inf),
-            h=h,
+            width=coeff.shape[1],
+            up_e=np.where(mk, ax_pos[:, keep], inf),
+            lo_e=np.where(mk, ax_neg[:, keep], inf),
+            f=f[:, keep],
+            g=np.where(mk, by_pos[:, keep], inf),
+            g_dn=np.where(mk, by_neg[:, keep], inf),
+            h=h[:, keep],
             cross_row=ri,
             ca=aa[ri, rc],
             cc=bb[ri, rc],
@@ -157,6 +166,7 @@ class _Columns:
             for name in ("cross_row", "ca", "cc", "cd")
         }
         return _Columns(
+            width=self.width + other.width,
             **cat,
             **flat,
             x_hi=np.minimum(self.x_hi, other.x_hi),
@@ -183,7 +193,7 @@ class Reach:
 
     def with_rows(self, problem: SpeedProblem) -> Reach:
         """This solver for ``problem``: the same rows (and node bounds) plus more columns."""
-        width = self.columns.f.shape[1]
+        width = self.columns.width
         extra = _Columns.of(problem.coeff[:, width:], problem.lower[width:], problem.scale)
         return Reach(problem, self.columns.joined(extra), dict(self.picks))
 
