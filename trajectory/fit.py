@@ -16,7 +16,9 @@ Rules
    the tolerance at every sample in between and, with ``limits``, within the velocity,
    acceleration and jerk limits at the recorded timing (exact extrema of the cubic). The
    knots are a shortest path from the first to the last sample through feasible segments
-   (dynamic programming; the fewest knots for these knot values). A segment of adjacent
+   (dynamic programming; the fewest knots for these knot values). The search is exhaustive:
+   a segment goes untested only when bounds on its cubic's coefficients, from pairs of the
+   samples inside it, prove that it leaves the tolerance. A segment of adjacent
    samples beyond the limits is allowed too, at the cost of ``N`` knots, so that a path
    always exists and such a segment is taken only where no path avoids it (rule 4 then
    slows the whole).
@@ -66,8 +68,7 @@ FloatArray = NDArray[np.float64]
 #: Half-width (samples) of the local quadratic fit that gives the knot values.
 SMOOTHING = 3
 
-_WINDOW = 32  # first guess of the longest segment (samples); doubled where it is too short
-_STARTS_PER_BLOCK = 32  # segment starts whose candidate ends are tested in one batch
+_GAPS = (2, 8, 32)  # the sample pairs (k - gap, k) that bound a segment's coefficients
 _ACCEPT = 1.0 + 1e-12
 
 
@@ -135,46 +136,133 @@ def _smoothed(t: FloatArray, y: FloatArray, tol: FloatArray) -> tuple[FloatArray
 @dataclass(frozen=True)
 class _Recording:
     """The samples ``t (N,)``, ``y (N, J)``, the knot values ``pos``, ``vel (N, J)`` at every
-    sample (rule 1) and the tolerance ``tol (J,)``."""
+    sample (rule 1), the tolerance ``tol (J,)`` and the samples' size ``max |y|`` per joint
+    ``scale (J,)``, rad."""
 
     t: FloatArray
     y: FloatArray
     pos: FloatArray
     vel: FloatArray
     tol: FloatArray
+    scale: FloatArray
 
 
-def _tolerance_ok(rec: _Recording, starts: NDArray[np.intp], width: int) -> NDArray[np.bool_]:
-    """``ok[b, w]``: segment ``starts[b] -> starts[b] + w + 1`` is within *tol* at every sample
-    strictly inside it (False for an end past the last sample), shape ``(B, width)``.
+@dataclass
+class _Front:
+    """The starts whose segments are still being lengthened, with their knot values
+    ``t0 (A, 1)``, ``p0``, ``v0 (A, J)`` and the coefficient bounds ``(4, A, J)``: c3 low,
+    -c3 high, c2 low, -c2 high (see :func:`_segments_within_tolerance`)."""
 
-    The segments' values at the samples are one batched product of the samples' powers of
-    local time with the segments' power-basis coefficients (:func:`segment_coefficients`).
+    starts: NDArray[np.intp]
+    t0: FloatArray
+    p0: FloatArray
+    v0: FloatArray
+    bounds: FloatArray
+
+    def keep(self, which: NDArray[np.bool_] | slice) -> _Front:
+        b = self.bounds[:, which]
+        return _Front(self.starts[which], self.t0[which], self.p0[which], self.v0[which], b)
+
+
+def _strip(
+    rec: _Recording, front: _Front, samples: NDArray[np.intp], wide: FloatArray
+) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Sample ``samples[a]`` seen from the knot of ``front.starts[a]``: local time ``tau (A, 1)``,
+    s, and the band ``[lo, hi] (A, J)`` that ``c2 + c3 tau`` of a segment from that start
+    keeps to pass within *wide* (rad, per joint) of it."""
+    tau = rec.t[samples][:, None] - front.t0
+    r = rec.y[samples] - front.p0 - front.v0 * tau
+    inv = 1.0 / (tau * tau)
+    return tau, (r - wide) * inv, (r + wide) * inv
+
+
+def _tighten(rec: _Recording, front: _Front, length: int, wide: FloatArray) -> NDArray[np.bool_]:
+    """Add the pairs ``(l - gap, l)`` of sample ``l = starts + length - 1`` to the front's
+    bounds (in place); whether each start's bounds have crossed, shape ``(A,)``."""
+    newest = front.starts + length - 1
+    tau_l, lo_l, hi_l = _strip(rec, front, newest, wide)
+    bounds = front.bounds
+    for gap in _GAPS:
+        if gap > length - 2:
+            break
+        tau_k, lo_k, hi_k = _strip(rec, front, newest - gap, wide)
+        inv = 1.0 / (tau_l - tau_k)
+        np.maximum(bounds[0], (lo_l - hi_k) * inv, out=bounds[0])
+        np.maximum(bounds[1], (lo_k - hi_l) * inv, out=bounds[1])
+        np.maximum(bounds[2], (tau_l * lo_k - tau_k * hi_l) * inv, out=bounds[2])
+        np.maximum(bounds[3], (tau_k * lo_l - tau_l * hi_k) * inv, out=bounds[3])
+    crossed = (bounds[0] + bounds[1] > 0) | (bounds[2] + bounds[3] > 0)
+    return np.asarray(crossed.any(axis=1), dtype=bool)
+
+
+def _long_segments(
+    rec: _Recording, limits: JointLimits | None
+) -> tuple[NDArray[np.intp], NDArray[np.intp]]:
+    """Every segment ``i -> j > i + 1`` within the tolerance at each sample strictly inside it
+    and (when given) within the limits: ``(starts, ends)``, grouped by length.
+
+    Every segment from start ``i`` is ``pos_i + vel_i tau + c2 tau² + c3 tau³`` (rule 1's knot
+    values). It is within ``tol`` of sample ``k`` exactly when ``c2 + c3 tau_k`` lies in
+    ``[lo_k, hi_k] = (r_k -+ tol) / tau_k²``, ``r_k = y_k - pos_i - vel_i tau_k``. Two samples
+    ``k < l`` then bound each coefficient alone (``d = tau_l - tau_k``)::
+
+        (lo_l - hi_k) / d <= c3 <= (hi_l - lo_k) / d
+        (tau_l lo_k - tau_k hi_l) / d <= c2 <= (tau_l hi_k - tau_k lo_l) / d
+
+    The lengths are searched in increasing order, all starts at once. At length ``L`` the
+    bounds of the pairs ``(l - gap, l)`` (``_GAPS``) of the inner samples so far bound every
+    segment from ``i`` of length ``L`` or more: once they cross, no such segment is within
+    the tolerance and the start is done; a segment of length ``L`` whose ``c2``, ``c3`` are
+    outside them is not either. The remaining ones are tested against the limits, then at
+    every inner sample. The bounds use only some pairs and a tolerance widened far above rounding, so they never
+    drop a segment within the tolerance: the search is exhaustive.
     """
-    t, y, pos, vel, tol = rec.t, rec.y, rec.pos, rec.vel, rec.tol
-    n = t.size
-    ends = starts[:, None] + np.arange(1, width + 1)  # (B, W)
-    valid = ends <= n - 1
-    ends = np.minimum(ends, n - 1)
-    h = (t[ends] - t[starts][:, None])[..., None]  # (B, W, 1)
-    coef = segment_coefficients(h, pos[starts][:, None], vel[starts][:, None], pos[ends], vel[ends])
-    ok = valid.copy()
-    if width < 2:
-        return ok
-    inner = np.minimum(starts[:, None] + np.arange(1, width), n - 1)  # (B, W-1) samples
-    tau = t[inner] - t[starts][:, None]
-    powers = np.stack([np.ones_like(tau), tau, tau * tau, tau * tau * tau], axis=2)
-    n_b, n_j = starts.size, pos.shape[1]
-    # (B, 4, J, W): ends innermost, so the test over joints below reduces a middle axis
-    table = coef.transpose(0, 2, 3, 1).reshape(n_b, 4, n_j * width)
-    values = np.matmul(powers, table).reshape(n_b, width - 1, n_j, width)
-    values -= y[inner][:, :, :, None]
-    np.abs(values, out=values)
-    near = (values <= tol[:, None]).all(axis=2)  # (B, W-1, W)
-    # sample k (i + 1 + k) is strictly inside the segment ending at i + 1 + w when k < w
-    outside = np.arange(width - 1)[:, None] >= np.arange(width)[None, :]
-    ok[:, 1:] &= (near | outside).all(axis=1)[:, 1:]
-    return ok
+    n, n_j = rec.t.size, rec.tol.size
+    everything = np.arange(n - 1)
+    front = _Front(
+        everything,
+        rec.t[:-1, None],
+        rec.pos[:-1],
+        rec.vel[:-1],
+        np.full((4, n - 1, n_j), -np.inf),
+    )
+    # |r| <= scale + |pos| + |vel| * span: the rounding of r and of the bounds is far below
+    wide = rec.tol * (1.0 + 1e-6) + 1e-9 * (
+        rec.scale + float(rec.t[-1] - rec.t[0]) * (np.abs(rec.vel).max(axis=0) + 1.0)
+    )
+    found_s, found_e = [everything[:0]], [everything[:0]]
+    for length in range(2, n):
+        front = front.keep(slice(0, int(np.searchsorted(front.starts, n - 1 - length, "right"))))
+        front = front.keep(~_tighten(rec, front, length, wide))
+        if not front.starts.size:
+            break
+        ends = front.starts + length
+        h = rec.t[ends][:, None] - front.t0
+        coef = segment_coefficients(h, front.p0, front.v0, rec.pos[ends], rec.vel[ends])
+        c2, c3 = coef[:, 2], coef[:, 3]
+        b = front.bounds
+        maybe = (c3 >= b[0]) & (-c3 >= b[1]) & (c2 >= b[2]) & (-c2 >= b[3])
+        cand = np.flatnonzero(maybe.all(axis=1))
+        if limits is not None:
+            cand = cand[
+                _within_limits(rec.t, rec.pos, rec.vel, front.starts[cand], ends[cand], limits)
+            ]
+        ok = _within_tolerance(rec, front.starts[cand], length, c2[cand], c3[cand])
+        found_s.append(front.starts[cand[ok]])
+        found_e.append(ends[cand[ok]])
+    return np.concatenate(found_s), np.concatenate(found_e)
+
+
+def _within_tolerance(
+    rec: _Recording, starts: NDArray[np.intp], length: int, c2: FloatArray, c3: FloatArray
+) -> NDArray[np.bool_]:
+    """Whether segments ``starts[p] -> starts[p] + length`` with power-basis coefficients
+    ``c2``, ``c3`` ``(P, J)`` are within *tol* at every sample strictly inside, shape ``(P,)``."""
+    inner = starts[:, None] + np.arange(1, length)  # (P, L-1)
+    tau = (rec.t[inner] - rec.t[starts][:, None])[..., None]
+    p0, v0 = rec.pos[starts][:, None], rec.vel[starts][:, None]
+    values = p0 + tau * (v0 + tau * (c2[:, None] + tau * c3[:, None])) - rec.y[inner]
+    return np.asarray((np.abs(values) <= rec.tol).all(axis=(1, 2)), dtype=bool)
 
 
 def _within_limits(
@@ -204,62 +292,42 @@ def _within_limits(
     return np.asarray(ok.all(axis=1), dtype=bool)
 
 
-def _feasible_block(
-    rec: _Recording, starts: NDArray[np.intp], limits: JointLimits | None
+def _feasible(
+    rec: _Recording, limits: JointLimits | None
 ) -> tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.intp]]:
-    """The feasible segments from *starts*: ``(seg_starts, seg_ends, costs)``, grouped by
-    start in the order of *starts*.
+    """Every feasible segment: ``(seg_starts, seg_ends, costs)`` sorted by start, then end.
 
     A segment ``i -> j`` is feasible when it is within *tol* at every inner sample and within
-    the limits; it costs 1, or ``n`` for ``j = i + 1`` beyond the limits (always allowed, so
-    that a path exists, but taken only where nothing else is). Ends are searched up to
-    ``_WINDOW`` samples ahead, doubled while the farthest one is still within the tolerance.
+    the limits (:func:`_long_segments`); it costs 1, or ``n`` for ``j = i + 1`` beyond the
+    limits (always allowed, so that a path exists, but taken only where nothing else is).
     """
     n = rec.t.size
-    ok = _tolerance_ok(rec, starts, _WINDOW)
-    ok[:, 0] = True  # adjacent samples: nothing inside
-    rows, cols = np.nonzero(ok)
-    seg_starts, seg_ends = starts[rows], starts[rows] + 1 + cols
-    extend = np.flatnonzero((starts + _WINDOW < n - 1) & ok[:, -1])
-    if extend.size:  # rare: a segment longer than the window may still be feasible
-        keep = ~np.isin(rows, extend)
-        parts_s, parts_e = [seg_starts[keep]], [seg_ends[keep]]
-        for b in extend.tolist():
-            i, row, window = int(starts[b]), ok[b], _WINDOW
-            while i + window < n - 1 and row[-1]:
-                window *= 2
-                row = _tolerance_ok(rec, starts[b : b + 1], window)[0]
-            row[0] = True
-            parts_e.append(i + 1 + np.flatnonzero(row))
-            parts_s.append(np.full(parts_e[-1].size, i))
-        seg_starts, seg_ends = np.concatenate(parts_s), np.concatenate(parts_e)
-        order = np.argsort(seg_starts, kind="stable")
-        seg_starts, seg_ends = seg_starts[order], seg_ends[order]
-    costs = np.ones(seg_starts.size, dtype=np.intp)
+    adjacent = np.arange(n - 1)
+    costs = np.ones(n - 1, dtype=np.intp)
     if limits is not None:
-        within = _within_limits(rec.t, rec.pos, rec.vel, seg_starts, seg_ends, limits)
-        adjacent = seg_ends == seg_starts + 1
-        costs[adjacent & ~within] = n
-        keep = within | adjacent
-        seg_starts, seg_ends, costs = seg_starts[keep], seg_ends[keep], costs[keep]
-    return seg_starts, seg_ends, costs
+        within = _within_limits(rec.t, rec.pos, rec.vel, adjacent, adjacent + 1, limits)
+        costs[~within] = n
+    long_starts, long_ends = _long_segments(rec, limits)
+    seg_starts = np.concatenate([adjacent, long_starts])
+    seg_ends = np.concatenate([adjacent + 1, long_ends])
+    order = np.lexsort((seg_ends, seg_starts))
+    costs = np.concatenate([costs, np.ones(long_starts.size, dtype=np.intp)])
+    return seg_starts[order], seg_ends[order], costs[order]
 
 
 def _select(rec: _Recording, limits: JointLimits | None) -> list[int]:
     """Fewest knots (a shortest path through feasible segments), as sample indices."""
     n = rec.t.size
+    seg_starts, seg_ends, costs = _feasible(rec, limits)
+    bounds = np.searchsorted(seg_starts, np.arange(n)).tolist()
     dist = np.full(n, n * n + 1, dtype=np.intp)
     prev = np.zeros(n, dtype=np.intp)
     dist[0] = 0
-    for first in range(0, n - 1, _STARTS_PER_BLOCK):
-        starts = np.arange(first, min(first + _STARTS_PER_BLOCK, n - 1))
-        seg_starts, seg_ends, costs = _feasible_block(rec, starts, limits)
-        bounds = np.searchsorted(seg_starts, [*starts.tolist(), n]).tolist()
-        for b, i in enumerate(starts.tolist()):  # in order: dist[i] is final when i is reached
-            ends, cost = seg_ends[bounds[b] : bounds[b + 1]], costs[bounds[b] : bounds[b + 1]]
-            better = dist[i] + cost < dist[ends]
-            dist[ends[better]] = dist[i] + cost[better]
-            prev[ends[better]] = i
+    for i in range(n - 1):  # in order: dist[i] is final when i is reached
+        ends, cost = seg_ends[bounds[i] : bounds[i + 1]], costs[bounds[i] : bounds[i + 1]]
+        better = dist[i] + cost < dist[ends]
+        dist[ends[better]] = dist[i] + cost[better]
+        prev[ends[better]] = i
     path = [n - 1]
     while path[-1] != 0:
         path.append(int(prev[path[-1]]))
@@ -426,7 +494,7 @@ def fit_recording(
     pos, vel = _smoothed(t, y, tol)
     if limits is not None:  # nearer the (inside) sample than before: still within tol
         pos = np.clip(pos, limits.lower, limits.upper)
-    knots = _select(_Recording(t, y, pos, vel, tol), limits)
+    knots = _select(_Recording(t, y, pos, vel, tol, np.abs(y).max(axis=0)), limits)
     traj = CubicHermite(t[knots], pos[knots], vel[knots], joint_names=names)
     scale, stretched = 1.0, 0
     if limits is not None:
