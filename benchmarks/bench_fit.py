@@ -17,6 +17,15 @@ joints and time (exact: jerk is constant on each cubic segment) of
 - the fitted trajectory, at the same duration (its time scale is printed: 1.000 means the
   recording's timing was kept).
 
+So that the fit time is not a figure of one problem, two recordings of another character
+are fitted too (same tolerance, same report of waypoints, deviation and fit time):
+
+- ``7 joints 60 Hz``: the 7 joints of ``configs/vx300s.toml`` for 60 s at 60 Hz, slower
+  sines (0.03–0.25 Hz) and drifting noise (white noise low-passed with a 0.1 s time
+  constant, 0.002 rad, plus 0.0005 rad white), seed 15: more samples per segment.
+- ``pick and place``: ``configs/arm6.toml`` for 60 s at 30 Hz, ten 3 s holds at random
+  poses joined by 3 s smoothstep moves, white noise 0.002 rad, seed 16: dwell segments.
+
 Run: ``python benchmarks/bench_fit.py``
 """
 
@@ -30,7 +39,7 @@ import numpy as np
 
 import trajectory as tj
 from trajectory.config import load_config
-from trajectory.fit import fit_recording
+from trajectory.fit import RecordingFit, fit_recording
 
 ROOT = Path(__file__).resolve().parents[1]
 RATE = 30.0
@@ -47,6 +56,66 @@ def recording(n_joints: int) -> tuple[np.ndarray, np.ndarray]:
     phase = rng.uniform(0.0, 2 * np.pi, (3, n_joints))
     clean = sum(amp[i] * np.sin(2 * np.pi * freq[i] * t[:, None] + phase[i]) for i in range(3))
     return t, clean + rng.normal(0.0, NOISE, clean.shape)
+
+
+def drifting_7j(n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """60 s at 60 Hz: slow sines with drifting sensor noise (see the module docstring)."""
+    rng = np.random.default_rng(15)
+    t = np.arange(0.0, DURATION, 1.0 / 60.0)
+    freq = rng.uniform(0.03, 0.25, (3, n_joints))
+    amp = rng.uniform(0.1, 0.25, (3, n_joints))
+    phase = rng.uniform(0.0, 2 * np.pi, (3, n_joints))
+    clean = sum(amp[i] * np.sin(2 * np.pi * freq[i] * t[:, None] + phase[i]) for i in range(3))
+    white = rng.normal(0.0, 1.0, clean.shape)
+    drift = np.zeros_like(white)
+    for k in range(1, t.size):  # first-order low-pass, time constant 0.1 s
+        drift[k] = np.exp(-1.0 / 6.0) * drift[k - 1] + white[k]
+    drift *= NOISE / drift.std()
+    return t, clean + drift + rng.normal(0.0, 0.0005, clean.shape)
+
+
+def pick_and_place(n_joints: int) -> tuple[np.ndarray, np.ndarray]:
+    """60 s at 30 Hz: 3 s holds joined by 3 s smoothstep moves, white noise."""
+    rng = np.random.default_rng(16)
+    t = np.arange(0.0, DURATION, 1.0 / RATE)
+    poses = rng.uniform(-0.6, 0.6, (11, n_joints))
+    cycle, phase = np.divmod(t, 6.0)
+    u = np.clip(phase - 3.0, 0.0, 3.0)[:, None] / 3.0  # 0 while holding, then 0 -> 1
+    start, end = poses[cycle.astype(int)], poses[cycle.astype(int) + 1]
+    clean = start + (end - start) * u * u * (3 - 2 * u)
+    return t, clean + rng.normal(0.0, NOISE, clean.shape)
+
+
+def timed_fit(
+    t: np.ndarray, y: np.ndarray, limits: tj.JointLimits, names: tuple[str, ...]
+) -> tuple[RecordingFit, float, float]:
+    """The fit and its wall and CPU time, s, best of 3."""
+    best = cpu = float("inf")
+    fits = []
+    for _ in range(3):
+        start, start_cpu = time.perf_counter(), time.process_time()
+        fits.append(fit_recording(t, y, TOLERANCE, limits, joint_names=names))
+        best = min(best, time.perf_counter() - start)
+        cpu = min(cpu, time.process_time() - start_cpu)
+    return fits[-1], best, cpu
+
+
+def other_recordings() -> None:
+    """The fit of the two recordings of another character (see the module docstring)."""
+    for label, config_name, make in (
+        ("7 joints 60 Hz", "vx300s.toml", drifting_7j),
+        ("pick and place", "arm6.toml", pick_and_place),
+    ):
+        config = load_config(ROOT / "configs" / config_name)
+        limits = config.limits
+        t, y = make(config.n_joints)
+        y = y + (limits.lower + limits.upper) / 2
+        fit, best, cpu = timed_fit(t, y, limits, config.joint_names)
+        ok = tj.check(fit.trajectory, limits).ok
+        print(f"{label:<16} {fit.n_samples} samples -> {fit.knots.size} waypoints "
+              f"({fit.reduction:.1f}x fewer), worst deviation {fit.worst_deviation:.5f} rad, "
+              f"fit {best:.3f} s wall, {cpu:.3f} s CPU, limits {'OK' if ok else 'VIOLATED'}, "
+              f"scale {fit.time_scale:.3f}")  # fmt: skip
 
 
 def jerk_rms(traj: tj.CubicHermite) -> float:
@@ -67,14 +136,7 @@ def main() -> None:
     t, y = recording(config.n_joints)
     y = y + (limits.lower + limits.upper) / 2
 
-    best = cpu = float("inf")
-    fit = None
-    for _ in range(3):
-        start, start_cpu = time.perf_counter(), time.process_time()
-        fit = fit_recording(t, y, TOLERANCE, limits, joint_names=config.joint_names)
-        best = min(best, time.perf_counter() - start)
-        cpu = min(cpu, time.process_time() - start_cpu)
-    assert fit is not None
+    fit, best, cpu = timed_fit(t, y, limits, config.joint_names)
     ours = fit.trajectory
     report = tj.check(ours, limits)
 
@@ -109,6 +171,7 @@ def main() -> None:
     print(f"jerk RMS         point-by-point {jerk_rms(replay):.2f} rad/s³, fitted "
           f"{jerk_rms(same):.3f} rad/s³ at the same {replay.duration:.2f} s "
           f"({jerk_rms(replay) / jerk_rms(same):.0f}x smoother)")  # fmt: skip
+    other_recordings()
 
 
 if __name__ == "__main__":
