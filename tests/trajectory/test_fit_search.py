@@ -29,7 +29,14 @@ LIMITS = JointLimits(
 )
 
 
-def within_limits(h: np.ndarray, p0, v0, p1, v1, limits: JointLimits) -> np.ndarray:
+def within_limits(
+    h: np.ndarray,
+    p0: np.ndarray,
+    v0: np.ndarray,
+    p1: np.ndarray,
+    v1: np.ndarray,
+    limits: JointLimits,
+) -> np.ndarray:
     """Per segment (rows), whether velocity, acceleration and jerk keep *limits*."""
     # second derivative in s = tau / h of the Hermite form, at s = 0 and s = 1
     d2_0 = -6 * p0 - 4 * h * v0 + 6 * p1 - 2 * h * v1
