@@ -214,8 +214,8 @@ def _long_segments(
     segment from ``i`` of length ``L`` or more: once they cross, no such segment is within
     the tolerance and the start is done; a segment of length ``L`` whose ``c2``, ``c3`` are
     outside them is not either. The remaining ones are tested against the limits, then at
-    every inner sample. The bounds use only some pairs and a tolerance widened far above rounding, so they never
-    drop a segment within the tolerance: the search is exhaustive.
+    every inner sample. The bounds use only some pairs and a tolerance widened far above
+    rounding, so they never drop a segment within the tolerance: the search is exhaustive.
     """
     n, n_j = rec.t.size, rec.tol.size
     everything = np.arange(n - 1)
