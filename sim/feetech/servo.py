@@ -238,7 +238,6 @@ class StsServo(FaultSubject):
         self.motor = Motor(self.params, position=(initial_position - 2048.0) * model.position_unit)
         self._init_faults()
         self._t = 0.0
-        self._boot_t = 0.0
         self._registered: tuple[int, bytes] | None = None
         self._overload_s = self._overcurrent_s = 0.0  # how long each condition has held, s
         self._onsets_done: set[float] = set()
@@ -310,7 +309,7 @@ class StsServo(FaultSubject):
         """Join a chain at ``t0`` (s) subject to ``faults`` (their windows count from ``t0``)."""
         self.faults = faults
         self.fault_epoch = t0
-        self._t = self._boot_t = t0
+        self._t = t0
         self._hold(t0)
 
     def heard(self, t: float) -> None:
@@ -619,7 +618,6 @@ class StsServo(FaultSubject):
         self.advance(t)
         self.memory[:EEPROM_END] = self._eeprom
         self.motor.velocity = 0.0
-        self._boot_t = t
         self._registered = None
         self._overload_s = self._overcurrent_s = 0.0
         self._power_on()
