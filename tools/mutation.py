@@ -202,17 +202,20 @@ MODULES: dict[str, Module] = {
             "tests/sim/test_sim_trace_golden.py",
             "tests/sim/test_feetech*_mutants.py",
         ),
-        1800,
+        3600,
     ),
+    # the simulated Dynamixel servo: its control table memory and control loop (the
+    # instruction set and register rules are sim_instructions')
     "sim_dynamixel": Module(
-        ("sim/dynamixel/*",),
+        ("sim/dynamixel/servo.py", "sim/dynamixel/motion.py"),
         (
             "tests/sim/test_conformance*.py",
             "tests/sim/test_chain*.py",
             "tests/sim/test_faults*.py",
-            "tests/sim/test_dynamixel*_mutants.py",
+            "tests/sim/test_sim_trace_golden.py",
+            "tests/sim/test_dynamixel*.py",
         ),
-        1800,
+        3000,
     ),
 }
 
