@@ -560,7 +560,8 @@ class StsServo(FaultSubject):
         return apply
 
     def _goal_here(self, t: float) -> None:
-        self.set("goal_position", round(self.present_steps()))
+        goal = self._items["goal_position"]  # a multi-turn shaft may lie beyond its range
+        self.set("goal_position", min(max(round(self.present_steps()), goal.min), goal.max))
         self._hold(t)
 
     def reg_write(self, address: int, data: bytes, t: float) -> None:
