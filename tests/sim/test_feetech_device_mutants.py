@@ -217,3 +217,73 @@ def test_a_power_cycle_forgets_a_registered_write() -> None:
     (reply,) = dev.execute(p.action(1), 0.6)
     assert reply.data == p.build_status(1, 0)
     assert servo.get("torque_enable") == 0
+
+
+# ------------------------------------------------------------------ StsDevices and the bus
+def test_a_unicast_reply_may_start_at_the_instruction_time() -> None:
+    (reply,) = StsDevices([StsServo(1)]).execute(p.ping(1), 0.5)
+    assert reply.after == 0.5
+
+
+def test_every_packet_of_one_execute_gets_its_replies() -> None:
+    dev = StsDevices([StsServo(1), StsServo(2)])
+    replies = dev.execute(p.ping(2) + p.ping(1), 0.0)
+    assert [r.data for r in replies] == [p.build_status(2, 0), p.build_status(1, 0)]
+
+
+def test_an_instruction_brings_every_listening_servo_to_its_time() -> None:
+    # servo 2 starts a 100-step move at 0 s (speed unlimited); a PING to servo 1 at 1 s
+    # integrates servo 2 too: it has arrived by then
+    moving = StsServo(2)
+    dev = StsDevices([StsServo(1), moving])
+    dev.execute(p.write(2, 40, b"\x01"), 0.0)
+    dev.execute(p.write(2, 42, (2148).to_bytes(2, "little")), 0.0)
+    dev.execute(p.ping(1), 1.0)
+    assert abs(moving.get("present_position") - 2148) <= 2
+
+
+def test_the_default_byte_time_is_10_us_for_the_broadcast_ping_slots() -> None:
+    # 1 Mbps: slot 6 × 10 µs; no return delay: servo 2 may start at 2 × 60 µs
+    (reply,) = StsDevices([StsServo(2, return_delay=0.0)]).execute(p.ping(p.BROADCAST_ID), 1.0)
+    assert reply.after == pytest.approx(1.0 + 120e-6)
+
+
+@pytest.mark.parametrize("params", [bytes([56]), bytes([56, 2, 0])])
+def test_a_read_without_exactly_address_and_length_is_ignored(params: bytes) -> None:
+    dev = StsDevices([StsServo(1)])
+    assert dev.execute(p.build_instruction(1, p.Instruction.READ, params), 0.0) == []
+
+
+def test_recovery_answers_an_empty_status() -> None:
+    dev = StsDevices([StsServo(1)])
+    (reply,) = dev.execute(p.build_instruction(1, p.Instruction.RECOVERY, b""), 0.0)
+    assert reply.data == p.build_status(1, 0)
+
+
+def test_a_broadcast_baud_rate_write_applies_to_every_servo() -> None:
+    servos = [StsServo(1), StsServo(2)]
+    dev = StsDevices(servos)
+    assert dev.execute(p.write(p.BROADCAST_ID, 6, b"\x04"), 0.0) == []  # code 4: 115 200
+    assert [s.baudrate for s in servos] == [115200, 115200]
+    # an instruction the servos do not know is ignored by all of them
+    unknown = p.build_instruction(p.BROADCAST_ID, 0x55, b"")
+    assert dev.execute(unknown, 0.1) == []
+
+
+def test_a_sync_read_of_one_servo_answers() -> None:
+    servos = [StsServo(1), StsServo(2, initial_position=1024)]
+    replies = StsDevices(servos).execute(p.sync_read(56, 2, [2]), 0.0)
+    assert [r.data for r in replies] == [p.build_status(2, 0, (1024).to_bytes(2, "little"))]
+
+
+@pytest.mark.parametrize(("shaft", "reads"), [(40000.0, 32767), (-40000.0, -32767)])
+def test_multi_turn_present_position_saturates_at_the_registers_range(
+    shaft: float, reads: int
+) -> None:
+    # multi-turn feedback, the shaft ±37 952 steps from the centre: beyond ±32 767, the
+    # 15-bit sign-magnitude range of Present Position
+    # (the servo holds where it is: its Goal Position is the nearest it can hold)
+    servo = StsServo(1, initial_position=shaft, phase=0x10)
+    assert servo.get("present_position") == reads
+    assert servo.get("goal_position") == reads
+    assert servo.read(56, 2, 0.0) == p.to_sign_magnitude(reads, 15).to_bytes(2, "little")
