@@ -214,6 +214,8 @@ MODULES: dict[str, Module] = {
             "tests/sim/test_faults*.py",
             "tests/sim/test_sim_trace_golden.py",
             "tests/sim/test_dynamixel*.py",
+            "tests/sim/test_dynamics.py",  # the control loop in every mode, reverse, time-based
+            "tests/drivers/test_servo_modes.py",  # current-based position (a gripper)
         ),
         3000,
     ),
