@@ -225,3 +225,16 @@ def test_a_goal_mid_move_continues_at_the_present_velocity() -> None:
     _w(servo, 116, 4095, 4, 0.5)
     servo.advance(0.502)
     assert servo.get("velocity_trajectory") == pytest.approx(50, abs=3)
+
+
+def test_registered_instruction_stays_0_when_the_present_values_are_refreshed() -> None:
+    # a read of the RAM block 64-146 covers the present values (refreshed) and Registered
+    # Instruction (69): after ACTION and after a reboot nothing is registered
+    servo = SimServo(1)
+    assert servo.reg_write(65, b"\x01", 0.0) == 0
+    assert servo.read(64, 83, 0.05)[1][69 - 64] == 1
+    assert servo.action(0.1) == 0
+    assert servo.read(64, 83, 0.15)[1][69 - 64] == 0
+    assert servo.reg_write(65, b"\x00", 0.2) == 0
+    servo.reboot(0.3)
+    assert servo.read(64, 83, 1.0)[1][69 - 64] == 0
