@@ -11,6 +11,7 @@ Virtual time only.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -25,7 +26,7 @@ from sim.errors import SimConfigError
 from sim.faults import Faults
 from sim.feetech import StsDevices, StsServo, sts_chain
 from sim.feetech.instructions import FeetechFamily
-from sim.feetech.memory import overlapping
+from sim.feetech.memory import codec, overlapping
 from sim.inprocess import InProcessPort
 
 STS = MODELS["STS3215"]
@@ -287,3 +288,41 @@ def test_multi_turn_present_position_saturates_at_the_registers_range(
     assert servo.get("present_position") == reads
     assert servo.get("goal_position") == reads
     assert servo.read(56, 2, 0.0) == p.to_sign_magnitude(reads, 15).to_bytes(2, "little")
+
+
+# ------------------------------------------------------------------ register access
+def test_codec_refuses_items_it_cannot_encode_by_name() -> None:
+    with pytest.raises(SimConfigError) as info:
+        codec(dataclasses.replace(STS["goal_position"], size=4))
+    assert str(info.value) == "goal_position: a 4-byte item is not an STS register"
+    with pytest.raises(SimConfigError) as info:
+        codec(dataclasses.replace(STS["id"], min=-1))
+    assert str(info.value) == "id: an unsigned item cannot have min -1"
+
+
+def test_a_write_below_an_items_minimum_is_clipped_up_to_it() -> None:
+    servo = StsServo(1)
+    assert STS["angular_resolution"].min == 1
+    (reply,) = StsDevices([servo]).execute(p.write(1, 30, b"\x00"), 0.0)
+    assert reply.data == p.build_status(1, 0)
+    assert servo.get("angular_resolution") == 1
+
+
+def test_torque_limit_caps_the_push_on_a_stalled_shaft() -> None:
+    # Torque Limit 300 (0.1 % units): a stalled shaft pushed far reads Present Load 300
+    servo = StsServo(1)
+    servo.set("unload_condition", 0)
+    servo.start(0.0, Faults.parse("stall=1@0.0"))
+    _push(servo, 0.0)
+    servo.write(48, (300).to_bytes(2, "little"), 0.0)
+    servo.advance(0.5)
+    assert abs(servo.get("present_load")) == pytest.approx(300, abs=5)
+
+
+def test_one_write_of_id_and_baud_rate_applies_both_after_the_reply() -> None:
+    servo = StsServo(1)
+    (reply,) = StsDevices([servo]).execute(p.write(1, 5, b"\x07\x04"), 0.0)
+    assert reply.data == p.build_status(1, 0)  # answered as ID 1 at 1 Mbps
+    assert (servo.id, servo.baudrate) == (1, 1_000_000)
+    reply.then(0.0)  # type: ignore[misc]
+    assert (servo.id, servo.baudrate) == (7, 115200)
