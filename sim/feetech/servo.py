@@ -238,7 +238,6 @@ class StsServo(FaultSubject):
         self.motor = Motor(self.params, position=(initial_position - 2048.0) * model.position_unit)
         self._init_faults()
         self._t = 0.0
-        self._boot_t = 0.0
         self._registered: tuple[int, bytes] | None = None
         self._overload_s = self._overcurrent_s = 0.0  # how long each condition has held, s
         self._onsets_done: set[float] = set()
@@ -310,7 +309,7 @@ class StsServo(FaultSubject):
         """Join a chain at ``t0`` (s) subject to ``faults`` (their windows count from ``t0``)."""
         self.faults = faults
         self.fault_epoch = t0
-        self._t = self._boot_t = t0
+        self._t = t0
         self._hold(t0)
 
     def heard(self, t: float) -> None:
@@ -561,7 +560,8 @@ class StsServo(FaultSubject):
         return apply
 
     def _goal_here(self, t: float) -> None:
-        self.set("goal_position", round(self.present_steps()))
+        goal = self._items["goal_position"]  # a multi-turn shaft may lie beyond its range
+        self.set("goal_position", min(max(round(self.present_steps()), goal.min), goal.max))
         self._hold(t)
 
     def reg_write(self, address: int, data: bytes, t: float) -> None:
@@ -619,7 +619,6 @@ class StsServo(FaultSubject):
         self.advance(t)
         self.memory[:EEPROM_END] = self._eeprom
         self.motor.velocity = 0.0
-        self._boot_t = t
         self._registered = None
         self._overload_s = self._overcurrent_s = 0.0
         self._power_on()
