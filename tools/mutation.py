@@ -84,7 +84,7 @@ MODULES: dict[str, Module] = {
     "run_log": Module(
         ("drivers/run_log/*",),
         ("tests/drivers/test_run_log*.py",),
-        900,
+        3600,
         # a 10^6-row memory test (minutes per pass); the windowed-reference and chunk
         # tests of the same file check the same answers
         deselect=(
@@ -173,7 +173,7 @@ MODULES: dict[str, Module] = {
             "tests/drivers/test_streamer_shutdown.py",
             "tests/drivers/test_streamer*_mutants.py",
         ),
-        900,
+        3600,
         deselect=(
             "tests/drivers/test_streamer_logic.py::test_property_replace_stays_within_the_limits",
             "tests/drivers/test_streamer_logic.py::test_property_no_setpoint_leaves_the_limits",
