@@ -84,7 +84,7 @@ MODULES: dict[str, Module] = {
     "run_log": Module(
         ("drivers/run_log/*",),
         ("tests/drivers/test_run_log*.py",),
-        4300,
+        3800,
         # a 10^6-row memory test (minutes per pass); the windowed-reference and chunk
         # tests of the same file check the same answers
         deselect=(
