@@ -62,10 +62,16 @@ def test_the_tracking_statistics_are_those_of_the_logged_rows() -> None:
     sink = Rows()
     result = Streamer(FakeBus(clock, LIMITS), clock, sinks=[sink]).run(move([[0, 0], [0.8, -1.5]]))
     assert result.ok, result.summary()
-    rows = [r for r in sink.rows if "stopping" not in r.flags and r.measured is not None]
-    assert len(rows) == result.cycles
-    err = np.array([r.reference - r.measured for r in rows])
-    np.testing.assert_allclose(result.rms_error, np.sqrt(np.mean(err**2, axis=0)), rtol=1e-9)
+    err = []
+    for r in sink.rows:
+        assert r.reference is not None
+        assert r.measured is not None
+        assert "stopping" not in r.flags
+        err.append(r.reference - r.measured)
+    assert len(err) == result.cycles
+    np.testing.assert_allclose(
+        result.rms_error, np.sqrt(np.mean(np.square(err), axis=0)), rtol=1e-9
+    )
     np.testing.assert_allclose(result.max_error, np.abs(err).max(axis=0), rtol=1e-12)
     assert np.all(result.rms_error > 0)
 
