@@ -252,7 +252,8 @@ class _NearKnots:
         pick_t = np.concatenate(self._pick_t) if self._pick_t else np.zeros(0)
         self._pick_t = [pick_t]
         n_before = np.searchsorted(pick_t, after, side="left")  # picks with t_p < times[k+1]
-        reach_of_last = np.where(n_before > 0, pick_t[np.maximum(n_before - 1, 0)], -math.inf)
+        # the last pick before times[k+1] (-inf when none, also before any pick is known)
+        reach_of_last = np.r_[-math.inf, pick_t][n_before]
         keep = (n_before > 0) & ((k <= 1) | (before <= reach_of_last + self.reach))
         if keep.any():
             self._kept.append((t[keep], q[keep], v[keep]))
