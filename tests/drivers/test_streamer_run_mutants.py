@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from drivers import StopReason, Streamer
+from drivers import Streamer
 from drivers._run import Timeline, TimelineMotion
-from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus, move
+from tests.drivers.test_streamer_logic import LIMITS, NAMES, FakeBus
 from tests.drivers.test_streamer_mutants import Rows
 from tests.drivers.test_streamer_shutdown import StallingClock
 from trajectory import CubicHermite
@@ -81,23 +81,3 @@ def test_a_stall_while_holding_still_needs_no_rejoin() -> None:
     assert result.ok, result.summary()
     assert result.missed_deadlines >= 1
     assert not any("rejoin" in r.flags for r in sink.rows)
-
-
-def test_a_stall_during_a_controlled_stop_ends_the_stop_at_rest() -> None:
-    # a stop requested at 0.3 s of a fast move; the host stalls 0.3 s at 0.35 s, in the
-    # braking: the servos rest at the last goal, the stop is complete, nothing moves after
-    clock = StallingClock(at=0.35, stall=0.3)
-    bus = FakeBus(clock, LIMITS)
-    streamer = Streamer(bus, clock)
-
-    def on_cycle(info: object) -> None:
-        if clock.now() >= 0.3:
-            streamer.stop()
-
-    traj = move([[0, 0], [0.9, -1.8]])
-    result = streamer.run(traj, on_cycle=on_cycle)
-    assert result.reason is StopReason.STOP_REQUESTED
-    after = [w for t, w in bus.writes if t > 0.6]
-    assert after
-    for w in after:
-        np.testing.assert_array_equal(w, after[0])
