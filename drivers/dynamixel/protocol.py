@@ -43,8 +43,11 @@ True
 from __future__ import annotations
 
 import enum
+import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from drivers.sync_write import FieldTemplate, append_blocks
 
@@ -150,6 +153,8 @@ class StatusErrorCode(enum.IntEnum):
 
 
 def _make_table() -> tuple[int, ...]:
+    """The CRC's definition: per byte value, the register after shifting it in bit by bit
+    (polynomial 0x8005, MSB first) from a zero register."""
     table = []
     for i in range(256):
         crc = i << 8
@@ -159,11 +164,42 @@ def _make_table() -> tuple[int, ...]:
     return tuple(table)
 
 
+#: Whether a 16-bit word in memory holds its first byte low (then :data:`_WORD_TABLE` and
+#: the register in :func:`crc16` are byte-swapped).
+_SWAPPED = sys.byteorder == "little"
+
+
+def _make_word_table(table: Sequence[int]) -> tuple[int, ...]:
+    """Per 16-bit word as it lies in memory (native order), the step of :func:`crc16` over
+    its two bytes from a register holding 0: two steps of ``table``, in the register form
+    of :func:`crc16` (byte-swapped where :data:`_SWAPPED`).
+
+    Feeding bytes ``b0 b1`` to register ``c`` equals feeding them to a zero register after
+    XOR-ing ``c`` into them (the register shifts one byte out per step), so one lookup of
+    ``c ^ (b0 << 8 | b1)`` does both steps.
+    """
+    t = np.asarray(table, dtype=np.int64)
+    index = np.arange(65536, dtype=np.int64)
+    if _SWAPPED:
+        index = ((index & 0xFF) << 8) | (index >> 8)  # the word's bytes in wire order
+    first = t[index >> 8]
+    out = ((first << 8) & 0xFFFF) ^ t[(first >> 8) ^ (index & 0xFF)]
+    if _SWAPPED:
+        out = ((out & 0xFF) << 8) | (out >> 8)
+    values: list[int] = out.tolist()
+    return tuple(values)
+
+
 _CRC_TABLE = _make_table()
+_WORD_TABLE = _make_word_table(_CRC_TABLE)
 
 
 def crc16(data: bytes | bytearray | memoryview | Sequence[int], crc: int = 0) -> int:
     """CRC-16/BUYPASS of ``data``, continuing from ``crc`` (0 to start).
+
+    Byte by byte it is ``crc = ((crc << 8) ^ T[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF`` with the
+    table of :func:`_make_table`; this takes two bytes a step (one lookup in the word table
+    derived from it, :func:`_make_word_table`), the first byte alone when the length is odd.
 
     Parameters
     ----------
@@ -177,9 +213,17 @@ def crc16(data: bytes | bytearray | memoryview | Sequence[int], crc: int = 0) ->
     int
         The 16-bit CRC; it goes on the wire low byte first.
     """
-    table = _CRC_TABLE
-    for b in data:
-        crc = ((crc << 8) ^ table[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    view = memoryview(data if isinstance(data, (bytes, bytearray, memoryview)) else bytes(data))
+    if len(view) & 1:
+        crc = ((crc << 8) ^ _CRC_TABLE[((crc >> 8) ^ view[0]) & 0xFF]) & 0xFFFF
+        view = view[1:]
+    words = _WORD_TABLE
+    if _SWAPPED:
+        crc = ((crc & 0xFF) << 8) | (crc >> 8)
+    for w in view.cast("H"):
+        crc = words[crc ^ w]
+    if _SWAPPED:
+        crc = ((crc & 0xFF) << 8) | (crc >> 8)
     return crc
 
 

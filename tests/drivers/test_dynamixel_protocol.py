@@ -37,6 +37,27 @@ def test_crc_matches_the_sdk_table() -> None:
     assert crc16(data) == PH.updateCRC(0, list(data), len(data))
 
 
+@given(st.binary(max_size=300), st.integers(0, 0xFFFF), st.integers(0, 300))
+@settings(max_examples=200)
+def test_crc_matches_the_sdk_on_any_bytes(data: bytes, start: int, cut: int) -> None:
+    # the SDK's updateCRC is the byte-by-byte definition; ours takes two bytes a step
+    expected = PH.updateCRC(start, list(data), len(data))
+    assert crc16(data, start) == expected
+    assert crc16(bytearray(data), start) == expected
+    assert crc16(list(data), start) == expected
+    assert crc16(memoryview(b"\x00" + data)[1:], start) == expected  # odd offset
+    head, tail = data[:cut], data[cut:]
+    assert crc16(tail, crc16(head, start)) == expected  # continuing over any split
+
+
+def test_golden_packets_of_the_reference() -> None:
+    # reference/dynamixel.md: the ping of ID 1 ends 19 4E; "123456789" gives 0xFEE8
+    ping = bytes.fromhex("ff ff fd 00 01 03 00 01")
+    assert crc16(ping) == 0x4E19
+    assert crc16(ping[1:], crc16(ping[:1])) == 0x4E19
+    assert crc16(b"123456789") == crc16(b"56789", crc16(b"1234")) == 0xFEE8
+
+
 def test_stuffed_value_round_trips() -> None:
     params = bytes([116, 0, 0x07, 0xFF, 0xFF, 0xFD])
     packet = build_instruction(1, 0x03, params)
