@@ -53,7 +53,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping
 from concurrent.futures import Future, ThreadPoolExecutor
-from typing import TYPE_CHECKING, Any, Protocol, TypeVar, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, TypeVar, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -336,20 +336,18 @@ def join_states(
         position[idx] = state.position
         velocity[idx] = state.velocity
         current[idx] = state.current
-        for local, k in enumerate(idx):
-            hardware[int(k)] = state.hardware_error[local] if state.hardware_error else 0
-            held = getattr(state, "holding", ())
-            holding[int(k)] = bool(held[local]) if held else False
-    extra: dict[str, Any] = {}
-    if "holding" in JointState.__dataclass_fields__:
-        extra["holding"] = tuple(holding)
+        joints = idx.tolist()
+        for k, error in zip(joints, state.hardware_error, strict=False):
+            hardware[k] = error
+        for k, held in zip(joints, state.holding, strict=False):
+            holding[k] = bool(held)
     return JointState(
         time=max(s.time for s in states.values()),
         position=position,
         velocity=velocity,
         current=current,
         hardware_error=tuple(hardware),
-        **extra,
+        holding=tuple(holding),
     )
 
 
