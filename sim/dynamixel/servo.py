@@ -462,7 +462,7 @@ class SimServo(FaultSubject):
         for item, value in plan:
             name = item.name
             size = item.size
-            old = self._u(name) if name in _EFFECT_ITEMS else 0
+            old = mem[64] if name == "torque_enable" else 0  # the one effect that needs it
             mem[item.address : item.address + size] = (value & ((1 << 8 * size) - 1)).to_bytes(
                 size, "little"
             )
