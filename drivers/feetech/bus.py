@@ -187,6 +187,12 @@ class FeetechBus(FamilyBus):
         self.last_load: NDArray[np.float64] | None = None
         self.stats = {"reads": 0, "read_failures": 0, "writes": 0}
         self._goal_write: GoalWrite | None = None  # built at the first write
+        self._goal_ticks: Sequence[int] | None = None
+        self._shape = (len(self._ids),)
+        self._encode_goals = self.units.goal_encoder(
+            self._goal_lo, self._goal_hi, self._tick_lo, self._tick_hi
+        )
+        self._no_current = np.full(len(self._ids), np.nan)
         self._state_read = StateRead(self._models[0], self._ids, self._read_items)
 
     @staticmethod
@@ -216,9 +222,13 @@ class FeetechBus(FamilyBus):
 
     # ---------------------------------------------------------------- context
     # ---------------------------------------------------------------- transactions
-    def _io(self, fn: Callable[[], _T], op: str) -> _T:
+    def _usable(self, op: str) -> None:
+        """Refuse ``op`` on a bus that is not open (or closing), or whose port was lost."""
         if self._lost or not (self._open or self._closing):
             self._check_usable(self._port_label(), op)
+
+    def _io(self, fn: Callable[[], _T], op: str) -> _T:
+        self._usable(op)
         try:
             return fn()
         except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
@@ -426,22 +436,41 @@ class FeetechBus(FamilyBus):
         SetpointOutOfRange
             A value is NaN or outside the limits (nothing is sent).
         """
-        q = self._checked_goal(positions)
-        ticks = np.minimum(np.maximum(self.units.ticks(q), self._tick_lo), self._tick_hi)
+        q = np.asarray(positions, dtype=float)
+        ticks = self._encode_goals(q.tolist()) if q.shape == self._shape else None
+        if ticks is None:  # a goal outside its range (or the wrong shape): say which
+            self._checked_goal(q)
+            raise AssertionError("unreachable: the check above raises")  # pragma: no cover
         self._sync_write(ticks)
 
-    def _sync_write(self, ticks: NDArray[np.int64]) -> None:
+    def _sync_write(self, ticks: Sequence[int]) -> None:
         """The goal SYNC WRITE; no drain first: the next read drains before it asks."""
         if self._goal_write is None:  # the blocks' fixed bytes (acceleration, time, speed)
             blocks = {sid: self._goal_block(k, 0) for k, sid in enumerate(self._ids)}
             item = self._models[0]["goal_position"]
             self._goal_write = GoalWrite(item, self._goal_address(0), blocks)
-        packet = self._goal_write.packet(ticks.tolist())
-        written = self._io(lambda: self._port.writePort(packet), "sync write")
+        packet = self._goal_write.packet(ticks)
+        self._usable("sync write")
+        try:
+            written = self._port.writePort(packet)
+        except BusError:
+            raise
+        except TRANSPORT_ERRORS as exc:
+            raise self._port_lost(self._port_label(), "sync write", exc) from exc
         if written != len(packet):
             raise BusError("sync write: the port took only part of the packet", self._ids)
-        self.last_goal_ticks = ticks
+        self._goal_ticks = ticks
         self.stats["writes"] += 1
+
+    @property
+    def last_goal_ticks(self) -> NDArray[np.int64] | None:
+        """The goal ticks of the last SYNC WRITE ``(J,)``, or None before the first."""
+        ticks = self._goal_ticks
+        return None if ticks is None else np.array(ticks, dtype=np.int64)
+
+    @last_goal_ticks.setter
+    def last_goal_ticks(self, ticks: NDArray[np.int64] | None) -> None:
+        self._goal_ticks = None if ticks is None else [int(t) for t in ticks]
 
     def read_state(self) -> JointState:
         """One SYNC READ of every joint; all or nothing.
@@ -453,22 +482,20 @@ class FeetechBus(FamilyBus):
         read = self._state_read
         self.stats["reads"] += 1
         try:
-            data = self._io(
-                lambda: request(self._port, read.packet, read.reply_length, "sync read", self._ids),
-                "sync read",
-            )
+            self._usable("sync read")
+            data = request(self._port, read.packet, read.reply_length, "sync read", self._ids)
             got = read.decode(data)
             if got is None:  # anything but the whole reply in order: the full decoder
-                frames = self._io(
-                    lambda: collect(
-                        self._port, data, self._ids, read.length, "sync read", self._names_of
-                    ),
-                    "sync read",
+                frames = collect(
+                    self._port, data, self._ids, read.length, "sync read", self._names_of
                 )
                 got = read.of_frames(frames)
-        except BusError:
+        except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
             self.stats["read_failures"] += 1
             raise
+        except TRANSPORT_ERRORS as exc:
+            self.stats["read_failures"] += 1
+            raise self._port_lost(self._port_label(), "sync read", exc) from exc
         errors, values = got
         self.errors = list(errors)
         if "present_load" in values:
@@ -476,11 +503,9 @@ class FeetechBus(FamilyBus):
         current = values.get("present_current")
         return JointState(
             time=self.clock.now(),
-            position=self.units.radians(values["present_position"]),
-            velocity=self.units.velocity(values["present_speed"]),
-            current=(
-                self.units.current(current) if current is not None else np.full(len(errors), np.nan)
-            ),
+            position=self.units.radians_of(values["present_position"]),
+            velocity=self.units.velocity_of(values["present_speed"]),
+            current=self._no_current.copy() if current is None else self.units.current(current),
             hardware_error=tuple(errors),
         )
 
@@ -510,4 +535,5 @@ class FeetechBus(FamilyBus):
     def hold(self) -> None:
         """Hold every joint where it is now."""
         state = self.read_state()
-        self._sync_write(np.clip(self.units.ticks(state.position), self._tick_lo, self._tick_hi))
+        ticks = np.clip(self.units.ticks(state.position), self._tick_lo, self._tick_hi)
+        self._sync_write(ticks.tolist())

@@ -70,11 +70,13 @@ class GoalWrite:
         ranges); a value that does not fit its bytes raises ``ValueError``.
         """
         sign = self._sign
-        if sign:
-            if ticks and (min(ticks) <= -sign or max(ticks) >= sign):
+        if sign and ticks:
+            low = min(ticks)
+            if low <= -sign or max(ticks) >= sign:
                 bad = next(v for v in ticks if not -sign < v < sign)
                 raise ValueError(f"goal {bad!r} does not fit the sign-magnitude register")
-            ticks = [v if v >= 0 else -v | sign for v in ticks]
+            if low < 0:
+                ticks = [v if v >= 0 else -v | sign for v in ticks]
         return self._template.fill_values(ticks)
 
 
@@ -111,7 +113,18 @@ class StateRead:
         n = len(ids)
         self._reply = struct.Struct("<" + ("5x" + body + "x") * n)  # FF FF ID LEN ERR .. CHK
         self._frames = struct.Struct("<" + body * n)  # the parameters only, joined
-        self._fields = [(k, i.name, i.sign_bit, len(items)) for k, i in enumerate(items)]
+        #: (place in the unpacked tuple, name, sign bit's value or 0, whether the sign bit is
+        #: the field's top bit, fields per servo) per item.
+        self._fields = [
+            (
+                k,
+                i.name,
+                0 if i.sign_bit is None else 1 << i.sign_bit,
+                i.sign_bit == 8 * i.size - 1,
+                len(items),
+            )
+            for k, i in enumerate(items)
+        ]
 
     def decode(self, data: bytes) -> tuple[bytes, dict[str, list[int]]] | None:
         """ERR byte per servo and the decoded values of each item (one per servo), when
@@ -129,11 +142,13 @@ class StateRead:
 
     def _values(self, raw: tuple[int, ...]) -> dict[str, list[int]]:
         out: dict[str, list[int]] = {}
-        for k, name, bit, step in self._fields:
+        for k, name, sign, top, step in self._fields:
             column = raw[k::step]
-            if bit is None:
+            if not sign or max(column) < sign:  # unsigned, or no sign bit (nor any above) set
                 out[name] = list(column)
+            elif top:  # no bits above the sign bit
+                out[name] = [v if v < sign else sign - v for v in column]
             else:
-                mask, sign = (1 << bit) - 1, 1 << bit
+                mask = sign - 1
                 out[name] = [-(v & mask) if v & sign else v & mask for v in column]
         return out

@@ -80,6 +80,11 @@ def request(port: Any, packet: bytes, reply_length: int, op: str, ids: Sequence[
     The packet timeout counts the instruction and the reply; returns what arrived by then
     (all of it, or less when the deadline passed).
     """
+    if isinstance(port, FeetechPort):  # the same steps in one call
+        data = port.transact(packet, reply_length)
+        if data is None:
+            raise BusError(f"{op}: the port took only part of the packet", ids)
+        return data
     send(port, packet, op, ids)
     port.setPacketTimeout(len(packet) + reply_length)
     return bytes(port.readPort(reply_length))  # waits until all of it is there, or the deadline

@@ -10,6 +10,10 @@ either and the official ``scservo_sdk`` could drive this one:
 - ``setPacketTimeout(n) = n · t_byte + 2 · latency_ms + margin_ms``; ``latency_ms`` defaults
   to the USB adapter's ``latency_timer`` (Linux sysfs), else 1 ms.
 - any positive baud rate (the STS codes go down to 38 400 and up to 1 M).
+- ``transact(packet, n)`` is one transaction of :mod:`drivers.feetech.link` in one call:
+  what ``getBytesAvailable`` + ``readPort`` (drop what waits), ``writePort``,
+  ``setPacketTimeout(len(packet) + n)`` and ``readPort(n)`` do, with one ``poll`` to learn
+  that nothing waits.
 
 Examples
 --------
@@ -27,7 +31,7 @@ from __future__ import annotations
 from typing import Any
 
 from drivers.errors import PortError
-from drivers.port import OPEN_ERRORS, PolledPort, open_error
+from drivers.port import OPEN_ERRORS, PolledPort, open_error, read_until, write_all
 
 __all__ = ["FeetechPort"]
 
@@ -92,3 +96,19 @@ class FeetechPort(PolledPort):
     def isPacketTimeout(self) -> bool:
         """Whether the packet deadline has passed."""
         return self._remaining_ms() <= 0.0
+
+    def transact(self, packet: bytes, reply_length: int) -> bytes | None:
+        """Drop what waits, write ``packet``, read a reply of ``reply_length`` bytes.
+
+        Returns what arrived by the packet deadline (all of it, or less once it passed),
+        or None when the port took only part of ``packet``.
+        """
+        poller = self._poller
+        if poller is None or poller.poll(0):  # something waits (or cannot tell): drop it
+            waiting = self.getBytesAvailable()
+            if waiting > 0:
+                self.readPort(waiting)
+        if write_all(self.ser, self._fd, packet) != len(packet):
+            return None
+        self.setPacketTimeout(len(packet) + reply_length)
+        return read_until(self._fd, poller, reply_length, self._remaining_ms)

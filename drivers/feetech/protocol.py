@@ -42,6 +42,7 @@ Examples
 from __future__ import annotations
 
 import enum
+import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -217,7 +218,7 @@ class SyncWriteTemplate(FieldTemplate):
     True
     """
 
-    __slots__ = ("_fixed", "_size")
+    __slots__ = ("_args", "_at_args", "_fields", "_fixed", "_size", "_whole")
 
     def __init__(
         self,
@@ -236,6 +237,27 @@ class SyncWriteTemplate(FieldTemplate):
         field = [at + i for at in self._at for i in range(self._size)]
         #: Sum of the bytes under the checksum outside the fields (they never change).
         self._fixed = sum(self._buf[2:-1]) - sum(self._buf[i] for i in field)
+        # fill_values packs the whole packet at once: every byte a "B" but each field one
+        # unsigned little-endian value of ``size`` bytes (its place in ``_args``: _at_args)
+        code = "H" if self._size == 2 else "B"
+        layout, i = "<", 0
+        args: list[int] = []
+        places: list[int] = []
+        while i < len(self._buf):
+            if self._size and i in self._at:
+                layout, i = layout + code, i + self._size
+                places.append(len(args))
+                args.append(0)
+            else:
+                layout, i = layout + "B", i + 1
+                args.append(self._buf[i - 1])
+        self._whole = struct.Struct(layout)
+        self._args = args
+        step = length + 2 - self._size  # args per servo: its ID and block
+        self._at_args = slice(places[0], places[0] + len(places) * step, step) if places else None
+        if not places and self._size:
+            self._at_args = slice(0, 0)  # no servos
+        self._fields = struct.Struct(f"<{len(blocks)}{code}")
 
     def packet(self, fields: Sequence[bytes]) -> bytes:
         """The packet with each servo's field set to its entry of ``fields``."""
@@ -252,28 +274,19 @@ class SyncWriteTemplate(FieldTemplate):
             A wrong count, a value that does not fit ``size`` unsigned bytes, or a field
             that does not fit its block.
         """
-        buf = self._buf
         if len(raw) != len(self._at):
             raise ValueError(f"{len(raw)} fields for {len(self._at)} servos")
-        if not self._size:
+        if self._at_args is None:
             raise ValueError("the field does not fit its block at this offset; give size=1")
-        total = self._fixed
-        try:  # a bytearray item refuses anything outside 0..255: so does a field's byte
-            if self._size == 2:
-                for at, v in zip(self._at, raw, strict=True):
-                    low, high = v & 0xFF, v >> 8
-                    buf[at + 1] = high
-                    buf[at] = low
-                    total += low + high
-            else:
-                for at, v in zip(self._at, raw, strict=True):
-                    buf[at] = v
-                    total += v
-        except ValueError:
+        try:  # the struct refuses anything outside 0 .. 2**(8 * size) - 1
+            total = self._fixed + sum(self._fields.pack(*raw))
+        except struct.error:
             bad = next(v for v in raw if not 0 <= v < 1 << (8 * self._size))
             raise ValueError(f"register value {bad!r} does not fit {self._size} bytes") from None
-        buf[-1] = ~total & 0xFF
-        return bytes(buf)
+        args = self._args
+        args[self._at_args] = raw
+        args[-1] = ~total & 0xFF
+        return self._whole.pack(*args)
 
 
 def status_errors(data: bytes, ids: bytes, length: int) -> bytes | None:

@@ -33,13 +33,13 @@ Examples
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drivers.feetech.control_table import ServoModel
-from drivers.units import JointUnits, UnitConverter
+from drivers.units import TWO_PI, JointUnits, UnitConverter
 
 __all__ = ["FeetechUnits"]
 
@@ -58,6 +58,18 @@ class FeetechUnits(UnitConverter):
         self._volt = np.array([m["present_voltage"].unit for m in models], dtype=float)
         self._speed_max = np.array([m["goal_speed"].max for m in models], dtype=np.int64)
         self._accel_max = np.array([m["acceleration"].max for m in models], dtype=np.int64)
+        #: Per joint (center tick, direction, offset, ticks per turn, velocity unit) as
+        #: Python floats: the per-cycle conversions of a few joints, without numpy calls.
+        self._rows = tuple(
+            zip(
+                self._center.tolist(),
+                self._dir.tolist(),
+                self._offset.tolist(),
+                self._tpr.tolist(),
+                self._vel.tolist(),
+                strict=True,
+            )
+        )
 
     @classmethod
     def for_joints(cls, joints: Sequence[tuple[ServoModel, float, int]]) -> FeetechUnits:
@@ -75,6 +87,62 @@ class FeetechUnits(UnitConverter):
             for model, offset, direction in joints
         ]
         return cls(units, [m for m, _, _ in joints])
+
+    def goal_encoder(
+        self,
+        lower: ArrayLike,
+        upper: ArrayLike,
+        tick_lo: ArrayLike,
+        tick_hi: ArrayLike,
+    ) -> Callable[[Sequence[float]], list[int] | None]:
+        """A function from goals (rad, one per joint) to ticks, for the streaming cycle.
+
+        It returns None when a goal is NaN or outside ``[lower, upper]`` of its joint (the
+        caller raises), else :meth:`ticks` of the goals, each clipped to
+        ``[tick_lo, tick_hi]``, as a list: the same float arithmetic in the same order, so
+        the same ticks, in plain Python (faster than numpy at a few joints).
+        """
+        rows = tuple(
+            (lo, hi, t_lo, t_hi, center, sense, offset, tpr)
+            for lo, hi, t_lo, t_hi, (center, sense, offset, tpr, _) in zip(
+                np.asarray(lower, dtype=float).tolist(),
+                np.asarray(upper, dtype=float).tolist(),
+                np.asarray(tick_lo, dtype=np.int64).tolist(),
+                np.asarray(tick_hi, dtype=np.int64).tolist(),
+                self._rows,
+                strict=True,
+            )
+        )
+
+        def encode(goals: Sequence[float]) -> list[int] | None:
+            out = []
+            for q, (lo, hi, t_lo, t_hi, center, sense, offset, tpr) in zip(
+                goals, rows, strict=True
+            ):
+                if not lo <= q <= hi:  # NaN fails too
+                    return None
+                tick = round(center + (sense * q + offset) * tpr / TWO_PI)
+                out.append(t_lo if tick < t_lo else t_hi if tick > t_hi else tick)
+            return out
+
+        return encode
+
+    def radians_of(self, ticks: Sequence[int]) -> NDArray[np.float64]:
+        """:meth:`radians` of a few joints' ticks (a list), in plain Python: bit for bit."""
+        rows = self._rows
+        return np.array(
+            [
+                ((t - center) * TWO_PI / tpr - offset) * sense
+                for t, (center, sense, offset, tpr, _) in zip(ticks, rows, strict=True)
+            ]
+        )
+
+    def velocity_of(self, raw: Sequence[int]) -> NDArray[np.float64]:
+        """:meth:`velocity` of a few joints' registers (a list), in plain Python: bit for bit."""
+        rows = self._rows
+        return np.array(
+            [v * unit * sense for v, (_, sense, _, _, unit) in zip(raw, rows, strict=True)]
+        )
 
     def goal_speed_raw(self, velocity: ArrayLike) -> NDArray[np.int64]:
         """Speed magnitude (rad/s) -> Goal Speed units, rounded up, at least 1, capped.
