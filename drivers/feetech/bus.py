@@ -72,7 +72,7 @@ from drivers.feetech.control_table import (
     ServoModel,
     model_by_number,
 )
-from drivers.feetech.cycle import GoalWrite, StateRead
+from drivers.feetech.cycle import GoalWrite, StateRead, cycle_state
 from drivers.feetech.link import collect, exchange, firmware_number, request, send
 from drivers.feetech.port import FeetechPort
 from drivers.feetech.units import FeetechUnits
@@ -501,12 +501,12 @@ class FeetechBus(FamilyBus):
         if "present_load" in values:
             self.last_load = self.units.load(values["present_load"])
         current = values.get("present_current")
-        return JointState(
-            time=self.clock.now(),
-            position=self.units.radians_of(values["present_position"]),
-            velocity=self.units.velocity_of(values["present_speed"]),
-            current=self._no_current.copy() if current is None else self.units.current(current),
-            hardware_error=tuple(errors),
+        return cycle_state(
+            self.clock.now(),
+            self.units.radians_of(values["present_position"]),
+            self.units.velocity_of(values["present_speed"]),
+            self._no_current.copy() if current is None else self.units.current(current),
+            tuple(errors),
         )
 
     # ---------------------------------------------------------------- calibration

@@ -7,15 +7,17 @@ Rules:
   patched in per cycle: byte for byte :func:`drivers.feetech.protocol.sync_write` of the
   same blocks (and ``scservo_sdk``'s ``GroupSyncWrite``).
 - :class:`StateRead` is the SYNC READ of the state items and the layout of its reply. A
-  reply is checked in one pass at fixed offsets
-  (:func:`drivers.feetech.protocol.status_errors`: header, ID, LEN, ERR, checksum of every
-  status) and decoded with one :func:`numpy.frombuffer`; anything else is the full
+  reply is checked and unpacked in one pass at fixed offsets
+  (:class:`drivers.feetech.protocol.StatusRun`: header, ID, LEN, ERR, checksum of every
+  status, every field in one ``struct`` unpack); anything else is the full
   decoder's (:func:`drivers.feetech.link.collect`), whose frames :meth:`StateRead.of_frames`
   decodes the same way. Nothing here does I/O.
 - Every servo of the bus lays the read items out as the first one does (one SYNC READ
   asks all of them for the same address and length).
+- :func:`cycle_state` is the cycle's :class:`~drivers.bus.JointState`, built without the
+  frozen dataclass's per-field ``object.__setattr__`` (equal to the constructor's).
 - Sign-magnitude fields are decoded as :func:`~drivers.feetech.protocol.from_sign_magnitude`
-  does (bits above the sign bit ignored), all servos' fields in one ``struct`` unpack.
+  does (bits above the sign bit ignored); a column with no sign bit set is taken as it is.
 
 Examples
 --------
@@ -35,10 +37,35 @@ from __future__ import annotations
 import struct
 from collections.abc import Mapping, Sequence
 
+import numpy as np
+from numpy.typing import NDArray
+
+from drivers.bus import JointState
 from drivers.feetech import protocol as p
 from drivers.feetech.control_table import ControlItem, ServoModel
 
-__all__ = ["GoalWrite", "StateRead"]
+__all__ = ["GoalWrite", "StateRead", "cycle_state"]
+
+
+def cycle_state(
+    time: float,
+    position: NDArray[np.float64],
+    velocity: NDArray[np.float64],
+    current: NDArray[np.float64],
+    hardware_error: tuple[int, ...],
+) -> JointState:
+    """``JointState(time, position, velocity, current, hardware_error)`` (``holding``
+    empty), its attributes set at once rather than one ``object.__setattr__`` each."""
+    state: JointState = object.__new__(JointState)
+    state.__dict__.update(
+        time=time,
+        position=position,
+        velocity=velocity,
+        current=current,
+        hardware_error=hardware_error,
+        holding=(),
+    )
+    return state
 
 
 class GoalWrite:
@@ -93,7 +120,7 @@ class StateRead:
         The items read, in address order (the block runs from the first to the last).
     """
 
-    __slots__ = ("_fields", "_frames", "_reply", "ids", "length", "packet", "reply_length")
+    __slots__ = ("_fields", "_frames", "_run", "ids", "length", "packet", "reply_length")
 
     def __init__(self, model: ServoModel, ids: Sequence[int], names: Sequence[str]) -> None:
         items = sorted((model[name] for name in names), key=lambda i: i.address)
@@ -110,18 +137,17 @@ class StateRead:
             body += f"{item.address - at}x" + ("B" if item.size == 1 else "H")
             at = item.end
         body += f"{self.length - (at - start)}x"
-        n = len(ids)
-        self._reply = struct.Struct("<" + ("5x" + body + "x") * n)  # FF FF ID LEN ERR .. CHK
-        self._frames = struct.Struct("<" + body * n)  # the parameters only, joined
-        #: (place in the unpacked tuple, name, sign bit's value or 0, whether the sign bit is
-        #: the field's top bit, fields per servo) per item.
+        valid = max(ids, default=0) <= p.MAX_ID  # else the full decoder refuses every reply
+        self._run = p.StatusRun(self.ids, self.length, body) if valid else None
+        self._frames = struct.Struct("<" + body * len(ids))  # the parameters only, joined
+        #: (place among a servo's fields, name, sign bit's value or 0, whether the sign bit
+        #: is the field's top bit) per item.
         self._fields = [
             (
                 k,
                 i.name,
                 0 if i.sign_bit is None else 1 << i.sign_bit,
                 i.sign_bit == 8 * i.size - 1,
-                len(items),
             )
             for k, i in enumerate(items)
         ]
@@ -130,20 +156,23 @@ class StateRead:
         """ERR byte per servo and the decoded values of each item (one per servo), when
         ``data`` is exactly the reply of every servo in order; otherwise None (the full
         decoder's)."""
-        errors = p.status_errors(data, self.ids, self.length)
-        if errors is None:
+        run = self._run
+        values = None if run is None else run.unpack(data)
+        if run is None or values is None:
             return None
-        return errors, self._values(self._reply.unpack(data))
+        return bytes(values[1 :: run.step]), self._values(values, 2, run.step)
 
     def of_frames(self, frames: Sequence[p.Frame]) -> tuple[bytes, dict[str, list[int]]]:
         """As :meth:`decode`, from the full decoder's frames (one per ID, checked)."""
         errors = bytes(f.error for f in frames)
-        return errors, self._values(self._frames.unpack(b"".join(f.params for f in frames)))
+        raw = self._frames.unpack(b"".join(f.params for f in frames))
+        return errors, self._values(raw, 0, len(self._fields))
 
-    def _values(self, raw: tuple[int, ...]) -> dict[str, list[int]]:
+    def _values(self, raw: tuple[int, ...], first: int, step: int) -> dict[str, list[int]]:
+        """Item ``k``'s value of each servo is ``raw[first + k :: step]``; decoded."""
         out: dict[str, list[int]] = {}
-        for k, name, sign, top, step in self._fields:
-            column = raw[k::step]
+        for k, name, sign, top in self._fields:
+            column = raw[first + k :: step]
             if not sign or max(column) < sign:  # unsigned, or no sign bit (nor any above) set
                 out[name] = list(column)
             elif top:  # no bits above the sign bit

@@ -42,6 +42,7 @@ Examples
 from __future__ import annotations
 
 import enum
+import functools
 import struct
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -57,6 +58,7 @@ __all__ = [
     "Frame",
     "FrameDecoder",
     "Instruction",
+    "StatusRun",
     "SyncWriteTemplate",
     "action",
     "build_instruction",
@@ -218,7 +220,7 @@ class SyncWriteTemplate(FieldTemplate):
     True
     """
 
-    __slots__ = ("_args", "_at_args", "_fields", "_fixed", "_size", "_whole")
+    __slots__ = ("_fields", "_fixed", "_size", "_slices")
 
     def __init__(
         self,
@@ -237,27 +239,15 @@ class SyncWriteTemplate(FieldTemplate):
         field = [at + i for at in self._at for i in range(self._size)]
         #: Sum of the bytes under the checksum outside the fields (they never change).
         self._fixed = sum(self._buf[2:-1]) - sum(self._buf[i] for i in field)
-        # fill_values packs the whole packet at once: every byte a "B" but each field one
-        # unsigned little-endian value of ``size`` bytes (its place in ``_args``: _at_args)
-        code = "H" if self._size == 2 else "B"
-        layout, i = "<", 0
-        args: list[int] = []
-        places: list[int] = []
-        while i < len(self._buf):
-            if self._size and i in self._at:
-                layout, i = layout + code, i + self._size
-                places.append(len(args))
-                args.append(0)
-            else:
-                layout, i = layout + "B", i + 1
-                args.append(self._buf[i - 1])
-        self._whole = struct.Struct(layout)
-        self._args = args
-        step = length + 2 - self._size  # args per servo: its ID and block
-        self._at_args = slice(places[0], places[0] + len(places) * step, step) if places else None
-        if not places and self._size:
-            self._at_args = slice(0, 0)  # no servos
-        self._fields = struct.Struct(f"<{len(blocks)}{code}")
+        # fill_values packs the fields at once and puts their low / high bytes in place
+        # with one slice assignment each
+        count = len(self._at)
+        stride = length + 1
+        first = self._at[0] if self._at else 0
+        self._slices = [
+            slice(first + i, first + i + count * stride, stride) for i in range(self._size)
+        ]
+        self._fields = struct.Struct(f"<{count}{'H' if self._size == 2 else 'B'}")
 
     def packet(self, fields: Sequence[bytes]) -> bytes:
         """The packet with each servo's field set to its entry of ``fields``."""
@@ -276,28 +266,89 @@ class SyncWriteTemplate(FieldTemplate):
         """
         if len(raw) != len(self._at):
             raise ValueError(f"{len(raw)} fields for {len(self._at)} servos")
-        if self._at_args is None:
+        if not self._size:
             raise ValueError("the field does not fit its block at this offset; give size=1")
         try:  # the struct refuses anything outside 0 .. 2**(8 * size) - 1
-            total = self._fixed + sum(self._fields.pack(*raw))
+            packed = self._fields.pack(*raw)
         except struct.error:
             bad = next(v for v in raw if not 0 <= v < 1 << (8 * self._size))
             raise ValueError(f"register value {bad!r} does not fit {self._size} bytes") from None
-        args = self._args
-        args[self._at_args] = raw
-        args[-1] = ~total & 0xFF
-        return self._whole.pack(*args)
+        buf = self._buf
+        if self._size == 2:
+            low, high = self._slices
+            buf[low] = packed[0::2]
+            buf[high] = packed[1::2]
+        else:
+            buf[self._slices[0]] = packed
+        buf[-1] = ~(self._fixed + sum(packed)) & 0xFF
+        return bytes(buf)
+
+
+class StatusRun:
+    """The layout of one status per ID of ``ids``, in order, each with ``length`` parameter
+    bytes: a reply checked and unpacked in one pass.
+
+    :meth:`unpack` returns, per status, ``(header, ERR, *fields)`` (``header``: the bytes
+    FF FF ID LEN as one little-endian int) when the reply is exactly that, well formed
+    (header, ID, LEN, ERR <= 0x7F, every checksum); otherwise None. Where it returns values,
+    :class:`FrameDecoder` decodes the same frames.
+
+    Parameters
+    ----------
+    ids : bytes
+        The IDs, in the order they answer (each <= :data:`MAX_ID`).
+    length : int
+        Parameter bytes of each status.
+    fields : str
+        :mod:`struct` codes of the parameters (little-endian, ``length`` bytes); default
+        none (skipped).
+    """
+
+    __slots__ = ("_ffs", "_headers", "_spans", "_step", "_struct", "length", "step")
+
+    def __init__(self, ids: bytes, length: int, fields: str = "") -> None:
+        per = length + 6
+        n = len(ids)
+        body = fields or f"{length}x"
+        self._struct = struct.Struct("<" + ("IB" + body + "x") * n)
+        #: Values per status in what :meth:`unpack` returns.
+        self.step = 2 + len(struct.unpack("<" + body, bytes(length)))
+        self.length = per * n
+        self._headers = tuple(0xFFFF | sid << 16 | (length + 2) << 24 for sid in ids)
+        self._spans = [slice(k * per + 2, (k + 1) * per) for k in range(n)]  # ID .. CHK
+        self._ffs = b"\xff" * n
+
+    def unpack(self, data: bytes) -> tuple[int, ...] | None:
+        """The values of ``data`` (see the class), or None where it is not that reply."""
+        if len(data) != self.length:
+            return None
+        values = self._struct.unpack(data)
+        step = self.step
+        if values[0::step] != self._headers or (values and max(values[1::step]) > _MAX_ERROR):
+            return None
+        # each status's bytes from ID to CHK sum to 0xFF (mod 256): one C loop for all
+        if bytes(map(_LOW_BYTE, map(sum, map(data.__getitem__, self._spans)))) != self._ffs:
+            return None
+        return values
+
+
+_LOW_BYTE = (0xFF).__and__
+
+
+@functools.lru_cache(maxsize=64)
+def _status_run(ids: bytes, length: int) -> StatusRun:
+    return StatusRun(ids, length)
 
 
 def status_errors(data: bytes, ids: bytes, length: int) -> bytes | None:
     """The ERR bytes of ``data`` when it is exactly one well-formed status per ID of
     ``ids`` (in order), each with ``length`` parameter bytes; otherwise None.
 
-    One pass at fixed offsets (header, ID, LEN, ERR <= 0x7F, checksum of each status):
-    the fast path of a host collecting a sync read. Where it returns ERR bytes,
-    :class:`FrameDecoder` decodes the same frames; anything else (a corrupt, short,
-    foreign or missing status, noise) is left to the decoder. Status ``k``'s parameters
-    are ``data[k * (length + 6) + 5 :][:length]``.
+    One pass at fixed offsets (header, ID, LEN, ERR <= 0x7F, checksum of each status,
+    :class:`StatusRun`): the fast path of a host collecting a sync read. Where it returns
+    ERR bytes, :class:`FrameDecoder` decodes the same frames; anything else (a corrupt,
+    short, foreign or missing status, noise) is left to the decoder. Status ``k``'s
+    parameters are ``data[k * (length + 6) + 5 :][:length]``.
 
     Examples
     --------
@@ -306,25 +357,10 @@ def status_errors(data: bytes, ids: bytes, length: int) -> bytes | None:
     >>> status_errors(bytes.fromhex("ffff0104001805de"), bytes([1]), 2) is None   # checksum
     True
     """
-    per = length + 6
-    n = len(ids)
-    if len(data) != per * n or (n and max(ids) > MAX_ID):
+    if ids and max(ids) > MAX_ID:
         return None
-    ffs = b"\xff" * n
-    errors = data[4::per]
-    if (
-        data[0::per] != ffs
-        or data[1::per] != ffs
-        or data[2::per] != ids
-        or data[3::per] != bytes((length + 2,)) * n
-        or (n and max(errors) > _MAX_ERROR)
-    ):
-        return None
-    end = per - 3  # from the ID to the checksum
-    for i in range(2, per * n, per):
-        if ~sum(data[i : i + end]) & 0xFF != data[i + end]:
-            return None
-    return errors
+    values = _status_run(bytes(ids), length).unpack(data)
+    return None if values is None else bytes(values[1::2])
 
 
 def statuses_in_order(data: bytes, ids: Sequence[int], length: int) -> list[Frame] | None:
