@@ -56,6 +56,7 @@ def test_the_goal_encoder_is_the_range_check_ticks_and_clip(
         return
     expected = np.clip(units.ticks(goals), tick_lo, tick_hi)
     assert got == expected.tolist()
+    assert got is not None
     assert all(type(t) is int for t in got)
 
 
