@@ -34,7 +34,6 @@ Examples
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from operator import le
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -103,21 +102,28 @@ class FeetechUnits(UnitConverter):
         ``[tick_lo, tick_hi]``, as a list: the same float arithmetic in the same order, so
         the same ticks, in plain Python (faster than numpy at a few joints).
         """
-        lo = tuple(np.asarray(lower, dtype=float).tolist())
-        hi = tuple(np.asarray(upper, dtype=float).tolist())
-        t_lo = tuple(np.asarray(tick_lo, dtype=np.int64).tolist())
-        t_hi = tuple(np.asarray(tick_hi, dtype=np.int64).tolist())
-        rows = tuple((center, sense, offset, tpr) for center, sense, offset, tpr, _ in self._rows)
+        rows = tuple(
+            (lo, hi, t_lo, t_hi, center, sense, offset, tpr)
+            for lo, hi, t_lo, t_hi, (center, sense, offset, tpr, _) in zip(
+                np.asarray(lower, dtype=float).tolist(),
+                np.asarray(upper, dtype=float).tolist(),
+                np.asarray(tick_lo, dtype=np.int64).tolist(),
+                np.asarray(tick_hi, dtype=np.int64).tolist(),
+                self._rows,
+                strict=True,
+            )
+        )
 
         def encode(goals: Sequence[float]) -> list[int] | None:
-            # le(lo, q) and le(q, hi) are False for NaN; map and min/max loop in C
-            if not (all(map(le, lo, goals)) and all(map(le, goals, hi))):
-                return None
-            ticks = [
-                round(center + (sense * q + offset) * tpr / TWO_PI)
-                for q, (center, sense, offset, tpr) in zip(goals, rows, strict=True)
-            ]
-            return list(map(min, map(max, ticks, t_lo), t_hi))
+            out = []
+            for q, (lo, hi, t_lo, t_hi, center, sense, offset, tpr) in zip(
+                goals, rows, strict=True
+            ):
+                if not lo <= q <= hi:  # NaN fails too
+                    return None
+                tick = round(center + (sense * q + offset) * tpr / TWO_PI)
+                out.append(t_lo if tick < t_lo else t_hi if tick > t_hi else tick)
+            return out
 
         return encode
 
