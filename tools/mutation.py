@@ -79,7 +79,31 @@ MODULES: dict[str, Module] = {
     "hermite": Module(
         ("trajectory/hermite.py", "trajectory/hermite_basis.py", "trajectory/hermite_compact.py"),
         ("tests/trajectory/test_hermite*.py", "tests/trajectory/test_motion_contract*.py"),
-        1500,
+        # all 1220 mutants with one child at nice 19 beside six other helpers
+        5100,
+    ),
+    # knots-mode time scaling: the knot-time NLP, its barrier solver and their shared
+    # element tables and banded solve; the 200-case sweep and the two slowest oracle
+    # tests (7-14 s a pass; the mid-size IPOPT comparisons check the same optimum) are left out
+    "knots": Module(
+        (
+            "trajectory/retime/knots.py",
+            "trajectory/retime/knots_nlp.py",
+            "trajectory/retime/knots_ipm.py",
+            "trajectory/retime/elements.py",
+            "trajectory/retime/banded.py",
+        ),
+        (
+            "tests/trajectory/test_retime_knots*.py",
+            "tests/trajectory/test_banded.py",
+        ),
+        3600,
+        deselect=(
+            "tests/trajectory/test_retime_knots.py::test_robustness_200_seeded_cases",
+            "tests/trajectory/test_retime_knots_barrier.py::test_barrier_reaches_ipopts_optimum",
+            "tests/trajectory/test_retime_knots_optimality.py::"
+            "test_barrier_converges_to_ipopts_optimum_on_300_waypoints",
+        ),
     ),
     "run_log": Module(
         ("drivers/run_log/*",),

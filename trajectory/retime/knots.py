@@ -66,7 +66,7 @@ def retime_knots(
     guess, problem = _feasible_guess(times[first], p_u, v_u, limits, continuity, build)
     if p_u.shape[0] == 2:
         # A single segment: both knot velocities are fixed, only its duration is free.
-        best = _single_segment(guess, limits)
+        best = _single_segment(guess.duration, problem.velocities, limits, build)
         if not check(best, limits).ok:  # a shorter segment bulges less: none is feasible
             raise Infeasible(
                 "the single segment leaves the position limits at every duration up to the "
@@ -264,16 +264,19 @@ def _group_segments(group: NDArray[np.intp]) -> NDArray[np.intp]:
     return np.flatnonzero(np.diff(group) > 0)
 
 
-def _single_segment(guess: CubicHermite, limits: JointLimits) -> CubicHermite:
-    """One segment with fixed end velocities: shrink its duration by bisection on check()."""
-    t0 = guess.times[0]
+def _single_segment(
+    duration: float,
+    velocities: FloatArray,
+    limits: JointLimits,
+    build: Callable[[FloatArray, FloatArray], CubicHermite],
+) -> CubicHermite:
+    """One distinct segment with fixed end ``velocities`` (2, J), feasible at ``duration``:
+    shrink it by bisection on check() (``build`` keeps any zero-length segments)."""
 
-    def make(duration: float) -> CubicHermite:
-        return CubicHermite(
-            [t0, t0 + duration], guess.positions, guess.velocities, joint_names=guess.joint_names
-        )
+    def make(length: float) -> CubicHermite:
+        return build(np.array([length]), velocities)
 
-    hi = guess.duration
+    hi = duration
     lo = 0.0
     for _ in range(tuning.BISECTION_STEPS):
         mid = 0.5 * (lo + hi)
