@@ -87,6 +87,11 @@ def _case(seed: int, jerk: bool) -> tuple[tj.CubicHermite, tj.JointLimits]:
     )
     wp = rng.uniform(-1.5, 1.5, (3, n_j))
     traj = tj.plan(wp, limits, tangents="catmull-rom")
+    if seed % 4 >= 2:
+        # moving at both ends (kept as given): the end knots' speed factors are fixed at 1
+        vel = traj.velocities.copy()
+        vel[[0, -1]] = rng.uniform(-0.3, 0.3, (2, n_j)) * np.asarray(limits.velocity)
+        traj = tj.CubicHermite(traj.times * 2.0, wp, vel)
     return traj, limits
 
 

@@ -56,6 +56,7 @@ def test_a_segment_that_leaves_the_limits_gets_its_hull_rows(
     assert result.stats.status == "Solve_Succeeded"
     assert tj.check(out, limits).ok
     assert result.duration < planned.duration
+    assert result.mode == "knots"
     # the forced segments' Bézier control points are within the limits
     h = np.diff(out.times)
     seg = np.flatnonzero(h > 0)
@@ -104,3 +105,47 @@ def test_one_distinct_segment_after_repeated_waypoints_keeps_them() -> None:
     np.testing.assert_array_equal(out.times[:4], 0.0)
     np.testing.assert_array_equal(out.positions, wp)
     assert tj.check(out, limits).ok
+    assert result.mode == "knots"
+    assert result.stats.status == "single segment (bisection on check)"
+    assert (result.stats.iterations, result.stats.solver) == (0, "ipopt")
+
+
+def test_hull_rows_above_ipopts_bound_fall_back_to_the_guess(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # The barrier method has no hull rows a start violates: above IPOPT's bound (here 1
+    # segment-joint) the second round cannot be solved, and the guess comes back.
+    monkeypatch.setattr(tuning, "KNOTS_BARRIER_FROM", 1)
+    monkeypatch.setattr(tuning, "KNOTS_MAX_SEGMENT_JOINTS", 1)
+    planned, limits = _near_the_limits(74)
+    result = tj.retime(planned, limits, "knots", continuity="c1", cache=SolverCache())
+    assert result.stats.status == "fallback: hull rows need IPOPT"
+    assert result.stats.solver == "barrier"
+    assert result.duration == planned.duration
+    assert result.mode == "knots"
+
+
+def test_motion_without_a_positive_length_segment_is_returned_as_it_is() -> None:
+    traj = tj.CubicHermite([1.0, 1.0, 1.0], [[0.1], [0.1], [0.1]], np.zeros((3, 1)))
+    result = tj.retime(traj, tj.JointLimits([[-1.0, 1.0]], 1.0, 1.0), "knots")
+    assert result.trajectory is traj
+    assert result.duration == 0.0
+    assert result.mode == "knots"
+    assert (result.stats.iterations, result.stats.status, result.stats.solver) == (
+        0,
+        "nothing to do",
+        "none",
+    )
+
+
+def test_c2_single_segment_that_bulges_out_at_every_duration_is_refused() -> None:
+    # Oracle by hand: Δ = 0 with end velocities ±a gives p(T/2) = p0 + aT/4 and |a(0)| =
+    # 2a/T; with a = 0.5, amax = 1 every feasible duration (T >= 1) bulges past 1 rad
+    # (0.9 + T/8 > 1 needs T > 0.8).
+    limits = tj.JointLimits([[-1.0, 1.0]], 2.0, 1.0)
+    traj = tj.CubicHermite([0.0, 2.0], [[0.9], [0.9]], [[0.5], [-0.5]])
+    with pytest.raises(tj.Infeasible, match="single segment leaves the position limits") as err:
+        tj.retime(traj, limits, "knots", continuity="c2", cache=SolverCache())
+    assert err.value.status == "position_limit"
+    # the binding is the input's own violation (its peak, at the middle)
+    assert err.value.binding == ("j0 position at t=1",)
