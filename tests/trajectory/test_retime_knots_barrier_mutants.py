@@ -63,3 +63,55 @@ def test_the_barrier_value_is_the_sum_of_its_segment_shares() -> None:
     # the objective's part: the durations over their mean (μ = 0 leaves only it)
     total = float(np.sum(u[:, 0])) / float(np.mean(problem.durations))
     assert barrier.at(sigma, u, 0.0) == pytest.approx(total, rel=1e-12)
+
+
+def test_row_hessians_match_central_differences_of_the_gradients() -> None:
+    # Oracle: numerical derivatives of the rows' exact gradients (checked against the
+    # values by test_row_derivatives_match_central_differences).
+    problem, _limits = _problem(4, 7, 3, jerk=True)
+    rows = knots_ipm._Rows(problem, float(problem.durations.sum()))
+    rng = np.random.default_rng(0)
+    sigma = 1.0 + 0.1 * rng.uniform(-1, 1, 7)
+    u = np.hstack((problem.durations[:, None] * 1.3, rng.uniform(0.1, 0.5, (6, 6))))
+    exact = knots_ipm._rows_at(rows, sigma, u, True)
+    h = 1e-6
+    even = np.arange(6) % 2 == 0
+
+    def grads(s: np.ndarray, uu: np.ndarray) -> list[list[np.ndarray]]:
+        out = []
+        for row in knots_ipm._rows_at(rows, s, uu, True):
+            shape = row.c.shape
+            out.append([np.broadcast_to(g, shape) for g in (*row.grad, row.c_w)])
+        return out
+
+    def hess(row: knots_ipm._Row, i: int, j: int) -> np.ndarray:
+        value = row.hess.get((min(i, j), max(i, j)), 0.0)
+        return np.broadcast_to(value, row.c.shape)
+
+    def numeric(s_step: np.ndarray, u_step: np.ndarray) -> list[list[np.ndarray]]:
+        plus, minus = grads(sigma + s_step, u + u_step), grads(sigma - s_step, u - u_step)
+        return [
+            [(p - m) / (2 * h) for p, m in zip(pr, mr, strict=True)]
+            for pr, mr in zip(plus, minus, strict=True)
+        ]
+
+    # along T: column 1 of the core Hessian, and no slack-core second derivative
+    u_step = np.zeros_like(u)
+    u_step[:, 0] = h
+    for row, num in zip(exact, numeric(np.zeros(7), u_step), strict=True):
+        for i in range(3):
+            np.testing.assert_allclose(num[i], hess(row, i, 1), rtol=1e-5, atol=1e-5)
+        np.testing.assert_allclose(num[3], 0.0, atol=1e-5)
+    # along the even knots' σ: the first knot of even segments, the second of odd ones
+    s_step = np.where(np.arange(7) % 2 == 0, h, 0.0)
+    for row, num in zip(exact, numeric(s_step, np.zeros_like(u)), strict=True):
+        for i in range(3):
+            np.testing.assert_allclose(num[i][even], hess(row, i, 0)[even], rtol=1e-5, atol=1e-5)
+            np.testing.assert_allclose(num[i][~even], hess(row, i, 2)[~even], rtol=1e-5, atol=1e-5)
+    # along every slack: c_ww, and no core change
+    u_step = np.zeros_like(u)
+    u_step[:, 1:] = h
+    for row, num in zip(exact, numeric(np.zeros(7), u_step), strict=True):
+        np.testing.assert_allclose(num[3], np.broadcast_to(row.c_ww, row.c.shape), atol=1e-5)
+        for i in range(3):
+            np.testing.assert_allclose(num[i], 0.0, atol=1e-5)

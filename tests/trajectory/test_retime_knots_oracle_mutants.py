@@ -201,7 +201,9 @@ def test_two_segments_c2_as_fast_as_scipys_optimum(seed: int) -> None:
     assert isinstance(out, tj.CubicHermite)
     assert tj.check(out, limits).ok
     _assert_same_optimum(result.duration, best)
-    # C2 at the interior knot: the oracle's own interior velocity on the result's durations
+    # the end velocities as given; C2 at the interior knot: the oracle's own interior
+    # velocity on the result's durations
+    np.testing.assert_array_equal(out.velocities[[0, -1]], traj.velocities[[0, -1]])
     h = np.diff(out.times)
     v1 = _c2_middle(out.positions, out.velocities[0], out.velocities[2], h[0], h[1])
     np.testing.assert_allclose(out.velocities[1], v1, rtol=1e-9, atol=1e-9)

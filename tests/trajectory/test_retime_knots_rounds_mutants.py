@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import trajectory as tj
-from trajectory.retime import SolverCache, tuning
+from trajectory.retime import SolverCache, knots_ipm, tuning
 from trajectory.retime import knots as knots_mode
 
 
@@ -149,3 +149,31 @@ def test_c2_single_segment_that_bulges_out_at_every_duration_is_refused() -> Non
     assert err.value.status == "position_limit"
     # the binding is the input's own violation (its peak, at the middle)
     assert err.value.binding == ("j0 position at t=1",)
+
+
+@pytest.mark.parametrize("seed", [3, 15, 17])  # each side of each end of a segment
+def test_the_barrier_leaves_out_the_hull_rows_its_start_violates(seed: int) -> None:
+    # Where the guess's Bézier control point is outside the limits the row is left out (as
+    # in IPOPT's NLP), so the barrier's start is strictly feasible: it takes steps. (On
+    # these tiny problems it may then stall; retime runs IPOPT then.)
+    planned, limits = _near_the_limits(seed)
+    distinct = np.concatenate(([True], np.diff(planned.times) > 0))
+
+    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
+        t = np.concatenate(([0.0], np.cumsum(durations)))
+        return tj.CubicHermite(t, planned.positions[distinct], velocities)
+
+    _guess, problem = knots_mode._feasible_guess(
+        planned.times[distinct],
+        planned.positions[distinct],
+        planned.velocities[distinct],
+        limits,
+        "c1",
+        build,
+    )
+    p, h, v = problem.positions, problem.durations[:, None], problem.velocities
+    hull = np.concatenate((p[:-1] + h * v[:-1] / 3, p[1:] - h * v[1:] / 3))
+    assert np.any(np.abs(hull) >= 1.0)  # some rows are left out
+    ours = knots_ipm.solve_knots_c1(problem)
+    assert ours.status != "start not strictly feasible"
+    assert ours.iterations > 0
