@@ -97,7 +97,7 @@ MODULES: dict[str, Module] = {
             "tests/trajectory/test_retime_knots*.py",
             "tests/trajectory/test_banded.py",
         ),
-        3600,
+        2100,
         deselect=(
             "tests/trajectory/test_retime_knots.py::test_robustness_200_seeded_cases",
             "tests/trajectory/test_retime_knots_barrier.py::test_barrier_reaches_ipopts_optimum",

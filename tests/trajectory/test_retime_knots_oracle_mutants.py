@@ -34,6 +34,24 @@ def _cubic(p0: np.ndarray, p1: np.ndarray, v0: np.ndarray, v1: np.ndarray, t: np
     return p0, v0, (3 * d / t - 2 * v0 - v1) / t, (-2 * d / t + v0 + v1) / t**2
 
 
+def _position_margins(
+    p: np.ndarray, v: np.ndarray, durations: np.ndarray, limits: tj.JointLimits
+) -> np.ndarray:
+    """The position limits' margins of the spline at both roots of each segment's velocity
+    (clipped to the segment; a complex pair's real part), the extrema of the cubic."""
+    lower, upper = np.asarray(limits.lower), np.asarray(limits.upper)
+    t = durations[:, None]
+    c0, c1, c2, c3 = _cubic(p[:-1], p[1:], v[:-1], v[1:], t)
+    root = np.sqrt(np.maximum(4 * c2**2 - 12 * c3 * c1, 0.0))
+    out = []
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for sign in (-1.0, 1.0):
+            tr = np.clip(np.where(c3 != 0, (-2 * c2 + sign * root) / (6 * c3), 0.0), 0.0, t)
+            pos = c0 + c1 * tr + c2 * tr**2 + c3 * tr**3
+            out += [(upper - pos).ravel(), (pos - lower).ravel()]
+    return np.concatenate(out)
+
+
 def _margins(
     p: np.ndarray, v: np.ndarray, durations: np.ndarray, limits: tj.JointLimits
 ) -> np.ndarray:
@@ -83,7 +101,7 @@ def _case(seed: int, jerk: bool) -> tuple[tj.CubicHermite, tj.JointLimits]:
         np.tile([-10.0, 10.0], (n_j, 1)),
         rng.uniform(0.5, 3.0, n_j),
         rng.uniform(1.0, 10.0, n_j),
-        jerk=rng.uniform(5.0, 80.0, n_j) if jerk else None,
+        jerk=rng.uniform(1.0, 8.0, n_j) if jerk else None,  # low enough to bind
     )
     wp = rng.uniform(-1.5, 1.5, (3, n_j))
     traj = tj.plan(wp, limits, tangents="catmull-rom")
@@ -124,7 +142,7 @@ def _c2_middle(p: np.ndarray, v0: np.ndarray, v2: np.ndarray, t1: float, t2: flo
     return rhs / (4 / t1 + 4 / t2)
 
 
-def _scipy_c2(traj: tj.CubicHermite, limits: tj.JointLimits) -> float:
+def _scipy_c2(traj: tj.CubicHermite, limits: tj.JointLimits, position: bool = False) -> float:
     p, d = traj.positions, traj.velocities
 
     def vel(x: np.ndarray) -> np.ndarray:
@@ -136,12 +154,14 @@ def _scipy_c2(traj: tj.CubicHermite, limits: tj.JointLimits) -> float:
         return float(x[0] + x[1])
 
     def cons(x: np.ndarray) -> np.ndarray:
-        return _margins(p, vel(x), x, limits)
+        out = _margins(p, vel(x), x, limits)
+        return np.concatenate((out, _position_margins(p, vel(x), x, limits))) if position else out
 
     t0 = np.diff(traj.times)
-    # a feasible start: the input's durations stretched until the C2 spline on them passes
+    # a start within the dynamic limits: the input's durations stretched until the C2
+    # spline on them passes them (a uniform stretch does not move its positions)
     c = 1.0
-    while np.min(cons(t0 * c)) < 0:
+    while np.min(_margins(p, vel(t0 * c), t0 * c, limits)) < 0:
         c *= 1.5
     starts = [t0 * c * f for f in (1.0, 2.0)] + [np.full(2, t0.sum() * c)]
     return _best_by_scipy(fun, cons, starts, [(1e-3, None), (1e-3, None)])
@@ -201,9 +221,11 @@ def test_two_segments_c2_as_fast_as_scipys_optimum(seed: int) -> None:
     assert isinstance(out, tj.CubicHermite)
     assert tj.check(out, limits).ok
     _assert_same_optimum(result.duration, best)
-    # the end velocities as given; C2 at the interior knot: the oracle's own interior
-    # velocity on the result's durations
-    np.testing.assert_array_equal(out.velocities[[0, -1]], traj.velocities[[0, -1]])
+    # the end velocities as given (up to the final stretch's factor, 1 + 1e-9 or so); C2 at
+    # the interior knot: the oracle's own interior velocity on the result's durations
+    np.testing.assert_allclose(
+        out.velocities[[0, -1]], traj.velocities[[0, -1]], rtol=10 * result.stats.stretch - 10
+    )
     h = np.diff(out.times)
     v1 = _c2_middle(out.positions, out.velocities[0], out.velocities[2], h[0], h[1])
     np.testing.assert_allclose(out.velocities[1], v1, rtol=1e-9, atol=1e-9)
@@ -237,3 +259,24 @@ def test_one_segment_at_rest_takes_the_closed_form_time(seed: int) -> None:
     assert out.times[0] == 3.0
     assert out.joint_names == names
     np.testing.assert_array_equal(out.positions, wp)
+
+
+@pytest.mark.parametrize("seed", [15, 17, 20, 38])
+def test_two_segments_c2_on_the_position_limits_as_fast_as_scipys_optimum(seed: int) -> None:
+    # The interior waypoint near a position limit, where the optimum of the C2 spline is
+    # held by the limit (the NLP's exact Lukács rows): scipy with the cubic's extrema.
+    rng = np.random.default_rng(seed)
+    n_j = int(rng.integers(1, 3))
+    limits = tj.JointLimits(
+        np.tile([-1.0, 1.0], (n_j, 1)), rng.uniform(0.5, 3, n_j), rng.uniform(1, 10, n_j)
+    )
+    wp = rng.uniform(-0.9, 0.9, (3, n_j))
+    wp[1] = np.sign(wp[1]) * rng.uniform(0.9, 0.99, n_j)
+    traj = tj.plan(wp, limits, tangents="c2")
+    best = _scipy_c2(traj, limits, position=True)
+    assert best > _scipy_c2(traj, limits) * (1 + 1e-4)  # the position limit binds
+    result = tj.retime(traj, limits, "knots", continuity="c2", cache=SolverCache())
+    assert result.stats.status == "Solve_Succeeded"
+    assert isinstance(result.trajectory, tj.CubicHermite)
+    assert tj.check(result.trajectory, limits).ok
+    _assert_same_optimum(result.duration, best)
