@@ -280,3 +280,35 @@ def test_two_segments_c2_on_the_position_limits_as_fast_as_scipys_optimum(seed: 
     assert isinstance(result.trajectory, tj.CubicHermite)
     assert tj.check(result.trajectory, limits).ok
     _assert_same_optimum(result.duration, best)
+
+
+def test_two_segments_c2_that_leave_the_limits_at_every_timing_are_refused() -> None:
+    # At rest at both ends, the C2 spline's shape depends only on the ratio of the two
+    # durations (a uniform stretch keeps its positions): the oracle scans that ratio.
+    rng = np.random.default_rng(10)
+    n_j = int(rng.integers(1, 3))
+    limits = tj.JointLimits(
+        np.tile([-1.0, 1.0], (n_j, 1)), rng.uniform(0.5, 3, n_j), rng.uniform(1, 10, n_j)
+    )
+    wp = rng.uniform(-0.9, 0.9, (3, n_j))
+    wp[1] = np.sign(wp[1]) * rng.uniform(0.9, 0.99, n_j)
+    traj = tj.plan(wp, limits, tangents="c2")
+    np.testing.assert_array_equal(traj.velocities[[0, -1]], 0.0)
+    for r in np.geomspace(1e-3, 1e3, 2001):
+        durations = np.array([r, 1.0])
+        v = np.zeros_like(wp)
+        v[1] = _c2_middle(wp, v[0], v[2], r, 1.0)
+        assert np.min(_position_margins(wp, v, durations, limits)) < 0, r
+    with pytest.raises(tj.Infeasible, match="no timing found keeps the C2 spline") as err:
+        tj.retime(traj, limits, "knots", continuity="c2", cache=SolverCache())
+    assert err.value.status == "position_limit"
+    # the binding: the violations of the C2 spline on the input's durations (the oracle's
+    # interior velocity)
+    v = np.zeros_like(wp)
+    h = np.diff(traj.times)
+    v[1] = _c2_middle(wp, v[0], v[2], h[0], h[1])
+    spline = tj.CubicHermite(traj.times, wp, v)
+    violations = tj.check(spline, limits).violations
+    own = tuple(f"{e.joint} {e.quantity.value} at t={e.time:.6g}" for e in violations)
+    assert own
+    assert err.value.binding == own
