@@ -84,7 +84,8 @@ MODULES: dict[str, Module] = {
     ),
     # knots-mode time scaling: the knot-time NLP, its barrier solver and their shared
     # element tables and banded solve; the 200-case sweep and the two slowest oracle
-    # tests (7-14 s a pass; the mid-size IPOPT comparisons check the same optimum) are left out
+    # tests (7-14 s a pass; the mid-size IPOPT comparisons check the same optimum) are left
+    # out. 3849 mutants at ~4 a minute under load: run it as `--sample 16` (about an hour)
     "knots": Module(
         (
             "trajectory/retime/knots.py",
@@ -97,7 +98,7 @@ MODULES: dict[str, Module] = {
             "tests/trajectory/test_retime_knots*.py",
             "tests/trajectory/test_banded.py",
         ),
-        2100,
+        3600,
         deselect=(
             "tests/trajectory/test_retime_knots.py::test_robustness_200_seeded_cases",
             "tests/trajectory/test_retime_knots_barrier.py::test_barrier_reaches_ipopts_optimum",
