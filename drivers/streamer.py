@@ -601,15 +601,15 @@ class Streamer:
     def _rested(self, run: Run, cycle: _Cycle) -> float:
         """How long the servos have rested at their last goal before this cycle's write, s.
 
-        The cycle's lateness (at the wake-up or since), but no longer than the time since a
-        goal last reached the bus, less the period that goal was meant for (a late cycle
-        right after a late write finds the servos still moving).
+        The time since a goal last reached the bus, less the period that goal was meant
+        for: long after a stall of the host, or after writes that failed; short for a late
+        cycle right after a late write (the servos are still moving). Before the first
+        write, the cycle's lateness (the servos start at rest anyway).
         """
         now = self.clock.now()
-        rested = max(cycle.late, now - cycle.deadline)
         if run.cycles:
-            rested = min(rested, now - run.last_write - self.period + 1e-9)
-        return rested
+            return now - run.last_write - self.period + 1e-9
+        return max(cycle.late, now - cycle.deadline)
 
     def _cycle(
         self,
@@ -632,7 +632,7 @@ class Streamer:
             run.rejoin(t, rested, flags)
         before = len(flags)
         cmd = run.command(t, flags)
-        if "rejoin" not in flags:  # a stall while the command was computed
+        if rested < SERVOS_AT_REST_AFTER:  # a stall while the command was computed
             rested = self._rested(run, cycle)
             if rested >= SERVOS_AT_REST_AFTER:
                 del flags[before:]

@@ -272,15 +272,16 @@ def test_a_hard_interrupt_holds_even_when_hold_fails_and_logs_the_last_goal() ->
 
 
 def test_writes_failing_for_the_failure_window_stop_the_run_naming_the_error() -> None:
-    # the writes recover after 0.15 s, within the stop (test_streamer_logic covers writes
-    # that never recover)
+    # the writes recover after 0.04 s, within the stop and before the servos come to rest
+    # (test_streamer_logic covers writes that never recover; test_streamer_shutdown, an
+    # outage the servos rest through)
     clock = VirtualClock()
 
     def fault(t: float) -> BaseException | None:
-        return BusError("sync write failed: no echo") if 0.3 < t < 0.45 else None
+        return BusError("sync write failed: no echo") if 0.3 < t < 0.34 else None
 
     bus = FakeBus(clock, LIMITS, write_fault=fault)
-    result = Streamer(bus, clock).run(move([[0, 0], [0.9, -1.8]]))
+    result = Streamer(bus, clock, failure_window=0.02).run(move([[0, 0], [0.9, -1.8]]))
     assert result.reason is StopReason.COMMUNICATION
     assert result.message.endswith(": sync write failed: no echo")
 

@@ -187,11 +187,13 @@ def test_writes_failing_for_exactly_the_window_stop_and_one_period_more_end() ->
     assert result.cycles == 9 + 5  # 9 written, 5 failing (1/64 .. 5/64 s after the 9th)
 
 
-def test_writes_failing_while_moving_end_after_the_window_braking_and_a_period() -> None:
+def test_writes_failing_while_moving_end_once_the_servos_rest_at_the_last_goal() -> None:
     # A line at 0.25 rad/s (both joints) at 100 Hz: the braking from 0.25 rad/s at 4 rad/s²
-    # (joint a) lasts 0.0625 s. The 9th write (cycle 8) is the last; the stop begins at the
-    # first cycle failing for 0.055 s or more (0.06 s), the run ends at the first failing for
-    # 0.055 + 0.0625 + 0.01 = 0.1275 s or more: 0.13 s, cycle 21.
+    # (joint a) would last 0.0625 s. The 9th write (cycle 8, t = 0.08) is the last; the stop
+    # begins at the first cycle failing for 0.055 s or more (0.06 s). The servos reached
+    # that goal at 0.09 and rest there: SERVOS_AT_REST_AFTER (0.05 s) later, at 0.14 (failing
+    # 0.06 s), the braking is complete at once, and the run ends at the next cycle still
+    # failing for the window plus that (empty) braking plus a period: 0.07 s (16 cycles).
     clock = VirtualClock()
     bus = FakeBus(clock, LIMITS, write_fault=_failing_from(10))
     line = CubicHermite(
@@ -201,6 +203,6 @@ def test_writes_failing_while_moving_end_after_the_window_braking_and_a_period()
     assert result.reason is StopReason.COMMUNICATION
     assert result.message == (
         "goal writes failing for 0.060 s: sync write failed; goal writes failing for "
-        "0.130 s: sync write failed: the servos hold the last goal written"
+        "0.070 s: sync write failed: the servos hold the last goal written"
     )
-    assert result.cycles == 22
+    assert result.cycles == 16

@@ -258,3 +258,27 @@ def test_a_stall_between_the_lateness_check_and_the_write_is_seen(
     assert_acceleration_limited(bus)
     flags = read_run_log(log).flags
     assert sum("rejoin" in f for f in flags) == (stall >= SERVOS_AT_REST_AFTER)
+
+
+@pytest.mark.parametrize("outage", [0.07, 0.12])
+def test_after_failed_writes_the_command_picks_up_from_rest(tmp_path: Path, outage: float) -> None:
+    # the loop stays on time but goal writes fail for ``outage`` s (longer than
+    # SERVOS_AT_REST_AFTER): the servos rest at the last goal that reached them, so the
+    # first goal after the outage starts from rest
+    # within the acceleration limit, not at the timeline's speed (the oracle reads the
+    # bus's write times)
+    from drivers.errors import BusError
+
+    clock = VirtualClock()
+
+    def outage_at(t: float) -> BaseException | None:
+        return BusError("sync write failed") if 0.4 <= t < 0.4 + outage else None
+
+    bus = FakeBus(clock, LIMITS, write_fault=outage_at)
+    log = tmp_path / "run.csv"
+    streamer = Streamer(bus, clock, log=log, failure_window=0.2)
+    result = streamer.run(move([[0, 0], [0.9, -1.8]]))
+    assert result.ok, result.summary()
+    assert result.write_failures >= round(outage / PERIOD) - 1
+    assert_acceleration_limited(bus)
+    assert any("rejoin" in f for f in read_run_log(log).flags)

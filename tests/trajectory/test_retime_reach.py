@@ -20,14 +20,17 @@ AGREE = 1e-9  # the issue's standard: the same profile to 1e-9 relative
 
 
 def _violation(problem: SpeedProblem, b: np.ndarray) -> float:
-    """Largest excess of any row or node bound at ``b`` (scaled units)."""
+    """Largest excess of any row or node bound at ``b`` (scaled units), beyond the rounding
+    of the row's two terms (16 ulp of their magnitudes: they may cancel)."""
     x = b / problem.scale
     coeff = problem.coeff * problem.scale
-    rows = coeff[..., 0] * x[:-1, None] + coeff[..., 1] * x[1:, None]
+    first, second = coeff[..., 0] * x[:-1, None], coeff[..., 1] * x[1:, None]
+    rows = first + second
+    rounding = 16 * np.finfo(float).eps * (np.abs(first) + np.abs(second))
     return float(
         max(
-            np.max(rows - 1.0),
-            np.max(problem.lower - rows),
+            np.max(rows - 1.0 - rounding),
+            np.max(problem.lower - rows - rounding),
             np.max(x - problem.ubx),
             np.max(problem.lbx - x),
         )
