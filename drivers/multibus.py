@@ -337,10 +337,12 @@ def join_states(
         velocity[idx] = state.velocity
         current[idx] = state.current
         joints = idx.tolist()
-        for k, error in zip(joints, state.hardware_error, strict=False):
-            hardware[k] = error
-        for k, held in zip(joints, state.holding, strict=False):
-            holding[k] = bool(held)
+        if state.hardware_error:  # empty: no error reported; otherwise one per joint
+            for k, error in zip(joints, state.hardware_error, strict=True):
+                hardware[k] = error
+        if state.holding:
+            for k, held in zip(joints, state.holding, strict=True):
+                holding[k] = bool(held)
     return JointState(
         time=max(s.time for s in states.values()),
         position=position,

@@ -102,7 +102,9 @@ class RunLogWriter:
         The file (created or replaced).
     joint_names : sequence of str
     file : text file, optional
-        Write there instead of opening ``path`` (``path`` still names it in errors).
+        Write there instead of opening ``path`` (``path`` still names it in errors). The
+        writer owns it: :meth:`close`, or a failed write, closes it (it is not cut back to
+        whole rows, as a file opened here is).
 
     Raises
     ------
