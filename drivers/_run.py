@@ -206,6 +206,19 @@ class Run:
         else:
             self.begin_stop(reason, message)
 
+    def rested(self, late: float, deadline: float) -> float:
+        """How long the servos have rested at their last goal before this cycle's write, s.
+
+        The time since a goal last reached the bus, less the period that goal was meant
+        for: long after a stall of the host, or after writes that failed; short for a late
+        cycle right after a late write (the servos are still moving). Before the first
+        write, the cycle's lateness ``late`` or the time since its ``deadline``.
+        """
+        now = self.s.clock.now()
+        if self.cycles:
+            return now - self.last_write - self.period + 1e-9
+        return max(late, now - deadline)
+
     def rejoin(self, t: float, late: float, flags: list[str]) -> None:
         """After missed deadlines the servos rest at their last goal: go on from rest.
 

@@ -598,19 +598,6 @@ class Streamer:
                 run.overruns += 1
             deadline += period
 
-    def _rested(self, run: Run, cycle: _Cycle) -> float:
-        """How long the servos have rested at their last goal before this cycle's write, s.
-
-        The time since a goal last reached the bus, less the period that goal was meant
-        for: long after a stall of the host, or after writes that failed; short for a late
-        cycle right after a late write (the servos are still moving). Before the first
-        write, the cycle's lateness (the servos start at rest anyway).
-        """
-        now = self.clock.now()
-        if run.cycles:
-            return now - run.last_write - self.period + 1e-9
-        return max(cycle.late, now - cycle.deadline)
-
     def _cycle(
         self,
         run: Run,
@@ -619,21 +606,18 @@ class Streamer:
         bar: ProgressBar,
         on_cycle: Callable[[CycleInfo], None] | None,
     ) -> bool:
-        """One cycle: command, write, read back, judge, call back, log; True when the run
-        ends with it."""
+        """One cycle: command, write, read back, judge, call back, log; True if it ends the run."""
         t = cycle.t
         flags: list[str] = []
         if self._take_requests(run, t, flags):
             self._force_hold(run, t, sinks)
             return True
-        # late at the wake-up, or stalled since (before this cycle's goal is sent)
-        rested = self._rested(run, cycle)
+        rested = run.rested(cycle.late, cycle.deadline)  # a late wake-up, failed writes
         if rested >= SERVOS_AT_REST_AFTER:
             run.rejoin(t, rested, flags)
-        before = len(flags)
-        cmd = run.command(t, flags)
+        before, cmd = len(flags), run.command(t, flags)
         if rested < SERVOS_AT_REST_AFTER:  # a stall while the command was computed
-            rested = self._rested(run, cycle)
+            rested = run.rested(cycle.late, cycle.deadline)
             if rested >= SERVOS_AT_REST_AFTER:
                 del flags[before:]
                 run.rejoin(t, rested, flags)

@@ -47,8 +47,6 @@ import sys
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
-import numpy as np
-
 from drivers.sync_write import FieldTemplate, append_blocks
 
 __all__ = [
@@ -178,16 +176,17 @@ def _make_word_table(table: Sequence[int]) -> tuple[int, ...]:
     XOR-ing ``c`` into them (the register shifts one byte out per step), so one lookup of
     ``c ^ (b0 << 8 | b1)`` does both steps.
     """
-    t = np.asarray(table, dtype=np.int64)
-    index = np.arange(65536, dtype=np.int64)
-    if _SWAPPED:
-        index = ((index & 0xFF) << 8) | (index >> 8)  # the word's bytes in wire order
-    first = t[index >> 8]
-    out = ((first << 8) & 0xFFFF) ^ t[(first >> 8) ^ (index & 0xFF)]
-    if _SWAPPED:
-        out = ((out & 0xFF) << 8) | (out >> 8)
-    values: list[int] = out.tolist()
-    return tuple(values)
+    out = [0] * 65536
+    for b0 in range(256):  # the word's first byte on the wire
+        first = table[b0]
+        high = (first << 8) & 0xFFFF
+        for b1 in range(256):
+            step = high ^ table[(first >> 8) ^ b1]
+            if _SWAPPED:  # in memory b0 is the low byte; the register form is swapped too
+                out[b0 | (b1 << 8)] = ((step & 0xFF) << 8) | (step >> 8)
+            else:
+                out[(b0 << 8) | b1] = step
+    return tuple(out)
 
 
 _CRC_TABLE = _make_table()
