@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 import trajectory as tj
+from tests.trajectory._knots import knots_problem
 from trajectory.retime import SolverCache, knots_ipm, tuning
-from trajectory.retime import knots as knots_mode
 from trajectory.retime.knots_nlp import KnotProblem, solve_knots
 
 
@@ -22,13 +22,7 @@ def _problem(seed: int, n_k: int, n_j: int, jerk: bool) -> tuple[KnotProblem, tj
     )
     planned = tj.plan(rng.uniform(-1.5, 1.5, (n_k, n_j)), limits)
 
-    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
-        t = np.concatenate(([0.0], np.cumsum(durations)))
-        return tj.CubicHermite(t, planned.positions, velocities)
-
-    _guess, problem = knots_mode._feasible_guess(
-        planned.times, planned.positions, planned.velocities, limits, "c1", build
-    )
+    problem = knots_problem(planned, limits)
     return problem, limits
 
 

@@ -13,9 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import trajectory as tj
+from tests.trajectory._knots import knots_problem
 from tests.trajectory._nlp_derivatives import assert_derivatives_are_casadis, whole_nlp_solver
 from trajectory.retime import SolverCache, knots_nlp, tuning
-from trajectory.retime import knots as knots_mode
 
 
 @settings(max_examples=30, deadline=None)
@@ -70,13 +70,7 @@ def test_same_optimum_as_with_casadis_derivatives(
     wp = rng.uniform(-1.5, 1.5, (n_k, n_j))
     planned = tj.plan(wp, limits, tangents="monotone" if continuity == "c1" else "c2")
 
-    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
-        t = np.concatenate(([0.0], np.cumsum(durations)))
-        return tj.CubicHermite(t, planned.positions, velocities)
-
-    _guess, problem = knots_mode._feasible_guess(
-        planned.times, planned.positions, planned.velocities, limits, continuity, build
-    )
+    problem = knots_problem(planned, limits, continuity)
     ours = knots_nlp.solve_knots(problem, None, cache=SolverCache())
     _casadi_derivatives(monkeypatch)
     ref = knots_nlp.solve_knots(problem, None, cache=SolverCache())

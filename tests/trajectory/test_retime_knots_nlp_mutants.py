@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 import trajectory as tj
+from tests.trajectory._knots import knots_problem
 from trajectory.retime import SolverCache, knots_nlp
-from trajectory.retime import knots as knots_mode
 
 
 class _Recorder:
@@ -42,13 +42,7 @@ def _start(seed: int, continuity: str, jerk: bool) -> tuple[dict[str, Any], Any,
     )
     planned = tj.plan(rng.uniform(-1.5, 1.5, (n_k, n_j)), limits, tangents="catmull-rom")
 
-    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
-        t = np.concatenate(([0.0], np.cumsum(durations)))
-        return tj.CubicHermite(t, planned.positions, velocities)
-
-    _guess, problem = knots_mode._feasible_guess(
-        planned.times, planned.positions, planned.velocities, limits, continuity, build
-    )
+    problem = knots_problem(planned, limits, continuity)
     solver, layout = knots_nlp._build_solver(n_k, n_j, continuity, jerk)
     recorder = _Recorder(solver)
     cache = SolverCache()

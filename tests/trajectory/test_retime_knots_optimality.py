@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import trajectory as tj
+from tests.trajectory._knots import knots_problem
 from tests.trajectory.test_retime_knots_barrier import _problem
 from trajectory.retime import SolverCache, knots_ipm, tuning
-from trajectory.retime import knots as knots_mode
 from trajectory.retime.knots_nlp import solve_knots
 
 #: The barrier's total duration is IPOPT's within this share (both stop at a KKT tolerance:
@@ -60,20 +60,7 @@ def _walk(n_k: int, seed: int) -> tuple[tj.CubicHermite, tj.JointLimits]:
 def test_barrier_converges_to_ipopts_optimum_on_300_waypoints() -> None:
     # Oracle: IPOPT (knots_nlp) on the same NLP from the same feasible guess.
     planned, limits = _walk(300, 5)
-    distinct = np.concatenate(([True], np.diff(planned.times) > 0))
-
-    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
-        t = np.concatenate(([0.0], np.cumsum(durations)))
-        return tj.CubicHermite(t, planned.positions[distinct], velocities)
-
-    _guess, problem = knots_mode._feasible_guess(
-        planned.times[distinct],
-        planned.positions[distinct],
-        planned.velocities[distinct],
-        limits,
-        "c1",
-        build,
-    )
+    problem = knots_problem(planned, limits)
     assert problem.positions.shape[0] > 250  # most waypoints are distinct
     ours = knots_ipm.solve_knots_c1(problem)
     assert ours.status == "Solve_Succeeded", (ours.status, ours.iterations)

@@ -20,8 +20,8 @@ import pytest
 from scipy.optimize import minimize
 
 import trajectory as tj
+from tests.trajectory._knots import knots_problem
 from trajectory.retime import SolverCache, knots_ipm
-from trajectory.retime import knots as knots_mode
 
 #: The knots result is within this share of scipy's optimum (both stop at a KKT tolerance).
 SAME_OPTIMUM = 1e-5
@@ -192,13 +192,7 @@ def test_two_segments_c1_barrier_as_fast_as_scipys_optimum(seed: int) -> None:
     traj, limits = _case(1500 + seed, jerk=seed % 2 == 1)
     best = _scipy_c1(traj, limits)
 
-    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
-        t = np.concatenate(([0.0], np.cumsum(durations)))
-        return tj.CubicHermite(t, traj.positions, velocities)
-
-    _guess, problem = knots_mode._feasible_guess(
-        traj.times, traj.positions, traj.velocities, limits, "c1", build
-    )
+    problem = knots_problem(traj, limits)
     sol = knots_ipm.solve_knots_c1(problem)
     assert sol.success, sol.status
     _assert_same_optimum(float(sol.durations.sum()), best)
@@ -208,7 +202,9 @@ def test_two_segments_c1_barrier_as_fast_as_scipys_optimum(seed: int) -> None:
     moving = traj.velocities[1] != 0
     assert np.all(ratio[moving] >= 0)
     np.testing.assert_allclose(ratio[moving], ratio[moving][0], rtol=1e-12)
-    assert tj.check(build(sol.durations, sol.velocities), limits).worst().ratio <= 1 + 1e-7
+    t = np.concatenate(([0.0], np.cumsum(sol.durations)))
+    result = tj.CubicHermite(t, traj.positions, sol.velocities)
+    assert tj.check(result, limits).worst().ratio <= 1 + 1e-7
 
 
 @pytest.mark.parametrize("seed", range(8))

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import trajectory as tj
+from tests.trajectory._knots import knots_problem
 from trajectory.retime import SolverCache, knots_ipm, tuning
 from trajectory.retime import knots as knots_mode
 
@@ -157,20 +158,7 @@ def test_the_barrier_leaves_out_the_hull_rows_its_start_violates(seed: int) -> N
     # in IPOPT's NLP), so the barrier's start is strictly feasible: it takes steps. (On
     # these tiny problems it may then stall; retime runs IPOPT then.)
     planned, limits = _near_the_limits(seed)
-    distinct = np.concatenate(([True], np.diff(planned.times) > 0))
-
-    def build(durations: np.ndarray, velocities: np.ndarray) -> tj.CubicHermite:
-        t = np.concatenate(([0.0], np.cumsum(durations)))
-        return tj.CubicHermite(t, planned.positions[distinct], velocities)
-
-    _guess, problem = knots_mode._feasible_guess(
-        planned.times[distinct],
-        planned.positions[distinct],
-        planned.velocities[distinct],
-        limits,
-        "c1",
-        build,
-    )
+    problem = knots_problem(planned, limits)
     p, h, v = problem.positions, problem.durations[:, None], problem.velocities
     hull = np.concatenate((p[:-1] + h * v[:-1] / 3, p[1:] - h * v[1:] / 3))
     assert np.any(np.abs(hull) >= 1.0)  # some rows are left out
