@@ -2,7 +2,7 @@
 
 Rules: the maxima are exact per interval, nothing is sampled for acceleration (a quadratic in
 the interval fraction λ, checked at both ends and its vertex) and velocity is checked at the
-roots of its derivative (a quartic's extrema) plus a guard sub-grid; what the check finds above
+roots of its derivative (a quintic's extrema) plus a guard sub-grid; what the check finds above
 the limits is removed by slowing the whole profile uniformly (``b → b / c²`` scales velocity by
 ``1/c`` and acceleration by ``1/c²``), so the returned profile meets every limit.
 """
@@ -33,7 +33,7 @@ def worst_factor(
 
     Acceleration inside interval i: ``q̈(λ) = q'(s) a_i + q''(s) b(s)`` with ``b`` linear in λ —
     a quadratic in λ ∈ [0, 1] (q' quadratic, q'' linear in s): checked at both ends and at the
-    vertex. Velocity ``q'(s)² b(s)``, a quartic in λ: checked at the roots of its derivative
+    vertex. Velocity ``q'(s)² b(s)``, a quintic in λ: checked at the roots of its derivative
     and both ends (and on a sub-grid).
     """
     e0, e1, e2, f0, f1 = grid.in_interval
@@ -70,7 +70,7 @@ def _velocity_peaks(
     """The largest velocity ratio, and per interval the fraction where its ratio peaks.
 
     The squared ratio ``g(λ) = (q'(λ)/v)² b(λ)`` (``q' = e0 + e1 λ + e2 λ²``, ``b = bi + db λ``,
-    ``(N, J)`` and ``(N, 1)``) is a quartic in λ; its interior extrema are where ``q' = 0`` (a
+    ``(N, J)`` and ``(N, 1)``) is a quintic in λ; its interior extrema are where ``q' = 0`` (a
     minimum) or ``2 q'_λ b + q' b_λ = 0``, a quadratic in λ:
     ``5 e2 db λ² + (3 e1 db + 4 e2 bi) λ + (2 e1 bi + e0 db) = 0``. g is evaluated at those roots
     (in [0, 1]) and on a sub-grid that includes both ends (a guard should a root be lost to
