@@ -179,7 +179,7 @@ class Run:
         self.last_write = self.last_good  # when a goal write last reached the bus
         self.unreachable = False  # writes failed for failure_window during the stop
         self.a_step = np.asarray(lim.acceleration, dtype=float) * self.period**2
-        self.delay = 0.0  # timeline time behind the streamer's clock: late cycles, s
+        self.delay = 0.0  # timeline time behind the streamer's clock: late cycles, failed writes, s
         self.forced = False  # a repeated signal ended the run holding position
         self.callback_failed = False
 
@@ -278,7 +278,9 @@ class Run:
         """A goal write failed. Failing for ``failure_window``: a controlled stop
         (``communication``). During a stop, writes failing for the window plus the braking's
         duration mean the stop cannot reach the servos: the run ends with it (they hold
-        the last goal written)."""
+        the last goal written). The timeline waits a period: the next goal continues the
+        last one written, as after a late cycle."""
+        self.delay += self.period
         failing = self.s.clock.now() - self.last_write
         if failing < self.s.failure_window:
             return

@@ -282,3 +282,26 @@ def test_after_failed_writes_the_command_picks_up_from_rest(tmp_path: Path, outa
     assert result.write_failures >= round(outage / PERIOD) - 1
     assert_acceleration_limited(bus)
     assert any("rejoin" in f for f in read_run_log(log).flags)
+
+
+@pytest.mark.parametrize("outage", [0.01, 0.02, 0.03])
+def test_after_a_short_write_outage_the_command_continues_from_the_last_goal(
+    tmp_path: Path, outage: float
+) -> None:
+    # writes fail for less than SERVOS_AT_REST_AFTER: the timeline waits for them, so the
+    # first goal after the outage continues the last goal that reached the bus (no catch-up
+    # of the skipped cycles); the oracle reads the bus's write times
+    from drivers.errors import BusError
+
+    clock = VirtualClock()
+
+    def outage_at(t: float) -> BaseException | None:
+        return BusError("sync write failed") if 0.4 <= t < 0.4 + outage - 1e-9 else None
+
+    bus = FakeBus(clock, LIMITS, write_fault=outage_at)
+    result = Streamer(bus, clock, log=tmp_path / "run.csv").run(move([[0, 0], [0.9, -1.8]]))
+    assert result.ok, result.summary()
+    assert result.write_failures == round(outage / PERIOD)
+    q = np.array([c for _, c in bus.writes])
+    v = np.diff(q, axis=0) / PERIOD  # the velocity each goal asks for, write after write
+    assert np.all(np.abs(np.diff(v, axis=0)) <= np.asarray(LIMITS.acceleration) * PERIOD + 1e-9)
