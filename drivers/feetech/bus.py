@@ -73,7 +73,7 @@ from drivers.feetech.control_table import (
     model_by_number,
 )
 from drivers.feetech.cycle import GoalWrite, StateRead, cycle_state
-from drivers.feetech.link import collect, exchange, firmware_number, request, send
+from drivers.feetech.link import collect, exchange, firmware_number, partial_write, request, send
 from drivers.feetech.port import FeetechPort
 from drivers.feetech.units import FeetechUnits
 from drivers.port import TRANSPORT_ERRORS, settle
@@ -222,15 +222,12 @@ class FeetechBus(FamilyBus):
 
     # ---------------------------------------------------------------- context
     # ---------------------------------------------------------------- transactions
-    def _usable(self, op: str) -> None:
-        """Refuse ``op`` on a bus that is not open (or closing), or whose port was lost."""
+    def _io(self, fn: Callable[..., _T], op: str, *args: Any) -> _T:
+        """``fn(*args)`` for ``op`` on the open bus; a transport error is a lost port."""
         if self._lost or not (self._open or self._closing):
             self._check_usable(self._port_label(), op)
-
-    def _io(self, fn: Callable[[], _T], op: str) -> _T:
-        self._usable(op)
         try:
-            return fn()
+            return fn(*args)
         except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
             raise
         except TRANSPORT_ERRORS as exc:
@@ -450,15 +447,8 @@ class FeetechBus(FamilyBus):
             item = self._models[0]["goal_position"]
             self._goal_write = GoalWrite(item, self._goal_address(0), blocks)
         packet = self._goal_write.packet(ticks)
-        self._usable("sync write")
-        try:
-            written = self._port.writePort(packet)
-        except BusError:
-            raise
-        except TRANSPORT_ERRORS as exc:
-            raise self._port_lost(self._port_label(), "sync write", exc) from exc
-        if written != len(packet):
-            raise BusError("sync write: the port took only part of the packet", self._ids)
+        if self._io(self._port.writePort, "sync write", packet) != len(packet):
+            raise partial_write("sync write", self._ids)
         self._goal_ticks = ticks
         self.stats["writes"] += 1
 
@@ -481,21 +471,16 @@ class FeetechBus(FamilyBus):
         """
         read = self._state_read
         self.stats["reads"] += 1
+        op, port, ids = "sync read", self._port, self._ids
         try:
-            self._usable("sync read")
-            data = request(self._port, read.packet, read.reply_length, "sync read", self._ids)
+            data = self._io(request, op, port, read.packet, read.reply_length, op, ids)
             got = read.decode(data)
             if got is None:  # anything but the whole reply in order: the full decoder
-                frames = collect(
-                    self._port, data, self._ids, read.length, "sync read", self._names_of
-                )
+                frames = self._io(collect, op, port, data, ids, read.length, op, self._names_of)
                 got = read.of_frames(frames)
-        except BusError:  # BusTimeout is a TimeoutError, an OSError: not a lost port
+        except BusError:  # a lost port too (PortError)
             self.stats["read_failures"] += 1
             raise
-        except TRANSPORT_ERRORS as exc:
-            self.stats["read_failures"] += 1
-            raise self._port_lost(self._port_label(), "sync read", exc) from exc
         errors, values = got
         self.errors = list(errors)
         if "present_load" in values:

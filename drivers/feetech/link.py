@@ -64,7 +64,12 @@ def send(port: Any, packet: bytes, op: str, ids: Sequence[int] = ()) -> None:
     """Drop what arrived so far, then write ``packet`` (no reply expected)."""
     _drain(port)
     if port.writePort(packet) != len(packet):
-        raise BusError(f"{op}: the port took only part of the packet", ids)
+        raise partial_write(op, ids)
+
+
+def partial_write(op: str, ids: Sequence[int]) -> BusError:
+    """The error of a write the port took only part of."""
+    return BusError(f"{op}: the port took only part of the packet", ids)
 
 
 def _drain(port: Any) -> None:
@@ -83,7 +88,7 @@ def request(port: Any, packet: bytes, reply_length: int, op: str, ids: Sequence[
     if isinstance(port, FeetechPort):  # the same steps in one call
         data = port.transact(packet, reply_length)
         if data is None:
-            raise BusError(f"{op}: the port took only part of the packet", ids)
+            raise partial_write(op, ids)
         return data
     send(port, packet, op, ids)
     port.setPacketTimeout(len(packet) + reply_length)
